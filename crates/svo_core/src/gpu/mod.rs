@@ -1,0 +1,241 @@
+//! The headless GPU context: adapter choice, device with captured errors, read-back helpers.
+
+mod profiler;
+
+pub use profiler::Profiler;
+
+use crate::error::{Result, SvoError};
+use std::sync::{Arc, Mutex, OnceLock};
+
+/// What the adapter is, as reported by wgpu.
+#[derive(Clone, Debug)]
+pub struct DeviceInfo {
+    pub name: String,
+    pub backend: String,
+    pub driver: String,
+    pub driver_info: String,
+    pub device_type: String,
+    pub timestamps: bool,
+    pub max_storage_binding: u64,
+    pub max_buffer_size: u64,
+    pub max_texture_2d: u32,
+}
+
+/// A wgpu device and queue. wgpu reports errors through a callback that would panic by default;
+/// here they are collected and turned into `SvoError::Gpu` / `OutOfMemory` by [`Context::check`].
+pub struct Context {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: DeviceInfo,
+    pub limits: wgpu::Limits,
+    errors: Arc<Mutex<Vec<wgpu::Error>>>,
+}
+
+const INSTALL_HINT: &str =
+    "install a Vulkan driver (on Debian: apt-get install mesa-vulkan-drivers \
+     libvulkan1 for the lavapipe software renderer), or choose another adapter with \
+     WGPU_BACKEND / WGPU_ADAPTER_NAME";
+
+impl Context {
+    /// Creates a context on the adapter named by `WGPU_ADAPTER_NAME` (a case-insensitive
+    /// substring) among the backends in `WGPU_BACKEND` (default: Vulkan), else the first one,
+    /// preferring a real GPU.
+    pub fn new() -> Result<Context> {
+        let backends = wgpu::Backends::from_env().unwrap_or(wgpu::Backends::VULKAN);
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = backends;
+        let instance = wgpu::Instance::new(desc);
+        let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+        if adapters.is_empty() {
+            return Err(SvoError::Device(format!(
+                "no GPU adapter found for backends {backends:?}: {INSTALL_HINT}"
+            )));
+        }
+        let wanted = std::env::var("WGPU_ADAPTER_NAME")
+            .ok()
+            .map(|s| s.to_lowercase());
+        let rank = |a: &wgpu::Adapter| match a.get_info().device_type {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Cpu => 3,
+            wgpu::DeviceType::Other => 4,
+        };
+        let adapter = match &wanted {
+            Some(name) => adapters
+                .into_iter()
+                .find(|a| a.get_info().name.to_lowercase().contains(name))
+                .ok_or_else(|| {
+                    SvoError::Device(format!(
+                        "no adapter name contains WGPU_ADAPTER_NAME={name:?}"
+                    ))
+                })?,
+            None => adapters.into_iter().min_by_key(rank).expect("non-empty"),
+        };
+        Self::from_adapter(adapter)
+    }
+
+    fn from_adapter(adapter: wgpu::Adapter) -> Result<Context> {
+        let ainfo = adapter.get_info();
+        let alimits = adapter.limits();
+        let afeatures = adapter.features();
+        let timestamps = afeatures.contains(wgpu::Features::TIMESTAMP_QUERY);
+        let mut features = wgpu::Features::empty();
+        if timestamps {
+            features |= wgpu::Features::TIMESTAMP_QUERY;
+        }
+        // Ask for everything the adapter has: pools and fragment lists are sized from it.
+        let limits = alimits.clone();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("svo"),
+            required_features: features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| SvoError::Device(format!("cannot open the adapter {:?}: {e}", ainfo.name)))?;
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        let sink = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e| {
+            sink.lock().unwrap_or_else(|p| p.into_inner()).push(e)
+        }));
+        let info = DeviceInfo {
+            name: ainfo.name.clone(),
+            backend: format!("{:?}", ainfo.backend).to_lowercase(),
+            driver: ainfo.driver.clone(),
+            driver_info: ainfo.driver_info.clone(),
+            device_type: format!("{:?}", ainfo.device_type),
+            timestamps,
+            max_storage_binding: limits.max_storage_buffer_binding_size,
+            max_buffer_size: limits.max_buffer_size,
+            max_texture_2d: limits.max_texture_dimension_2d,
+        };
+        Ok(Context {
+            device,
+            queue,
+            info,
+            limits,
+            errors,
+        })
+    }
+
+    /// The process-wide context, created on first use.
+    pub fn shared() -> Result<Arc<Context>> {
+        static SHARED: OnceLock<std::result::Result<Arc<Context>, String>> = OnceLock::new();
+        SHARED
+            .get_or_init(|| Context::new().map(Arc::new).map_err(|e| e.to_string()))
+            .clone()
+            .map_err(SvoError::Device)
+    }
+
+    /// Waits for all submitted work, then turns any error wgpu reported into an `SvoError`.
+    pub fn check(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| SvoError::Gpu(format!("device poll failed: {e}")))?;
+        let first = {
+            let mut errs = self.errors.lock().unwrap_or_else(|p| p.into_inner());
+            let first = errs.drain(..).next();
+            first
+        };
+        match first {
+            None => Ok(()),
+            Some(wgpu::Error::OutOfMemory { .. }) => Err(SvoError::OutOfMemory(
+                "the GPU ran out of memory: lower the resolution".into(),
+            )),
+            Some(e) => Err(SvoError::Gpu(e.to_string())),
+        }
+    }
+
+    /// Creates a buffer, refusing sizes beyond the device's limits with `OutOfMemory`.
+    pub fn buffer(
+        &self,
+        label: &str,
+        size: u64,
+        usage: wgpu::BufferUsages,
+    ) -> Result<wgpu::Buffer> {
+        let size = size.max(16).next_multiple_of(16);
+        if size > self.limits.max_buffer_size {
+            return Err(SvoError::OutOfMemory(format!(
+                "{label} needs {size} bytes, more than this device's largest buffer ({} bytes): lower the resolution",
+                self.limits.max_buffer_size
+            )));
+        }
+        if usage.contains(wgpu::BufferUsages::STORAGE)
+            && size > self.limits.max_storage_buffer_binding_size
+        {
+            return Err(SvoError::OutOfMemory(format!(
+                "{label} needs {size} bytes, more than this device binds at once ({} bytes): lower the resolution",
+                self.limits.max_storage_buffer_binding_size
+            )));
+        }
+        Ok(self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        }))
+    }
+
+    /// A storage buffer initialised with `data`.
+    pub fn storage_with(
+        &self,
+        label: &str,
+        data: &[u8],
+        extra: wgpu::BufferUsages,
+    ) -> Result<wgpu::Buffer> {
+        let buf = self.buffer(
+            label,
+            data.len() as u64,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | extra,
+        )?;
+        self.queue.write_buffer(&buf, 0, data);
+        Ok(buf)
+    }
+
+    /// Copies `size` bytes of `src` back to the CPU (submits and waits).
+    pub fn read_back(&self, src: &wgpu::Buffer, offset: u64, size: u64) -> Result<Vec<u8>> {
+        if size == 0 {
+            return Ok(Vec::new());
+        }
+        let padded = size.next_multiple_of(4);
+        let staging = self.buffer(
+            "svo.readback",
+            padded,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        )?;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(src, offset, &staging, 0, padded);
+        self.queue.submit([enc.finish()]);
+        self.map_read(&staging, size)
+    }
+
+    /// Maps an already filled MAP_READ buffer and copies out its first `size` bytes.
+    pub fn map_read(&self, staging: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.check()?;
+        rx.recv()
+            .map_err(|_| SvoError::Gpu("buffer map callback was dropped".into()))?
+            .map_err(|e| SvoError::Gpu(format!("buffer map failed: {e}")))?;
+        let data = staging
+            .get_mapped_range(..)
+            .map_err(|e| SvoError::Gpu(format!("buffer map failed: {e}")))?
+            .to_vec();
+        staging.unmap();
+        Ok(data[..size as usize].to_vec())
+    }
+}
+
+/// Workgroup counts for `n` invocations of 256-wide workgroups, folded into 2-D past 65535.
+pub fn workgroups(n: u32) -> (u32, u32) {
+    let groups = n.div_ceil(256);
+    let x = groups.min(65535);
+    if x == 0 {
+        return (0, 0);
+    }
+    (x, groups.div_ceil(x))
+}

@@ -1,0 +1,133 @@
+//! glTF 2.0 / GLB loading with the `gltf` crate: every mesh primitive of the default scene with its
+//! node transform; base-colour factor times vertex colour times base-colour texture (sampled at
+//! each vertex's UV) becomes the vertex colour.
+
+use super::Mesh;
+use crate::error::{Result, SvoError};
+use glam::{Mat4, Vec3, Vec4};
+use std::path::Path;
+
+pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh> {
+    let path = path.as_ref();
+    if !path.exists() {
+        return Err(SvoError::io(path, "no such file"));
+    }
+    let (doc, buffers, images) = gltf::import(path).map_err(|e| match e {
+        gltf::Error::Io(io) => SvoError::io(path, io),
+        other => SvoError::Format(format!(
+            "{}: not a valid glTF file: {other}",
+            path.display()
+        )),
+    })?;
+    let scene = doc.default_scene().or_else(|| doc.scenes().next());
+    let mut mesh = Mesh::default();
+    let mut stack: Vec<(gltf::Node, Mat4)> = match scene {
+        Some(s) => s.nodes().map(|n| (n, Mat4::IDENTITY)).collect(),
+        None => doc.nodes().map(|n| (n, Mat4::IDENTITY)).collect(),
+    };
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        if let Some(m) = node.mesh() {
+            for prim in m.primitives() {
+                if prim.mode() != gltf::mesh::Mode::Triangles {
+                    continue;
+                }
+                mesh.append(&primitive(&prim, &buffers, &images, world)?);
+            }
+        }
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    if mesh.triangles.is_empty() {
+        return Err(SvoError::Format(format!(
+            "{}: the glTF scene has no triangles",
+            path.display()
+        )));
+    }
+    mesh.validate()?;
+    Ok(mesh)
+}
+
+fn primitive(
+    prim: &gltf::Primitive,
+    buffers: &[gltf::buffer::Data],
+    images: &[gltf::image::Data],
+    world: Mat4,
+) -> Result<Mesh> {
+    let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+    let positions: Vec<[f32; 3]> = reader
+        .read_positions()
+        .ok_or_else(|| SvoError::Format("a glTF primitive has no POSITION attribute".into()))?
+        .map(|p| world.transform_point3(Vec3::from(p)).to_array())
+        .collect();
+    let n = positions.len() as u32;
+    let triangles: Vec<[u32; 3]> = match reader.read_indices() {
+        Some(ix) => {
+            let flat: Vec<u32> = ix.into_u32().collect();
+            flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+        }
+        None => (0..n / 3).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(),
+    };
+    let pbr = prim.material().pbr_metallic_roughness();
+    let factor = Vec4::from(pbr.base_color_factor());
+    let mut colors: Vec<Vec4> = match reader.read_colors(0) {
+        Some(c) => c.into_rgba_f32().map(|c| Vec4::from(c) * factor).collect(),
+        None => vec![factor; positions.len()],
+    };
+    if let Some(info) = pbr.base_color_texture() {
+        if let (Some(image), Some(uvs)) = (
+            images.get(info.texture().source().index()),
+            reader.read_tex_coords(info.tex_coord()),
+        ) {
+            for (c, uv) in colors.iter_mut().zip(uvs.into_f32()) {
+                *c *= sample(image, uv);
+            }
+        }
+    }
+    let colors = colors
+        .iter()
+        .map(|c| {
+            (c.clamp(Vec4::ZERO, Vec4::ONE) * 255.0)
+                .round()
+                .to_array()
+                .map(|x| x as u8)
+        })
+        .collect();
+    Ok(Mesh {
+        positions,
+        triangles,
+        colors: Some(colors),
+    })
+}
+
+/// Nearest texel of an sRGB-encoded image at `uv` (wrapping), returned as linear RGBA.
+fn sample(image: &gltf::image::Data, uv: [f32; 2]) -> Vec4 {
+    use gltf::image::Format;
+    let channels = match image.format {
+        Format::R8 => 1,
+        Format::R8G8 => 2,
+        Format::R8G8B8 => 3,
+        Format::R8G8B8A8 => 4,
+        _ => return Vec4::ONE,
+    };
+    let (w, h) = (image.width as usize, image.height as usize);
+    if w == 0 || h == 0 {
+        return Vec4::ONE;
+    }
+    let x = ((uv[0] - uv[0].floor()) * w as f32) as usize % w;
+    let y = ((uv[1] - uv[1].floor()) * h as f32) as usize % h;
+    let px = &image.pixels[(y * w + x) * channels..(y * w + x + 1) * channels];
+    let lin = |v: u8| {
+        let s = v as f32 / 255.0;
+        if s <= 0.04045 {
+            s / 12.92
+        } else {
+            ((s + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    match channels {
+        1 => Vec4::new(lin(px[0]), lin(px[0]), lin(px[0]), 1.0),
+        2 => Vec4::new(lin(px[0]), lin(px[0]), lin(px[0]), px[1] as f32 / 255.0),
+        3 => Vec4::new(lin(px[0]), lin(px[1]), lin(px[2]), 1.0),
+        _ => Vec4::new(lin(px[0]), lin(px[1]), lin(px[2]), px[3] as f32 / 255.0),
+    }
+}

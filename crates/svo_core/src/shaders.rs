@@ -1,0 +1,87 @@
+//! WGSL sources. Each stage is one file in `shaders/`; the shared files in `shaders/common/` are
+//! prepended (WGSL has no imports), so every module is valid WGSL on its own and naga-checked.
+
+const GRID: &str = include_str!("../../../shaders/common/grid.wgsl");
+const TRIANGLE: &str = include_str!("../../../shaders/common/triangle.wgsl");
+
+/// A pipeline stage: its label (`svo.<stage>`) and its full WGSL source.
+pub struct Stage {
+    pub name: &'static str,
+    common: &'static [&'static str],
+    body: &'static str,
+}
+
+impl Stage {
+    pub fn source(&self) -> String {
+        let mut s = String::new();
+        for c in self.common {
+            s.push_str(c);
+            s.push('\n');
+        }
+        s.push_str(self.body);
+        s
+    }
+
+    pub fn label(&self) -> String {
+        format!("svo.{}", self.name)
+    }
+}
+
+pub const VOXELIZE_SETUP: Stage = Stage {
+    name: "voxelize_setup",
+    common: &[GRID, TRIANGLE],
+    body: include_str!("../../../shaders/voxelize_setup.wgsl"),
+};
+pub const VOXELIZE_RASTER: Stage = Stage {
+    name: "voxelize_raster",
+    common: &[GRID, TRIANGLE],
+    body: include_str!("../../../shaders/voxelize_raster.wgsl"),
+};
+pub const INDIRECT_ARGS: Stage = Stage {
+    name: "indirect_args",
+    common: &[GRID],
+    body: include_str!("../../../shaders/indirect_args.wgsl"),
+};
+pub const OCTREE_INSERT: Stage = Stage {
+    name: "octree_insert",
+    common: &[GRID],
+    body: include_str!("../../../shaders/octree_insert.wgsl"),
+};
+pub const VOXELS_MERGE: Stage = Stage {
+    name: "voxels_merge",
+    common: &[GRID],
+    body: include_str!("../../../shaders/voxels_merge.wgsl"),
+};
+pub const VOXELS_COMPACT: Stage = Stage {
+    name: "voxels_compact",
+    common: &[GRID],
+    body: include_str!("../../../shaders/voxels_compact.wgsl"),
+};
+
+/// Every stage, for validation.
+pub const ALL: &[&Stage] = &[
+    &VOXELIZE_SETUP,
+    &VOXELIZE_RASTER,
+    &INDIRECT_ARGS,
+    &OCTREE_INSERT,
+    &VOXELS_MERGE,
+    &VOXELS_COMPACT,
+];
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_shader_validates_with_naga() {
+        for stage in super::ALL {
+            let module = naga::front::wgsl::parse_str(&stage.source()).unwrap_or_else(|e| {
+                panic!("{}: {}", stage.name, e.emit_to_string(&stage.source()))
+            });
+            naga::valid::Validator::new(
+                naga::valid::ValidationFlags::all(),
+                naga::valid::Capabilities::all(),
+            )
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{}: {}", stage.name, e.emit_to_string(&stage.source())));
+        }
+    }
+}

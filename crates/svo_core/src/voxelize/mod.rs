@@ -1,0 +1,84 @@
+//! Sparse voxelization on the hardware rasterizer.
+//!
+//! Per batch of triangles: a setup pass (voxel-space triangle, dominant axis, raster polygon,
+//! fragment bound), then per chunk whose fragment bound fits the fragment list: one render pass
+//! that appends voxel fragments, the top-down octree insertion (one indirect dispatch per level),
+//! and the merge of fragments into leaf voxels. A last pass compacts the leaves into arrays.
+
+mod grid;
+mod pipelines;
+mod run;
+mod split;
+
+pub use grid::Grid;
+pub use run::Voxelizer;
+
+/// Thin: one voxel per covered pixel in the dominant projection (standard rasterization, 4x MSAA).
+/// Conservative: every voxel whose closed box meets a triangle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    Thin,
+    Conservative,
+}
+
+impl std::str::FromStr for Mode {
+    type Err = crate::SvoError;
+    fn from_str(s: &str) -> crate::Result<Mode> {
+        match s {
+            "thin" => Ok(Mode::Thin),
+            "conservative" => Ok(Mode::Conservative),
+            _ => Err(crate::SvoError::InvalidArgument(format!(
+                "mode must be \"thin\" or \"conservative\", not {s:?}"
+            ))),
+        }
+    }
+}
+
+/// What to voxelize into: resolution and mode, and optionally the grid cube (default: the mesh's
+/// bounding cube with about one voxel of margin on each side).
+#[derive(Clone, Debug)]
+pub struct VoxelizeOptions {
+    pub resolution: u32,
+    pub mode: Mode,
+    pub origin: Option<[f32; 3]>,
+    pub size: Option<f32>,
+}
+
+impl VoxelizeOptions {
+    pub fn new(resolution: u32, mode: Mode) -> Self {
+        VoxelizeOptions {
+            resolution,
+            mode,
+            origin: None,
+            size: None,
+        }
+    }
+}
+
+/// One entry per occupied voxel, sorted by (x, y, z).
+#[derive(Clone, Debug, Default)]
+pub struct Voxels {
+    pub coords: Vec<[u32; 3]>,
+    /// Mean colour of the voxel's fragments (RGBA8, rounded).
+    pub colors: Vec<[u8; 4]>,
+    /// Normalised mean of the fragments' face normals (zero where they cancel or are degenerate).
+    pub normals: Vec<[f32; 3]>,
+    /// Fraction of the 4 MSAA sample positions of the voxel's pixel covered by any of its
+    /// triangles in their dominant projections (0 for voxels only a conservative test reaches).
+    pub coverage: Vec<f32>,
+    pub grid: Grid,
+    /// GPU milliseconds per stage from timestamp queries, then `total` (their sum) and `wall`.
+    pub timings: Vec<(String, f64)>,
+    /// Voxel fragments emitted by the rasterizer.
+    pub fragments: u64,
+}
+
+impl Voxels {
+    pub fn len(&self) -> usize {
+        self.coords.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.coords.is_empty()
+    }
+}

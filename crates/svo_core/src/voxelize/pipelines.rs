@@ -1,0 +1,142 @@
+//! Shader modules and pipelines of the voxelizer, created once per `Voxelizer`.
+
+use crate::gpu::Context;
+use crate::shaders::{self, Stage};
+
+/// Mirrors `GridParams` in `shaders/common/grid.wgsl` (64 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GridParams {
+    pub origin: [f32; 3],
+    pub inv_h: f32,
+    pub resolution: u32,
+    pub levels: u32,
+    pub mode: u32,
+    pub tri_count: u32,
+    pub frag_capacity: u32,
+    pub node_capacity: u32,
+    pub leaf_capacity: u32,
+    pub eps: f32,
+    pub has_colors: u32,
+    pub slot_offset: u32,
+    pub slot_count: u32,
+    pub _pad: u32,
+}
+
+/// Bytes of one `Tri` record (shaders/common/triangle.wgsl).
+pub const TRI_BYTES: u64 = 144;
+/// Bytes of one voxel fragment.
+pub const FRAG_BYTES: u64 = 16;
+
+pub struct Pipelines {
+    pub setup: wgpu::ComputePipeline,
+    pub raster_thin: wgpu::RenderPipeline,
+    pub raster_conservative: wgpu::RenderPipeline,
+    pub fragment_args: wgpu::ComputePipeline,
+    pub insert: wgpu::ComputePipeline,
+    pub merge: wgpu::ComputePipeline,
+    pub compact: wgpu::ComputePipeline,
+}
+
+fn module(ctx: &Context, stage: &Stage) -> wgpu::ShaderModule {
+    ctx.device
+        .create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(&stage.label()),
+            source: wgpu::ShaderSource::Wgsl(stage.source().into()),
+        })
+}
+
+fn compute(ctx: &Context, stage: &Stage, entry: &str) -> wgpu::ComputePipeline {
+    let m = module(ctx, stage);
+    ctx.device
+        .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(&stage.label()),
+            layout: None,
+            module: &m,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            cache: None,
+        })
+}
+
+fn raster(
+    ctx: &Context,
+    m: &wgpu::ShaderModule,
+    entry: &str,
+    samples: u32,
+) -> wgpu::RenderPipeline {
+    ctx.device
+        .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(&shaders::VOXELIZE_RASTER.label()),
+            layout: None,
+            vertex: wgpu::VertexState {
+                module: m,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState {
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: None,
+            multisample: wgpu::MultisampleState {
+                count: samples,
+                mask: !0,
+                alpha_to_coverage_enabled: false,
+            },
+            fragment: Some(wgpu::FragmentState {
+                module: m,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: ATTACHMENT_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::empty(),
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+}
+
+/// The raster pass needs a colour target of the viewport's size; nothing is written to it.
+pub const ATTACHMENT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
+pub const THIN_SAMPLES: u32 = 4;
+
+impl Pipelines {
+    pub fn new(ctx: &Context) -> Pipelines {
+        let raster_module = module(ctx, &shaders::VOXELIZE_RASTER);
+        Pipelines {
+            setup: compute(ctx, &shaders::VOXELIZE_SETUP, "setup"),
+            raster_thin: raster(ctx, &raster_module, "fs_thin", THIN_SAMPLES),
+            raster_conservative: raster(ctx, &raster_module, "fs_conservative", 1),
+            fragment_args: compute(ctx, &shaders::INDIRECT_ARGS, "fragment_args"),
+            insert: compute(ctx, &shaders::OCTREE_INSERT, "insert_level"),
+            merge: compute(ctx, &shaders::VOXELS_MERGE, "merge"),
+            compact: compute(ctx, &shaders::VOXELS_COMPACT, "compact"),
+        }
+    }
+}
+
+/// A bind group for group 0 of `layout` with the given buffers at bindings 0, 1, 2, ...
+pub fn bind(
+    ctx: &Context,
+    layout: &wgpu::BindGroupLayout,
+    label: &str,
+    buffers: &[wgpu::BufferBinding<'_>],
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = buffers
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry {
+            binding: i as u32,
+            resource: wgpu::BindingResource::Buffer(b.clone()),
+        })
+        .collect();
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout,
+        entries: &entries,
+    })
+}

@@ -1,0 +1,723 @@
+//! Drives the voxelizer's passes: batches, chunks, pool growth and compaction.
+
+use super::grid::{Grid, MAX_RESOLUTION};
+use super::pipelines::{
+    bind, GridParams, Pipelines, ATTACHMENT_FORMAT, FRAG_BYTES, THIN_SAMPLES, TRI_BYTES,
+};
+use super::split::split_large;
+use super::{Mode, VoxelizeOptions, Voxels};
+use crate::error::{Result, SvoError};
+use crate::gpu::{workgroups, Context, Profiler};
+use crate::mesh::Mesh;
+use std::sync::Arc;
+use std::time::Instant;
+use wgpu::BufferUsages as U;
+
+/// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
+const BATCH: u32 = 1 << 18;
+/// Leaf accumulators: r, g, b, a, nx, ny, nz, count|mask.
+const ACC: usize = 8;
+// Counter indices, as in shaders/common/grid.wgsl.
+const C_FRAGS: usize = 0;
+const C_NODE_TILES: usize = 1;
+const C_LEAF_TILES: usize = 2;
+const C_FLAGS: usize = 3;
+const C_OUT: usize = 4;
+const FLAG_FRAG_OVERFLOW: u32 = 1;
+const FLAG_POOL_OVERFLOW: u32 = 2 | 4;
+
+/// Voxelizes meshes on one GPU context; pipelines are compiled once and reused.
+pub struct Voxelizer {
+    ctx: Arc<Context>,
+    pipes: Pipelines,
+    levels: Vec<wgpu::Buffer>,
+}
+
+/// The sparse octree's node pool and the leaf tiles with their accumulators.
+struct Pools {
+    node_cap: u32,
+    leaf_cap: u32,
+    nodes: wgpu::Buffer,
+    leaf_origin: wgpu::Buffer,
+    acc: Vec<wgpu::Buffer>,
+}
+
+impl Pools {
+    fn new(ctx: &Context, node_cap: u32, leaf_cap: u32) -> Result<Pools> {
+        let u = U::STORAGE | U::COPY_SRC | U::COPY_DST;
+        Ok(Pools {
+            node_cap,
+            leaf_cap,
+            nodes: ctx.buffer("svo.octree.nodes", node_cap as u64 * 32, u)?,
+            leaf_origin: ctx.buffer("svo.octree.leaf_origin", leaf_cap as u64 * 8, u)?,
+            acc: (0..ACC)
+                .map(|_| ctx.buffer("svo.voxels.accumulators", leaf_cap as u64 * 32, u))
+                .collect::<Result<_>>()?,
+        })
+    }
+
+    /// Grows to hold at least the given tile counts, keeping the contents.
+    fn grow(
+        &mut self,
+        ctx: &Context,
+        node_need: u32,
+        leaf_need: u32,
+        max_tiles: u32,
+    ) -> Result<()> {
+        let want = |cap: u32, need: u32| -> Result<u32> {
+            if need <= cap {
+                return Ok(cap);
+            }
+            if need > max_tiles {
+                return Err(SvoError::OutOfMemory(format!(
+                    "the octree needs {need} tiles, more than this device binds ({max_tiles}): lower the resolution"
+                )));
+            }
+            Ok((cap as u64 * 2)
+                .max(need as u64 * 5 / 4)
+                .min(max_tiles as u64) as u32)
+        };
+        let bigger = Pools::new(
+            ctx,
+            want(self.node_cap, node_need)?,
+            want(self.leaf_cap, leaf_need)?,
+        )?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&self.nodes, 0, &bigger.nodes, 0, self.nodes.size());
+        enc.copy_buffer_to_buffer(
+            &self.leaf_origin,
+            0,
+            &bigger.leaf_origin,
+            0,
+            self.leaf_origin.size(),
+        );
+        for (a, b) in self.acc.iter().zip(&bigger.acc) {
+            enc.copy_buffer_to_buffer(a, 0, b, 0, a.size());
+        }
+        ctx.queue.submit([enc.finish()]);
+        *self = bigger;
+        Ok(())
+    }
+}
+
+/// Fragment list and its per-fragment node index.
+struct Fragments {
+    cap: u32,
+    frags: wgpu::Buffer,
+    node: wgpu::Buffer,
+}
+
+impl Fragments {
+    fn new(ctx: &Context, cap: u32) -> Result<Fragments> {
+        Ok(Fragments {
+            cap,
+            frags: ctx.buffer(
+                "svo.voxelize.fragments",
+                cap as u64 * FRAG_BYTES,
+                U::STORAGE,
+            )?,
+            node: ctx.buffer("svo.voxelize.fragment_nodes", cap as u64 * 4, U::STORAGE)?,
+        })
+    }
+}
+
+/// With SVO_TRACE set, prints wall-clock milliseconds since `start` at each named step.
+fn trace(start: Instant, what: &str) {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    if *ON.get_or_init(|| std::env::var_os("SVO_TRACE").is_some()) {
+        eprintln!(
+            "svo trace: {:9.2} ms  {what}",
+            start.elapsed().as_secs_f64() * 1e3
+        );
+    }
+}
+
+fn as_u32s(bytes: &[u8]) -> Vec<u32> {
+    bytemuck::pod_collect_to_vec(bytes)
+}
+
+impl Voxelizer {
+    pub fn new(ctx: Arc<Context>) -> Voxelizer {
+        let pipes = Pipelines::new(&ctx);
+        let levels = (0..32u32)
+            .map(|l| {
+                let b = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("svo.octree.level"),
+                    size: 16,
+                    usage: U::UNIFORM | U::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                ctx.queue
+                    .write_buffer(&b, 0, bytemuck::cast_slice(&[l, 0, 0, 0]));
+                b
+            })
+            .collect();
+        Voxelizer { ctx, pipes, levels }
+    }
+
+    pub fn context(&self) -> &Arc<Context> {
+        &self.ctx
+    }
+
+    /// Largest resolution this device can rasterize (its largest 2-D texture).
+    pub fn max_resolution(&self) -> u32 {
+        self.ctx.limits.max_texture_dimension_2d.min(MAX_RESOLUTION)
+    }
+
+    fn max_binding(&self) -> u64 {
+        self.ctx
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.ctx.limits.max_buffer_size)
+    }
+
+    /// Voxelizes `mesh`. `progress(stage, fraction)` is called as batches and chunks complete.
+    pub fn voxelize(
+        &self,
+        mesh: &Mesh,
+        opts: &VoxelizeOptions,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Voxels> {
+        let wall = Instant::now();
+        mesh.validate()?;
+        let grid = Grid::resolve(
+            mesh,
+            opts.resolution,
+            opts.origin,
+            opts.size,
+            self.max_resolution(),
+        )?;
+        let ctx = &*self.ctx;
+        let max_frags = (self.max_binding() / FRAG_BYTES).min(u32::MAX as u64 / 2) as u32;
+        let mesh = split_large(mesh, &grid, max_frags as u64 / 2);
+        let mesh = &*mesh;
+        let r = grid.resolution;
+        let mut params = GridParams {
+            origin: grid.origin,
+            inv_h: r as f32 / grid.size,
+            resolution: r,
+            levels: grid.levels(),
+            mode: (opts.mode == Mode::Conservative) as u32,
+            eps: 1.0 / 512.0 + r as f32 * 5e-7,
+            has_colors: mesh.colors.is_some() as u32,
+            ..Default::default()
+        };
+
+        let positions = ctx.storage_with(
+            "svo.mesh.positions",
+            bytemuck::cast_slice(&mesh.positions),
+            U::empty(),
+        )?;
+        let indices = ctx.storage_with(
+            "svo.mesh.indices",
+            bytemuck::cast_slice(&mesh.triangles),
+            U::empty(),
+        )?;
+        let colors: Vec<u32> = match &mesh.colors {
+            Some(c) => c.iter().map(|c| u32::from_le_bytes(*c)).collect(),
+            None => vec![0],
+        };
+        let colors =
+            ctx.storage_with("svo.mesh.colors", bytemuck::cast_slice(&colors), U::empty())?;
+        let uniform = ctx.buffer(
+            "svo.voxelize.grid",
+            std::mem::size_of::<GridParams>() as u64,
+            U::UNIFORM | U::COPY_DST,
+        )?;
+        let counters = ctx.storage_with(
+            "svo.voxelize.counters",
+            bytemuck::cast_slice(&[0u32, 1, 1, 0, 0, 0, 0, 0]),
+            U::COPY_SRC,
+        )?;
+        let args = ctx.buffer("svo.voxelize.indirect", 16, U::STORAGE | U::INDIRECT)?;
+        let staging = ctx.buffer(
+            "svo.voxelize.counters.readback",
+            32,
+            U::MAP_READ | U::COPY_DST,
+        )?;
+        let ntri = mesh.triangles.len() as u32;
+        let batch_len = ntri.min(BATCH);
+        let tris = ctx.buffer(
+            "svo.voxelize.triangles",
+            batch_len as u64 * TRI_BYTES,
+            U::STORAGE,
+        )?;
+        let bounds = ctx.buffer(
+            "svo.voxelize.bounds",
+            batch_len as u64 * 4,
+            U::STORAGE | U::COPY_SRC,
+        )?;
+        let attachment = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("svo.voxelize.attachment"),
+            size: wgpu::Extent3d {
+                width: r,
+                height: r,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: if opts.mode == Mode::Thin {
+                THIN_SAMPLES
+            } else {
+                1
+            },
+            dimension: wgpu::TextureDimension::D2,
+            format: ATTACHMENT_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        let view = attachment.create_view(&Default::default());
+        let raster = if opts.mode == Mode::Thin {
+            &self.pipes.raster_thin
+        } else {
+            &self.pipes.raster_conservative
+        };
+        let max_tiles = (self.max_binding() / 32).min(i32::MAX as u64) as u32;
+
+        trace(wall, "uploaded");
+        let mut prof = Profiler::new(ctx)?;
+        let mut pools: Option<Pools> = None;
+        let mut frags: Option<Fragments> = None;
+        let mut fragments_total = 0u64;
+        let mut last = [0u32, 1, 1, 0, 0, 0, 0, 0];
+
+        for b0 in (0..ntri).step_by(BATCH as usize) {
+            let n = (ntri - b0).min(BATCH);
+            params.tri_count = n;
+            ctx.queue
+                .write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+            // Setup: one record and one fragment bound per triangle.
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            {
+                let bg = bind(
+                    ctx,
+                    &self.pipes.setup.get_bind_group_layout(0),
+                    "svo.voxelize_setup",
+                    &[
+                        uniform.as_entire_buffer_binding(),
+                        positions.as_entire_buffer_binding(),
+                        wgpu::BufferBinding {
+                            buffer: &indices,
+                            offset: b0 as u64 * 12,
+                            size: wgpu::BufferSize::new(n as u64 * 12),
+                        },
+                        colors.as_entire_buffer_binding(),
+                        tris.as_entire_buffer_binding(),
+                        bounds.as_entire_buffer_binding(),
+                    ],
+                );
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("svo.voxelize_setup"),
+                    timestamp_writes: prof.compute("setup"),
+                });
+                pass.set_pipeline(&self.pipes.setup);
+                pass.set_bind_group(0, &bg, &[]);
+                let (x, y) = workgroups(n);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            prof.resolve(&mut enc);
+            ctx.queue.submit([enc.finish()]);
+            let tri_bounds = as_u32s(&ctx.read_back(&bounds, 0, n as u64 * 4)?);
+            prof.collect(ctx)?;
+            trace(wall, "setup read back");
+
+            // Chunks of consecutive triangles whose fragment bounds fit one fragment list.
+            let mut chunks: Vec<(u32, u32, u64)> = Vec::new();
+            let (mut start, mut sum) = (0u32, 0u64);
+            for (t, &b) in tri_bounds.iter().enumerate() {
+                let b = b as u64;
+                if b > max_frags as u64 {
+                    return Err(SvoError::OutOfMemory(format!(
+                        "one triangle may emit {b} fragments, more than one fragment list holds ({max_frags}): lower the resolution"
+                    )));
+                }
+                if sum + b > max_frags as u64 {
+                    chunks.push((start, t as u32, sum));
+                    start = t as u32;
+                    sum = 0;
+                }
+                sum += b;
+            }
+            chunks.push((start, n, sum));
+            if pools.is_none() {
+                let total: u64 = chunks.iter().map(|c| c.2).sum();
+                let leaf = (total / 16).clamp(1024, max_tiles as u64) as u32;
+                let node = (total / 64).clamp(1024, max_tiles as u64) as u32;
+                pools = Some(Pools::new(ctx, node, leaf)?);
+                trace(wall, "pools allocated");
+            }
+
+            for &(c0, c1, bound) in &chunks {
+                let need = (bound.max(1) as u32).min(max_frags);
+                if frags.as_ref().is_none_or(|f| f.cap < need) {
+                    frags = Some(Fragments::new(ctx, need)?);
+                }
+                let mut raster_needed = true;
+                loop {
+                    let pool = pools.as_ref().expect("pools");
+                    let fl = frags.as_ref().expect("fragments");
+                    params.frag_capacity = fl.cap;
+                    params.node_capacity = pool.node_cap;
+                    params.leaf_capacity = pool.leaf_cap;
+                    ctx.queue
+                        .write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+                    ctx.queue.write_buffer(
+                        &counters,
+                        (C_FLAGS * 4) as u64,
+                        bytemuck::bytes_of(&0u32),
+                    );
+                    let mut enc = ctx.device.create_command_encoder(&Default::default());
+                    if raster_needed {
+                        ctx.queue.write_buffer(
+                            &counters,
+                            (C_FRAGS * 4) as u64,
+                            bytemuck::bytes_of(&0u32),
+                        );
+                        self.record_raster(
+                            &mut enc,
+                            &mut prof,
+                            raster,
+                            &view,
+                            &uniform,
+                            &tris,
+                            fl,
+                            &counters,
+                            &args,
+                            c0..c1,
+                        );
+                    }
+                    self.record_insert(
+                        &mut enc,
+                        &mut prof,
+                        &uniform,
+                        fl,
+                        pool,
+                        &counters,
+                        &args,
+                        params.levels,
+                    );
+                    enc.copy_buffer_to_buffer(&counters, 0, &staging, 0, 32);
+                    prof.resolve(&mut enc);
+                    ctx.queue.submit([enc.finish()]);
+                    let v = as_u32s(&ctx.map_read(&staging, 32)?);
+                    last = std::array::from_fn(|i| v[i]);
+                    prof.collect(ctx)?;
+                    trace(wall, "raster + insert done");
+                    let flags = last[C_FLAGS];
+                    if flags & FLAG_FRAG_OVERFLOW != 0 {
+                        // The bound was exceeded (it should not be): a larger list, and raster again.
+                        let cap = (last[C_FRAGS] as u64).max(fl.cap as u64 * 2);
+                        if cap > max_frags as u64 {
+                            return Err(SvoError::OutOfMemory(format!(
+                                "a chunk emitted {} fragments, more than one fragment list holds ({max_frags})",
+                                last[C_FRAGS]
+                            )));
+                        }
+                        frags = Some(Fragments::new(ctx, cap as u32)?);
+                        raster_needed = true;
+                        continue;
+                    }
+                    if flags & FLAG_POOL_OVERFLOW != 0 {
+                        pools.as_mut().expect("pools").grow(
+                            ctx,
+                            last[C_NODE_TILES],
+                            last[C_LEAF_TILES],
+                            max_tiles,
+                        )?;
+                        raster_needed = false;
+                        continue;
+                    }
+                    break;
+                }
+                fragments_total += last[C_FRAGS] as u64;
+                let mut enc = ctx.device.create_command_encoder(&Default::default());
+                self.record_merge(
+                    &mut enc,
+                    &mut prof,
+                    &uniform,
+                    frags.as_ref().expect("fragments"),
+                    pools.as_ref().expect("pools"),
+                    &counters,
+                    &args,
+                );
+                prof.resolve(&mut enc);
+                ctx.queue.submit([enc.finish()]);
+                ctx.check()?;
+                prof.collect(ctx)?;
+                trace(wall, "merge done");
+                let done = b0 as f64 + c1 as f64;
+                progress("voxelize", done / ntri as f64);
+            }
+        }
+        drop(frags);
+
+        let pools = pools.expect("at least one batch");
+        let voxels = self.compact(
+            &mut prof,
+            &mut params,
+            &uniform,
+            &counters,
+            &pools,
+            last[C_LEAF_TILES].min(pools.leaf_cap),
+        )?;
+        trace(wall, "compacted and read back");
+        progress("voxelize", 1.0);
+        let mut out = sort(voxels);
+        trace(wall, "sorted");
+        out.grid = grid;
+        out.fragments = fragments_total;
+        let mut timings = prof.totals();
+        let total: f64 = timings.iter().map(|t| t.1).sum();
+        timings.push(("total".into(), total));
+        timings.push(("wall".into(), wall.elapsed().as_secs_f64() * 1e3));
+        out.timings = timings;
+        Ok(out)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn record_raster(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        pipeline: &wgpu::RenderPipeline,
+        view: &wgpu::TextureView,
+        uniform: &wgpu::Buffer,
+        tris: &wgpu::Buffer,
+        fl: &Fragments,
+        counters: &wgpu::Buffer,
+        args: &wgpu::Buffer,
+        range: std::ops::Range<u32>,
+    ) {
+        let ctx = &*self.ctx;
+        let bg = bind(
+            ctx,
+            &pipeline.get_bind_group_layout(0),
+            "svo.voxelize_raster",
+            &[
+                uniform.as_entire_buffer_binding(),
+                tris.as_entire_buffer_binding(),
+                fl.frags.as_entire_buffer_binding(),
+                counters.as_entire_buffer_binding(),
+            ],
+        );
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("svo.voxelize_raster"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    // SAFETY: nothing reads the attachment; it only sets the viewport.
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::DontCare(unsafe { wgpu::LoadOpDontCare::enabled() }),
+                        store: wgpu::StoreOp::Discard,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: prof.render("raster"),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &bg, &[]);
+            pass.draw(range.start * 6..range.end * 6, 0..1);
+        }
+        let bg = bind(
+            ctx,
+            &self.pipes.fragment_args.get_bind_group_layout(0),
+            "svo.indirect_args",
+            &[
+                uniform.as_entire_buffer_binding(),
+                counters.as_entire_buffer_binding(),
+                args.as_entire_buffer_binding(),
+            ],
+        );
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("svo.indirect_args"),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(&self.pipes.fragment_args);
+        pass.set_bind_group(0, &bg, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn record_insert(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        uniform: &wgpu::Buffer,
+        fl: &Fragments,
+        pool: &Pools,
+        counters: &wgpu::Buffer,
+        args: &wgpu::Buffer,
+        levels: u32,
+    ) {
+        let ctx = &*self.ctx;
+        let layout = self.pipes.insert.get_bind_group_layout(0);
+        let groups: Vec<wgpu::BindGroup> = (0..levels)
+            .map(|l| {
+                bind(
+                    ctx,
+                    &layout,
+                    "svo.octree_insert",
+                    &[
+                        uniform.as_entire_buffer_binding(),
+                        self.levels[l as usize].as_entire_buffer_binding(),
+                        fl.frags.as_entire_buffer_binding(),
+                        fl.node.as_entire_buffer_binding(),
+                        pool.nodes.as_entire_buffer_binding(),
+                        pool.leaf_origin.as_entire_buffer_binding(),
+                        counters.as_entire_buffer_binding(),
+                    ],
+                )
+            })
+            .collect();
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("svo.octree_insert"),
+            timestamp_writes: prof.compute("octree"),
+        });
+        pass.set_pipeline(&self.pipes.insert);
+        for bg in &groups {
+            pass.set_bind_group(0, bg, &[]);
+            pass.dispatch_workgroups_indirect(args, 0);
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn record_merge(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        uniform: &wgpu::Buffer,
+        fl: &Fragments,
+        pool: &Pools,
+        counters: &wgpu::Buffer,
+        args: &wgpu::Buffer,
+    ) {
+        let mut buffers = vec![
+            uniform.as_entire_buffer_binding(),
+            fl.frags.as_entire_buffer_binding(),
+            fl.node.as_entire_buffer_binding(),
+            pool.nodes.as_entire_buffer_binding(),
+            counters.as_entire_buffer_binding(),
+        ];
+        buffers.extend(pool.acc.iter().map(|b| b.as_entire_buffer_binding()));
+        let bg = bind(
+            &self.ctx,
+            &self.pipes.merge.get_bind_group_layout(0),
+            "svo.voxels_merge",
+            &buffers,
+        );
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("svo.voxels_merge"),
+            timestamp_writes: prof.compute("merge"),
+        });
+        pass.set_pipeline(&self.pipes.merge);
+        pass.set_bind_group(0, &bg, &[]);
+        pass.dispatch_workgroups_indirect(args, 0);
+    }
+
+    /// One entry per occupied leaf voxel, in ranges of leaf slots whose outputs fit a binding.
+    fn compact(
+        &self,
+        prof: &mut Profiler,
+        params: &mut GridParams,
+        uniform: &wgpu::Buffer,
+        counters: &wgpu::Buffer,
+        pools: &Pools,
+        leaf_tiles: u32,
+    ) -> Result<Voxels> {
+        let ctx = &*self.ctx;
+        let slots = leaf_tiles as u64 * 8;
+        let per_range = (self.max_binding() / 12).min(1 << 26);
+        let mut out = Voxels::default();
+        let mut s0 = 0u64;
+        while s0 < slots {
+            let n = (slots - s0).min(per_range) as u32;
+            params.slot_offset = s0 as u32;
+            params.slot_count = n;
+            ctx.queue
+                .write_buffer(uniform, 0, bytemuck::bytes_of(params));
+            ctx.queue
+                .write_buffer(counters, (C_OUT * 4) as u64, bytemuck::bytes_of(&0u32));
+            let u = U::STORAGE | U::COPY_SRC;
+            let coords = ctx.buffer("svo.voxels.coords", n as u64 * 12, u)?;
+            let color = ctx.buffer("svo.voxels.colors", n as u64 * 4, u)?;
+            let normal = ctx.buffer("svo.voxels.normals", n as u64 * 12, u)?;
+            let coverage = ctx.buffer("svo.voxels.coverage", n as u64 * 4, u)?;
+            let mut buffers = vec![
+                uniform.as_entire_buffer_binding(),
+                pools.leaf_origin.as_entire_buffer_binding(),
+                counters.as_entire_buffer_binding(),
+            ];
+            buffers.extend(pools.acc.iter().map(|b| b.as_entire_buffer_binding()));
+            buffers.extend(
+                [&coords, &color, &normal, &coverage].map(|b| b.as_entire_buffer_binding()),
+            );
+            let bg = bind(
+                ctx,
+                &self.pipes.compact.get_bind_group_layout(0),
+                "svo.voxels_compact",
+                &buffers,
+            );
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("svo.voxels_compact"),
+                    timestamp_writes: prof.compute("compact"),
+                });
+                pass.set_pipeline(&self.pipes.compact);
+                pass.set_bind_group(0, &bg, &[]);
+                let (x, y) = workgroups(n);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            prof.resolve(&mut enc);
+            ctx.queue.submit([enc.finish()]);
+            let k = as_u32s(&ctx.read_back(counters, (C_OUT * 4) as u64, 4)?)[0] as u64;
+            prof.collect(ctx)?;
+            let c = as_u32s(&ctx.read_back(&coords, 0, k * 12)?);
+            out.coords
+                .extend(c.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+            out.colors.extend(
+                as_u32s(&ctx.read_back(&color, 0, k * 4)?)
+                    .into_iter()
+                    .map(u32::to_le_bytes),
+            );
+            let nrm: Vec<f32> = bytemuck::pod_collect_to_vec(&ctx.read_back(&normal, 0, k * 12)?);
+            out.normals
+                .extend(nrm.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+            out.coverage
+                .extend(bytemuck::pod_collect_to_vec::<u8, f32>(&ctx.read_back(
+                    &coverage,
+                    0,
+                    k * 4,
+                )?));
+            s0 += n as u64;
+        }
+        Ok(out)
+    }
+}
+
+/// Orders voxels by (x, y, z) so that results are deterministic.
+fn sort(v: Voxels) -> Voxels {
+    let mut order: Vec<(u64, u32)> = v
+        .coords
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            (
+                ((c[0] as u64) << 42) | ((c[1] as u64) << 21) | c[2] as u64,
+                i as u32,
+            )
+        })
+        .collect();
+    order.sort_unstable();
+    let pick = |i: &(u64, u32)| i.1 as usize;
+    Voxels {
+        coords: order.iter().map(|i| v.coords[pick(i)]).collect(),
+        colors: order.iter().map(|i| v.colors[pick(i)]).collect(),
+        normals: order.iter().map(|i| v.normals[pick(i)]).collect(),
+        coverage: order.iter().map(|i| v.coverage[pick(i)]).collect(),
+        ..Voxels::default()
+    }
+}

@@ -1,0 +1,222 @@
+//! PyO3 bindings of svo_core. Inputs are copied into owned Rust values first, GPU work runs with
+//! the GIL released, and each `SvoError` variant becomes one class of `svo.errors`.
+
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::sync::{Arc, Mutex};
+use svo_core::{Context, Mesh, Mode, SvoError, VoxelizeOptions, Voxelizer};
+
+/// The Python class of an error: defined in `svo/errors.py`, because several need two bases
+/// (`SvoError` and `ValueError` / `MemoryError` / `OSError`), which PyO3's exception macro lacks.
+fn py_err(py: Python<'_>, e: SvoError) -> PyErr {
+    let class = match &e {
+        SvoError::InvalidMesh(_) => "MeshError",
+        SvoError::InvalidArgument(_) => "ArgumentError",
+        SvoError::Device(_) => "DeviceError",
+        SvoError::OutOfMemory(_) => "OutOfMemoryError",
+        SvoError::Gpu(_) => "GpuError",
+        SvoError::Io { .. } => "FileError",
+        SvoError::Format(_) => "FormatError",
+    };
+    match py
+        .import("svo.errors")
+        .and_then(|m| m.getattr(class))
+        .and_then(|c| c.call1((e.to_string(),)))
+    {
+        Ok(obj) => PyErr::from_value(obj),
+        Err(err) => err,
+    }
+}
+
+fn voxelizer() -> Result<Arc<Voxelizer>, SvoError> {
+    static SHARED: Mutex<Option<Arc<Voxelizer>>> = Mutex::new(None);
+    let mut slot = SHARED.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(v) = slot.as_ref() {
+        return Ok(v.clone());
+    }
+    let v = Arc::new(Voxelizer::new(Context::shared()?));
+    *slot = Some(v.clone());
+    Ok(v)
+}
+
+/// The adapter svo runs on, as a dict.
+#[pyfunction]
+fn device_info(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let v = py.detach(voxelizer).map_err(|e| py_err(py, e))?;
+    let i = &v.context().info;
+    let d = PyDict::new(py);
+    d.set_item("name", &i.name)?;
+    d.set_item("backend", &i.backend)?;
+    d.set_item("driver", &i.driver)?;
+    d.set_item("driver_info", &i.driver_info)?;
+    d.set_item("device_type", &i.device_type)?;
+    d.set_item("timestamps", i.timestamps)?;
+    d.set_item("max_storage_binding", i.max_storage_binding)?;
+    d.set_item("max_buffer_size", i.max_buffer_size)?;
+    d.set_item("max_resolution", v.max_resolution())?;
+    Ok(d)
+}
+
+fn rows<T: numpy::Element + Copy, const N: usize>(
+    a: &PyReadonlyArray2<'_, T>,
+    what: &str,
+) -> Result<Vec<[T; N]>, SvoError> {
+    let shape = a.shape();
+    if shape[1] != N {
+        return Err(SvoError::InvalidMesh(format!(
+            "{what} must have shape (n, {N}), not {shape:?}"
+        )));
+    }
+    let flat = a
+        .as_slice()
+        .map_err(|_| SvoError::InvalidMesh(format!("{what} must be a contiguous array")))?;
+    Ok(flat
+        .chunks_exact(N)
+        .map(|c| std::array::from_fn(|i| c[i]))
+        .collect())
+}
+
+/// Voxelizes a mesh; returns a dict of numpy arrays and metadata.
+#[pyfunction]
+#[pyo3(signature = (vertices, faces, colors, resolution, mode, origin=None, size=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+fn voxelize<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f32>,
+    faces: PyReadonlyArray2<'py, u32>,
+    colors: Option<PyReadonlyArray2<'py, u8>>,
+    resolution: i64,
+    mode: &str,
+    origin: Option<[f32; 3]>,
+    size: Option<f32>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let prepared = (|| -> Result<(Mesh, VoxelizeOptions), SvoError> {
+        let mode: Mode = mode.parse()?;
+        let resolution = u32::try_from(resolution).map_err(|_| {
+            SvoError::InvalidArgument(format!(
+                "resolution must be a positive integer, not {resolution}"
+            ))
+        })?;
+        let colors = colors
+            .as_ref()
+            .map(|c| rows::<u8, 4>(c, "colors"))
+            .transpose()?;
+        let mesh = Mesh::new(
+            rows::<f32, 3>(&vertices, "vertices")?,
+            rows::<u32, 3>(&faces, "faces")?,
+            colors,
+        )?;
+        Ok((
+            mesh,
+            VoxelizeOptions {
+                resolution,
+                mode,
+                origin,
+                size,
+            },
+        ))
+    })();
+    let (mesh, opts) = prepared.map_err(|e| py_err(py, e))?;
+    let result = py.detach(|| {
+        let v = voxelizer()?;
+        let mut report = |stage: &str, fraction: f64| {
+            if let Some(cb) = &progress {
+                Python::attach(|py| {
+                    if let Err(e) = cb.call1(py, (stage, fraction)) {
+                        e.print(py);
+                    }
+                });
+            }
+        };
+        v.voxelize(&mesh, &opts, &mut report)
+    });
+    let vox = result.map_err(|e| py_err(py, e))?;
+    let k = vox.len();
+    let d = PyDict::new(py);
+    d.set_item(
+        "coords",
+        PyArray1::from_vec(py, vox.coords.concat()).reshape([k, 3])?,
+    )?;
+    d.set_item(
+        "colors",
+        PyArray1::from_vec(py, vox.colors.concat()).reshape([k, 4])?,
+    )?;
+    d.set_item(
+        "normals",
+        PyArray1::from_vec(py, vox.normals.concat()).reshape([k, 3])?,
+    )?;
+    d.set_item("coverage", PyArray1::from_vec(py, vox.coverage))?;
+    d.set_item("resolution", vox.grid.resolution)?;
+    d.set_item("origin", vox.grid.origin)?;
+    d.set_item("size", vox.grid.size)?;
+    d.set_item("fragments", vox.fragments)?;
+    let t = PyDict::new(py);
+    for (stage, ms) in &vox.timings {
+        t.set_item(stage, ms)?;
+    }
+    d.set_item("timings", t)?;
+    Ok(d)
+}
+
+/// Loads a glTF / GLB file with the Rust loader: (vertices, faces, colors).
+#[pyfunction]
+fn load_gltf<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+    let mesh = py
+        .detach(|| svo_core::load_gltf(&path))
+        .map_err(|e| py_err(py, e))?;
+    let (nv, nf) = (mesh.positions.len(), mesh.triangles.len());
+    let v = PyArray1::from_vec(py, mesh.positions.concat()).reshape([nv, 3])?;
+    let f = PyArray1::from_vec(py, mesh.triangles.concat()).reshape([nf, 3])?;
+    let c = PyArray1::from_vec(
+        py,
+        mesh.colors.unwrap_or_else(|| vec![[255; 4]; nv]).concat(),
+    )
+    .reshape([nv, 4])?;
+    pyo3::types::PyTuple::new(py, [v.into_any(), f.into_any(), c.into_any()])
+}
+
+/// Writes an (H, W, 3|4) uint8 image as PNG.
+#[pyfunction]
+fn write_png(
+    py: Python<'_>,
+    image: PyReadonlyArray3<'_, u8>,
+    path: std::path::PathBuf,
+) -> PyResult<()> {
+    let shape = image.shape().to_vec();
+    let color = match shape[2] {
+        3 => image::ExtendedColorType::Rgb8,
+        4 => image::ExtendedColorType::Rgba8,
+        _ => {
+            return Err(py_err(
+                py,
+                SvoError::InvalidArgument(format!("image must be (H, W, 3|4), not {shape:?}")),
+            ))
+        }
+    };
+    let data = image
+        .as_slice()
+        .map_err(|_| {
+            py_err(
+                py,
+                SvoError::InvalidArgument("image must be contiguous".into()),
+            )
+        })?
+        .to_vec();
+    py.detach(|| image::save_buffer(&path, &data, shape[1] as u32, shape[0] as u32, color))
+        .map_err(|e| py_err(py, SvoError::io(&path, e)))
+}
+
+#[pymodule]
+fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(device_info, m)?)?;
+    m.add_function(wrap_pyfunction!(voxelize, m)?)?;
+    m.add_function(wrap_pyfunction!(load_gltf, m)?)?;
+    m.add_function(wrap_pyfunction!(write_png, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,111 @@
+"""The ``svo`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import SvoError
+
+EPILOG = """examples:
+  svo info                                   the GPU adapter svo uses
+  svo voxelize -o demo.png                   the built-in scene, as a picture
+  svo voxelize bunny.obj -r 512 -o bunny.ply  a coloured point per voxel
+  svo voxelize dragon.obj -r 1024 --mode thin -o dragon.binvox
+  svo bench voxelize                         speed against Open3D and trimesh
+
+Adapter choice: WGPU_BACKEND=vulkan, WGPU_ADAPTER_NAME=<substring of the adapter's name>."""
+
+
+def _info(args) -> int:
+    from . import device_info
+
+    for key, value in device_info().items():
+        print(f"{key:>20}: {value}")
+    return 0
+
+
+def _voxelize(args) -> int:
+    from . import demo_scene, load_mesh, voxelize
+    from .progress import Progress
+
+    out = Path(args.output)
+    if args.mesh is None:
+        mesh, name = demo_scene(), "built-in scene"
+    else:
+        mesh, name = load_mesh(args.mesh), args.mesh
+    bar = Progress(f"voxelize {name} ({len(mesh)} triangles) at {args.resolution}^3")
+    voxels = voxelize(mesh, args.resolution, mode=args.mode, origin=args.origin, size=args.size, progress=bar)
+    bar.finish(f"{len(voxels)} voxels from {voxels.fragments} fragments")
+    stages = ", ".join(f"{k} {v:.1f}" for k, v in voxels.timings.items())
+    print(f"GPU ms: {stages}", file=sys.stderr)
+    voxels.save(out)
+    if args.preview:
+        voxels.save(args.preview)
+    print(out)
+    return 0
+
+
+def _bench(args) -> int:
+    from . import bench
+
+    return bench.main(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="svo",
+        description="GPU sparse voxelization with the hardware rasterizer (wgpu / Vulkan; lavapipe without a GPU).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    sub.add_parser("info", help="print the GPU adapter and its limits").set_defaults(run=_info)
+
+    v = sub.add_parser(
+        "voxelize",
+        help="voxelize a mesh file (or the built-in scene)",
+        description="Voxelize a mesh (OBJ, PLY, STL, OFF, glTF, GLB) into a sparse voxel set on the GPU.",
+    )
+    v.add_argument("mesh", nargs="?", help="mesh file; omitted: the built-in scene")
+    v.add_argument("-r", "--resolution", type=int, default=256, help="voxels along each axis of the grid (default 256)")
+    v.add_argument(
+        "-m",
+        "--mode",
+        choices=("conservative", "thin"),
+        default="conservative",
+        help="conservative: every voxel a triangle touches (default); thin: one voxel per rasterized pixel",
+    )
+    v.add_argument(
+        "-o", "--output", default="voxels.png", help="output: .npz (arrays), .ply (points), .binvox or .png (picture)"
+    )
+    v.add_argument("--preview", help="also write a PNG picture here")
+    v.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"), help="grid corner (default: from the mesh)")
+    v.add_argument("--size", type=float, help="grid cube edge (default: the mesh's bounding cube plus a voxel)")
+    v.set_defaults(run=_voxelize)
+
+    b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
+    b.add_argument("what", choices=("voxelize",), help="what to benchmark")
+    b.add_argument("--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)")
+    b.add_argument("--meshes", nargs="*", default=None, help="mesh names: bunny dragon sponza (default: all)")
+    b.add_argument("--resolutions", type=int, nargs="*", default=[128, 512, 1024])
+    b.add_argument("--modes", nargs="*", default=["conservative", "thin"], choices=("conservative", "thin"))
+    b.add_argument("--repeats", type=int, default=3, help="runs per measurement; the median is reported")
+    b.add_argument("--no-peers", action="store_true", help="skip Open3D and trimesh")
+    b.add_argument("--no-reference", action="store_true", help="skip the exact CPU reference check")
+    b.add_argument("--markdown", help="also write the table as Markdown to this file")
+    b.set_defaults(run=_bench)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except SvoError as e:
+        print(f"svo: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("svo: interrupted", file=sys.stderr)
+        return 130

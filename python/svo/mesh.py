@@ -1,0 +1,168 @@
+"""Triangle meshes: numpy in, validated, and loading from files through trimesh (OBJ, PLY, STL,
+OFF) or svo's Rust glTF loader (glTF, GLB)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import _svo
+from .errors import FileError, FormatError, MeshError
+
+GLTF_SUFFIXES = (".gltf", ".glb")
+
+
+def _rgba8(colors: np.ndarray, n: int) -> np.ndarray:
+    c = np.asarray(colors)
+    if c.ndim != 2 or c.shape[0] != n or c.shape[1] not in (3, 4):
+        raise MeshError(f"colors must have shape ({n}, 3) or ({n}, 4), one per vertex, not {c.shape}")
+    if c.dtype == np.uint8:
+        out = c
+    elif np.issubdtype(c.dtype, np.floating):
+        if not np.all(np.isfinite(c)):
+            raise MeshError("colors contain NaN or infinite values")
+        out = np.round(np.clip(c, 0.0, 1.0) * 255.0).astype(np.uint8)
+    elif np.issubdtype(c.dtype, np.integer):
+        if c.min(initial=0) < 0 or c.max(initial=0) > 255:
+            raise MeshError("integer colors must lie in 0..255")
+        out = c.astype(np.uint8)
+    else:
+        raise MeshError(f"colors must be uint8 (0..255) or float (0..1), not {c.dtype}")
+    if out.shape[1] == 3:
+        out = np.concatenate([out, np.full((n, 1), 255, np.uint8)], axis=1)
+    return np.ascontiguousarray(out)
+
+
+class Mesh:
+    """An indexed triangle mesh.
+
+    ``vertices``: (N, 3) float (stored as float32); ``faces``: (M, 3) integer indices into
+    ``vertices``; ``colors``: optional (N, 3|4) per-vertex colours, uint8 0..255 or float 0..1,
+    linear RGB(A).
+    """
+
+    def __init__(self, vertices, faces, colors=None):
+        v = np.asarray(vertices)
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise MeshError(f"vertices must have shape (n, 3), not {v.shape}")
+        if not (np.issubdtype(v.dtype, np.floating) or np.issubdtype(v.dtype, np.integer)):
+            raise MeshError(f"vertices must be numbers, not {v.dtype}")
+        f = np.asarray(faces)
+        if f.size == 0:
+            raise MeshError("the mesh has no triangles: pass at least one face")
+        if f.ndim != 2 or f.shape[1] != 3:
+            raise MeshError(f"faces must have shape (m, 3) (triangles), not {f.shape}")
+        if not np.issubdtype(f.dtype, np.integer):
+            raise MeshError(f"faces must be integer indices, not {f.dtype}")
+        lo, hi = int(f.min()), int(f.max())
+        if lo < 0 or hi >= len(v):
+            raise MeshError(f"face indices span {lo}..{hi} but there are {len(v)} vertices: use 0..{len(v) - 1}")
+        self.vertices = np.ascontiguousarray(v, dtype=np.float32)
+        if not np.all(np.isfinite(self.vertices)):
+            bad = int(np.flatnonzero(~np.isfinite(self.vertices).all(axis=1))[0])
+            raise MeshError(f"vertex {bad} is not finite ({v[bad]}): remove or fix NaN/infinite vertices")
+        self.faces = np.ascontiguousarray(f, dtype=np.uint32)
+        self.colors = None if colors is None else _rgba8(colors, len(v))
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3): lower and upper corner of the vertices the faces use."""
+        used = self.vertices[self.faces.ravel()]
+        return np.stack([used.min(axis=0), used.max(axis=0)])
+
+    def __len__(self) -> int:
+        return len(self.faces)
+
+    def __repr__(self) -> str:
+        return f"Mesh({len(self.vertices)} vertices, {len(self.faces)} triangles, colors={self.colors is not None})"
+
+    @classmethod
+    def from_trimesh(cls, tm) -> Mesh:
+        """Converts a ``trimesh.Trimesh``, keeping vertex, face or texture colours."""
+        vertices, faces = np.asarray(tm.vertices), np.asarray(tm.faces)
+        colors = None
+        visual = getattr(tm, "visual", None)
+        kind = getattr(visual, "kind", None)
+        if kind == "texture":
+            try:
+                visual = visual.to_color()  # samples the base-colour texture at each vertex's UV
+                kind = visual.kind
+            except Exception:  # noqa: BLE001 - a material without a usable image keeps no colour
+                kind = None
+        if kind == "vertex":
+            colors = np.asarray(visual.vertex_colors)
+        elif kind == "face":
+            # One vertex per face corner, so that each face keeps its own colour.
+            vertices = vertices[faces.ravel()]
+            colors = np.repeat(np.asarray(visual.face_colors), 3, axis=0)
+            faces = np.arange(len(vertices)).reshape(-1, 3)
+        return cls(vertices, faces, colors)
+
+
+def load_mesh(path: str | os.PathLike) -> Mesh:
+    """Reads OBJ, PLY, STL, OFF (trimesh) or glTF / GLB (svo's Rust loader) into a :class:`Mesh`.
+
+    Scenes are flattened with their transforms; colours come from vertex or face colours or the
+    base-colour texture sampled at each vertex's UV.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileError(f"{p}: no such file")
+    if not os.access(p, os.R_OK):
+        raise FileError(f"{p}: not readable")
+    if p.suffix.lower() in GLTF_SUFFIXES:
+        v, f, c = _svo.load_gltf(str(p))
+        return Mesh(v, f, c)
+    import trimesh
+
+    try:
+        loaded = trimesh.load(str(p), process=False)
+    except Exception as e:  # noqa: BLE001 - trimesh raises many types for bad files
+        raise FormatError(f"{p}: cannot read this mesh file ({type(e).__name__}: {e})") from e
+    if isinstance(loaded, trimesh.Scene):
+        parts = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh)]
+        if not parts:
+            raise FormatError(f"{p}: the file holds no triangle mesh")
+        meshes = [Mesh.from_trimesh(g) for g in parts]
+        return concatenate(meshes)
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise FormatError(f"{p}: the file holds no triangles")
+    return Mesh.from_trimesh(loaded)
+
+
+def concatenate(meshes: list[Mesh]) -> Mesh:
+    """One mesh holding all of ``meshes`` (white where a part has no colours)."""
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    vertices = np.concatenate([m.vertices for m in meshes])
+    faces = np.concatenate([m.faces.astype(np.int64) + o for m, o in zip(meshes, offsets)])
+    colors = None
+    if any(m.colors is not None for m in meshes):
+        colors = np.concatenate(
+            [m.colors if m.colors is not None else np.full((len(m.vertices), 4), 255, np.uint8) for m in meshes]
+        )
+    return Mesh(vertices, faces, colors)
+
+
+def demo_scene() -> Mesh:
+    """The built-in scene: a red sphere, a gold torus and a blue box on a grey floor."""
+    import trimesh.creation as tc
+
+    def part(tm, rgb, offset):
+        v = np.asarray(tm.vertices) + offset
+        return Mesh(v, tm.faces, np.tile(np.array(rgb, np.uint8), (len(v), 1)))
+
+    rot = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], float)
+    torus = tc.torus(major_radius=0.55, minor_radius=0.18, major_sections=96, minor_sections=32)
+    torus.vertices = torus.vertices @ rot.T
+    box = tc.box(extents=(0.7, 0.7, 0.7))
+    box.apply_transform(tc.tf.rotation_matrix(0.6, (0, 1, 0)))
+    return concatenate(
+        [
+            part(tc.box(extents=(3.6, 0.1, 2.4)), (150, 150, 155), (0.0, -0.05, 0.0)),
+            part(tc.icosphere(subdivisions=5, radius=0.5), (210, 40, 35), (-1.05, 0.5, 0.2)),
+            part(torus, (225, 170, 40), (0.1, 0.75, -0.25)),
+            part(box, (40, 90, 200), (1.15, 0.35, 0.3)),
+        ]
+    )

@@ -1,0 +1,122 @@
+"""Sparse voxelization through the GPU rasterizer, and the :class:`Voxels` it returns."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from . import _svo
+from .errors import ArgumentError
+from .mesh import Mesh, load_mesh
+
+MODES = ("thin", "conservative")
+
+
+class Voxels:
+    """The occupied voxels of a grid, one row each, sorted by (x, y, z).
+
+    Voxel ``(i, j, k)`` is the closed box ``origin + voxel_size * [i, i+1] x [j, j+1] x [k, k+1]``.
+
+    Attributes: ``coords`` (K, 3) uint32; ``colors`` (K, 4) uint8, the mean colour of the voxel's
+    fragments; ``normals`` (K, 3) float32, their normalised mean face normal; ``coverage`` (K,)
+    float32, the fraction of the four MSAA sample positions of the voxel's pixel that its
+    triangles cover (0 for voxels only the conservative test reaches); ``resolution``; ``origin``
+    (3,) float32; ``size`` (the grid cube's edge); ``voxel_size``; ``mode``; ``fragments``, the
+    voxel fragments the rasterizer emitted; ``timings``, GPU milliseconds per stage from timestamp
+    queries plus ``total`` (their sum) and ``wall`` (the whole call).
+    """
+
+    def __init__(self, coords, colors, normals, coverage, resolution, origin, size, mode, fragments=0, timings=None):
+        self.coords = np.asarray(coords, dtype=np.uint32).reshape(-1, 3)
+        self.colors = np.asarray(colors, dtype=np.uint8).reshape(-1, 4)
+        self.normals = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
+        self.coverage = np.asarray(coverage, dtype=np.float32).reshape(-1)
+        self.resolution = int(resolution)
+        self.origin = np.asarray(origin, dtype=np.float32).reshape(3)
+        self.size = float(size)
+        self.mode = mode
+        self.fragments = int(fragments)
+        self.timings = dict(timings or {})
+
+    @property
+    def voxel_size(self) -> float:
+        return self.size / self.resolution
+
+    def __len__(self) -> int:
+        return len(self.coords)
+
+    def __repr__(self) -> str:
+        return f"Voxels({len(self)} voxels, {self.resolution}^3, {self.mode})"
+
+    def centers(self) -> np.ndarray:
+        """(K, 3) float64 world-space voxel centres."""
+        return self.origin.astype(np.float64) + (self.coords + 0.5) * self.voxel_size
+
+    def linear_indices(self) -> np.ndarray:
+        """(K,) int64 index x + R * (y + R * z) of each voxel (a set key, not a dense array)."""
+        c = self.coords.astype(np.int64)
+        r = self.resolution
+        return c[:, 0] + r * (c[:, 1] + r * c[:, 2])
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Writes ``.npz`` (every array), ``.ply`` (a coloured point per voxel), ``.binvox`` or
+        ``.png`` (a shaded picture), chosen by the file's suffix."""
+        from . import io
+
+        return io.save(self, path)
+
+
+def voxelize(
+    mesh,
+    resolution: int,
+    mode: str = "conservative",
+    origin=None,
+    size: float | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> Voxels:
+    """Voxelizes ``mesh`` (a :class:`Mesh`, a ``trimesh.Trimesh`` or a path) into a ``resolution``^3
+    grid, on the GPU, in one pass of the hardware rasterizer.
+
+    ``mode="conservative"`` returns every voxel whose box meets a triangle; ``"thin"`` one voxel per
+    covered pixel along each triangle's dominant axis. The grid is the cube at ``origin`` with edge
+    ``size``; by default the mesh's bounding cube with about one voxel of margin on each side.
+    ``progress(stage, fraction)`` is called as the work advances.
+    """
+    if isinstance(mesh, (str, os.PathLike)):
+        mesh = load_mesh(mesh)
+    elif not isinstance(mesh, Mesh):
+        try:
+            import trimesh
+        except ImportError:  # pragma: no cover - trimesh is a dependency
+            trimesh = None
+        if trimesh is not None and isinstance(mesh, trimesh.Trimesh):
+            mesh = Mesh.from_trimesh(mesh)
+        else:
+            raise ArgumentError(f"mesh must be an svo.Mesh, a trimesh.Trimesh or a path, not {type(mesh).__name__}")
+    if mode not in MODES:
+        raise ArgumentError(f"mode must be one of {MODES}, not {mode!r}")
+    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
+        raise ArgumentError(f"resolution must be an integer, not {resolution!r}")
+    if origin is not None:
+        origin = np.asarray(origin, dtype=np.float64).reshape(-1)
+        if origin.shape != (3,):
+            raise ArgumentError(f"origin must be 3 numbers, not {origin.shape[0]}")
+        origin = tuple(float(c) for c in origin)
+    if size is not None:
+        size = float(size)
+    out = _svo.voxelize(mesh.vertices, mesh.faces, mesh.colors, int(resolution), mode, origin, size, progress)
+    return Voxels(
+        out["coords"],
+        out["colors"],
+        out["normals"],
+        out["coverage"],
+        out["resolution"],
+        out["origin"],
+        out["size"],
+        mode,
+        out["fragments"],
+        out["timings"],
+    )

@@ -1,0 +1,57 @@
+// Shared by every voxelization stage: the grid parameters, the voxel-fragment record and the
+// node-pool encoding. Rust mirrors `GridParams` in `voxelize/gpu_types.rs`.
+
+struct GridParams {
+    origin: vec3<f32>,
+    inv_h: f32,           // voxels per world unit: R / size
+    resolution: u32,
+    levels: u32,          // octree depth L, 2^L >= resolution
+    mode: u32,            // 0 = thin, 1 = conservative
+    tri_count: u32,       // triangles in the current batch
+    frag_capacity: u32,   // entries in the fragment list
+    node_capacity: u32,   // node tiles in the node pool
+    leaf_capacity: u32,   // leaf tiles (8 voxels each)
+    eps: f32,             // conservative tolerance in voxels (covers f32 rounding)
+    has_colors: u32,
+    slot_offset: u32,     // first leaf slot of a compaction range
+    slot_count: u32,      // leaf slots in a compaction range
+    _pad: u32,
+}
+
+// counters[] indices
+const C_FRAGS: u32 = 0u;       // fragments emitted (may exceed capacity: then FLAG_FRAG_OVERFLOW)
+const C_NODE_TILES: u32 = 1u;  // node tiles allocated (tile 0 holds the root)
+const C_LEAF_TILES: u32 = 2u;  // leaf tiles allocated (tile 0 unused)
+const C_FLAGS: u32 = 3u;
+const C_OUT: u32 = 4u;         // voxels written by compaction
+
+const FLAG_FRAG_OVERFLOW: u32 = 1u;
+const FLAG_NODE_OVERFLOW: u32 = 2u;
+const FLAG_LEAF_OVERFLOW: u32 = 4u;
+
+// A node word: bit 31 = subdivision requested, bits 0..30 = child tile index (0 = none).
+const NODE_FLAG: u32 = 0x80000000u;
+const NODE_CHILD: u32 = 0x7fffffffu;
+
+// Voxel fragment: x | y << 16, z | coverage mask << 16, RGBA8 colour, normal as 3 x 10-bit snorm.
+fn pack_coords(c: vec3<u32>, mask: u32) -> vec2<u32> {
+    return vec2<u32>(c.x | (c.y << 16u), c.z | (mask << 16u));
+}
+
+fn unpack_coords(f: vec4<u32>) -> vec3<u32> {
+    return vec3<u32>(f.x & 0xffffu, f.x >> 16u, f.y & 0xffffu);
+}
+
+fn pack_normal(n: vec3<f32>) -> u32 {
+    let q = vec3<u32>(vec3<i32>(round(clamp(n, vec3(-1.0), vec3(1.0)) * 511.0)) + vec3<i32>(512));
+    return q.x | (q.y << 10u) | (q.z << 20u);
+}
+
+fn unpack_normal_fixed(p: u32) -> vec3<i32> {
+    return vec3<i32>(vec3<u32>(p & 0x3ffu, (p >> 10u) & 0x3ffu, (p >> 20u) & 0x3ffu)) - vec3<i32>(512);
+}
+
+// Linear invocation index of a (possibly 2-D) dispatch of 256-wide workgroups.
+fn linear_id(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
+    return (wid.x + wid.y * nwg.x) * 256u + lid;
+}

@@ -1,0 +1,31 @@
+// The per-triangle record written by the setup pass and read by the raster pass.
+// Positions are in voxel units (grid origin at 0, one voxel = 1).
+struct Tri {
+    p0: vec4<f32>,    // xyz: vertex 0; w: bitcast info (axis | degenerate << 2 | interior_ok << 3)
+    e0: vec4<f32>,    // xyz: p1 - p0; w: bitcast RGBA8 colour of vertex 0
+    e1: vec4<f32>,    // xyz: p2 - p0; w: bitcast RGBA8 colour of vertex 1
+    n: vec4<f32>,     // xyz: unit normal (0 when degenerate); w: bitcast RGBA8 colour of vertex 2
+    bmin: vec4<f32>,  // bounding box in voxel units
+    bmax: vec4<f32>,
+    poly: array<vec4<f32>, 3>,  // six raster vertices (u, v) in pixels: two triangles
+}
+
+const INFO_DEGENERATE: u32 = 4u;
+const INFO_INTERIOR_OK: u32 = 8u;
+
+// Dominant-axis frame: (u, v) is the projection plane, w the depth axis.
+fn to_uvw(p: vec3<f32>, axis: u32) -> vec3<f32> {
+    if axis == 0u { return vec3<f32>(p.y, p.z, p.x); }
+    if axis == 1u { return vec3<f32>(p.z, p.x, p.y); }
+    return p;
+}
+
+fn from_uvw(q: vec3<f32>, axis: u32) -> vec3<f32> {
+    if axis == 0u { return vec3<f32>(q.z, q.x, q.y); }
+    if axis == 1u { return vec3<f32>(q.y, q.z, q.x); }
+    return q;
+}
+
+fn cross2(a: vec2<f32>, b: vec2<f32>) -> f32 {
+    return a.x * b.y - a.y * b.x;
+}

@@ -1,0 +1,233 @@
+// One render pass over all triangles of a chunk, with vertex pulling: six vertices a triangle
+// (two raster triangles, see voxelize_setup.wgsl), projected along the triangle's dominant axis onto
+// an R x R viewport. The fragment shader's only output is its side effect: voxel fragments appended
+// to the fragment list. Depth is not rasterized (every triangle is drawn at z = 0.5, so nothing is
+// clipped in depth); each fragment finds its voxels from the triangle's plane.
+
+@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(1) var<storage, read> tris: array<Tri>;
+@group(0) @binding(2) var<storage, read_write> frags: array<vec4<u32>>;
+@group(0) @binding(3) var<storage, read_write> counters: array<atomic<u32>>;
+
+struct VOut {
+    @builtin(position) pos: vec4<f32>,
+    @location(0) @interpolate(flat) tri: u32,
+}
+
+@vertex
+fn vs(@builtin(vertex_index) vi: u32) -> VOut {
+    let t = vi / 6u;
+    let corner = vi % 6u;
+    let p = tris[t].poly[corner / 2u];
+    var q = p.xy;
+    if (corner & 1u) == 1u { q = p.zw; }
+    let r = f32(grid.resolution);
+    var out: VOut;
+    out.pos = vec4<f32>(q.x * 2.0 / r - 1.0, 1.0 - q.y * 2.0 / r, 0.5, 1.0);
+    out.tri = t;
+    return out;
+}
+
+// Standard 4x MSAA sample positions (Vulkan, D3D), y down like the framebuffer and v.
+const SAMPLES = array<vec2<f32>, 4>(
+    vec2<f32>(0.375, 0.125), vec2<f32>(0.875, 0.375), vec2<f32>(0.125, 0.625), vec2<f32>(0.625, 0.875));
+
+struct Local {
+    axis: u32,
+    degenerate: bool,
+    interior_ok: bool,
+    p0: vec3<f32>,     // uvw
+    e0: vec3<f32>,
+    e1: vec3<f32>,
+    n: vec3<f32>,
+    bmin: vec3<f32>,
+    bmax: vec3<f32>,
+}
+
+fn local(tri: Tri) -> Local {
+    var l: Local;
+    let info = bitcast<u32>(tri.p0.w);
+    l.axis = info & 3u;
+    l.degenerate = (info & INFO_DEGENERATE) != 0u;
+    l.interior_ok = (info & INFO_INTERIOR_OK) != 0u;
+    l.p0 = to_uvw(tri.p0.xyz, l.axis);
+    l.e0 = to_uvw(tri.e0.xyz, l.axis);
+    l.e1 = to_uvw(tri.e1.xyz, l.axis);
+    l.n = to_uvw(tri.n.xyz, l.axis);
+    l.bmin = to_uvw(tri.bmin.xyz, l.axis);
+    l.bmax = to_uvw(tri.bmax.xyz, l.axis);
+    return l;
+}
+
+// Signed edge functions of the projected triangle at q (relative to p0), positive inside.
+fn edges(l: Local, q: vec2<f32>) -> vec3<f32> {
+    let b = l.e0.xy;
+    let c = l.e1.xy;
+    let s = select(-1.0, 1.0, cross2(b, c) >= 0.0);
+    return s * vec3<f32>(cross2(b, q), cross2(c - b, q - b), cross2(-c, q - c));
+}
+
+fn inside(f: vec3<f32>) -> bool {
+    return f.x >= 0.0 && f.y >= 0.0 && f.z >= 0.0;
+}
+
+// Depth of the triangle's plane at q (relative to p0, in the projection plane).
+fn plane_depth(l: Local, q: vec2<f32>) -> f32 {
+    return l.p0.z - (l.n.x * q.x + l.n.y * q.y) / l.n.z;
+}
+
+// Separating-axis test (Akenine-Moller) of the triangle against the voxel whose centre is c
+// (xyz, relative to p0), the box grown by eps on every side, leaving out the three edge axes in
+// the projection plane (`pixel_meets` tested them). Axes that vanish (degenerate triangles, edges
+// of zero length) never separate, so segments and points are tested exactly.
+fn overlaps(tri: Tri, c: vec3<f32>, axis: u32) -> bool {
+    let half = 0.5 + grid.eps;
+    let e0 = tri.e0.xyz;
+    let e1 = tri.e1.xyz;
+    let n = tri.n.xyz;
+    // Plane (triangle normal) axis.
+    let pn = vec2<f32>(dot(n, e0), dot(n, e1));
+    let dn = dot(n, c);
+    let rn = half * (abs(n.x) + abs(n.y) + abs(n.z));
+    if dn - rn > max(0.0, max(pn.x, pn.y)) || dn + rn < min(0.0, min(pn.x, pn.y)) { return false; }
+    // Edge x box-axis axes.
+    let f = array<vec3<f32>, 3>(e0, e1 - e0, -e1);
+    for (var i = 0u; i < 3u; i++) {
+        let fi = f[i];
+        for (var j = 0u; j < 3u; j++) {
+            if j == axis { continue; }
+            var a: vec3<f32>;
+            if j == 0u { a = vec3<f32>(0.0, -fi.z, fi.y); }
+            else if j == 1u { a = vec3<f32>(fi.z, 0.0, -fi.x); }
+            else { a = vec3<f32>(-fi.y, fi.x, 0.0); }
+            let p1 = dot(a, e0);
+            let p2 = dot(a, e1);
+            let d = dot(a, c);
+            let r = half * (abs(a.x) + abs(a.y) + abs(a.z));
+            if d - r > max(0.0, max(p1, p2)) || d + r < min(0.0, min(p1, p2)) { return false; }
+        }
+    }
+    return true;
+}
+
+// The 2-D separating-axis test of the pixel square centred at qc (relative to p0, grown by eps)
+// against the projected triangle, on its three edge normals; independent of orientation, so
+// slivers and degenerate triangles are handled like the rest.
+fn pixel_meets(l: Local, qc: vec2<f32>) -> bool {
+    let half = 0.5 + grid.eps;
+    let b = l.e0.xy;
+    let c = l.e1.xy;
+    let axes = array<vec2<f32>, 3>(vec2<f32>(-b.y, b.x), vec2<f32>(b.y - c.y, c.x - b.x), vec2<f32>(-c.y, c.x));
+    for (var i = 0u; i < 3u; i++) {
+        let m = axes[i];
+        let pb = dot(m, b);
+        let pc = dot(m, c);
+        let d = dot(m, qc);
+        let r = half * (abs(m.x) + abs(m.y));
+        if d - r > max(0.0, max(pb, pc)) || d + r < min(0.0, min(pb, pc)) { return false; }
+    }
+    return true;
+}
+
+fn barycentric_color(tri: Tri, l: Local, q: vec2<f32>) -> u32 {
+    let b = l.e0.xy;
+    let c = l.e1.xy;
+    let area = cross2(b, c);
+    var w = vec3<f32>(1.0 / 3.0);
+    if abs(area) > 1e-12 {
+        let w1 = cross2(q, c) / area;
+        let w2 = cross2(b, q) / area;
+        w = max(vec3<f32>(1.0 - w1 - w2, w1, w2), vec3<f32>(0.0));
+        w /= max(w.x + w.y + w.z, 1e-20);
+    }
+    let col = w.x * unpack4x8unorm(bitcast<u32>(tri.e0.w)) + w.y * unpack4x8unorm(bitcast<u32>(tri.e1.w))
+        + w.z * unpack4x8unorm(bitcast<u32>(tri.n.w));
+    return pack4x8unorm(col);
+}
+
+// Appends voxels k0 + bit index of `bits` in column (pu, pv) to the fragment list.
+fn emit(l: Local, pu: u32, pv: u32, k0: u32, bits: u32, mask: u32, color: u32, normal: u32) {
+    let count = countOneBits(bits);
+    if count == 0u { return; }
+    let base = atomicAdd(&counters[C_FRAGS], count);
+    if base + count > grid.frag_capacity {
+        atomicOr(&counters[C_FLAGS], FLAG_FRAG_OVERFLOW);
+        return;
+    }
+    var rest = bits;
+    var slot = base;
+    while rest != 0u {
+        let b = firstTrailingBit(rest);
+        rest &= rest - 1u;
+        let c = vec3<u32>(from_uvw(vec3<f32>(f32(pu), f32(pv), f32(k0 + b)), l.axis));
+        let pc = pack_coords(c, mask);
+        frags[slot] = vec4<u32>(pc.x, pc.y, color, normal);
+        slot++;
+    }
+}
+
+@fragment
+fn fs_thin(in: VOut, @builtin(sample_mask) sample_mask: u32) {
+    let tri = tris[in.tri];
+    let l = local(tri);
+    let pix = floor(in.pos.xy);
+    let mask = sample_mask & 0xfu;
+    if mask == 0u { return; }
+    // The voxel holding the triangle's point under the first covered sample.
+    let q = pix + SAMPLES[firstTrailingBit(mask)] - l.p0.xy;
+    var w = l.bmin.z;
+    if !l.degenerate { w = clamp(plane_depth(l, q), l.bmin.z, l.bmax.z); }
+    let k = u32(clamp(floor(w), 0.0, f32(grid.resolution - 1u)));
+    emit(l, u32(pix.x), u32(pix.y), k, 1u, mask, barycentric_color(tri, l, q), pack_normal(tri.n.xyz));
+}
+
+@fragment
+fn fs_conservative(in: VOut) {
+    let tri = tris[in.tri];
+    let l = local(tri);
+    let eps = grid.eps;
+    let pix = floor(in.pos.xy);
+    // Clip to the triangle's bounds: dilation overshoots at sharp corners.
+    if any(pix + vec2<f32>(1.0) < l.bmin.xy - eps) || any(pix > l.bmax.xy + eps) { return; }
+    let r0 = pix - l.p0.xy;
+    if !pixel_meets(l, r0 + vec2<f32>(0.5)) { return; }
+    var mask = 0u;
+    for (var s = 0u; s < 4u; s++) {
+        if inside(edges(l, r0 + SAMPLES[s])) { mask |= 1u << s; }
+    }
+    // Voxels in depth that the plane reaches over this pixel, within the triangle's bounds.
+    var wlo = l.bmin.z;
+    var whi = l.bmax.z;
+    if !l.degenerate {
+        let wc = plane_depth(l, r0 + vec2<f32>(0.5));
+        let half = 0.5 * (abs(l.n.x) + abs(l.n.y)) / abs(l.n.z);
+        wlo = max(wlo, wc - half);
+        whi = min(whi, wc + half);
+    }
+    let top = f32(grid.resolution - 1u);
+    let k0f = max(floor(wlo - eps), 0.0);
+    let k1f = min(floor(whi + eps), top);
+    if k0f > k1f { return; }
+    let k0 = u32(k0f);
+    let k1 = u32(k1f);
+    let interior = l.interior_ok && inside(edges(l, r0)) && inside(edges(l, r0 + vec2<f32>(1.0, 0.0)))
+        && inside(edges(l, r0 + vec2<f32>(0.0, 1.0))) && inside(edges(l, r0 + vec2<f32>(1.0, 1.0)));
+    let color = barycentric_color(tri, l, r0 + vec2<f32>(0.5));
+    let normal = pack_normal(tri.n.xyz);
+    // Candidates in blocks of 32; the plane test alone is exact inside the projected triangle.
+    var kb = k0;
+    loop {
+        let count = min(k1 - kb + 1u, 32u);
+        var bits = select((1u << count) - 1u, 0xffffffffu, count == 32u);
+        if !interior {
+            bits = 0u;
+            for (var b = 0u; b < count; b++) {
+                let centre = from_uvw(vec3<f32>(pix + vec2<f32>(0.5), f32(kb + b) + 0.5), l.axis);
+                if overlaps(tri, centre - tri.p0.xyz, l.axis) { bits |= 1u << b; }
+            }
+        }
+        emit(l, u32(pix.x), u32(pix.y), kb, bits, mask, color, normal);
+        if k1 - kb < 32u { break; }
+        kb += 32u;
+    }
+}
