@@ -42,6 +42,7 @@ struct Local {
     n: vec3<f32>,
     bmin: vec3<f32>,
     bmax: vec3<f32>,
+    depth_err: f32,
 }
 
 fn local(tri: Tri) -> Local {
@@ -56,6 +57,7 @@ fn local(tri: Tri) -> Local {
     l.n = to_uvw(tri.n.xyz, l.axis);
     l.bmin = to_uvw(tri.bmin.xyz, l.axis);
     l.bmax = to_uvw(tri.bmax.xyz, l.axis);
+    l.depth_err = tri.bmin.w;
     return l;
 }
 
@@ -177,7 +179,26 @@ fn fs_thin(in: VOut, @builtin(sample_mask) sample_mask: u32) {
     let q = pix + SAMPLES[firstTrailingBit(mask)] - l.p0.xy;
     var w = l.bmin.z;
     if !l.degenerate { w = clamp(plane_depth(l, q), l.bmin.z, l.bmax.z); }
-    let k = u32(clamp(floor(w), 0.0, f32(grid.resolution - 1u)));
+    let top = f32(grid.resolution - 1u);
+    var k = 0u;
+    if l.depth_err <= grid.eps {
+        // Outside the grid in depth: the triangle leaves the grid here (u, v are clipped by the viewport).
+        if w < 0.0 || w > f32(grid.resolution) { return; }
+        k = min(u32(floor(w)), grid.resolution - 1u);
+    } else {
+        // A sliver, whose plane is uncertain: the nearest voxel in depth that the triangle meets.
+        let k0 = u32(max(floor(max(w - l.depth_err, l.bmin.z) - grid.eps), 0.0));
+        let k1 = u32(min(floor(min(w + l.depth_err, l.bmax.z) + grid.eps), top));
+        var found = false;
+        for (var kk = k0; kk <= k1 && !found; kk++) {
+            let centre = from_uvw(vec3<f32>(pix + vec2<f32>(0.5), f32(kk) + 0.5), l.axis);
+            if overlaps(tri, centre - tri.p0.xyz, l.axis) {
+                k = kk;
+                found = true;
+            }
+        }
+        if !found || !pixel_meets(l, pix + vec2<f32>(0.5) - l.p0.xy) { return; }
+    }
     emit(l, u32(pix.x), u32(pix.y), k, 1u, mask, barycentric_color(tri, l, q), pack_normal(tri.n.xyz));
 }
 
@@ -200,7 +221,7 @@ fn fs_conservative(in: VOut) {
     var whi = l.bmax.z;
     if !l.degenerate {
         let wc = plane_depth(l, r0 + vec2<f32>(0.5));
-        let half = 0.5 * (abs(l.n.x) + abs(l.n.y)) / abs(l.n.z);
+        let half = (0.5 + eps) * (abs(l.n.x) + abs(l.n.y)) / abs(l.n.z) + l.depth_err;
         wlo = max(wlo, wc - half);
         whi = min(whi, wc + half);
     }

@@ -13,6 +13,8 @@
 
 // Raster dilation beyond half a pixel: larger than the rasterizer's sub-pixel snapping (1/256).
 const DILATE: f32 = 0.515625;
+// How far (pixels) a dilated corner may reach beyond the triangle's box (about a 15 degree angle).
+const SPIKE: f32 = 4.0;
 
 fn vertex(i: u32) -> vec3<f32> {
     let b = 3u * i;
@@ -69,6 +71,12 @@ fn setup(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     }
     var n = vec3<f32>(0.0);
     if !degenerate { n = c / clen; }
+    // Bound of the depth error of the plane through p0 with the rounded normal, anywhere in the
+    // triangle's box: large for slivers, whose depth range then falls back to the box.
+    let de = f32(grid.resolution) * 3e-7 + 1e-7;
+    let emax2 = max(dot(e0, e0), max(dot(e1, e1), dot(e1 - e0, e1 - e0)));
+    var depth_err = 1e30;
+    if !degenerate { depth_err = min(6.0 * emax2 * de / clen, 1e30); }
 
     // Projected triangle in pixels, counter-clockwise.
     let q0 = to_uvw(p0, axis).xy;
@@ -98,18 +106,26 @@ fn setup(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     let dil_area = 0.5 * abs(cross2(d1 - d0, d2 - d0));
     let box_area = (hi.x - lo.x) * (hi.y - lo.y);
     let perim = length(d1 - d0) + length(d2 - d1) + length(d0 - d2);
-    let use_box = degenerate || !(dil_area <= box_area) || !(perim < 1e30);
+    // The dilated triangle is trusted only where its corners are well defined: a clear 2-D
+    // orientation and corners at most SPIKE pixels beyond the box (no near-parallel edges).
+    let emax2d = max(dot(n0, n0), max(dot(n1, n1), dot(n2, n2)));
+    let well = abs(area2) > 1e-3 * emax2d;
+    let blo = lo - vec2<f32>(SPIKE);
+    let bhi = hi + vec2<f32>(SPIKE);
+    let spikes_ok = all(d0 >= blo) && all(d0 <= bhi) && all(d1 >= blo) && all(d1 <= bhi) && all(d2 >= blo)
+        && all(d2 <= bhi);
+    let use_box = degenerate || !well || !spikes_ok || !(dil_area <= box_area) || !(perim < 1e30);
 
     var tri: Tri;
     var info = axis;
     if degenerate { info |= INFO_DEGENERATE; }
     // The plane-only test inside the projected triangle needs a trustworthy normal.
-    if !degenerate && abs(area2) >= 4.0 { info |= INFO_INTERIOR_OK; }
+    if !degenerate && abs(area2) >= 4.0 && depth_err < grid.eps { info |= INFO_INTERIOR_OK; }
     tri.p0 = vec4<f32>(p0, bitcast<f32>(info));
     tri.e0 = vec4<f32>(e0, bitcast<f32>(vertex_color(i0)));
     tri.e1 = vec4<f32>(e1, bitcast<f32>(vertex_color(i1)));
     tri.n = vec4<f32>(n, bitcast<f32>(vertex_color(i2)));
-    tri.bmin = vec4<f32>(bmin, 0.0);
+    tri.bmin = vec4<f32>(bmin, depth_err);
     tri.bmax = vec4<f32>(bmax, 0.0);
 
     if grid.mode == 0u {
@@ -143,7 +159,7 @@ fn setup(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     } else if !degenerate {
         let nu = to_uvw(n, axis);
         let slope = (abs(nu.x) + abs(nu.y)) / abs(nu.z);
-        depth = min(depth, floor(slope + 2.0 * grid.eps) + 2.0);
+        depth = min(depth, floor(slope + 2.0 * (grid.eps + depth_err)) + 2.0);
     }
     bounds[t] = u32(min(pixels * depth, 4.0e9));
 }

@@ -34,6 +34,9 @@ fn merge(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     atomicAdd(&acc_nx[s], bitcast<u32>(n.x));
     atomicAdd(&acc_ny[s], bitcast<u32>(n.y));
     atomicAdd(&acc_nz[s], bitcast<u32>(n.z));
-    atomicAdd(&acc_count[s], 16u);
+    let old = atomicAdd(&acc_count[s], 16u);
+    if old < 16u {
+        atomicAdd(&counters[C_VOXELS], 1u);  // the voxel's first fragment
+    }
     atomicOr(&acc_count[s], (fr.y >> 16u) & 0xfu);
 }

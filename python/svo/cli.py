@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.add_argument("--preview", help="also write a PNG picture here")
     v.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"), help="grid corner (default: from the mesh)")
-    v.add_argument("--size", type=float, help="grid cube edge (default: the mesh's bounding cube plus a voxel)")
+    v.add_argument("--size", type=float, help="grid cube edge (default: the mesh's bounding cube plus 1.5 voxels)")
     v.set_defaults(run=_voxelize)
 
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")

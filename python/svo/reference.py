@@ -15,7 +15,14 @@ def to_voxel_space(vertices, faces, origin, size, resolution) -> np.ndarray:
     return v[np.asarray(faces, np.int64)]
 
 
-def _sat(v0, v1, v2) -> np.ndarray:
+def eps(resolution: int) -> float:
+    """The GPU's conservative tolerance in voxels (shaders: grid.eps). To absorb float32 rounding
+    it may add voxels that come within twice this distance of a triangle without touching it (once
+    for the grown box, once for the bound of the plane's depth error)."""
+    return 1.0 / 512.0 + resolution * 5e-7
+
+
+def _sat(v0, v1, v2, half=HALF) -> np.ndarray:
     """Boolean overlap of triangles (corners relative to the box centres, (K, 3) each) with boxes
     of half-size HALF. Zero axes (degenerate triangles) never separate, which keeps the test exact
     for segments and points."""
@@ -23,7 +30,7 @@ def _sat(v0, v1, v2) -> np.ndarray:
     for a in range(3):
         lo = np.minimum(np.minimum(v0[:, a], v1[:, a]), v2[:, a])
         hi = np.maximum(np.maximum(v0[:, a], v1[:, a]), v2[:, a])
-        ok &= (lo <= HALF) & (hi >= -HALF)
+        ok &= (lo <= half) & (hi >= -half)
     e = (v1 - v0, v2 - v1, v0 - v2)
     axes = [np.cross(e[0], e[1])]
     for f in e:
@@ -35,15 +42,16 @@ def _sat(v0, v1, v2) -> np.ndarray:
         ]
     for ax in axes:
         p0, p1, p2 = (np.einsum("ij,ij->i", ax, v) for v in (v0, v1, v2))
-        r = HALF * np.abs(ax).sum(axis=1)
+        r = half * np.abs(ax).sum(axis=1)
         ok &= (np.minimum(np.minimum(p0, p1), p2) <= r) & (np.maximum(np.maximum(p0, p1), p2) >= -r)
     return ok
 
 
-def _spans(lo, hi, resolution):
-    """First and last voxel index whose closed unit interval meets [lo, hi], clipped to the grid."""
-    first = np.maximum(np.ceil(lo) - 1, 0).astype(np.int64)
-    last = np.minimum(np.floor(hi), resolution - 1).astype(np.int64)
+def _spans(lo, hi, resolution, grow=0.0):
+    """First and last voxel index whose closed unit interval, grown by ``grow``, meets [lo, hi],
+    clipped to the grid."""
+    first = np.maximum(np.ceil(lo - grow) - 1, 0).astype(np.int64)
+    last = np.minimum(np.floor(hi + grow), resolution - 1).astype(np.int64)
     return first, last
 
 
@@ -54,8 +62,9 @@ def _expand(counts):
     return owner, np.arange(counts.sum()) - starts[owner]
 
 
-def conservative_voxels(tris: np.ndarray, resolution: int, batch: int = 4_000_000) -> np.ndarray:
-    """(K, 3) int64 sorted unique voxel coordinates meeting any triangle of ``tris`` (voxel units).
+def conservative_voxels(tris: np.ndarray, resolution: int, grow: float = 0.0, batch: int = 4_000_000) -> np.ndarray:
+    """(K, 3) int64 sorted unique voxel coordinates meeting any triangle of ``tris`` (voxel units),
+    each voxel's box grown by ``grow`` voxels on every side (0: the exact answer).
 
     Candidates: for each triangle, the columns of its bounding box along its dominant axis, and in
     each column only the voxels the triangle's plane can reach over that column."""
@@ -67,9 +76,14 @@ def conservative_voxels(tris: np.ndarray, resolution: int, batch: int = 4_000_00
     axis = np.where(degenerate, np.argmin(ext, axis=1), np.argmax(np.abs(n), axis=1))
     perm = np.array([[1, 2, 0], [2, 0, 1], [0, 1, 2]])[axis]  # (u, v, w) axes per triangle
     lo, hi = tris.min(axis=1), tris.max(axis=1)
+    edges = np.stack([tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1], tris[:, 0] - tris[:, 2]], axis=1)
+    emax2 = (edges**2).sum(axis=2).max(axis=1)
+    ulp = 8 * np.finfo(np.float64).eps * (np.abs(tris).max(axis=(1, 2)) + 1.0)
+    with np.errstate(divide="ignore"):
+        depth_err = np.where(degenerate, np.inf, 6.0 * emax2 * ulp / np.linalg.norm(n, axis=1))
     take = lambda a, k: np.take_along_axis(a, perm[:, k : k + 1], axis=1)[:, 0]  # noqa: E731
-    u0, u1 = _spans(take(lo, 0), take(hi, 0), r)
-    v0, v1 = _spans(take(lo, 1), take(hi, 1), r)
+    u0, u1 = _spans(take(lo, 0), take(hi, 0), r, grow)
+    v0, v1 = _spans(take(lo, 1), take(hi, 1), r, grow)
     nu, nv = np.maximum(u1 - u0 + 1, 0), np.maximum(v1 - v0 + 1, 0)
     ncol = nu * nv
     found = []
@@ -90,12 +104,13 @@ def conservative_voxels(tris: np.ndarray, resolution: int, batch: int = 4_000_00
         p0 = np.take_along_axis(tris[t, 0], perm[t], axis=1)
         wlo, whi = take(lo, 2)[t], take(hi, 2)[t]
         plane = ~degenerate[t]
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             wc = p0[:, 2] - (nn[:, 0] * (cu + 0.5 - p0[:, 0]) + nn[:, 1] * (cv + 0.5 - p0[:, 1])) / nn[:, 2]
-            halfw = 0.5 * (np.abs(nn[:, 0]) + np.abs(nn[:, 1])) / np.abs(nn[:, 2])
+            # Plus a bound of the depth error of a rounded normal (large only for slivers).
+            halfw = (0.5 + grow) * (np.abs(nn[:, 0]) + np.abs(nn[:, 1])) / np.abs(nn[:, 2]) + depth_err[t]
         a = np.where(plane, np.maximum(wlo, wc - halfw), wlo)
         b = np.where(plane, np.minimum(whi, wc + halfw), whi)
-        k0, k1 = _spans(a, b, r)
+        k0, k1 = _spans(a, b, r, grow)
         nk = np.maximum(k1 - k0 + 1, 0)
         col, kr = _expand(nk)
         uvw = np.stack([cu[col], cv[col], k0[col] + kr], axis=1)
@@ -104,7 +119,7 @@ def conservative_voxels(tris: np.ndarray, resolution: int, batch: int = 4_000_00
         inv = np.argsort(perm[tt], axis=1)
         xyz = np.take_along_axis(uvw, inv, axis=1)
         c = xyz + 0.5
-        keep = _sat(tris[tt, 0] - c, tris[tt, 1] - c, tris[tt, 2] - c)
+        keep = _sat(tris[tt, 0] - c, tris[tt, 1] - c, tris[tt, 2] - c, HALF + grow)
         found.append(xyz[keep])
         group_start = group_end
     if not found:
@@ -115,9 +130,10 @@ def conservative_voxels(tris: np.ndarray, resolution: int, batch: int = 4_000_00
     return allv[first]
 
 
-def mesh_reference(mesh, resolution: int, origin, size) -> np.ndarray:
+def mesh_reference(mesh, resolution: int, origin, size, grow: float = 0.0) -> np.ndarray:
     """Reference voxels of an :class:`svo.Mesh` on the given grid."""
-    return conservative_voxels(to_voxel_space(mesh.vertices, mesh.faces, origin, size, resolution), resolution)
+    tris = to_voxel_space(mesh.vertices, mesh.faces, origin, size, resolution)
+    return conservative_voxels(tris, resolution, grow)
 
 
 def keys(coords: np.ndarray, resolution: int) -> np.ndarray:

@@ -82,7 +82,7 @@ def voxelize(
 
     ``mode="conservative"`` returns every voxel whose box meets a triangle; ``"thin"`` one voxel per
     covered pixel along each triangle's dominant axis. The grid is the cube at ``origin`` with edge
-    ``size``; by default the mesh's bounding cube with about one voxel of margin on each side.
+    ``size``; by default the mesh's bounding cube with 1.5 voxels of margin on each side.
     ``progress(stage, fraction)`` is called as the work advances.
     """
     if isinstance(mesh, (str, os.PathLike)):

@@ -24,6 +24,7 @@ const C_NODE_TILES: u32 = 1u;  // node tiles allocated (tile 0 holds the root)
 const C_LEAF_TILES: u32 = 2u;  // leaf tiles allocated (tile 0 unused)
 const C_FLAGS: u32 = 3u;
 const C_OUT: u32 = 4u;         // voxels written by compaction
+const C_VOXELS: u32 = 5u;      // occupied voxels, counted by the merge
 
 const FLAG_FRAG_OVERFLOW: u32 = 1u;
 const FLAG_NODE_OVERFLOW: u32 = 2u;

@@ -5,7 +5,7 @@ struct Tri {
     e0: vec4<f32>,    // xyz: p1 - p0; w: bitcast RGBA8 colour of vertex 0
     e1: vec4<f32>,    // xyz: p2 - p0; w: bitcast RGBA8 colour of vertex 1
     n: vec4<f32>,     // xyz: unit normal (0 when degenerate); w: bitcast RGBA8 colour of vertex 2
-    bmin: vec4<f32>,  // bounding box in voxel units
+    bmin: vec4<f32>,  // bounding box in voxel units; bmin.w: bound of the plane's depth error
     bmax: vec4<f32>,
     poly: array<vec4<f32>, 3>,  // six raster vertices (u, v) in pixels: two triangles
 }

@@ -36,16 +36,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .transpose()?
         .unwrap_or(Mode::Conservative);
     let ctx = Context::shared()?;
-    println!(
-        "adapter: {} ({}, {})",
-        ctx.info.name, ctx.info.backend, ctx.info.driver
-    );
+    println!("adapter: {} ({}, {})", ctx.info.name, ctx.info.backend, ctx.info.driver);
     let voxelizer = Voxelizer::new(ctx);
-    let voxels = voxelizer.voxelize(
-        &mesh,
-        &VoxelizeOptions::new(resolution, mode),
-        &mut |_, _| {},
-    )?;
+    let voxels = voxelizer.voxelize(&mesh, &VoxelizeOptions::new(resolution, mode), &mut |_, _| {})?;
     println!(
         "{} triangles -> {} fragments -> {} voxels at {resolution}^3 ({mode:?})",
         mesh.triangles.len(),

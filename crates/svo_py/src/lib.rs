@@ -71,10 +71,7 @@ fn rows<T: numpy::Element + Copy, const N: usize>(
     let flat = a
         .as_slice()
         .map_err(|_| SvoError::InvalidMesh(format!("{what} must be a contiguous array")))?;
-    Ok(flat
-        .chunks_exact(N)
-        .map(|c| std::array::from_fn(|i| c[i]))
-        .collect())
+    Ok(flat.chunks_exact(N).map(|c| std::array::from_fn(|i| c[i])).collect())
 }
 
 /// Voxelizes a mesh; returns a dict of numpy arrays and metadata.
@@ -95,14 +92,9 @@ fn voxelize<'py>(
     let prepared = (|| -> Result<(Mesh, VoxelizeOptions), SvoError> {
         let mode: Mode = mode.parse()?;
         let resolution = u32::try_from(resolution).map_err(|_| {
-            SvoError::InvalidArgument(format!(
-                "resolution must be a positive integer, not {resolution}"
-            ))
+            SvoError::InvalidArgument(format!("resolution must be a positive integer, not {resolution}"))
         })?;
-        let colors = colors
-            .as_ref()
-            .map(|c| rows::<u8, 4>(c, "colors"))
-            .transpose()?;
+        let colors = colors.as_ref().map(|c| rows::<u8, 4>(c, "colors")).transpose()?;
         let mesh = Mesh::new(
             rows::<f32, 3>(&vertices, "vertices")?,
             rows::<u32, 3>(&faces, "faces")?,
@@ -135,18 +127,9 @@ fn voxelize<'py>(
     let vox = result.map_err(|e| py_err(py, e))?;
     let k = vox.len();
     let d = PyDict::new(py);
-    d.set_item(
-        "coords",
-        PyArray1::from_vec(py, vox.coords.concat()).reshape([k, 3])?,
-    )?;
-    d.set_item(
-        "colors",
-        PyArray1::from_vec(py, vox.colors.concat()).reshape([k, 4])?,
-    )?;
-    d.set_item(
-        "normals",
-        PyArray1::from_vec(py, vox.normals.concat()).reshape([k, 3])?,
-    )?;
+    d.set_item("coords", PyArray1::from_vec(py, vox.coords.concat()).reshape([k, 3])?)?;
+    d.set_item("colors", PyArray1::from_vec(py, vox.colors.concat()).reshape([k, 4])?)?;
+    d.set_item("normals", PyArray1::from_vec(py, vox.normals.concat()).reshape([k, 3])?)?;
     d.set_item("coverage", PyArray1::from_vec(py, vox.coverage))?;
     d.set_item("resolution", vox.grid.resolution)?;
     d.set_item("origin", vox.grid.origin)?;
@@ -162,31 +145,18 @@ fn voxelize<'py>(
 
 /// Loads a glTF / GLB file with the Rust loader: (vertices, faces, colors).
 #[pyfunction]
-fn load_gltf<'py>(
-    py: Python<'py>,
-    path: std::path::PathBuf,
-) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
-    let mesh = py
-        .detach(|| svo_core::load_gltf(&path))
-        .map_err(|e| py_err(py, e))?;
+fn load_gltf<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+    let mesh = py.detach(|| svo_core::load_gltf(&path)).map_err(|e| py_err(py, e))?;
     let (nv, nf) = (mesh.positions.len(), mesh.triangles.len());
     let v = PyArray1::from_vec(py, mesh.positions.concat()).reshape([nv, 3])?;
     let f = PyArray1::from_vec(py, mesh.triangles.concat()).reshape([nf, 3])?;
-    let c = PyArray1::from_vec(
-        py,
-        mesh.colors.unwrap_or_else(|| vec![[255; 4]; nv]).concat(),
-    )
-    .reshape([nv, 4])?;
+    let c = PyArray1::from_vec(py, mesh.colors.unwrap_or_else(|| vec![[255; 4]; nv]).concat()).reshape([nv, 4])?;
     pyo3::types::PyTuple::new(py, [v.into_any(), f.into_any(), c.into_any()])
 }
 
 /// Writes an (H, W, 3|4) uint8 image as PNG.
 #[pyfunction]
-fn write_png(
-    py: Python<'_>,
-    image: PyReadonlyArray3<'_, u8>,
-    path: std::path::PathBuf,
-) -> PyResult<()> {
+fn write_png(py: Python<'_>, image: PyReadonlyArray3<'_, u8>, path: std::path::PathBuf) -> PyResult<()> {
     let shape = image.shape().to_vec();
     let color = match shape[2] {
         3 => image::ExtendedColorType::Rgb8,
@@ -200,12 +170,7 @@ fn write_png(
     };
     let data = image
         .as_slice()
-        .map_err(|_| {
-            py_err(
-                py,
-                SvoError::InvalidArgument("image must be contiguous".into()),
-            )
-        })?
+        .map_err(|_| py_err(py, SvoError::InvalidArgument("image must be contiguous".into())))?
         .to_vec();
     py.detach(|| image::save_buffer(&path, &data, shape[1] as u32, shape[0] as u32, color))
         .map_err(|e| py_err(py, SvoError::io(&path, e)))

@@ -31,8 +31,7 @@ pub struct Context {
     errors: Arc<Mutex<Vec<wgpu::Error>>>,
 }
 
-const INSTALL_HINT: &str =
-    "install a Vulkan driver (on Debian: apt-get install mesa-vulkan-drivers \
+const INSTALL_HINT: &str = "install a Vulkan driver (on Debian: apt-get install mesa-vulkan-drivers \
      libvulkan1 for the lavapipe software renderer), or choose another adapter with \
      WGPU_BACKEND / WGPU_ADAPTER_NAME";
 
@@ -51,9 +50,7 @@ impl Context {
                 "no GPU adapter found for backends {backends:?}: {INSTALL_HINT}"
             )));
         }
-        let wanted = std::env::var("WGPU_ADAPTER_NAME")
-            .ok()
-            .map(|s| s.to_lowercase());
+        let wanted = std::env::var("WGPU_ADAPTER_NAME").ok().map(|s| s.to_lowercase());
         let rank = |a: &wgpu::Adapter| match a.get_info().device_type {
             wgpu::DeviceType::DiscreteGpu => 0,
             wgpu::DeviceType::IntegratedGpu => 1,
@@ -65,11 +62,7 @@ impl Context {
             Some(name) => adapters
                 .into_iter()
                 .find(|a| a.get_info().name.to_lowercase().contains(name))
-                .ok_or_else(|| {
-                    SvoError::Device(format!(
-                        "no adapter name contains WGPU_ADAPTER_NAME={name:?}"
-                    ))
-                })?,
+                .ok_or_else(|| SvoError::Device(format!("no adapter name contains WGPU_ADAPTER_NAME={name:?}")))?,
             None => adapters.into_iter().min_by_key(rank).expect("non-empty"),
         };
         Self::from_adapter(adapter)
@@ -149,12 +142,7 @@ impl Context {
     }
 
     /// Creates a buffer, refusing sizes beyond the device's limits with `OutOfMemory`.
-    pub fn buffer(
-        &self,
-        label: &str,
-        size: u64,
-        usage: wgpu::BufferUsages,
-    ) -> Result<wgpu::Buffer> {
+    pub fn buffer(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> Result<wgpu::Buffer> {
         let size = size.max(16).next_multiple_of(16);
         if size > self.limits.max_buffer_size {
             return Err(SvoError::OutOfMemory(format!(
@@ -162,9 +150,7 @@ impl Context {
                 self.limits.max_buffer_size
             )));
         }
-        if usage.contains(wgpu::BufferUsages::STORAGE)
-            && size > self.limits.max_storage_buffer_binding_size
-        {
+        if usage.contains(wgpu::BufferUsages::STORAGE) && size > self.limits.max_storage_buffer_binding_size {
             return Err(SvoError::OutOfMemory(format!(
                 "{label} needs {size} bytes, more than this device binds at once ({} bytes): lower the resolution",
                 self.limits.max_storage_buffer_binding_size
@@ -179,12 +165,7 @@ impl Context {
     }
 
     /// A storage buffer initialised with `data`.
-    pub fn storage_with(
-        &self,
-        label: &str,
-        data: &[u8],
-        extra: wgpu::BufferUsages,
-    ) -> Result<wgpu::Buffer> {
+    pub fn storage_with(&self, label: &str, data: &[u8], extra: wgpu::BufferUsages) -> Result<wgpu::Buffer> {
         let buf = self.buffer(
             label,
             data.len() as u64,

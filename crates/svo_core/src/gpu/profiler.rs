@@ -50,21 +50,19 @@ impl Profiler {
     }
 
     pub fn compute(&mut self, label: &'static str) -> Option<wgpu::ComputePassTimestampWrites<'_>> {
-        self.next(label)
-            .map(|(set, i)| wgpu::ComputePassTimestampWrites {
-                query_set: set,
-                beginning_of_pass_write_index: Some(i),
-                end_of_pass_write_index: Some(i + 1),
-            })
+        self.next(label).map(|(set, i)| wgpu::ComputePassTimestampWrites {
+            query_set: set,
+            beginning_of_pass_write_index: Some(i),
+            end_of_pass_write_index: Some(i + 1),
+        })
     }
 
     pub fn render(&mut self, label: &'static str) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
-        self.next(label)
-            .map(|(set, i)| wgpu::RenderPassTimestampWrites {
-                query_set: set,
-                beginning_of_pass_write_index: Some(i),
-                end_of_pass_write_index: Some(i + 1),
-            })
+        self.next(label).map(|(set, i)| wgpu::RenderPassTimestampWrites {
+            query_set: set,
+            beginning_of_pass_write_index: Some(i),
+            end_of_pass_write_index: Some(i + 1),
+        })
     }
 
     /// Records the resolve of this submission's queries; call before `encoder.finish()`.
@@ -99,9 +97,6 @@ impl Profiler {
 
     /// Milliseconds per stage, in first-seen order.
     pub fn totals(&self) -> Vec<(String, f64)> {
-        self.totals
-            .iter()
-            .map(|(l, t)| (l.to_string(), *t))
-            .collect()
+        self.totals.iter().map(|(l, t)| (l.to_string(), *t)).collect()
     }
 }

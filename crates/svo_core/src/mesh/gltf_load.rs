@@ -14,10 +14,7 @@ pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh> {
     }
     let (doc, buffers, images) = gltf::import(path).map_err(|e| match e {
         gltf::Error::Io(io) => SvoError::io(path, io),
-        other => SvoError::Format(format!(
-            "{}: not a valid glTF file: {other}",
-            path.display()
-        )),
+        other => SvoError::Format(format!("{}: not a valid glTF file: {other}", path.display())),
     })?;
     let scene = doc.default_scene().or_else(|| doc.scenes().next());
     let mut mesh = Mesh::default();

@@ -17,11 +17,7 @@ pub struct Mesh {
 impl Mesh {
     /// Builds a mesh and checks it: finite vertices, indices in range, at least one triangle,
     /// one colour per vertex.
-    pub fn new(
-        positions: Vec<[f32; 3]>,
-        triangles: Vec<[u32; 3]>,
-        colors: Option<Vec<[u8; 4]>>,
-    ) -> Result<Mesh> {
+    pub fn new(positions: Vec<[f32; 3]>, triangles: Vec<[u32; 3]>, colors: Option<Vec<[u8; 4]>>) -> Result<Mesh> {
         let mesh = Mesh {
             positions,
             triangles,
@@ -37,11 +33,7 @@ impl Mesh {
                 "the mesh has no triangles: pass at least one face".into(),
             ));
         }
-        if let Some(i) = self
-            .positions
-            .iter()
-            .position(|p| !p.iter().all(|c| c.is_finite()))
-        {
+        if let Some(i) = self.positions.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
             return Err(SvoError::InvalidMesh(format!(
                 "vertex {i} is not finite ({:?}): remove or fix NaN/infinite vertices",
                 self.positions[i]
@@ -98,11 +90,7 @@ impl Mesh {
             }
         }
         self.positions.extend_from_slice(&other.positions);
-        self.triangles.extend(
-            other
-                .triangles
-                .iter()
-                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
-        );
+        self.triangles
+            .extend(other.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
     }
 }

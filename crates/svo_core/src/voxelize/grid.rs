@@ -24,7 +24,7 @@ impl Grid {
         (32 - (self.resolution.max(2) - 1).leading_zeros()).max(1)
     }
 
-    /// The grid for `mesh`: the given cube, or the bounding cube with ~1 voxel of margin.
+    /// The grid for `mesh`: the given cube, or the bounding cube with 1.5 voxels of margin.
     pub fn resolve(
         mesh: &Mesh,
         resolution: u32,
@@ -53,19 +53,15 @@ impl Grid {
                         "the mesh has zero extent (all vertices coincide): pass origin and size for its grid".into(),
                     ));
                 }
-                (extent * (1.0 + 2.0 / r)) as f32
+                // 1.5 empty voxels on each side (fewer on tiny grids): the outermost layer stays empty.
+                let margin = (r / 4.0).min(1.5);
+                (extent * r / (r - 2.0 * margin)) as f32
             }
         };
         let origin = match origin {
             Some(o) if o.iter().all(|c| c.is_finite()) => o,
-            Some(o) => {
-                return Err(SvoError::InvalidArgument(format!(
-                    "origin must be finite, not {o:?}"
-                )))
-            }
-            None => std::array::from_fn(|a| {
-                ((lo[a] as f64 + hi[a] as f64) * 0.5 - size as f64 * 0.5) as f32
-            }),
+            Some(o) => return Err(SvoError::InvalidArgument(format!("origin must be finite, not {o:?}"))),
+            None => std::array::from_fn(|a| ((lo[a] as f64 + hi[a] as f64) * 0.5 - size as f64 * 0.5) as f32),
         };
         if !(resolution as f32 / size).is_finite() {
             return Err(SvoError::InvalidArgument(format!(
@@ -108,17 +104,12 @@ mod tests {
     }
 
     #[test]
-    fn default_grid_has_a_voxel_of_margin() {
-        let mesh = Mesh::new(
-            vec![[0.0; 3], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
-            vec![[0, 1, 2]],
-            None,
-        )
-        .unwrap();
+    fn default_grid_has_a_margin() {
+        let mesh = Mesh::new(vec![[0.0; 3], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]], vec![[0, 1, 2]], None).unwrap();
         let g = Grid::resolve(&mesh, 64, None, None, 4096).unwrap();
         let h = g.voxel_size();
-        assert!((g.origin[0] + h * 0.97).abs() < h * 0.1, "{g:?}");
-        assert!(g.origin[0] + g.size > 2.0 + 0.9 * h);
+        assert!((g.origin[0] + h * 1.5).abs() < h * 1e-3, "{g:?}");
+        assert!((g.origin[0] + g.size - 2.0 - 1.5 * h).abs() < h * 1e-3);
         assert!(Grid::resolve(&mesh, 0, None, None, 4096).is_err());
         assert!(Grid::resolve(&mesh, 5000, None, None, 4096).is_err());
         assert!(Grid::resolve(&mesh, 8, None, Some(-1.0), 4096).is_err());

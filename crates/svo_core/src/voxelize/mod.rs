@@ -35,7 +35,7 @@ impl std::str::FromStr for Mode {
 }
 
 /// What to voxelize into: resolution and mode, and optionally the grid cube (default: the mesh's
-/// bounding cube with about one voxel of margin on each side).
+/// bounding cube with 1.5 voxels of margin on each side).
 #[derive(Clone, Debug)]
 pub struct VoxelizeOptions {
     pub resolution: u32,

@@ -39,65 +39,57 @@ pub struct Pipelines {
 }
 
 fn module(ctx: &Context, stage: &Stage) -> wgpu::ShaderModule {
-    ctx.device
-        .create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(&stage.label()),
-            source: wgpu::ShaderSource::Wgsl(stage.source().into()),
-        })
+    ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(&stage.label()),
+        source: wgpu::ShaderSource::Wgsl(stage.source().into()),
+    })
 }
 
 fn compute(ctx: &Context, stage: &Stage, entry: &str) -> wgpu::ComputePipeline {
     let m = module(ctx, stage);
-    ctx.device
-        .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(&stage.label()),
-            layout: None,
-            module: &m,
-            entry_point: Some(entry),
-            compilation_options: Default::default(),
-            cache: None,
-        })
+    ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(&stage.label()),
+        layout: None,
+        module: &m,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    })
 }
 
-fn raster(
-    ctx: &Context,
-    m: &wgpu::ShaderModule,
-    entry: &str,
-    samples: u32,
-) -> wgpu::RenderPipeline {
-    ctx.device
-        .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(&shaders::VOXELIZE_RASTER.label()),
-            layout: None,
-            vertex: wgpu::VertexState {
-                module: m,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState {
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState {
-                count: samples,
-                mask: !0,
-                alpha_to_coverage_enabled: false,
-            },
-            fragment: Some(wgpu::FragmentState {
-                module: m,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: ATTACHMENT_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::empty(),
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        })
+fn raster(ctx: &Context, m: &wgpu::ShaderModule, entry: &str, samples: u32) -> wgpu::RenderPipeline {
+    ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(&shaders::VOXELIZE_RASTER.label()),
+        layout: None,
+        vertex: wgpu::VertexState {
+            module: m,
+            entry_point: Some("vs"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: wgpu::PrimitiveState {
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: None,
+        multisample: wgpu::MultisampleState {
+            count: samples,
+            mask: !0,
+            alpha_to_coverage_enabled: false,
+        },
+        fragment: Some(wgpu::FragmentState {
+            module: m,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: ATTACHMENT_FORMAT,
+                blend: None,
+                write_mask: wgpu::ColorWrites::empty(),
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 /// The raster pass needs a colour target of the viewport's size; nothing is written to it.

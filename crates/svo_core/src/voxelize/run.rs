@@ -1,9 +1,7 @@
 //! Drives the voxelizer's passes: batches, chunks, pool growth and compaction.
 
 use super::grid::{Grid, MAX_RESOLUTION};
-use super::pipelines::{
-    bind, GridParams, Pipelines, ATTACHMENT_FORMAT, FRAG_BYTES, THIN_SAMPLES, TRI_BYTES,
-};
+use super::pipelines::{bind, GridParams, Pipelines, ATTACHMENT_FORMAT, FRAG_BYTES, THIN_SAMPLES, TRI_BYTES};
 use super::split::split_large;
 use super::{Mode, VoxelizeOptions, Voxels};
 use crate::error::{Result, SvoError};
@@ -15,7 +13,7 @@ use wgpu::BufferUsages as U;
 
 /// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
 const BATCH: u32 = 1 << 18;
-/// Leaf accumulators: r, g, b, a, nx, ny, nz, count|mask.
+/// Leaf accumulator arrays: r, g, b, a, nx, ny, nz, count|mask.
 const ACC: usize = 8;
 // Counter indices, as in shaders/common/grid.wgsl.
 const C_FRAGS: usize = 0;
@@ -23,6 +21,7 @@ const C_NODE_TILES: usize = 1;
 const C_LEAF_TILES: usize = 2;
 const C_FLAGS: usize = 3;
 const C_OUT: usize = 4;
+const C_VOXELS: usize = 5;
 const FLAG_FRAG_OVERFLOW: u32 = 1;
 const FLAG_POOL_OVERFLOW: u32 = 2 | 4;
 
@@ -33,13 +32,38 @@ pub struct Voxelizer {
     levels: Vec<wgpu::Buffer>,
 }
 
-/// The sparse octree's node pool and the leaf tiles with their accumulators.
+/// Capacity to grow to: at least `need`, at least double, at most `max`.
+fn grown(cap: u32, need: u32, max: u32, what: &str) -> Result<u32> {
+    if need <= cap {
+        return Ok(cap);
+    }
+    if need > max {
+        return Err(SvoError::OutOfMemory(format!(
+            "the {what} needs {need} tiles, more than this device binds ({max}): lower the resolution"
+        )));
+    }
+    Ok((cap as u64 * 2).max(need as u64 * 5 / 4).min(max as u64) as u32)
+}
+
+/// Replaces `old` by a zeroed buffer of `size` bytes holding old's contents.
+fn copy_grow(
+    ctx: &Context,
+    enc: &mut wgpu::CommandEncoder,
+    old: &wgpu::Buffer,
+    label: &str,
+    size: u64,
+) -> Result<wgpu::Buffer> {
+    let new = ctx.buffer(label, size, U::STORAGE | U::COPY_SRC | U::COPY_DST)?;
+    enc.copy_buffer_to_buffer(old, 0, &new, 0, old.size());
+    Ok(new)
+}
+
+/// The sparse octree's node pool (2x2x2 tiles of child pointers) and the leaf tiles' origins.
 struct Pools {
     node_cap: u32,
     leaf_cap: u32,
     nodes: wgpu::Buffer,
     leaf_origin: wgpu::Buffer,
-    acc: Vec<wgpu::Buffer>,
 }
 
 impl Pools {
@@ -50,52 +74,64 @@ impl Pools {
             leaf_cap,
             nodes: ctx.buffer("svo.octree.nodes", node_cap as u64 * 32, u)?,
             leaf_origin: ctx.buffer("svo.octree.leaf_origin", leaf_cap as u64 * 8, u)?,
-            acc: (0..ACC)
-                .map(|_| ctx.buffer("svo.voxels.accumulators", leaf_cap as u64 * 32, u))
-                .collect::<Result<_>>()?,
         })
     }
 
     /// Grows to hold at least the given tile counts, keeping the contents.
-    fn grow(
-        &mut self,
-        ctx: &Context,
-        node_need: u32,
-        leaf_need: u32,
-        max_tiles: u32,
-    ) -> Result<()> {
-        let want = |cap: u32, need: u32| -> Result<u32> {
-            if need <= cap {
-                return Ok(cap);
-            }
-            if need > max_tiles {
-                return Err(SvoError::OutOfMemory(format!(
-                    "the octree needs {need} tiles, more than this device binds ({max_tiles}): lower the resolution"
-                )));
-            }
-            Ok((cap as u64 * 2)
-                .max(need as u64 * 5 / 4)
-                .min(max_tiles as u64) as u32)
-        };
-        let bigger = Pools::new(
-            ctx,
-            want(self.node_cap, node_need)?,
-            want(self.leaf_cap, leaf_need)?,
-        )?;
+    fn grow(&mut self, ctx: &Context, node_need: u32, leaf_need: u32, max_tiles: u32) -> Result<()> {
+        let node_cap = grown(self.node_cap, node_need, max_tiles, "octree node pool")?;
+        let leaf_cap = grown(self.leaf_cap, leaf_need, max_tiles, "octree leaf pool")?;
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&self.nodes, 0, &bigger.nodes, 0, self.nodes.size());
-        enc.copy_buffer_to_buffer(
+        self.nodes = copy_grow(ctx, &mut enc, &self.nodes, "svo.octree.nodes", node_cap as u64 * 32)?;
+        self.leaf_origin = copy_grow(
+            ctx,
+            &mut enc,
             &self.leaf_origin,
-            0,
-            &bigger.leaf_origin,
-            0,
-            self.leaf_origin.size(),
-        );
-        for (a, b) in self.acc.iter().zip(&bigger.acc) {
-            enc.copy_buffer_to_buffer(a, 0, b, 0, a.size());
-        }
+            "svo.octree.leaf_origin",
+            leaf_cap as u64 * 8,
+        )?;
         ctx.queue.submit([enc.finish()]);
-        *self = bigger;
+        self.node_cap = node_cap;
+        self.leaf_cap = leaf_cap;
+        Ok(())
+    }
+}
+
+/// Per leaf voxel sums (r, g, b, a, nx, ny, nz, count|mask), one array each, sized to the leaf
+/// tiles actually allocated.
+struct Accumulators {
+    tiles: u32,
+    bufs: Vec<wgpu::Buffer>,
+}
+
+impl Accumulators {
+    fn ensure(this: &mut Option<Accumulators>, ctx: &Context, need: u32, max_tiles: u32) -> Result<()> {
+        let size = |tiles: u32| tiles as u64 * 32;
+        match this {
+            None => {
+                let tiles = grown(0, need.max(1), max_tiles, "leaf accumulator")?;
+                let bufs = (0..ACC)
+                    .map(|_| {
+                        ctx.buffer(
+                            "svo.voxels.accumulators",
+                            size(tiles),
+                            U::STORAGE | U::COPY_SRC | U::COPY_DST,
+                        )
+                    })
+                    .collect::<Result<_>>()?;
+                *this = Some(Accumulators { tiles, bufs });
+            }
+            Some(acc) if acc.tiles < need => {
+                let tiles = grown(acc.tiles, need, max_tiles, "leaf accumulator")?;
+                let mut enc = ctx.device.create_command_encoder(&Default::default());
+                for b in acc.bufs.iter_mut() {
+                    *b = copy_grow(ctx, &mut enc, b, "svo.voxels.accumulators", size(tiles))?;
+                }
+                ctx.queue.submit([enc.finish()]);
+                acc.tiles = tiles;
+            }
+            Some(_) => {}
+        }
         Ok(())
     }
 }
@@ -111,11 +147,7 @@ impl Fragments {
     fn new(ctx: &Context, cap: u32) -> Result<Fragments> {
         Ok(Fragments {
             cap,
-            frags: ctx.buffer(
-                "svo.voxelize.fragments",
-                cap as u64 * FRAG_BYTES,
-                U::STORAGE,
-            )?,
+            frags: ctx.buffer("svo.voxelize.fragments", cap as u64 * FRAG_BYTES, U::STORAGE)?,
             node: ctx.buffer("svo.voxelize.fragment_nodes", cap as u64 * 4, U::STORAGE)?,
         })
     }
@@ -125,10 +157,7 @@ impl Fragments {
 fn trace(start: Instant, what: &str) {
     static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     if *ON.get_or_init(|| std::env::var_os("SVO_TRACE").is_some()) {
-        eprintln!(
-            "svo trace: {:9.2} ms  {what}",
-            start.elapsed().as_secs_f64() * 1e3
-        );
+        eprintln!("svo trace: {:9.2} ms  {what}", start.elapsed().as_secs_f64() * 1e3);
     }
 }
 
@@ -147,8 +176,7 @@ impl Voxelizer {
                     usage: U::UNIFORM | U::COPY_DST,
                     mapped_at_creation: false,
                 });
-                ctx.queue
-                    .write_buffer(&b, 0, bytemuck::cast_slice(&[l, 0, 0, 0]));
+                ctx.queue.write_buffer(&b, 0, bytemuck::cast_slice(&[l, 0, 0, 0]));
                 b
             })
             .collect();
@@ -164,6 +192,16 @@ impl Voxelizer {
         self.ctx.limits.max_texture_dimension_2d.min(MAX_RESOLUTION)
     }
 
+    /// Fragments one list holds: what one binding holds, or less where `SVO_FRAGMENT_LIMIT` says
+    /// (tests use it to exercise chunking and triangle splitting on small meshes).
+    fn fragment_limit(&self) -> u32 {
+        let device = (self.max_binding() / FRAG_BYTES).min(u32::MAX as u64 / 2) as u32;
+        let env = std::env::var("SVO_FRAGMENT_LIMIT")
+            .ok()
+            .and_then(|v| v.parse::<u32>().ok());
+        env.map_or(device, |e| e.clamp(64, device))
+    }
+
     fn max_binding(&self) -> u64 {
         self.ctx
             .limits
@@ -172,23 +210,12 @@ impl Voxelizer {
     }
 
     /// Voxelizes `mesh`. `progress(stage, fraction)` is called as batches and chunks complete.
-    pub fn voxelize(
-        &self,
-        mesh: &Mesh,
-        opts: &VoxelizeOptions,
-        progress: &mut dyn FnMut(&str, f64),
-    ) -> Result<Voxels> {
+    pub fn voxelize(&self, mesh: &Mesh, opts: &VoxelizeOptions, progress: &mut dyn FnMut(&str, f64)) -> Result<Voxels> {
         let wall = Instant::now();
         mesh.validate()?;
-        let grid = Grid::resolve(
-            mesh,
-            opts.resolution,
-            opts.origin,
-            opts.size,
-            self.max_resolution(),
-        )?;
+        let grid = Grid::resolve(mesh, opts.resolution, opts.origin, opts.size, self.max_resolution())?;
         let ctx = &*self.ctx;
-        let max_frags = (self.max_binding() / FRAG_BYTES).min(u32::MAX as u64 / 2) as u32;
+        let max_frags = self.fragment_limit();
         let mesh = split_large(mesh, &grid, max_frags as u64 / 2);
         let mesh = &*mesh;
         let r = grid.resolution;
@@ -203,22 +230,13 @@ impl Voxelizer {
             ..Default::default()
         };
 
-        let positions = ctx.storage_with(
-            "svo.mesh.positions",
-            bytemuck::cast_slice(&mesh.positions),
-            U::empty(),
-        )?;
-        let indices = ctx.storage_with(
-            "svo.mesh.indices",
-            bytemuck::cast_slice(&mesh.triangles),
-            U::empty(),
-        )?;
+        let positions = ctx.storage_with("svo.mesh.positions", bytemuck::cast_slice(&mesh.positions), U::empty())?;
+        let indices = ctx.storage_with("svo.mesh.indices", bytemuck::cast_slice(&mesh.triangles), U::empty())?;
         let colors: Vec<u32> = match &mesh.colors {
             Some(c) => c.iter().map(|c| u32::from_le_bytes(*c)).collect(),
             None => vec![0],
         };
-        let colors =
-            ctx.storage_with("svo.mesh.colors", bytemuck::cast_slice(&colors), U::empty())?;
+        let colors = ctx.storage_with("svo.mesh.colors", bytemuck::cast_slice(&colors), U::empty())?;
         let uniform = ctx.buffer(
             "svo.voxelize.grid",
             std::mem::size_of::<GridParams>() as u64,
@@ -230,23 +248,11 @@ impl Voxelizer {
             U::COPY_SRC,
         )?;
         let args = ctx.buffer("svo.voxelize.indirect", 16, U::STORAGE | U::INDIRECT)?;
-        let staging = ctx.buffer(
-            "svo.voxelize.counters.readback",
-            32,
-            U::MAP_READ | U::COPY_DST,
-        )?;
+        let staging = ctx.buffer("svo.voxelize.counters.readback", 32, U::MAP_READ | U::COPY_DST)?;
         let ntri = mesh.triangles.len() as u32;
         let batch_len = ntri.min(BATCH);
-        let tris = ctx.buffer(
-            "svo.voxelize.triangles",
-            batch_len as u64 * TRI_BYTES,
-            U::STORAGE,
-        )?;
-        let bounds = ctx.buffer(
-            "svo.voxelize.bounds",
-            batch_len as u64 * 4,
-            U::STORAGE | U::COPY_SRC,
-        )?;
+        let tris = ctx.buffer("svo.voxelize.triangles", batch_len as u64 * TRI_BYTES, U::STORAGE)?;
+        let bounds = ctx.buffer("svo.voxelize.bounds", batch_len as u64 * 4, U::STORAGE | U::COPY_SRC)?;
         let attachment = ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("svo.voxelize.attachment"),
             size: wgpu::Extent3d {
@@ -255,11 +261,7 @@ impl Voxelizer {
                 depth_or_array_layers: 1,
             },
             mip_level_count: 1,
-            sample_count: if opts.mode == Mode::Thin {
-                THIN_SAMPLES
-            } else {
-                1
-            },
+            sample_count: if opts.mode == Mode::Thin { THIN_SAMPLES } else { 1 },
             dimension: wgpu::TextureDimension::D2,
             format: ATTACHMENT_FORMAT,
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
@@ -276,6 +278,7 @@ impl Voxelizer {
         trace(wall, "uploaded");
         let mut prof = Profiler::new(ctx)?;
         let mut pools: Option<Pools> = None;
+        let mut acc: Option<Accumulators> = None;
         let mut frags: Option<Fragments> = None;
         let mut fragments_total = 0u64;
         let mut last = [0u32, 1, 1, 0, 0, 0, 0, 0];
@@ -283,8 +286,7 @@ impl Voxelizer {
         for b0 in (0..ntri).step_by(BATCH as usize) {
             let n = (ntri - b0).min(BATCH);
             params.tri_count = n;
-            ctx.queue
-                .write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+            ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
             // Setup: one record and one fragment bound per triangle.
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             {
@@ -338,111 +340,82 @@ impl Voxelizer {
                 sum += b;
             }
             chunks.push((start, n, sum));
-            if pools.is_none() {
-                let total: u64 = chunks.iter().map(|c| c.2).sum();
-                let leaf = (total / 16).clamp(1024, max_tiles as u64) as u32;
-                let node = (total / 64).clamp(1024, max_tiles as u64) as u32;
-                pools = Some(Pools::new(ctx, node, leaf)?);
-                trace(wall, "pools allocated");
-            }
-
             for &(c0, c1, bound) in &chunks {
                 let need = (bound.max(1) as u32).min(max_frags);
                 if frags.as_ref().is_none_or(|f| f.cap < need) {
                     frags = Some(Fragments::new(ctx, need)?);
                 }
-                let mut raster_needed = true;
+                // Raster: the fragment count sizes the pools before the first insertion.
                 loop {
-                    let pool = pools.as_ref().expect("pools");
                     let fl = frags.as_ref().expect("fragments");
                     params.frag_capacity = fl.cap;
-                    params.node_capacity = pool.node_cap;
-                    params.leaf_capacity = pool.leaf_cap;
+                    ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
                     ctx.queue
-                        .write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
-                    ctx.queue.write_buffer(
-                        &counters,
-                        (C_FLAGS * 4) as u64,
-                        bytemuck::bytes_of(&0u32),
-                    );
+                        .write_buffer(&counters, (C_FRAGS * 4) as u64, bytemuck::bytes_of(&0u32));
+                    ctx.queue
+                        .write_buffer(&counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&0u32));
                     let mut enc = ctx.device.create_command_encoder(&Default::default());
-                    if raster_needed {
-                        ctx.queue.write_buffer(
-                            &counters,
-                            (C_FRAGS * 4) as u64,
-                            bytemuck::bytes_of(&0u32),
-                        );
-                        self.record_raster(
-                            &mut enc,
-                            &mut prof,
-                            raster,
-                            &view,
-                            &uniform,
-                            &tris,
-                            fl,
-                            &counters,
-                            &args,
-                            c0..c1,
-                        );
-                    }
-                    self.record_insert(
+                    self.record_raster(
                         &mut enc,
                         &mut prof,
+                        raster,
+                        &view,
                         &uniform,
+                        &tris,
                         fl,
-                        pool,
                         &counters,
                         &args,
-                        params.levels,
+                        c0..c1,
                     );
-                    enc.copy_buffer_to_buffer(&counters, 0, &staging, 0, 32);
-                    prof.resolve(&mut enc);
-                    ctx.queue.submit([enc.finish()]);
-                    let v = as_u32s(&ctx.map_read(&staging, 32)?);
-                    last = std::array::from_fn(|i| v[i]);
-                    prof.collect(ctx)?;
-                    trace(wall, "raster + insert done");
-                    let flags = last[C_FLAGS];
-                    if flags & FLAG_FRAG_OVERFLOW != 0 {
-                        // The bound was exceeded (it should not be): a larger list, and raster again.
-                        let cap = (last[C_FRAGS] as u64).max(fl.cap as u64 * 2);
-                        if cap > max_frags as u64 {
-                            return Err(SvoError::OutOfMemory(format!(
-                                "a chunk emitted {} fragments, more than one fragment list holds ({max_frags})",
-                                last[C_FRAGS]
-                            )));
-                        }
-                        frags = Some(Fragments::new(ctx, cap as u32)?);
-                        raster_needed = true;
-                        continue;
+                    last = self.submit_and_read(enc, &mut prof, &counters, &staging)?;
+                    trace(wall, "raster done");
+                    if last[C_FLAGS] & FLAG_FRAG_OVERFLOW == 0 {
+                        break;
                     }
-                    if flags & FLAG_POOL_OVERFLOW != 0 {
-                        pools.as_mut().expect("pools").grow(
-                            ctx,
-                            last[C_NODE_TILES],
-                            last[C_LEAF_TILES],
-                            max_tiles,
-                        )?;
-                        raster_needed = false;
-                        continue;
+                    // The bound was exceeded (it should not be): a larger list, and raster again.
+                    let cap = (last[C_FRAGS] as u64).max(fl.cap as u64 * 2);
+                    if cap > max_frags as u64 {
+                        return Err(SvoError::OutOfMemory(format!(
+                            "a chunk emitted {} fragments, more than one fragment list holds ({max_frags})",
+                            last[C_FRAGS]
+                        )));
                     }
-                    break;
+                    frags = Some(Fragments::new(ctx, cap as u32)?);
                 }
-                fragments_total += last[C_FRAGS] as u64;
+                let fl = frags.as_ref().expect("fragments");
+                let nfrag = last[C_FRAGS];
+                if pools.is_none() {
+                    // Surfaces give about 1/4 leaf tile and 1/12 node tile per fragment.
+                    let node = (nfrag as u64 / 6).clamp(1024, max_tiles as u64) as u32;
+                    let leaf = (nfrag as u64 / 2).clamp(1024, max_tiles as u64) as u32;
+                    pools = Some(Pools::new(ctx, node, leaf)?);
+                }
+                // Insert, growing the pools until nothing overflows (insertion is idempotent).
+                loop {
+                    let pool = pools.as_ref().expect("pools");
+                    params.node_capacity = pool.node_cap;
+                    params.leaf_capacity = pool.leaf_cap;
+                    ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+                    ctx.queue
+                        .write_buffer(&counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&0u32));
+                    let mut enc = ctx.device.create_command_encoder(&Default::default());
+                    self.record_insert(&mut enc, &mut prof, &uniform, fl, pool, &counters, &args, params.levels);
+                    last = self.submit_and_read(enc, &mut prof, &counters, &staging)?;
+                    trace(wall, "insert done");
+                    if last[C_FLAGS] & FLAG_POOL_OVERFLOW == 0 {
+                        break;
+                    }
+                    pools
+                        .as_mut()
+                        .expect("pools")
+                        .grow(ctx, last[C_NODE_TILES], last[C_LEAF_TILES], max_tiles)?;
+                }
+                fragments_total += nfrag as u64;
+                Accumulators::ensure(&mut acc, ctx, last[C_LEAF_TILES], max_tiles)?;
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
-                self.record_merge(
-                    &mut enc,
-                    &mut prof,
-                    &uniform,
-                    frags.as_ref().expect("fragments"),
-                    pools.as_ref().expect("pools"),
-                    &counters,
-                    &args,
-                );
-                prof.resolve(&mut enc);
-                ctx.queue.submit([enc.finish()]);
-                ctx.check()?;
-                prof.collect(ctx)?;
+                let (pool, accs) = (pools.as_ref().expect("pools"), acc.as_ref().expect("accumulators"));
+                self.record_merge(&mut enc, &mut prof, &uniform, fl, pool, accs, &counters, &args);
+                last = self.submit_and_read(enc, &mut prof, &counters, &staging)?;
                 trace(wall, "merge done");
                 let done = b0 as f64 + c1 as f64;
                 progress("voxelize", done / ntri as f64);
@@ -450,14 +423,17 @@ impl Voxelizer {
         }
         drop(frags);
 
-        let pools = pools.expect("at least one batch");
+        let (pools, acc) = (pools.expect("at least one chunk"), acc.expect("at least one chunk"));
+        let leaf_tiles = last[C_LEAF_TILES].min(pools.leaf_cap);
         let voxels = self.compact(
             &mut prof,
             &mut params,
             &uniform,
             &counters,
             &pools,
-            last[C_LEAF_TILES].min(pools.leaf_cap),
+            &acc,
+            leaf_tiles,
+            last[C_VOXELS],
         )?;
         trace(wall, "compacted and read back");
         progress("voxelize", 1.0);
@@ -583,6 +559,22 @@ impl Voxelizer {
         }
     }
 
+    /// Submits `enc` with a copy of the counters, waits, and returns them.
+    fn submit_and_read(
+        &self,
+        mut enc: wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        counters: &wgpu::Buffer,
+        staging: &wgpu::Buffer,
+    ) -> Result<[u32; 8]> {
+        enc.copy_buffer_to_buffer(counters, 0, staging, 0, 32);
+        prof.resolve(&mut enc);
+        self.ctx.queue.submit([enc.finish()]);
+        let v = as_u32s(&self.ctx.map_read(staging, 32)?);
+        prof.collect(&self.ctx)?;
+        Ok(std::array::from_fn(|i| v[i]))
+    }
+
     #[allow(clippy::too_many_arguments)]
     fn record_merge(
         &self,
@@ -591,6 +583,7 @@ impl Voxelizer {
         uniform: &wgpu::Buffer,
         fl: &Fragments,
         pool: &Pools,
+        acc: &Accumulators,
         counters: &wgpu::Buffer,
         args: &wgpu::Buffer,
     ) {
@@ -601,7 +594,7 @@ impl Voxelizer {
             pool.nodes.as_entire_buffer_binding(),
             counters.as_entire_buffer_binding(),
         ];
-        buffers.extend(pool.acc.iter().map(|b| b.as_entire_buffer_binding()));
+        buffers.extend(acc.bufs.iter().map(|b| b.as_entire_buffer_binding()));
         let bg = bind(
             &self.ctx,
             &self.pipes.merge.get_bind_group_layout(0),
@@ -618,6 +611,8 @@ impl Voxelizer {
     }
 
     /// One entry per occupied leaf voxel, in ranges of leaf slots whose outputs fit a binding.
+    /// `voxels` (counted by the merge) sizes the outputs exactly.
+    #[allow(clippy::too_many_arguments)]
     fn compact(
         &self,
         prof: &mut Profiler,
@@ -625,7 +620,9 @@ impl Voxelizer {
         uniform: &wgpu::Buffer,
         counters: &wgpu::Buffer,
         pools: &Pools,
+        acc: &Accumulators,
         leaf_tiles: u32,
+        voxels: u32,
     ) -> Result<Voxels> {
         let ctx = &*self.ctx;
         let slots = leaf_tiles as u64 * 8;
@@ -634,26 +631,26 @@ impl Voxelizer {
         let mut s0 = 0u64;
         while s0 < slots {
             let n = (slots - s0).min(per_range) as u32;
+            let cap = n.min(voxels.max(1)) as u64;
             params.slot_offset = s0 as u32;
             params.slot_count = n;
-            ctx.queue
-                .write_buffer(uniform, 0, bytemuck::bytes_of(params));
+            ctx.queue.write_buffer(uniform, 0, bytemuck::bytes_of(params));
             ctx.queue
                 .write_buffer(counters, (C_OUT * 4) as u64, bytemuck::bytes_of(&0u32));
             let u = U::STORAGE | U::COPY_SRC;
-            let coords = ctx.buffer("svo.voxels.coords", n as u64 * 12, u)?;
-            let color = ctx.buffer("svo.voxels.colors", n as u64 * 4, u)?;
-            let normal = ctx.buffer("svo.voxels.normals", n as u64 * 12, u)?;
-            let coverage = ctx.buffer("svo.voxels.coverage", n as u64 * 4, u)?;
+            // coords, colours, normals, coverage: 12 + 4 + 12 + 4 bytes a voxel.
+            let widths = [12u64, 4, 12, 4];
+            let outs: Vec<wgpu::Buffer> = widths
+                .iter()
+                .map(|w| ctx.buffer("svo.voxels.out", cap * w, u))
+                .collect::<Result<_>>()?;
             let mut buffers = vec![
                 uniform.as_entire_buffer_binding(),
                 pools.leaf_origin.as_entire_buffer_binding(),
                 counters.as_entire_buffer_binding(),
             ];
-            buffers.extend(pools.acc.iter().map(|b| b.as_entire_buffer_binding()));
-            buffers.extend(
-                [&coords, &color, &normal, &coverage].map(|b| b.as_entire_buffer_binding()),
-            );
+            buffers.extend(acc.bufs.iter().map(|b| b.as_entire_buffer_binding()));
+            buffers.extend(outs.iter().map(|b| b.as_entire_buffer_binding()));
             let bg = bind(
                 ctx,
                 &self.pipes.compact.get_bind_group_layout(0),
@@ -671,27 +668,37 @@ impl Voxelizer {
                 let (x, y) = workgroups(n);
                 pass.dispatch_workgroups(x, y, 1);
             }
+            // All four outputs and the count come back through one staging buffer.
+            let total: u64 = widths.iter().map(|w| cap * w).sum::<u64>() + 16;
+            let staging = ctx.buffer("svo.voxels.readback", total, U::MAP_READ | U::COPY_DST)?;
+            let mut offset = 16;
+            enc.copy_buffer_to_buffer(counters, (C_OUT * 4) as u64, &staging, 0, 4);
+            for (b, w) in outs.iter().zip(widths) {
+                enc.copy_buffer_to_buffer(b, 0, &staging, offset, cap * w);
+                offset += cap * w;
+            }
             prof.resolve(&mut enc);
             ctx.queue.submit([enc.finish()]);
-            let k = as_u32s(&ctx.read_back(counters, (C_OUT * 4) as u64, 4)?)[0] as u64;
+            let bytes = ctx.map_read(&staging, total)?;
             prof.collect(ctx)?;
-            let c = as_u32s(&ctx.read_back(&coords, 0, k * 12)?);
-            out.coords
-                .extend(c.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-            out.colors.extend(
-                as_u32s(&ctx.read_back(&color, 0, k * 4)?)
-                    .into_iter()
-                    .map(u32::to_le_bytes),
-            );
-            let nrm: Vec<f32> = bytemuck::pod_collect_to_vec(&ctx.read_back(&normal, 0, k * 12)?);
-            out.normals
-                .extend(nrm.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-            out.coverage
-                .extend(bytemuck::pod_collect_to_vec::<u8, f32>(&ctx.read_back(
-                    &coverage,
-                    0,
-                    k * 4,
-                )?));
+            let k = u32::from_le_bytes(bytes[0..4].try_into().expect("4 bytes")) as u64;
+            if k > cap {
+                return Err(SvoError::Gpu(format!(
+                    "compaction found {k} voxels where the merge counted {voxels}"
+                )));
+            }
+            let mut at = 16usize;
+            let mut part = |w: u64| {
+                let p = &bytes[at..at + (k * w) as usize];
+                at += (cap * w) as usize;
+                p
+            };
+            let c = as_u32s(part(12));
+            out.coords.extend(c.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+            out.colors.extend(as_u32s(part(4)).into_iter().map(u32::to_le_bytes));
+            let nrm: Vec<f32> = bytemuck::pod_collect_to_vec(part(12));
+            out.normals.extend(nrm.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
+            out.coverage.extend(bytemuck::pod_collect_to_vec::<u8, f32>(part(4)));
             s0 += n as u64;
         }
         Ok(out)
@@ -704,12 +711,7 @@ fn sort(v: Voxels) -> Voxels {
         .coords
         .iter()
         .enumerate()
-        .map(|(i, c)| {
-            (
-                ((c[0] as u64) << 42) | ((c[1] as u64) << 21) | c[2] as u64,
-                i as u32,
-            )
-        })
+        .map(|(i, c)| (((c[0] as u64) << 42) | ((c[1] as u64) << 21) | c[2] as u64, i as u32))
         .collect();
     order.sort_unstable();
     let pick = |i: &(u64, u32)| i.1 as usize;

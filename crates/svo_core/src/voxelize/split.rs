@@ -42,25 +42,17 @@ pub fn split_large<'a>(mesh: &'a Mesh, grid: &Grid, limit: u64) -> Cow<'a, Mesh>
         }
         let mid = |a: usize, b: usize, out: &mut Mesh| -> u32 {
             let (pa, pb) = (out.positions[t[a] as usize], out.positions[t[b] as usize]);
-            out.positions
-                .push(std::array::from_fn(|k| 0.5 * (pa[k] + pb[k])));
+            out.positions.push(std::array::from_fn(|k| 0.5 * (pa[k] + pb[k])));
             if let Some(c) = &mut out.colors {
                 let (ca, cb) = (c[t[a] as usize], c[t[b] as usize]);
-                c.push(std::array::from_fn(|k| {
-                    ((ca[k] as u16 + cb[k] as u16 + 1) / 2) as u8
-                }));
+                c.push(std::array::from_fn(|k| ((ca[k] as u16 + cb[k] as u16 + 1) / 2) as u8));
             }
             out.positions.len() as u32 - 1
         };
         let m01 = mid(0, 1, &mut out);
         let m12 = mid(1, 2, &mut out);
         let m20 = mid(2, 0, &mut out);
-        stack.extend([
-            [t[0], m01, m20],
-            [m01, t[1], m12],
-            [m20, m12, t[2]],
-            [m01, m12, m20],
-        ]);
+        stack.extend([[t[0], m01, m20], [m01, t[1], m12], [m20, m12, t[2]], [m01, m12, m20]]);
     }
     Cow::Owned(out)
 }
@@ -71,21 +63,13 @@ mod tests {
 
     #[test]
     fn large_triangles_split_until_they_fit() {
-        let mesh = Mesh::new(
-            vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
-            vec![[0, 1, 2]],
-            None,
-        )
-        .unwrap();
+        let mesh = Mesh::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], vec![[0, 1, 2]], None).unwrap();
         let grid = Grid {
             origin: [0.0; 3],
             size: 1.0,
             resolution: 1024,
         };
-        assert!(matches!(
-            split_large(&mesh, &grid, u64::MAX),
-            Cow::Borrowed(_)
-        ));
+        assert!(matches!(split_large(&mesh, &grid, u64::MAX), Cow::Borrowed(_)));
         let split = split_large(&mesh, &grid, 100_000);
         assert!(split.triangles.len() >= 16);
         let inv_h = 1024.0;

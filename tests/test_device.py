@@ -1,0 +1,30 @@
+import os
+
+import svo
+
+
+def test_device_info_names_the_adapter():
+    info = svo.device_info()
+    for key in ("name", "backend", "driver"):
+        assert isinstance(info[key], str) and info[key], key
+    assert info["backend"] == "vulkan"
+    assert info["max_resolution"] >= 2048
+
+
+def test_ci_runs_on_the_expected_adapter():
+    # .ci/run sets SVO_EXPECT_ADAPTER=llvmpipe: golden numbers and timings are tied to it.
+    expected = os.environ.get("SVO_EXPECT_ADAPTER")
+    info = svo.device_info()
+    if expected:
+        assert expected.lower() in info["name"].lower(), info
+    else:
+        assert info["name"]
+
+
+def test_errors_form_one_hierarchy():
+    assert issubclass(svo.MeshError, svo.SvoError) and issubclass(svo.MeshError, ValueError)
+    assert issubclass(svo.ArgumentError, ValueError)
+    assert issubclass(svo.FormatError, ValueError)
+    assert issubclass(svo.FileError, OSError)
+    assert issubclass(svo.OutOfMemoryError, MemoryError)
+    assert issubclass(svo.DeviceError, svo.SvoError)
