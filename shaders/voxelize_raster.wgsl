@@ -28,7 +28,9 @@ fn vs(@builtin(vertex_index) vi: u32) -> VOut {
     return out;
 }
 
-// Standard 4x MSAA sample positions (Vulkan, D3D), y down like the framebuffer and v.
+// Standard 4x MSAA sample positions (Vulkan, D3D), y down like the framebuffer and v. The
+// coverage mask is this pattern evaluated against the undilated triangle (the rasterizer's own
+// sample mask would see the dilated one).
 const SAMPLES = array<vec2<f32>, 4>(
     vec2<f32>(0.375, 0.125), vec2<f32>(0.875, 0.375), vec2<f32>(0.125, 0.625), vec2<f32>(0.625, 0.875));
 
@@ -131,6 +133,35 @@ fn pixel_meets(l: Local, qc: vec2<f32>) -> bool {
     return true;
 }
 
+// Whether the triangle crosses one of the three axis-aligned segments of length 1 through the
+// voxel centre c (relative to p0). A voxel set holding every such voxel has no 6-connected path
+// through a closed surface: such a path crosses it on a centre-to-centre segment, half of which
+// belongs to each of the two voxels.
+fn crosses_centre_lines(tri: Tri, c: vec3<f32>) -> bool {
+    let n = tri.n.xyz;
+    let e0 = tri.e0.xyz;
+    let e1 = tri.e1.xyz;
+    let tol = 1e-5 * (1.0 + length(c));
+    for (var a = 0u; a < 3u; a++) {
+        if n[a] == 0.0 { continue; }  // parallel to the line
+        let s = -dot(n, c) / n[a];
+        if abs(s) > 0.5 + tol { continue; }
+        var q = c;
+        q[a] += s;
+        // Inside the triangle, in its projection along a (edge functions, either orientation).
+        let u = (a + 1u) % 3u;
+        let v = (a + 2u) % 3u;
+        let b2 = vec2<f32>(e0[u], e0[v]);
+        let c2 = vec2<f32>(e1[u], e1[v]);
+        let q2 = vec2<f32>(q[u], q[v]);
+        let sgn = select(-1.0, 1.0, cross2(b2, c2) >= 0.0);
+        let f = sgn * vec3<f32>(cross2(b2, q2), cross2(c2 - b2, q2 - b2), cross2(-c2, q2 - c2));
+        let scale = tol * max(length(b2), length(c2));
+        if f.x >= -scale && f.y >= -scale && f.z >= -scale { return true; }
+    }
+    return false;
+}
+
 fn barycentric_color(tri: Tri, l: Local, q: vec2<f32>) -> u32 {
     let b = l.e0.xy;
     let c = l.e1.xy;
@@ -169,41 +200,7 @@ fn emit(l: Local, pu: u32, pv: u32, k0: u32, bits: u32, mask: u32, color: u32, n
 }
 
 @fragment
-fn fs_thin(in: VOut, @builtin(sample_mask) sample_mask: u32) {
-    let tri = tris[in.tri];
-    let l = local(tri);
-    let pix = floor(in.pos.xy);
-    let mask = sample_mask & 0xfu;
-    if mask == 0u { return; }
-    // The voxel holding the triangle's point under the first covered sample.
-    let q = pix + SAMPLES[firstTrailingBit(mask)] - l.p0.xy;
-    var w = l.bmin.z;
-    if !l.degenerate { w = clamp(plane_depth(l, q), l.bmin.z, l.bmax.z); }
-    let top = f32(grid.resolution - 1u);
-    var k = 0u;
-    if l.depth_err <= grid.eps {
-        // Outside the grid in depth: the triangle leaves the grid here (u, v are clipped by the viewport).
-        if w < 0.0 || w > f32(grid.resolution) { return; }
-        k = min(u32(floor(w)), grid.resolution - 1u);
-    } else {
-        // A sliver, whose plane is uncertain: the nearest voxel in depth that the triangle meets.
-        let k0 = u32(max(floor(max(w - l.depth_err, l.bmin.z) - grid.eps), 0.0));
-        let k1 = u32(min(floor(min(w + l.depth_err, l.bmax.z) + grid.eps), top));
-        var found = false;
-        for (var kk = k0; kk <= k1 && !found; kk++) {
-            let centre = from_uvw(vec3<f32>(pix + vec2<f32>(0.5), f32(kk) + 0.5), l.axis);
-            if overlaps(tri, centre - tri.p0.xyz, l.axis) {
-                k = kk;
-                found = true;
-            }
-        }
-        if !found || !pixel_meets(l, pix + vec2<f32>(0.5) - l.p0.xy) { return; }
-    }
-    emit(l, u32(pix.x), u32(pix.y), k, 1u, mask, barycentric_color(tri, l, q), pack_normal(tri.n.xyz));
-}
-
-@fragment
-fn fs_conservative(in: VOut) {
+fn fs_voxelize(in: VOut) {
     let tri = tris[in.tri];
     let l = local(tri);
     let eps = grid.eps;
@@ -236,15 +233,18 @@ fn fs_conservative(in: VOut) {
     let color = barycentric_color(tri, l, r0 + vec2<f32>(0.5));
     let normal = pack_normal(tri.n.xyz);
     // Candidates in blocks of 32; the plane test alone is exact inside the projected triangle.
+    // Thin keeps the candidates whose centre lines the triangle crosses, a subset of conservative.
+    let thin = grid.mode == 0u;
     var kb = k0;
     loop {
         let count = min(k1 - kb + 1u, 32u);
         var bits = select((1u << count) - 1u, 0xffffffffu, count == 32u);
-        if !interior {
+        if !interior || thin {
             bits = 0u;
             for (var b = 0u; b < count; b++) {
-                let centre = from_uvw(vec3<f32>(pix + vec2<f32>(0.5), f32(kb + b) + 0.5), l.axis);
-                if overlaps(tri, centre - tri.p0.xyz, l.axis) { bits |= 1u << b; }
+                let centre = from_uvw(vec3<f32>(pix + vec2<f32>(0.5), f32(kb + b) + 0.5), l.axis) - tri.p0.xyz;
+                if thin && !crosses_centre_lines(tri, centre) { continue; }
+                if interior || overlaps(tri, centre, l.axis) { bits |= 1u << b; }
             }
         }
         emit(l, u32(pix.x), u32(pix.y), kb, bits, mask, color, normal);

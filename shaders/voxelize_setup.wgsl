@@ -1,7 +1,7 @@
 // Per-triangle setup: voxel-space vertices, dominant axis, normal, bounds, the raster polygon
-// (the triangle itself for thin mode; for conservative mode the triangle with every edge pushed out
-// by half a pixel in the L-infinity sense, or its pixel bounding box where that is smaller or the
-// triangle is degenerate) and an upper bound of the fragments it can emit, used to size and split
+// (the triangle with every edge pushed out by half a pixel in the L-infinity sense, so that every
+// pixel the triangle touches is rasterized, or its pixel bounding box where that is smaller or the
+// dilated corners are ill-defined) and an upper bound of the fragments it can emit, used to size and split
 // the fragment list so that no fragment is ever dropped.
 
 @group(0) @binding(0) var<uniform> grid: GridParams;
@@ -128,12 +128,7 @@ fn setup(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     tri.bmin = vec4<f32>(bmin, depth_err);
     tri.bmax = vec4<f32>(bmax, 0.0);
 
-    if grid.mode == 0u {
-        // Thin: the triangle itself; the second triangle is collapsed.
-        tri.poly[0] = vec4<f32>(q0, q1);
-        tri.poly[1] = vec4<f32>(q2, q0);
-        tri.poly[2] = vec4<f32>(q0, q0);
-    } else if use_box {
+    if use_box {
         tri.poly[0] = vec4<f32>(lo, hi.x, lo.y);
         tri.poly[1] = vec4<f32>(hi, lo);
         tri.poly[2] = vec4<f32>(hi, lo.x, hi.y);
@@ -154,9 +149,7 @@ fn setup(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     let whi = to_uvw(bmax, axis).z;
     let r = f32(grid.resolution);
     var depth = max(min(floor(whi + grid.eps), r - 1.0) - max(floor(wlo - grid.eps), 0.0) + 1.0, 0.0);
-    if grid.mode == 0u {
-        depth = min(depth, 1.0);
-    } else if !degenerate {
+    if !degenerate {
         let nu = to_uvw(n, axis);
         let slope = (abs(nu.x) + abs(nu.y)) / abs(nu.z);
         depth = min(depth, floor(slope + 2.0 * (grid.eps + depth_err)) + 2.0);

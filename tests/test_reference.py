@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from conftest import shared
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import svo
+from conftest import shared
 from svo import reference as ref
 
 

@@ -56,7 +56,8 @@ def _bench(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="svo",
-        description="GPU sparse voxelization with the hardware rasterizer (wgpu / Vulkan; lavapipe without a GPU).",
+        description="GPU sparse voxelization with the hardware rasterizer "
+        "(wgpu / Vulkan; Mesa lavapipe without a GPU).",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -69,7 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Voxelize a mesh (OBJ, PLY, STL, OFF, glTF, GLB) into a sparse voxel set on the GPU.",
     )
     v.add_argument("mesh", nargs="?", help="mesh file; omitted: the built-in scene")
-    v.add_argument("-r", "--resolution", type=int, default=256, help="voxels along each axis of the grid (default 256)")
+    v.add_argument(
+        "-r", "--resolution", type=int, default=256, help="voxels along each axis of the grid (default 256)"
+    )
     v.add_argument(
         "-m",
         "--mode",
@@ -78,16 +81,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="conservative: every voxel a triangle touches (default); thin: one voxel per rasterized pixel",
     )
     v.add_argument(
-        "-o", "--output", default="voxels.png", help="output: .npz (arrays), .ply (points), .binvox or .png (picture)"
+        "-o",
+        "--output",
+        default="voxels.png",
+        help="output: .npz (arrays), .ply (points), .binvox or .png (picture)",
     )
     v.add_argument("--preview", help="also write a PNG picture here")
-    v.add_argument("--origin", type=float, nargs=3, metavar=("X", "Y", "Z"), help="grid corner (default: from the mesh)")
-    v.add_argument("--size", type=float, help="grid cube edge (default: the mesh's bounding cube plus 1.5 voxels)")
+    v.add_argument(
+        "--origin", type=float, nargs=3, metavar=("X", "Y", "Z"), help="grid corner (default: from the mesh)"
+    )
+    v.add_argument(
+        "--size", type=float, help="grid cube edge (default: the mesh's bounding cube plus 1.5 voxels)"
+    )
     v.set_defaults(run=_voxelize)
 
-    b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
+    b = sub.add_parser(
+        "bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md)."
+    )
     b.add_argument("what", choices=("voxelize",), help="what to benchmark")
-    b.add_argument("--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)")
+    b.add_argument(
+        "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"
+    )
     b.add_argument("--meshes", nargs="*", default=None, help="mesh names: bunny dragon sponza (default: all)")
     b.add_argument("--resolutions", type=int, nargs="*", default=[128, 512, 1024])
     b.add_argument("--modes", nargs="*", default=["conservative", "thin"], choices=("conservative", "thin"))

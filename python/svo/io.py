@@ -98,7 +98,9 @@ def binvox_runs(voxels) -> np.ndarray:
 def write_binvox(voxels, path: Path) -> None:
     r = voxels.resolution
     o = voxels.origin
-    header = f"#binvox 1\ndim {r} {r} {r}\ntranslate {o[0]!r} {o[1]!r} {o[2]!r}\nscale {voxels.size!r}\ndata\n"
+    header = (
+        f"#binvox 1\ndim {r} {r} {r}\ntranslate {o[0]!r} {o[1]!r} {o[2]!r}\nscale {voxels.size!r}\ndata\n"
+    )
     with open(path, "wb") as f:
         f.write(header.encode("ascii"))
         f.write(binvox_runs(voxels).tobytes())
@@ -121,7 +123,7 @@ def read_binvox_indices(path: str | os.PathLike) -> tuple[int, np.ndarray]:
 
 
 def write_png(voxels, path: Path) -> None:
-    from .preview import render_voxels
     from . import _svo
+    from .preview import render_voxels
 
     _svo.write_png(render_voxels(voxels), str(path))

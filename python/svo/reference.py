@@ -62,7 +62,9 @@ def _expand(counts):
     return owner, np.arange(counts.sum()) - starts[owner]
 
 
-def conservative_voxels(tris: np.ndarray, resolution: int, grow: float = 0.0, batch: int = 4_000_000) -> np.ndarray:
+def conservative_voxels(
+    tris: np.ndarray, resolution: int, grow: float = 0.0, batch: int = 4_000_000
+) -> np.ndarray:
     """(K, 3) int64 sorted unique voxel coordinates meeting any triangle of ``tris`` (voxel units),
     each voxel's box grown by ``grow`` voxels on every side (0: the exact answer).
 

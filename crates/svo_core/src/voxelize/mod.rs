@@ -13,8 +13,11 @@ mod split;
 pub use grid::Grid;
 pub use run::Voxelizer;
 
-/// Thin: one voxel per covered pixel in the dominant projection (standard rasterization, 4x MSAA).
 /// Conservative: every voxel whose closed box meets a triangle.
+/// Thin: every voxel whose three axis-aligned centre lines (length 1 through its centre) a triangle
+/// crosses. Along the dominant axis that is standard rasterization at pixel centres; the other two
+/// axes add the voxels it misses where neighbouring triangles project along different axes, which
+/// makes the result 6-separating (a closed mesh gives a shell no 6-connected path crosses).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Mode {
     Thin,
@@ -63,8 +66,8 @@ pub struct Voxels {
     pub colors: Vec<[u8; 4]>,
     /// Normalised mean of the fragments' face normals (zero where they cancel or are degenerate).
     pub normals: Vec<[f32; 3]>,
-    /// Fraction of the 4 MSAA sample positions of the voxel's pixel covered by any of its
-    /// triangles in their dominant projections (0 for voxels only a conservative test reaches).
+    /// Fraction of the standard 4x MSAA sample positions of the voxel's pixel covered by any of its
+    /// triangles in their dominant projections (0 where a triangle only grazes the pixel).
     pub coverage: Vec<f32>,
     pub grid: Grid,
     /// GPU milliseconds per stage from timestamp queries, then `total` (their sum) and `wall`.

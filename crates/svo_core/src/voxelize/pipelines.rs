@@ -30,8 +30,7 @@ pub const FRAG_BYTES: u64 = 16;
 
 pub struct Pipelines {
     pub setup: wgpu::ComputePipeline,
-    pub raster_thin: wgpu::RenderPipeline,
-    pub raster_conservative: wgpu::RenderPipeline,
+    pub raster: wgpu::RenderPipeline,
     pub fragment_args: wgpu::ComputePipeline,
     pub insert: wgpu::ComputePipeline,
     pub merge: wgpu::ComputePipeline,
@@ -57,7 +56,7 @@ fn compute(ctx: &Context, stage: &Stage, entry: &str) -> wgpu::ComputePipeline {
     })
 }
 
-fn raster(ctx: &Context, m: &wgpu::ShaderModule, entry: &str, samples: u32) -> wgpu::RenderPipeline {
+fn raster(ctx: &Context, m: &wgpu::ShaderModule) -> wgpu::RenderPipeline {
     ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(&shaders::VOXELIZE_RASTER.label()),
         layout: None,
@@ -72,14 +71,10 @@ fn raster(ctx: &Context, m: &wgpu::ShaderModule, entry: &str, samples: u32) -> w
             ..Default::default()
         },
         depth_stencil: None,
-        multisample: wgpu::MultisampleState {
-            count: samples,
-            mask: !0,
-            alpha_to_coverage_enabled: false,
-        },
+        multisample: wgpu::MultisampleState::default(),
         fragment: Some(wgpu::FragmentState {
             module: m,
-            entry_point: Some(entry),
+            entry_point: Some("fs_voxelize"),
             compilation_options: Default::default(),
             targets: &[Some(wgpu::ColorTargetState {
                 format: ATTACHMENT_FORMAT,
@@ -94,15 +89,14 @@ fn raster(ctx: &Context, m: &wgpu::ShaderModule, entry: &str, samples: u32) -> w
 
 /// The raster pass needs a colour target of the viewport's size; nothing is written to it.
 pub const ATTACHMENT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
-pub const THIN_SAMPLES: u32 = 4;
 
 impl Pipelines {
     pub fn new(ctx: &Context) -> Pipelines {
         let raster_module = module(ctx, &shaders::VOXELIZE_RASTER);
+        // One pipeline for both modes: the fragment shader reads the mode from the grid.
         Pipelines {
             setup: compute(ctx, &shaders::VOXELIZE_SETUP, "setup"),
-            raster_thin: raster(ctx, &raster_module, "fs_thin", THIN_SAMPLES),
-            raster_conservative: raster(ctx, &raster_module, "fs_conservative", 1),
+            raster: raster(ctx, &raster_module),
             fragment_args: compute(ctx, &shaders::INDIRECT_ARGS, "fragment_args"),
             insert: compute(ctx, &shaders::OCTREE_INSERT, "insert_level"),
             merge: compute(ctx, &shaders::VOXELS_MERGE, "merge"),

@@ -1,7 +1,7 @@
 //! Drives the voxelizer's passes: batches, chunks, pool growth and compaction.
 
 use super::grid::{Grid, MAX_RESOLUTION};
-use super::pipelines::{bind, GridParams, Pipelines, ATTACHMENT_FORMAT, FRAG_BYTES, THIN_SAMPLES, TRI_BYTES};
+use super::pipelines::{bind, GridParams, Pipelines, ATTACHMENT_FORMAT, FRAG_BYTES, TRI_BYTES};
 use super::split::split_large;
 use super::{Mode, VoxelizeOptions, Voxels};
 use crate::error::{Result, SvoError};
@@ -261,18 +261,14 @@ impl Voxelizer {
                 depth_or_array_layers: 1,
             },
             mip_level_count: 1,
-            sample_count: if opts.mode == Mode::Thin { THIN_SAMPLES } else { 1 },
+            sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: ATTACHMENT_FORMAT,
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
             view_formats: &[],
         });
         let view = attachment.create_view(&Default::default());
-        let raster = if opts.mode == Mode::Thin {
-            &self.pipes.raster_thin
-        } else {
-            &self.pipes.raster_conservative
-        };
+        let raster = &self.pipes.raster;
         let max_tiles = (self.max_binding() / 32).min(i32::MAX as u64) as u32;
 
         trace(wall, "uploaded");

@@ -45,7 +45,7 @@ pub fn split_large<'a>(mesh: &'a Mesh, grid: &Grid, limit: u64) -> Cow<'a, Mesh>
             out.positions.push(std::array::from_fn(|k| 0.5 * (pa[k] + pb[k])));
             if let Some(c) = &mut out.colors {
                 let (ca, cb) = (c[t[a] as usize], c[t[b] as usize]);
-                c.push(std::array::from_fn(|k| ((ca[k] as u16 + cb[k] as u16 + 1) / 2) as u8));
+                c.push(std::array::from_fn(|k| (ca[k] as u16 + cb[k] as u16).div_ceil(2) as u8));
             }
             out.positions.len() as u32 - 1
         };

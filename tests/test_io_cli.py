@@ -1,0 +1,110 @@
+"""Mesh loading, output files and the command line."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import svo
+from conftest import shared
+from svo import io
+
+
+def test_load_formats(tmp_path, bunny):
+    assert len(bunny) == 69451 and bunny.colors is None
+    box = svo.load_mesh(shared("gltf/Box/Box.glb"))
+    assert len(box) == 12 and box.colors is not None
+    helmet = svo.load_mesh(shared("gltf/DamagedHelmet/DamagedHelmet.glb"))
+    assert len(helmet) == 15452
+    assert len(np.unique(helmet.colors[:, :3], axis=0)) > 100  # the base-colour texture was sampled
+    import trimesh
+
+    tm = trimesh.Trimesh(bunny.vertices, bunny.faces, process=False)
+    for suffix in (".ply", ".stl", ".off"):
+        tm.export(tmp_path / f"b{suffix}")
+        m = svo.load_mesh(tmp_path / f"b{suffix}")
+        assert len(m) == len(bunny)
+        np.testing.assert_allclose(m.bounds, bunny.bounds, atol=1e-6)
+
+
+def test_trimesh_and_paths_are_accepted(tmp_path):
+    import trimesh
+
+    box = trimesh.creation.box()
+    a = svo.voxelize(box, 16)
+    box.export(tmp_path / "box.obj")
+    b = svo.voxelize(str(tmp_path / "box.obj"), 16)
+    np.testing.assert_array_equal(a.coords, b.coords)
+
+
+@pytest.fixture(scope="module")
+def voxels():
+    return svo.voxelize(svo.demo_scene(), 48)
+
+
+def test_npz_round_trip(tmp_path, voxels):
+    voxels.save(tmp_path / "v.npz")
+    z = np.load(tmp_path / "v.npz")
+    np.testing.assert_array_equal(z["coords"], voxels.coords)
+    np.testing.assert_array_equal(z["colors"], voxels.colors)
+    assert int(z["resolution"]) == 48 and np.isclose(float(z["voxel_size"]), voxels.voxel_size)
+
+
+def test_ply_has_a_point_per_voxel(tmp_path, voxels):
+    import trimesh
+
+    voxels.save(tmp_path / "v.ply")
+    pc = trimesh.load(tmp_path / "v.ply")
+    assert len(pc.vertices) == len(voxels)
+    np.testing.assert_allclose(pc.vertices, voxels.centers(), atol=1e-5)
+
+
+def test_binvox_round_trip(tmp_path, voxels):
+    voxels.save(tmp_path / "v.binvox")
+    r, coords = io.read_binvox_indices(tmp_path / "v.binvox")
+    assert r == 48
+    got = set(map(tuple, coords.tolist()))
+    assert got == set(map(tuple, voxels.coords.tolist()))
+
+
+def test_png_picture(tmp_path, voxels):
+    voxels.save(tmp_path / "v.png")
+    data = (tmp_path / "v.png").read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    from svo.preview import render_voxels
+
+    img = render_voxels(voxels, 320, 240)
+    assert img.shape == (240, 320, 3)
+    # The picture shows the scene's colours: red sphere, gold torus, blue box.
+    px = img.reshape(-1, 3).astype(int)
+    assert (px[:, 0] > px[:, 2] + 60).sum() > 200 and (px[:, 2] > px[:, 0] + 60).sum() > 200
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "svo", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_cli_info_and_help():
+    out = run("info")
+    assert out.returncode == 0 and "backend" in out.stdout
+    out = run("voxelize", "--help")
+    assert out.returncode == 0 and "--resolution" in out.stdout and "conservative" in out.stdout
+
+
+def test_cli_voxelize(tmp_path):
+    out = run(
+        "voxelize", str(shared("teapot/teapot.obj")), "-r", "64", "-m", "thin", "-o", str(tmp_path / "t.npz")
+    )
+    assert out.returncode == 0, out.stderr
+    z = np.load(tmp_path / "t.npz")
+    assert len(z["coords"]) > 1000 and "done" in out.stderr
+    out = run("voxelize", "-r", "32", "-o", str(tmp_path / "demo.png"))
+    assert out.returncode == 0 and (tmp_path / "demo.png").stat().st_size > 1000
+
+
+def test_cli_reports_errors_without_a_traceback(tmp_path):
+    out = run("voxelize", str(tmp_path / "none.obj"), "-o", str(tmp_path / "x.npz"))
+    assert out.returncode == 2 and "svo: error:" in out.stderr and "Traceback" not in out.stderr
+    out = run("voxelize", "-r", "0", "-o", str(tmp_path / "x.npz"))
+    assert out.returncode == 2 and "resolution" in out.stderr
