@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Installs what svo needs on Debian (run as root): Mesa's lavapipe Vulkan driver for machines
+# without a GPU, then svo itself (the Rust extension is built by maturin) with its test extras.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers libvulkan1 >/dev/null
+else
+    echo "setup: not root or no apt-get; make sure a Vulkan driver is installed (mesa-vulkan-drivers)" >&2
+fi
+if ! command -v cargo >/dev/null; then
+    echo "setup: svo builds a Rust extension: install a Rust toolchain (1.87 or newer) first" >&2
+    exit 1
+fi
+python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore ".[test]"

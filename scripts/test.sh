@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The whole test suite: Rust unit and GPU tests, then the Python tests, on lavapipe unless
+# WGPU_ADAPTER_NAME picks another adapter.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp/svo-runtime}"
+mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
+export WGPU_BACKEND="${WGPU_BACKEND:-vulkan}"
+if [ -z "${WGPU_ADAPTER_NAME:-}" ]; then
+    export WGPU_ADAPTER_NAME=llvmpipe SVO_EXPECT_ADAPTER=llvmpipe
+fi
+cargo test --release -p svo_core
+python3 -m pytest -p no:cacheprovider tests
