@@ -41,9 +41,7 @@ def test_resolution_out_of_range(resolution):
         svo.voxelize(svo.Mesh(TRI, [[0, 1, 2]]), resolution)
 
 
-@pytest.mark.parametrize(
-    "kwargs", [{"mode": "solid"}, {"size": -1.0}, {"size": float("nan")}, {"origin": (0, 0)}]
-)
+@pytest.mark.parametrize("kwargs", [{"mode": "solid"}, {"size": -1.0}, {"size": float("nan")}, {"origin": (0, 0)}])
 def test_bad_arguments(kwargs):
     with pytest.raises(svo.ArgumentError):
         svo.voxelize(svo.Mesh(TRI, [[0, 1, 2]]), 8, **kwargs)

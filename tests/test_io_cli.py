@@ -93,9 +93,7 @@ def test_cli_info_and_help():
 
 
 def test_cli_voxelize(tmp_path):
-    out = run(
-        "voxelize", str(shared("teapot/teapot.obj")), "-r", "64", "-m", "thin", "-o", str(tmp_path / "t.npz")
-    )
+    out = run("voxelize", str(shared("teapot/teapot.obj")), "-r", "64", "-m", "thin", "-o", str(tmp_path / "t.npz"))
     assert out.returncode == 0, out.stderr
     z = np.load(tmp_path / "t.npz")
     assert len(z["coords"]) > 1000 and "done" in out.stderr

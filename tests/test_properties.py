@@ -104,9 +104,7 @@ def test_vertex_colours_are_interpolated():
     from conftest import quad_mesh
 
     mesh = quad_mesh([[0, 0, 0.5], [1, 0, 0.5], [1, 1, 0.5], [0, 1, 0.5]])
-    mesh.colors = np.array(
-        [[0, 0, 0, 255], [255, 255, 255, 255], [255, 255, 255, 255], [0, 0, 0, 255]], np.uint8
-    )
+    mesh.colors = np.array([[0, 0, 0, 255], [255, 255, 255, 255], [255, 255, 255, 255], [0, 0, 0, 255]], np.uint8)
     v = svo.voxelize(mesh, 32, "thin", origin=(0, 0, 0), size=1.0)
     x = v.centers()[:, 0]
     np.testing.assert_allclose(v.colors[:, 0] / 255.0, x, atol=0.03)

@@ -70,9 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Voxelize a mesh (OBJ, PLY, STL, OFF, glTF, GLB) into a sparse voxel set on the GPU.",
     )
     v.add_argument("mesh", nargs="?", help="mesh file; omitted: the built-in scene")
-    v.add_argument(
-        "-r", "--resolution", type=int, default=256, help="voxels along each axis of the grid (default 256)"
-    )
+    v.add_argument("-r", "--resolution", type=int, default=256, help="voxels along each axis of the grid (default 256)")
     v.add_argument(
         "-m",
         "--mode",
@@ -90,14 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument(
         "--origin", type=float, nargs=3, metavar=("X", "Y", "Z"), help="grid corner (default: from the mesh)"
     )
-    v.add_argument(
-        "--size", type=float, help="grid cube edge (default: the mesh's bounding cube plus 1.5 voxels)"
-    )
+    v.add_argument("--size", type=float, help="grid cube edge (default: the mesh's bounding cube plus 1.5 voxels)")
     v.set_defaults(run=_voxelize)
 
-    b = sub.add_parser(
-        "bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md)."
-    )
+    b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
     b.add_argument("what", choices=("voxelize",), help="what to benchmark")
     b.add_argument(
         "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"
@@ -108,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeats", type=int, default=3, help="runs per measurement; the median is reported")
     b.add_argument("--no-peers", action="store_true", help="skip Open3D and trimesh")
     b.add_argument("--no-reference", action="store_true", help="skip the exact CPU reference check")
+    b.add_argument("--reference-max", type=int, default=512, help="largest resolution checked against the reference")
+    b.add_argument("--trimesh-max", type=int, default=512, help="largest resolution run with trimesh (it is slow)")
     b.add_argument("--markdown", help="also write the table as Markdown to this file")
     b.set_defaults(run=_bench)
     return p

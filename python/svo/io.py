@@ -98,9 +98,7 @@ def binvox_runs(voxels) -> np.ndarray:
 def write_binvox(voxels, path: Path) -> None:
     r = voxels.resolution
     o = voxels.origin
-    header = (
-        f"#binvox 1\ndim {r} {r} {r}\ntranslate {o[0]!r} {o[1]!r} {o[2]!r}\nscale {voxels.size!r}\ndata\n"
-    )
+    header = f"#binvox 1\ndim {r} {r} {r}\ntranslate {o[0]!r} {o[1]!r} {o[2]!r}\nscale {voxels.size!r}\ndata\n"
     with open(path, "wb") as f:
         f.write(header.encode("ascii"))
         f.write(binvox_runs(voxels).tobytes())

@@ -58,9 +58,7 @@ class Mesh:
             raise MeshError(f"faces must be integer indices, not {f.dtype}")
         lo, hi = int(f.min()), int(f.max())
         if lo < 0 or hi >= len(v):
-            raise MeshError(
-                f"face indices span {lo}..{hi} but there are {len(v)} vertices: use 0..{len(v) - 1}"
-            )
+            raise MeshError(f"face indices span {lo}..{hi} but there are {len(v)} vertices: use 0..{len(v) - 1}")
         self.vertices = np.ascontiguousarray(v, dtype=np.float32)
         if not np.all(np.isfinite(self.vertices)):
             bad = int(np.flatnonzero(~np.isfinite(self.vertices).all(axis=1))[0])
@@ -143,10 +141,7 @@ def concatenate(meshes: list[Mesh]) -> Mesh:
     colors = None
     if any(m.colors is not None for m in meshes):
         colors = np.concatenate(
-            [
-                m.colors if m.colors is not None else np.full((len(m.vertices), 4), 255, np.uint8)
-                for m in meshes
-            ]
+            [m.colors if m.colors is not None else np.full((len(m.vertices), 4), 255, np.uint8) for m in meshes]
         )
     return Mesh(vertices, faces, colors)
 

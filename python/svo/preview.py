@@ -22,9 +22,7 @@ def srgb(linear: np.ndarray) -> np.ndarray:
     return np.round(s * 255.0).astype(np.uint8)
 
 
-def render_voxels(
-    voxels, width: int = 960, height: int = 720, azimuth: float = 35.0, elevation: float = 28.0
-):
+def render_voxels(voxels, width: int = 960, height: int = 720, azimuth: float = 35.0, elevation: float = 28.0):
     """(height, width, 3) uint8 sRGB picture of ``voxels`` seen from the given direction (degrees;
     y is up)."""
     forward, right, up = _basis(azimuth, elevation)

@@ -62,9 +62,7 @@ def _expand(counts):
     return owner, np.arange(counts.sum()) - starts[owner]
 
 
-def conservative_voxels(
-    tris: np.ndarray, resolution: int, grow: float = 0.0, batch: int = 4_000_000
-) -> np.ndarray:
+def conservative_voxels(tris: np.ndarray, resolution: int, grow: float = 0.0, batch: int = 4_000_000) -> np.ndarray:
     """(K, 3) int64 sorted unique voxel coordinates meeting any triangle of ``tris`` (voxel units),
     each voxel's box grown by ``grow`` voxels on every side (0: the exact answer).
 
@@ -81,7 +79,7 @@ def conservative_voxels(
     edges = np.stack([tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1], tris[:, 0] - tris[:, 2]], axis=1)
     emax2 = (edges**2).sum(axis=2).max(axis=1)
     ulp = 8 * np.finfo(np.float64).eps * (np.abs(tris).max(axis=(1, 2)) + 1.0)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         depth_err = np.where(degenerate, np.inf, 6.0 * emax2 * ulp / np.linalg.norm(n, axis=1))
     take = lambda a, k: np.take_along_axis(a, perm[:, k : k + 1], axis=1)[:, 0]  # noqa: E731
     u0, u1 = _spans(take(lo, 0), take(hi, 0), r, grow)

@@ -29,9 +29,7 @@ class Voxels:
     queries plus ``total`` (their sum) and ``wall`` (the whole call).
     """
 
-    def __init__(
-        self, coords, colors, normals, coverage, resolution, origin, size, mode, fragments=0, timings=None
-    ):
+    def __init__(self, coords, colors, normals, coverage, resolution, origin, size, mode, fragments=0, timings=None):
         self.coords = np.asarray(coords, dtype=np.uint32).reshape(-1, 3)
         self.colors = np.asarray(colors, dtype=np.uint8).reshape(-1, 4)
         self.normals = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
@@ -97,9 +95,7 @@ def voxelize(
         if trimesh is not None and isinstance(mesh, trimesh.Trimesh):
             mesh = Mesh.from_trimesh(mesh)
         else:
-            raise ArgumentError(
-                f"mesh must be an svo.Mesh, a trimesh.Trimesh or a path, not {type(mesh).__name__}"
-            )
+            raise ArgumentError(f"mesh must be an svo.Mesh, a trimesh.Trimesh or a path, not {type(mesh).__name__}")
     if mode not in MODES:
         raise ArgumentError(f"mode must be one of {MODES}, not {mode!r}")
     if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):

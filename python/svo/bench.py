@@ -1,0 +1,181 @@
+"""``svo bench voxelize``: svo against Open3D and trimesh on the shared meshes, in one run.
+
+Reports medians of several runs (after a warm-up run), svo's GPU stage times from timestamp
+queries, voxel counts, the ratio of each peer's time to svo's wall time, and svo's missed/extra
+voxels against the exact CPU reference (svo.reference)."""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+MESHES = {
+    "bunny": "bunny/stanford-bunny.obj",
+    "dragon": "dragon/dragon-100k-watertight.obj",
+    "sponza": "sponza-dabrovic/sponza.obj",
+}
+
+
+def find_data(explicit: str | None) -> Path:
+    candidates = [explicit, os.environ.get("SVO_DATA")]
+    here = Path(__file__).resolve()
+    candidates += [str(p / "shared" / "data") for p in list(here.parents)[:5]]
+    candidates += [str(Path.cwd().parent / "shared" / "data"), str(Path.cwd() / "shared" / "data")]
+    for c in candidates:
+        if c and (Path(c) / MESHES["bunny"]).exists():
+            return Path(c)
+    raise SystemExit("bench: cannot find the shared meshes; pass --data PATH (the folder with bunny/, dragon/)")
+
+
+def median_ms(fn, repeats: int) -> tuple[float, object]:
+    out = fn()  # warm-up (pipeline compilation, first allocations)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        times.append((time.perf_counter() - t) * 1e3)
+    return statistics.median(times), out
+
+
+def open3d_voxelize(mesh, resolution, origin, size):
+    import open3d as o3d
+
+    tm = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(mesh.vertices.astype(np.float64)),
+        o3d.utility.Vector3iVector(mesh.faces.astype(np.int32)),
+    )
+    lo = np.asarray(origin, np.float64)
+    hi = lo + size
+    return lambda: o3d.geometry.VoxelGrid.create_from_triangle_mesh_within_bounds(tm, size / resolution, lo, hi)
+
+
+def trimesh_voxelize(mesh, resolution, size):
+    import trimesh
+
+    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    return lambda: tm.voxelized(pitch=size / resolution)
+
+
+def run(args) -> list[dict]:
+    import svo
+    from svo import reference
+
+    data = find_data(args.data)
+    names = args.meshes or list(MESHES)
+    rows = []
+    for name in names:
+        mesh = svo.load_mesh(data / MESHES[name])
+        for res in args.resolutions:
+            peers: dict[str, tuple[float, int]] = {}
+            for mode in args.modes:
+                stage_runs = []
+
+                def ours(mesh=mesh, mode=mode, res=res, stage_runs=stage_runs):
+                    v = svo.voxelize(mesh, res, mode)
+                    stage_runs.append(v.timings)
+                    return v
+
+                wall, vox = median_ms(ours, args.repeats)
+                stage_runs = stage_runs[1:]
+                stages = {k: statistics.median(t[k] for t in stage_runs) for k in stage_runs[0]}
+                row = {
+                    "mesh": name,
+                    "triangles": len(mesh),
+                    "resolution": res,
+                    "mode": mode,
+                    "voxels": len(vox),
+                    "fragments": vox.fragments,
+                    "wall_ms": wall,
+                    "gpu_ms": stages["total"],
+                    "stages": {k: v for k, v in stages.items() if k not in ("total", "wall")},
+                }
+                if not args.no_peers and not peers:
+                    try:
+                        ms, grid = median_ms(open3d_voxelize(mesh, res, vox.origin, vox.size), args.repeats)
+                        peers["open3d"] = (ms, len(grid.get_voxels()))
+                    except ImportError:
+                        print("bench: open3d is not installed (pip install open3d); skipping it", file=sys.stderr)
+                    if res <= args.trimesh_max:
+                        ms, vg = median_ms(trimesh_voxelize(mesh, res, vox.size), max(1, args.repeats // 2))
+                        peers["trimesh"] = (ms, int(vg.filled_count))
+                row["peers"] = dict(peers)
+                if mode == "conservative" and not args.no_reference and res <= args.reference_max:
+                    want = reference.mesh_reference(mesh, res, vox.origin, vox.size)
+                    row["missed"], row["extra"] = reference.compare(vox.coords, want, res)
+                    row["reference"] = len(want)
+                rows.append(row)
+                print(format_row(row), file=sys.stderr, flush=True)
+    return rows
+
+
+def format_row(r: dict) -> str:
+    peers = "  ".join(
+        f"{p} {ms:.0f} ms ({n} vox, x{ms / r['wall_ms']:.1f})" for p, (ms, n) in r.get("peers", {}).items()
+    )
+    ref = f"  missed {r['missed']} extra {r['extra']}" if "missed" in r else ""
+    return (
+        f"{r['mesh']:>7} {r['resolution']:>5} {r['mode']:>12}: {r['wall_ms']:8.1f} ms wall "
+        f"{r['gpu_ms']:8.1f} ms GPU  {r['voxels']} voxels  {peers}{ref}"
+    )
+
+
+def markdown(rows: list[dict], device: dict) -> str:
+    stages = sorted({s for r in rows for s in r["stages"]}, key=["setup", "raster", "octree", "merge", "compact"].index)
+    head = (
+        "| mesh | triangles | R | mode | svo wall ms | svo GPU ms | "
+        + " | ".join(f"{s} ms" for s in stages)
+        + " | voxels | Open3D ms | x Open3D | Open3D voxels | trimesh ms | x trimesh | missed | extra |"
+    )
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        o3d = r["peers"].get("open3d")
+        tri = r["peers"].get("trimesh")
+        cells = [
+            r["mesh"],
+            f"{r['triangles']:,}",
+            str(r["resolution"]),
+            r["mode"],
+            f"{r['wall_ms']:.1f}",
+            f"{r['gpu_ms']:.1f}",
+            *[f"{r['stages'].get(s, 0):.1f}" for s in stages],
+            f"{r['voxels']:,}",
+            f"{o3d[0]:.1f}" if o3d else "-",
+            f"{o3d[0] / r['wall_ms']:.2f}" if o3d else "-",
+            f"{o3d[1]:,}" if o3d else "-",
+            f"{tri[0]:.1f}" if tri else "-",
+            f"{tri[0] / r['wall_ms']:.2f}" if tri else "-",
+            str(r.get("missed", "-")),
+            str(r.get("extra", "-")),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    machine = f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+    return (
+        f"Adapter: {device['name']} ({device['backend']}, {device['driver_info']}); machine: {machine}.\n\n"
+        + "\n".join(lines)
+        + "\n"
+    )
+
+
+def main(args) -> int:
+    import svo
+
+    if args.what != "voxelize":
+        raise SystemExit(f"bench: unknown benchmark {args.what!r}")
+    rows = run(args)
+    table = markdown(rows, svo.device_info())
+    print(table)
+    if args.markdown:
+        Path(args.markdown).write_text(table)
+    return 0
+
+
+if __name__ == "__main__":  # python -m svo.bench voxelize ...
+    from .cli import build_parser
+
+    raise SystemExit(main(build_parser().parse_args(["bench", *sys.argv[1:]])))
