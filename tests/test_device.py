@@ -28,3 +28,14 @@ def test_errors_form_one_hierarchy():
     assert issubclass(svo.FileError, OSError)
     assert issubclass(svo.OutOfMemoryError, MemoryError)
     assert issubclass(svo.DeviceError, svo.SvoError)
+
+
+def test_no_matching_adapter_is_a_device_error():
+    import subprocess
+    import sys
+
+    code = "import svo\ntry:\n    svo.device_info()\nexcept svo.DeviceError as e:\n    print('DeviceError:', e)\n"
+    env = dict(os.environ, WGPU_ADAPTER_NAME="no-such-adapter-anywhere")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "DeviceError:" in out.stdout and "WGPU_ADAPTER_NAME" in out.stdout

@@ -140,3 +140,12 @@ def test_triangles_too_large_for_one_list_are_split(monkeypatch):
     mesh = svo.Mesh([[0.02, 0.03, 0.1], [0.97, 0.1, 0.5], [0.3, 0.95, 0.9]], [[0, 1, 2]])
     cons, _, want = check(mesh, 200, origin=(0, 0, 0), size=1.0)
     assert len(want) > 4096
+
+
+def test_small_mesh_at_4096():
+    import trimesh
+
+    ico = trimesh.creation.icosphere(subdivisions=2, radius=0.004)
+    ico.apply_translation((0.61, 0.27, 0.83))
+    cons, _, want = check(svo.Mesh(ico.vertices, ico.faces), 4096, origin=(0, 0, 0), size=1.0)
+    assert len(want) > 3000 and cons.coords.max() > 3000

@@ -33,8 +33,14 @@ def find_data(explicit: str | None) -> Path:
     raise SystemExit("bench: cannot find the shared meshes; pass --data PATH (the folder with bunny/, dragon/)")
 
 
-def median_ms(fn, repeats: int) -> tuple[float, object]:
+def median_ms(fn, repeats: int, slow_s: float = float("inf")) -> tuple[float, object]:
+    """Median of ``repeats`` timed runs after a warm-up run; a warm-up slower than ``slow_s``
+    seconds is itself the (single) measurement, so slow CPU peers do not take hours."""
+    t = time.perf_counter()
     out = fn()  # warm-up (pipeline compilation, first allocations)
+    first = (time.perf_counter() - t) * 1e3
+    if first > slow_s * 1e3:
+        return first, out
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
@@ -102,7 +108,7 @@ def run(args) -> list[dict]:
                     except ImportError:
                         print("bench: open3d is not installed (pip install open3d); skipping it", file=sys.stderr)
                     if res <= args.trimesh_max:
-                        ms, vg = median_ms(trimesh_voxelize(mesh, res, vox.size), max(1, args.repeats // 2))
+                        ms, vg = median_ms(trimesh_voxelize(mesh, res, vox.size), args.repeats, slow_s=5.0)
                         peers["trimesh"] = (ms, int(vg.filled_count))
                 row["peers"] = dict(peers)
                 if mode == "conservative" and not args.no_reference and res <= args.reference_max:

@@ -19,7 +19,7 @@ def eps(resolution: int) -> float:
     """The GPU's conservative tolerance in voxels (shaders: grid.eps). To absorb float32 rounding
     it may add voxels that come within twice this distance of a triangle without touching it (once
     for the grown box, once for the bound of the plane's depth error)."""
-    return 1.0 / 512.0 + resolution * 5e-7
+    return 1e-5 + resolution * 1e-6
 
 
 def _sat(v0, v1, v2, half=HALF) -> np.ndarray:

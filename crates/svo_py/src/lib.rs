@@ -29,6 +29,13 @@ fn py_err(py: Python<'_>, e: SvoError) -> PyErr {
     }
 }
 
+fn panic_message(p: &Box<dyn std::any::Any + Send>) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_default()
+}
+
 fn voxelizer() -> Result<Arc<Voxelizer>, SvoError> {
     static SHARED: Mutex<Option<Arc<Voxelizer>>> = Mutex::new(None);
     let mut slot = SHARED.lock().unwrap_or_else(|p| p.into_inner());
@@ -122,7 +129,9 @@ fn voxelize<'py>(
                 });
             }
         };
-        v.voxelize(&mesh, &opts, &mut report)
+        // A bug must not surface as PyO3's PanicException (a BaseException): it becomes GpuError.
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| v.voxelize(&mesh, &opts, &mut report)))
+            .unwrap_or_else(|p| Err(SvoError::Gpu(format!("internal error in svo: {}", panic_message(&p)))))
     });
     let vox = result.map_err(|e| py_err(py, e))?;
     let k = vox.len();

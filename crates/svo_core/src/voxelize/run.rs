@@ -11,6 +11,9 @@ use std::sync::Arc;
 use std::time::Instant;
 use wgpu::BufferUsages as U;
 
+/// Conservative tolerance, in voxels: EPS_ABS + R * EPS_PER_VOXEL (python/svo/reference.py: eps).
+const EPS_ABS: f32 = 1e-5;
+const EPS_PER_VOXEL: f32 = 1e-6;
 /// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
 const BATCH: u32 = 1 << 18;
 /// Leaf accumulator arrays: r, g, b, a, nx, ny, nz, count|mask.
@@ -225,7 +228,8 @@ impl Voxelizer {
             resolution: r,
             levels: grid.levels(),
             mode: (opts.mode == Mode::Conservative) as u32,
-            eps: 1.0 / 512.0 + r as f32 * 5e-7,
+            // Tolerance (voxels) for float32 rounding of positions and products, which grows with R.
+            eps: EPS_ABS + r as f32 * EPS_PER_VOXEL,
             has_colors: mesh.colors.is_some() as u32,
             ..Default::default()
         };
