@@ -22,6 +22,10 @@ MESHES = {
 }
 
 
+# Above this many surface samples (area / pitch^2) trimesh.voxelized runs out of memory here.
+TRIMESH_MAX_SAMPLES = 1e6
+
+
 def find_data(explicit: str | None) -> Path:
     candidates = [explicit, os.environ.get("SVO_DATA")]
     here = Path(__file__).resolve()
@@ -107,7 +111,11 @@ def run(args) -> list[dict]:
                         peers["open3d"] = (ms, len(grid.get_voxels()))
                     except ImportError:
                         print("bench: open3d is not installed (pip install open3d); skipping it", file=sys.stderr)
-                    if res <= args.trimesh_max:
+                    # trimesh subdivides triangles to the pitch: skip where that needs tens of GB.
+                    tris = mesh.vertices.astype(np.float64)[mesh.faces]
+                    area = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
+                    samples = area.sum() / (vox.size / res) ** 2
+                    if res <= args.trimesh_max and samples < TRIMESH_MAX_SAMPLES:
                         ms, vg = median_ms(trimesh_voxelize(mesh, res, vox.size), args.repeats, slow_s=5.0)
                         peers["trimesh"] = (ms, int(vg.filled_count))
                 row["peers"] = dict(peers)

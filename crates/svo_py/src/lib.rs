@@ -136,9 +136,19 @@ fn voxelize<'py>(
     let vox = result.map_err(|e| py_err(py, e))?;
     let k = vox.len();
     let d = PyDict::new(py);
-    d.set_item("coords", PyArray1::from_vec(py, vox.coords.concat()).reshape([k, 3])?)?;
-    d.set_item("colors", PyArray1::from_vec(py, vox.colors.concat()).reshape([k, 4])?)?;
-    d.set_item("normals", PyArray1::from_vec(py, vox.normals.concat()).reshape([k, 3])?)?;
+    // Rows become flat vectors without copying (same alignment), then numpy arrays that own them.
+    d.set_item(
+        "coords",
+        PyArray1::from_vec(py, bytemuck::cast_vec::<[u32; 3], u32>(vox.coords)).reshape([k, 3])?,
+    )?;
+    d.set_item(
+        "colors",
+        PyArray1::from_vec(py, bytemuck::cast_vec::<[u8; 4], u8>(vox.colors)).reshape([k, 4])?,
+    )?;
+    d.set_item(
+        "normals",
+        PyArray1::from_vec(py, bytemuck::cast_vec::<[f32; 3], f32>(vox.normals)).reshape([k, 3])?,
+    )?;
     d.set_item("coverage", PyArray1::from_vec(py, vox.coverage))?;
     d.set_item("resolution", vox.grid.resolution)?;
     d.set_item("origin", vox.grid.origin)?;

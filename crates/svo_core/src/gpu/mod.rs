@@ -194,6 +194,11 @@ impl Context {
 
     /// Maps an already filled MAP_READ buffer and copies out its first `size` bytes.
     pub fn map_read(&self, staging: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        self.map_read_with(staging, |bytes| bytes[..size as usize].to_vec())
+    }
+
+    /// Maps an already filled MAP_READ buffer (waiting for the GPU) and lets `f` read it in place.
+    pub fn map_read_with<T>(&self, staging: &wgpu::Buffer, f: impl FnOnce(&[u8]) -> T) -> Result<T> {
         let (tx, rx) = std::sync::mpsc::channel();
         staging.map_async(wgpu::MapMode::Read, .., move |r| {
             let _ = tx.send(r);
@@ -202,12 +207,14 @@ impl Context {
         rx.recv()
             .map_err(|_| SvoError::Gpu("buffer map callback was dropped".into()))?
             .map_err(|e| SvoError::Gpu(format!("buffer map failed: {e}")))?;
-        let data = staging
-            .get_mapped_range(..)
-            .map_err(|e| SvoError::Gpu(format!("buffer map failed: {e}")))?
-            .to_vec();
+        let out = {
+            let view = staging
+                .get_mapped_range(..)
+                .map_err(|e| SvoError::Gpu(format!("buffer map failed: {e}")))?;
+            f(&view)
+        };
         staging.unmap();
-        Ok(data[..size as usize].to_vec())
+        Ok(out)
     }
 }
 

@@ -412,6 +412,7 @@ impl Voxelizer {
                 }
                 fragments_total += nfrag as u64;
                 Accumulators::ensure(&mut acc, ctx, last[C_LEAF_TILES], max_tiles)?;
+                trace(wall, "accumulators allocated");
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
                 let (pool, accs) = (pools.as_ref().expect("pools"), acc.as_ref().expect("accumulators"));
                 self.record_merge(&mut enc, &mut prof, &uniform, fl, pool, accs, &counters, &args);
@@ -679,47 +680,106 @@ impl Voxelizer {
             }
             prof.resolve(&mut enc);
             ctx.queue.submit([enc.finish()]);
-            let bytes = ctx.map_read(&staging, total)?;
+            let k = ctx.map_read_with(&staging, |bytes| {
+                let k = u32::from_le_bytes(bytes[0..4].try_into().expect("4 bytes")) as u64;
+                if k > cap {
+                    return k;
+                }
+                // Each part is read straight from the mapped buffer into its typed array.
+                let mut at = 16usize;
+                let mut part = |w: u64| {
+                    let p = &bytes[at..at + (k * w) as usize];
+                    at += (cap * w) as usize;
+                    p
+                };
+                out.coords
+                    .extend(bytemuck::pod_collect_to_vec::<u8, [u32; 3]>(part(12)));
+                out.colors.extend(bytemuck::pod_collect_to_vec::<u8, [u8; 4]>(part(4)));
+                out.normals
+                    .extend(bytemuck::pod_collect_to_vec::<u8, [f32; 3]>(part(12)));
+                out.coverage.extend(bytemuck::pod_collect_to_vec::<u8, f32>(part(4)));
+                k
+            })?;
             prof.collect(ctx)?;
-            let k = u32::from_le_bytes(bytes[0..4].try_into().expect("4 bytes")) as u64;
             if k > cap {
                 return Err(SvoError::Gpu(format!(
                     "compaction found {k} voxels where the merge counted {voxels}"
                 )));
             }
-            let mut at = 16usize;
-            let mut part = |w: u64| {
-                let p = &bytes[at..at + (k * w) as usize];
-                at += (cap * w) as usize;
-                p
-            };
-            let c = as_u32s(part(12));
-            out.coords.extend(c.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-            out.colors.extend(as_u32s(part(4)).into_iter().map(u32::to_le_bytes));
-            let nrm: Vec<f32> = bytemuck::pod_collect_to_vec(part(12));
-            out.normals.extend(nrm.chunks_exact(3).map(|c| [c[0], c[1], c[2]]));
-            out.coverage.extend(bytemuck::pod_collect_to_vec::<u8, f32>(part(4)));
             s0 += n as u64;
         }
         Ok(out)
     }
 }
 
-/// Orders voxels by (x, y, z) so that results are deterministic.
+/// Orders voxels by (x, y, z) so that results are deterministic: an LSD radix sort of the
+/// indices by their keys, 16 bits a pass, linear in the voxel count.
 fn sort(v: Voxels) -> Voxels {
-    let mut order: Vec<(u64, u32)> = v
+    let top = v.coords.iter().flatten().copied().max().unwrap_or(0);
+    let bits = 32 - top.leading_zeros();
+    let keys: Vec<u64> = v
         .coords
         .iter()
-        .enumerate()
-        .map(|(i, c)| (((c[0] as u64) << 42) | ((c[1] as u64) << 21) | c[2] as u64, i as u32))
+        .map(|c| ((c[0] as u64) << (2 * bits)) | ((c[1] as u64) << bits) | c[2] as u64)
         .collect();
-    order.sort_unstable();
-    let pick = |i: &(u64, u32)| i.1 as usize;
+    let mut order: Vec<u32> = (0..keys.len() as u32).collect();
+    let mut next = vec![0u32; keys.len()];
+    let passes = (3 * bits).div_ceil(16).max(1);
+    for shift in (0..passes).map(|p| p * 16) {
+        let digit = |i: u32| ((keys[i as usize] >> shift) & 0xffff) as usize;
+        let mut start = vec![0usize; 1 << 16];
+        for &i in &order {
+            start[digit(i)] += 1;
+        }
+        let mut sum = 0;
+        for s in start.iter_mut() {
+            let n = *s;
+            *s = sum;
+            sum += n;
+        }
+        for &i in &order {
+            let d = digit(i);
+            next[start[d]] = i;
+            start[d] += 1;
+        }
+        std::mem::swap(&mut order, &mut next);
+    }
+    let pick = |i: &u32| *i as usize;
     Voxels {
         coords: order.iter().map(|i| v.coords[pick(i)]).collect(),
         colors: order.iter().map(|i| v.colors[pick(i)]).collect(),
         normals: order.iter().map(|i| v.normals[pick(i)]).collect(),
         coverage: order.iter().map(|i| v.coverage[pick(i)]).collect(),
         ..Voxels::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sort_orders_by_x_then_y_then_z() {
+        let coords = vec![
+            [3, 0, 0],
+            [0, 65535, 2],
+            [0, 65535, 1],
+            [1, 0, 0],
+            [0, 0, 70000 & 0xffff],
+        ];
+        let v = Voxels {
+            colors: (0..5u8).map(|i| [i; 4]).collect(),
+            normals: vec![[0.0; 3]; 5],
+            coverage: (0..5).map(|i| i as f32).collect(),
+            coords,
+            ..Voxels::default()
+        };
+        let s = sort(v);
+        assert_eq!(
+            s.coords,
+            vec![[0, 0, 4464], [0, 65535, 1], [0, 65535, 2], [1, 0, 0], [3, 0, 0]]
+        );
+        assert_eq!(s.coverage, vec![4.0, 2.0, 1.0, 3.0, 0.0]);
+        assert_eq!(s.colors[0], [4; 4]);
     }
 }
