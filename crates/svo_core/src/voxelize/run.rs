@@ -108,11 +108,14 @@ struct Accumulators {
 }
 
 impl Accumulators {
-    fn ensure(this: &mut Option<Accumulators>, ctx: &Context, need: u32, max_tiles: u32) -> Result<()> {
+    /// Holds at least `need` tiles; when it must (re)allocate, at least `hint` (the expected total),
+    /// so that chunked work grows it once instead of doubling and copying.
+    fn ensure(this: &mut Option<Accumulators>, ctx: &Context, need: u32, hint: u32, max_tiles: u32) -> Result<()> {
         let size = |tiles: u32| tiles as u64 * 32;
+        let hint = hint.min(max_tiles);
         match this {
             None => {
-                let tiles = grown(0, need.max(1), max_tiles, "leaf accumulator")?;
+                let tiles = grown(0, need.max(1), max_tiles, "leaf accumulator")?.max(hint);
                 let bufs = (0..ACC)
                     .map(|_| {
                         ctx.buffer(
@@ -125,7 +128,7 @@ impl Accumulators {
                 *this = Some(Accumulators { tiles, bufs });
             }
             Some(acc) if acc.tiles < need => {
-                let tiles = grown(acc.tiles, need, max_tiles, "leaf accumulator")?;
+                let tiles = grown(acc.tiles, need, max_tiles, "leaf accumulator")?.max(hint);
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
                 for b in acc.bufs.iter_mut() {
                     *b = copy_grow(ctx, &mut enc, b, "svo.voxels.accumulators", size(tiles))?;
@@ -340,6 +343,7 @@ impl Voxelizer {
                 sum += b;
             }
             chunks.push((start, n, sum));
+            let mut bound_done = 0u64;
             for &(c0, c1, bound) in &chunks {
                 let need = (bound.max(1) as u32).min(max_frags);
                 if frags.as_ref().is_none_or(|f| f.cap < need) {
@@ -411,7 +415,13 @@ impl Voxelizer {
                         .grow(ctx, last[C_NODE_TILES], last[C_LEAF_TILES], max_tiles)?;
                 }
                 fragments_total += nfrag as u64;
-                Accumulators::ensure(&mut acc, ctx, last[C_LEAF_TILES], max_tiles)?;
+                // Leaf tiles expected in all, from the share of the fragment bound done so far.
+                bound_done += bound;
+                let batch_share = bound_done as f64 / chunks.iter().map(|c| c.2).sum::<u64>().max(1) as f64;
+                let share = ((b0 as f64 + batch_share * n as f64) / ntri as f64).clamp(1e-3, 1.0);
+                let hint =
+                    (last[C_LEAF_TILES] as f64 / share * 1.1).min(pools.as_ref().expect("pools").leaf_cap as f64);
+                Accumulators::ensure(&mut acc, ctx, last[C_LEAF_TILES], hint as u32, max_tiles)?;
                 trace(wall, "accumulators allocated");
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
                 let (pool, accs) = (pools.as_ref().expect("pools"), acc.as_ref().expect("accumulators"));
