@@ -1,8 +1,8 @@
 // Inserts the fragment list into the sparse octree, one level per dispatch, top-down as in
 // Crassin & Green: each fragment descends one level through the child pointer written by the
 // previous dispatch, flags its node and, if it is the first to reach a node that has no children
-// yet, allocates the node's 2x2x2 child tile from an atomic allocator. Nodes of level L-1 point to
-// leaf tiles, whose eight voxels accumulate the fragments' values with integer atomics.
+// yet, allocates the node's 2x2x2 child tile from an atomic allocator. At the finest level
+// (L, the voxels) the first visitor allocates the voxel's index in the voxel store instead.
 // The tree persists across chunks: a node subdivided earlier keeps its tile.
 
 @group(0) @binding(0) var<uniform> grid: GridParams;
@@ -10,14 +10,15 @@
 @group(0) @binding(2) var<storage, read> frags: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read_write> frag_node: array<u32>;
 @group(0) @binding(4) var<storage, read_write> nodes: array<atomic<u32>>;
-@group(0) @binding(5) var<storage, read_write> leaf_origin: array<vec2<u32>>;
+@group(0) @binding(5) var<storage, read_write> voxel_xy: array<u32>;
 @group(0) @binding(6) var<storage, read_write> counters: array<atomic<u32>>;
+@group(0) @binding(7) var<storage, read_write> voxel_z: array<u32>;
 
 fn fragment_count() -> u32 {
     return min(atomicLoad(&counters[C_FRAGS]), grid.frag_capacity);
 }
 
-// Octant of c among the children of its node at `lvl` (children at level lvl + 1).
+// Octant of c among the children of its node at `lvl` (children at level lvl + 1; L = voxels).
 fn octant(c: vec3<u32>, lvl: u32) -> u32 {
     let s = grid.levels - 1u - lvl;
     return ((c.x >> s) & 1u) | (((c.y >> s) & 1u) << 1u) | (((c.z >> s) & 1u) << 2u);
@@ -44,25 +45,26 @@ fn insert_level(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     // Most fragments find their node already flagged: a plain load spares the contended write.
     if (atomicLoad(&nodes[n]) & NODE_FLAG) != 0u { return; }
     let old = atomicOr(&nodes[n], NODE_FLAG);
-    if (old & (NODE_FLAG | NODE_CHILD)) != 0u { return; }
-    // First visitor of an unsubdivided node: allocate its child tile.
-    let leaf = lvl + 1u == grid.levels;
-    if leaf {
-        let t = atomicAdd(&counters[C_LEAF_TILES], 1u);
-        if t < grid.leaf_capacity {
-            leaf_origin[t] = vec2<u32>((c.x & ~1u) | ((c.y & ~1u) << 16u), c.z & ~1u);
-            atomicOr(&nodes[n], t);
+    if (old & NODE_FLAG) != 0u { return; }
+    // First visitor: allocate the voxel, or the node's child tile.
+    if lvl == grid.levels {
+        let id = atomicAdd(&counters[C_VOXELS], 1u);
+        if id < grid.voxel_capacity {
+            voxel_xy[id] = c.x | (c.y << 16u);
+            voxel_z[id] = c.z;
+            atomicOr(&nodes[n], id);
         } else {
             atomicAnd(&nodes[n], ~NODE_FLAG);
-            atomicOr(&counters[C_FLAGS], FLAG_LEAF_OVERFLOW);
+            atomicOr(&counters[C_FLAGS], FLAG_VOXEL_OVERFLOW);
         }
+        return;
+    }
+    if (old & NODE_CHILD) != 0u { return; }
+    let t = atomicAdd(&counters[C_NODE_TILES], 1u);
+    if t < grid.node_capacity {
+        atomicOr(&nodes[n], t);
     } else {
-        let t = atomicAdd(&counters[C_NODE_TILES], 1u);
-        if t < grid.node_capacity {
-            atomicOr(&nodes[n], t);
-        } else {
-            atomicAnd(&nodes[n], ~NODE_FLAG);
-            atomicOr(&counters[C_FLAGS], FLAG_NODE_OVERFLOW);
-        }
+        atomicAnd(&nodes[n], ~NODE_FLAG);
+        atomicOr(&counters[C_FLAGS], FLAG_NODE_OVERFLOW);
     }
 }

@@ -1,5 +1,6 @@
-// Merges the fragments of a chunk into their leaf voxels: integer atomic sums of colour, normal
-// (10-bit fixed point) and count, and the union of coverage masks, so averages are exact.
+// Merges the fragments of a chunk into their voxels (the index the finest octree level holds):
+// integer atomic sums of colour, normal (10-bit fixed point) and count, and the union of coverage
+// masks, so averages are exact.
 
 @group(0) @binding(0) var<uniform> grid: GridParams;
 @group(0) @binding(1) var<storage, read> frags: array<vec4<u32>>;
@@ -22,9 +23,7 @@ fn merge(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     let f = linear_id(wid, nwg, lid);
     if f >= min(atomicLoad(&counters[C_FRAGS]), grid.frag_capacity) { return; }
     let fr = frags[f];
-    let c = unpack_coords(fr);
-    let leaf = nodes[frag_node[f]] & NODE_CHILD;
-    let s = leaf * 8u + ((c.x & 1u) | ((c.y & 1u) << 1u) | ((c.z & 1u) << 2u));
+    let s = nodes[frag_node[f]] & NODE_CHILD;
     let rgba = (vec4<u32>(fr.z) >> vec4<u32>(0u, 8u, 16u, 24u)) & vec4<u32>(0xffu);
     atomicAdd(&acc_r[s], rgba.x);
     atomicAdd(&acc_g[s], rgba.y);
@@ -34,9 +33,6 @@ fn merge(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     atomicAdd(&acc_nx[s], bitcast<u32>(n.x));
     atomicAdd(&acc_ny[s], bitcast<u32>(n.y));
     atomicAdd(&acc_nz[s], bitcast<u32>(n.z));
-    let old = atomicAdd(&acc_count[s], 16u);
-    if old < 16u {
-        atomicAdd(&counters[C_VOXELS], 1u);  // the voxel's first fragment
-    }
+    atomicAdd(&acc_count[s], 16u);
     atomicOr(&acc_count[s], (fr.y >> 16u) & 0xfu);
 }

@@ -10,27 +10,26 @@ struct GridParams {
     tri_count: u32,       // triangles in the current batch
     frag_capacity: u32,   // entries in the fragment list
     node_capacity: u32,   // node tiles in the node pool
-    leaf_capacity: u32,   // leaf tiles (8 voxels each)
+    voxel_capacity: u32,  // voxels the voxel store and accumulators hold
     eps: f32,             // conservative tolerance in voxels (covers f32 rounding)
     has_colors: u32,
-    slot_offset: u32,     // first leaf slot of a compaction range
-    slot_count: u32,      // leaf slots in a compaction range
-    _pad: u32,
+    voxel_count: u32,     // voxels to compact
+    _pad0: u32,
+    _pad1: u32,
 }
 
 // counters[] indices
 const C_FRAGS: u32 = 0u;       // fragments emitted (may exceed capacity: then FLAG_FRAG_OVERFLOW)
 const C_NODE_TILES: u32 = 1u;  // node tiles allocated (tile 0 holds the root)
-const C_LEAF_TILES: u32 = 2u;  // leaf tiles allocated (tile 0 unused)
+const C_VOXELS: u32 = 2u;      // voxels allocated (dense ids 0..)
 const C_FLAGS: u32 = 3u;
-const C_OUT: u32 = 4u;         // voxels written by compaction
-const C_VOXELS: u32 = 5u;      // occupied voxels, counted by the merge
 
 const FLAG_FRAG_OVERFLOW: u32 = 1u;
 const FLAG_NODE_OVERFLOW: u32 = 2u;
-const FLAG_LEAF_OVERFLOW: u32 = 4u;
+const FLAG_VOXEL_OVERFLOW: u32 = 4u;
 
-// A node word: bit 31 = subdivision requested, bits 0..30 = child tile index (0 = none).
+// A node word: bit 31 = reached by a fragment, bits 0..30 = child tile index (0 = none), or for
+// nodes of the finest level (voxels) the voxel's index in the voxel store.
 const NODE_FLAG: u32 = 0x80000000u;
 const NODE_CHILD: u32 = 0x7fffffffu;
 

@@ -2,12 +2,15 @@
 //!
 //! Per batch of triangles: a setup pass (voxel-space triangle, dominant axis, raster polygon,
 //! fragment bound), then per chunk whose fragment bound fits the fragment list: one render pass
-//! that appends voxel fragments, the top-down octree insertion (one indirect dispatch per level),
-//! and the merge of fragments into leaf voxels. A last pass compacts the leaves into arrays.
+//! that appends voxel fragments, the top-down octree insertion (one indirect dispatch per level;
+//! the finest level allocates each voxel's index), and the merge of fragments into their voxels'
+//! sums. A last pass turns the sums into values in place.
 
+mod buffers;
 mod grid;
 mod pipelines;
 mod run;
+mod sort;
 mod split;
 
 pub use grid::Grid;

@@ -15,12 +15,12 @@ pub struct GridParams {
     pub tri_count: u32,
     pub frag_capacity: u32,
     pub node_capacity: u32,
-    pub leaf_capacity: u32,
+    pub voxel_capacity: u32,
     pub eps: f32,
     pub has_colors: u32,
-    pub slot_offset: u32,
-    pub slot_count: u32,
-    pub _pad: u32,
+    pub voxel_count: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
 }
 
 /// Bytes of one `Tri` record (shaders/common/triangle.wgsl).

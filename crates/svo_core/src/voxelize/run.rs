@@ -1,7 +1,9 @@
 //! Drives the voxelizer's passes: batches, chunks, pool growth and compaction.
 
+use super::buffers::{accumulators, node_pool, voxel_store, Growable};
 use super::grid::{Grid, MAX_RESOLUTION};
 use super::pipelines::{bind, GridParams, Pipelines, ATTACHMENT_FORMAT, FRAG_BYTES, TRI_BYTES};
+use super::sort::sort;
 use super::split::split_large;
 use super::{Mode, VoxelizeOptions, Voxels};
 use crate::error::{Result, SvoError};
@@ -16,130 +18,20 @@ const EPS_ABS: f32 = 1e-5;
 const EPS_PER_VOXEL: f32 = 1e-6;
 /// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
 const BATCH: u32 = 1 << 18;
-/// Leaf accumulator arrays: r, g, b, a, nx, ny, nz, count|mask.
-const ACC: usize = 8;
-// Counter indices, as in shaders/common/grid.wgsl.
+// Counter indices and flags, as in shaders/common/grid.wgsl.
 const C_FRAGS: usize = 0;
 const C_NODE_TILES: usize = 1;
-const C_LEAF_TILES: usize = 2;
+const C_VOXELS: usize = 2;
 const C_FLAGS: usize = 3;
-const C_OUT: usize = 4;
-const C_VOXELS: usize = 5;
 const FLAG_FRAG_OVERFLOW: u32 = 1;
-const FLAG_POOL_OVERFLOW: u32 = 2 | 4;
+const FLAG_NODE_OVERFLOW: u32 = 2;
+const FLAG_VOXEL_OVERFLOW: u32 = 4;
 
 /// Voxelizes meshes on one GPU context; pipelines are compiled once and reused.
 pub struct Voxelizer {
     ctx: Arc<Context>,
     pipes: Pipelines,
     levels: Vec<wgpu::Buffer>,
-}
-
-/// Capacity to grow to: at least `need`, at least double, at most `max`.
-fn grown(cap: u32, need: u32, max: u32, what: &str) -> Result<u32> {
-    if need <= cap {
-        return Ok(cap);
-    }
-    if need > max {
-        return Err(SvoError::OutOfMemory(format!(
-            "the {what} needs {need} tiles, more than this device binds ({max}): lower the resolution"
-        )));
-    }
-    Ok((cap as u64 * 2).max(need as u64 * 5 / 4).min(max as u64) as u32)
-}
-
-/// Replaces `old` by a zeroed buffer of `size` bytes holding old's contents.
-fn copy_grow(
-    ctx: &Context,
-    enc: &mut wgpu::CommandEncoder,
-    old: &wgpu::Buffer,
-    label: &str,
-    size: u64,
-) -> Result<wgpu::Buffer> {
-    let new = ctx.buffer(label, size, U::STORAGE | U::COPY_SRC | U::COPY_DST)?;
-    enc.copy_buffer_to_buffer(old, 0, &new, 0, old.size());
-    Ok(new)
-}
-
-/// The sparse octree's node pool (2x2x2 tiles of child pointers) and the leaf tiles' origins.
-struct Pools {
-    node_cap: u32,
-    leaf_cap: u32,
-    nodes: wgpu::Buffer,
-    leaf_origin: wgpu::Buffer,
-}
-
-impl Pools {
-    fn new(ctx: &Context, node_cap: u32, leaf_cap: u32) -> Result<Pools> {
-        let u = U::STORAGE | U::COPY_SRC | U::COPY_DST;
-        Ok(Pools {
-            node_cap,
-            leaf_cap,
-            nodes: ctx.buffer("svo.octree.nodes", node_cap as u64 * 32, u)?,
-            leaf_origin: ctx.buffer("svo.octree.leaf_origin", leaf_cap as u64 * 8, u)?,
-        })
-    }
-
-    /// Grows to hold at least the given tile counts, keeping the contents.
-    fn grow(&mut self, ctx: &Context, node_need: u32, leaf_need: u32, max_tiles: u32) -> Result<()> {
-        let node_cap = grown(self.node_cap, node_need, max_tiles, "octree node pool")?;
-        let leaf_cap = grown(self.leaf_cap, leaf_need, max_tiles, "octree leaf pool")?;
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        self.nodes = copy_grow(ctx, &mut enc, &self.nodes, "svo.octree.nodes", node_cap as u64 * 32)?;
-        self.leaf_origin = copy_grow(
-            ctx,
-            &mut enc,
-            &self.leaf_origin,
-            "svo.octree.leaf_origin",
-            leaf_cap as u64 * 8,
-        )?;
-        ctx.queue.submit([enc.finish()]);
-        self.node_cap = node_cap;
-        self.leaf_cap = leaf_cap;
-        Ok(())
-    }
-}
-
-/// Per leaf voxel sums (r, g, b, a, nx, ny, nz, count|mask), one array each, sized to the leaf
-/// tiles actually allocated.
-struct Accumulators {
-    tiles: u32,
-    bufs: Vec<wgpu::Buffer>,
-}
-
-impl Accumulators {
-    /// Holds at least `need` tiles; when it must (re)allocate, at least `hint` (the expected total),
-    /// so that chunked work grows it once instead of doubling and copying.
-    fn ensure(this: &mut Option<Accumulators>, ctx: &Context, need: u32, hint: u32, max_tiles: u32) -> Result<()> {
-        let size = |tiles: u32| tiles as u64 * 32;
-        let hint = hint.min(max_tiles);
-        match this {
-            None => {
-                let tiles = grown(0, need.max(1), max_tiles, "leaf accumulator")?.max(hint);
-                let bufs = (0..ACC)
-                    .map(|_| {
-                        ctx.buffer(
-                            "svo.voxels.accumulators",
-                            size(tiles),
-                            U::STORAGE | U::COPY_SRC | U::COPY_DST,
-                        )
-                    })
-                    .collect::<Result<_>>()?;
-                *this = Some(Accumulators { tiles, bufs });
-            }
-            Some(acc) if acc.tiles < need => {
-                let tiles = grown(acc.tiles, need, max_tiles, "leaf accumulator")?.max(hint);
-                let mut enc = ctx.device.create_command_encoder(&Default::default());
-                for b in acc.bufs.iter_mut() {
-                    *b = copy_grow(ctx, &mut enc, b, "svo.voxels.accumulators", size(tiles))?;
-                }
-                ctx.queue.submit([enc.finish()]);
-                acc.tiles = tiles;
-            }
-            Some(_) => {}
-        }
-        Ok(())
-    }
 }
 
 /// Fragment list and its per-fragment node index.
@@ -251,7 +143,7 @@ impl Voxelizer {
         )?;
         let counters = ctx.storage_with(
             "svo.voxelize.counters",
-            bytemuck::cast_slice(&[0u32, 1, 1, 0, 0, 0, 0, 0]),
+            bytemuck::cast_slice(&[0u32, 1, 0, 0, 0, 0, 0, 0]),
             U::COPY_SRC,
         )?;
         let args = ctx.buffer("svo.voxelize.indirect", 16, U::STORAGE | U::INDIRECT)?;
@@ -276,15 +168,13 @@ impl Voxelizer {
         });
         let view = attachment.create_view(&Default::default());
         let raster = &self.pipes.raster;
-        let max_tiles = (self.max_binding() / 32).min(i32::MAX as u64) as u32;
 
         trace(wall, "uploaded");
         let mut prof = Profiler::new(ctx)?;
-        let mut pools: Option<Pools> = None;
-        let mut acc: Option<Accumulators> = None;
+        let (mut nodes, mut store, mut acc) = (node_pool(), voxel_store(), accumulators());
         let mut frags: Option<Fragments> = None;
         let mut fragments_total = 0u64;
-        let mut last = [0u32, 1, 1, 0, 0, 0, 0, 0];
+        let mut last = [0u32, 1, 0, 0, 0, 0, 0, 0];
 
         for b0 in (0..ntri).step_by(BATCH as usize) {
             let n = (ntri - b0).min(BATCH);
@@ -388,44 +278,51 @@ impl Voxelizer {
                 }
                 let fl = frags.as_ref().expect("fragments");
                 let nfrag = last[C_FRAGS];
-                if pools.is_none() {
-                    // Surfaces give about 1/4 leaf tile and 1/12 node tile per fragment.
-                    let node = (nfrag as u64 / 6).clamp(1024, max_tiles as u64) as u32;
-                    let leaf = (nfrag as u64 / 2).clamp(1024, max_tiles as u64) as u32;
-                    pools = Some(Pools::new(ctx, node, leaf)?);
-                }
+                // Surfaces need about 1/3 node tile per fragment; at most one new voxel per fragment.
+                nodes.ensure(ctx, 1, (nfrag / 3).max(1024))?;
+                store.ensure(ctx, last[C_VOXELS].saturating_add(nfrag), 0)?;
                 // Insert, growing the pools until nothing overflows (insertion is idempotent).
                 loop {
-                    let pool = pools.as_ref().expect("pools");
-                    params.node_capacity = pool.node_cap;
-                    params.leaf_capacity = pool.leaf_cap;
+                    params.node_capacity = nodes.cap;
+                    params.voxel_capacity = store.cap;
                     ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
                     ctx.queue
                         .write_buffer(&counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&0u32));
                     let mut enc = ctx.device.create_command_encoder(&Default::default());
-                    self.record_insert(&mut enc, &mut prof, &uniform, fl, pool, &counters, &args, params.levels);
+                    self.record_insert(
+                        &mut enc,
+                        &mut prof,
+                        &uniform,
+                        fl,
+                        &nodes,
+                        &store,
+                        &counters,
+                        &args,
+                        params.levels,
+                    );
                     last = self.submit_and_read(enc, &mut prof, &counters, &staging)?;
                     trace(wall, "insert done");
-                    if last[C_FLAGS] & FLAG_POOL_OVERFLOW == 0 {
+                    let flags = last[C_FLAGS];
+                    if flags & (FLAG_NODE_OVERFLOW | FLAG_VOXEL_OVERFLOW) == 0 {
                         break;
                     }
-                    pools
-                        .as_mut()
-                        .expect("pools")
-                        .grow(ctx, last[C_NODE_TILES], last[C_LEAF_TILES], max_tiles)?;
+                    if flags & FLAG_NODE_OVERFLOW != 0 {
+                        nodes.ensure(ctx, last[C_NODE_TILES], 0)?;
+                    }
+                    if flags & FLAG_VOXEL_OVERFLOW != 0 {
+                        store.ensure(ctx, last[C_VOXELS], 0)?;
+                    }
                 }
                 fragments_total += nfrag as u64;
-                // Leaf tiles expected in all, from the share of the fragment bound done so far.
+                // Voxels expected in all, from the share of the fragment bound done so far: chunked
+                // work then allocates the accumulators once.
                 bound_done += bound;
                 let batch_share = bound_done as f64 / chunks.iter().map(|c| c.2).sum::<u64>().max(1) as f64;
                 let share = ((b0 as f64 + batch_share * n as f64) / ntri as f64).clamp(1e-3, 1.0);
-                let hint =
-                    (last[C_LEAF_TILES] as f64 / share * 1.1).min(pools.as_ref().expect("pools").leaf_cap as f64);
-                Accumulators::ensure(&mut acc, ctx, last[C_LEAF_TILES], hint as u32, max_tiles)?;
-                trace(wall, "accumulators allocated");
+                let hint = (last[C_VOXELS] as f64 / share * 1.1).min(store.cap as f64);
+                acc.ensure(ctx, last[C_VOXELS], hint as u32)?;
                 let mut enc = ctx.device.create_command_encoder(&Default::default());
-                let (pool, accs) = (pools.as_ref().expect("pools"), acc.as_ref().expect("accumulators"));
-                self.record_merge(&mut enc, &mut prof, &uniform, fl, pool, accs, &counters, &args);
+                self.record_merge(&mut enc, &mut prof, &uniform, fl, &nodes, &acc, &counters, &args);
                 last = self.submit_and_read(enc, &mut prof, &counters, &staging)?;
                 trace(wall, "merge done");
                 let done = b0 as f64 + c1 as f64;
@@ -434,18 +331,7 @@ impl Voxelizer {
         }
         drop(frags);
 
-        let (pools, acc) = (pools.expect("at least one chunk"), acc.expect("at least one chunk"));
-        let leaf_tiles = last[C_LEAF_TILES].min(pools.leaf_cap);
-        let voxels = self.compact(
-            &mut prof,
-            &mut params,
-            &uniform,
-            &counters,
-            &pools,
-            &acc,
-            leaf_tiles,
-            last[C_VOXELS],
-        )?;
+        let voxels = self.compact(&mut prof, &mut params, &uniform, &store, &acc, last[C_VOXELS])?;
         trace(wall, "compacted and read back");
         progress("voxelize", 1.0);
         let mut out = sort(voxels);
@@ -527,6 +413,7 @@ impl Voxelizer {
         pass.dispatch_workgroups(1, 1, 1);
     }
 
+    /// Levels 0 ..= L, one indirect dispatch each (L: the voxels), in one pass.
     #[allow(clippy::too_many_arguments)]
     fn record_insert(
         &self,
@@ -534,14 +421,15 @@ impl Voxelizer {
         prof: &mut Profiler,
         uniform: &wgpu::Buffer,
         fl: &Fragments,
-        pool: &Pools,
+        nodes: &Growable,
+        store: &Growable,
         counters: &wgpu::Buffer,
         args: &wgpu::Buffer,
         levels: u32,
     ) {
         let ctx = &*self.ctx;
         let layout = self.pipes.insert.get_bind_group_layout(0);
-        let groups: Vec<wgpu::BindGroup> = (0..levels)
+        let groups: Vec<wgpu::BindGroup> = (0..=levels)
             .map(|l| {
                 bind(
                     ctx,
@@ -552,9 +440,10 @@ impl Voxelizer {
                         self.levels[l as usize].as_entire_buffer_binding(),
                         fl.frags.as_entire_buffer_binding(),
                         fl.node.as_entire_buffer_binding(),
-                        pool.nodes.as_entire_buffer_binding(),
-                        pool.leaf_origin.as_entire_buffer_binding(),
+                        nodes.bufs[0].as_entire_buffer_binding(),
+                        store.bufs[0].as_entire_buffer_binding(),
                         counters.as_entire_buffer_binding(),
+                        store.bufs[1].as_entire_buffer_binding(),
                     ],
                 )
             })
@@ -593,8 +482,8 @@ impl Voxelizer {
         prof: &mut Profiler,
         uniform: &wgpu::Buffer,
         fl: &Fragments,
-        pool: &Pools,
-        acc: &Accumulators,
+        nodes: &Growable,
+        acc: &Growable,
         counters: &wgpu::Buffer,
         args: &wgpu::Buffer,
     ) {
@@ -602,7 +491,7 @@ impl Voxelizer {
             uniform.as_entire_buffer_binding(),
             fl.frags.as_entire_buffer_binding(),
             fl.node.as_entire_buffer_binding(),
-            pool.nodes.as_entire_buffer_binding(),
+            nodes.bufs[0].as_entire_buffer_binding(),
             counters.as_entire_buffer_binding(),
         ];
         buffers.extend(acc.bufs.iter().map(|b| b.as_entire_buffer_binding()));
@@ -621,175 +510,63 @@ impl Voxelizer {
         pass.dispatch_workgroups_indirect(args, 0);
     }
 
-    /// One entry per occupied leaf voxel, in ranges of leaf slots whose outputs fit a binding.
-    /// `voxels` (counted by the merge) sizes the outputs exactly.
-    #[allow(clippy::too_many_arguments)]
+    /// Turns the sums into voxel values in place, then reads the first `k` entries of each array.
     fn compact(
         &self,
         prof: &mut Profiler,
         params: &mut GridParams,
         uniform: &wgpu::Buffer,
-        counters: &wgpu::Buffer,
-        pools: &Pools,
-        acc: &Accumulators,
-        leaf_tiles: u32,
-        voxels: u32,
+        store: &Growable,
+        acc: &Growable,
+        k: u32,
     ) -> Result<Voxels> {
         let ctx = &*self.ctx;
-        let slots = leaf_tiles as u64 * 8;
-        let per_range = (self.max_binding() / 12).min(1 << 26);
-        let mut out = Voxels::default();
-        let mut s0 = 0u64;
-        while s0 < slots {
-            let n = (slots - s0).min(per_range) as u32;
-            let cap = n.min(voxels.max(1)) as u64;
-            params.slot_offset = s0 as u32;
-            params.slot_count = n;
-            ctx.queue.write_buffer(uniform, 0, bytemuck::bytes_of(params));
-            ctx.queue
-                .write_buffer(counters, (C_OUT * 4) as u64, bytemuck::bytes_of(&0u32));
-            let u = U::STORAGE | U::COPY_SRC;
-            // coords, colours, normals, coverage: 12 + 4 + 12 + 4 bytes a voxel.
-            let widths = [12u64, 4, 12, 4];
-            let outs: Vec<wgpu::Buffer> = widths
-                .iter()
-                .map(|w| ctx.buffer("svo.voxels.out", cap * w, u))
-                .collect::<Result<_>>()?;
-            let mut buffers = vec![
-                uniform.as_entire_buffer_binding(),
-                pools.leaf_origin.as_entire_buffer_binding(),
-                counters.as_entire_buffer_binding(),
-            ];
-            buffers.extend(acc.bufs.iter().map(|b| b.as_entire_buffer_binding()));
-            buffers.extend(outs.iter().map(|b| b.as_entire_buffer_binding()));
-            let bg = bind(
-                ctx,
-                &self.pipes.compact.get_bind_group_layout(0),
-                "svo.voxels_compact",
-                &buffers,
-            );
-            let mut enc = ctx.device.create_command_encoder(&Default::default());
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("svo.voxels_compact"),
-                    timestamp_writes: prof.compute("compact"),
-                });
-                pass.set_pipeline(&self.pipes.compact);
-                pass.set_bind_group(0, &bg, &[]);
-                let (x, y) = workgroups(n);
-                pass.dispatch_workgroups(x, y, 1);
-            }
-            // All four outputs and the count come back through one staging buffer.
-            let total: u64 = widths.iter().map(|w| cap * w).sum::<u64>() + 16;
-            let staging = ctx.buffer("svo.voxels.readback", total, U::MAP_READ | U::COPY_DST)?;
-            let mut offset = 16;
-            enc.copy_buffer_to_buffer(counters, (C_OUT * 4) as u64, &staging, 0, 4);
-            for (b, w) in outs.iter().zip(widths) {
-                enc.copy_buffer_to_buffer(b, 0, &staging, offset, cap * w);
-                offset += cap * w;
-            }
-            prof.resolve(&mut enc);
-            ctx.queue.submit([enc.finish()]);
-            let k = ctx.map_read_with(&staging, |bytes| {
-                let k = u32::from_le_bytes(bytes[0..4].try_into().expect("4 bytes")) as u64;
-                if k > cap {
-                    return k;
-                }
-                // Each part is read straight from the mapped buffer into its typed array.
-                let mut at = 16usize;
-                let mut part = |w: u64| {
-                    let p = &bytes[at..at + (k * w) as usize];
-                    at += (cap * w) as usize;
-                    p
-                };
-                out.coords
-                    .extend(bytemuck::pod_collect_to_vec::<u8, [u32; 3]>(part(12)));
-                out.colors.extend(bytemuck::pod_collect_to_vec::<u8, [u8; 4]>(part(4)));
-                out.normals
-                    .extend(bytemuck::pod_collect_to_vec::<u8, [f32; 3]>(part(12)));
-                out.coverage.extend(bytemuck::pod_collect_to_vec::<u8, f32>(part(4)));
-                k
-            })?;
-            prof.collect(ctx)?;
-            if k > cap {
-                return Err(SvoError::Gpu(format!(
-                    "compaction found {k} voxels where the merge counted {voxels}"
-                )));
-            }
-            s0 += n as u64;
-        }
-        Ok(out)
-    }
-}
-
-/// Orders voxels by (x, y, z) so that results are deterministic: an LSD radix sort of the
-/// indices by their keys, 16 bits a pass, linear in the voxel count.
-fn sort(v: Voxels) -> Voxels {
-    let top = v.coords.iter().flatten().copied().max().unwrap_or(0);
-    let bits = 32 - top.leading_zeros();
-    let keys: Vec<u64> = v
-        .coords
-        .iter()
-        .map(|c| ((c[0] as u64) << (2 * bits)) | ((c[1] as u64) << bits) | c[2] as u64)
-        .collect();
-    let mut order: Vec<u32> = (0..keys.len() as u32).collect();
-    let mut next = vec![0u32; keys.len()];
-    let passes = (3 * bits).div_ceil(16).max(1);
-    for shift in (0..passes).map(|p| p * 16) {
-        let digit = |i: u32| ((keys[i as usize] >> shift) & 0xffff) as usize;
-        let mut start = vec![0usize; 1 << 16];
-        for &i in &order {
-            start[digit(i)] += 1;
-        }
-        let mut sum = 0;
-        for s in start.iter_mut() {
-            let n = *s;
-            *s = sum;
-            sum += n;
-        }
-        for &i in &order {
-            let d = digit(i);
-            next[start[d]] = i;
-            start[d] += 1;
-        }
-        std::mem::swap(&mut order, &mut next);
-    }
-    let pick = |i: &u32| *i as usize;
-    Voxels {
-        coords: order.iter().map(|i| v.coords[pick(i)]).collect(),
-        colors: order.iter().map(|i| v.colors[pick(i)]).collect(),
-        normals: order.iter().map(|i| v.normals[pick(i)]).collect(),
-        coverage: order.iter().map(|i| v.coverage[pick(i)]).collect(),
-        ..Voxels::default()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sort_orders_by_x_then_y_then_z() {
-        let coords = vec![
-            [3, 0, 0],
-            [0, 65535, 2],
-            [0, 65535, 1],
-            [1, 0, 0],
-            [0, 0, 70000 & 0xffff],
-        ];
-        let v = Voxels {
-            colors: (0..5u8).map(|i| [i; 4]).collect(),
-            normals: vec![[0.0; 3]; 5],
-            coverage: (0..5).map(|i| i as f32).collect(),
-            coords,
-            ..Voxels::default()
-        };
-        let s = sort(v);
-        assert_eq!(
-            s.coords,
-            vec![[0, 0, 4464], [0, 65535, 1], [0, 65535, 2], [1, 0, 0], [3, 0, 0]]
+        params.voxel_count = k;
+        ctx.queue.write_buffer(uniform, 0, bytemuck::bytes_of(params));
+        let mut buffers = vec![uniform.as_entire_buffer_binding()];
+        buffers.extend(store.bufs.iter().chain(&acc.bufs).map(|b| b.as_entire_buffer_binding()));
+        let bg = bind(
+            ctx,
+            &self.pipes.compact.get_bind_group_layout(0),
+            "svo.voxels_compact",
+            &buffers,
         );
-        assert_eq!(s.coverage, vec![4.0, 2.0, 1.0, 3.0, 0.0]);
-        assert_eq!(s.colors[0], [4; 4]);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("svo.voxels_compact"),
+                timestamp_writes: prof.compute("compact"),
+            });
+            pass.set_pipeline(&self.pipes.compact);
+            pass.set_bind_group(0, &bg, &[]);
+            let (x, y) = workgroups(k);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        // x, y, z, colour, nx, ny, nz, coverage: k words each, through one staging buffer.
+        let part = k as u64 * 4;
+        let staging = ctx.buffer("svo.voxels.readback", part * 8, U::MAP_READ | U::COPY_DST)?;
+        if part > 0 {
+            for (i, b) in acc.bufs.iter().enumerate() {
+                enc.copy_buffer_to_buffer(b, 0, &staging, i as u64 * part, part);
+            }
+        }
+        prof.resolve(&mut enc);
+        ctx.queue.submit([enc.finish()]);
+        let out = ctx.map_read_with(&staging, |bytes| {
+            let word = |a: usize| -> &[u8] { &bytes[a * part as usize..(a + 1) * part as usize] };
+            let u = |a: usize| bytemuck::pod_collect_to_vec::<u8, u32>(word(a));
+            let f = |a: usize| bytemuck::pod_collect_to_vec::<u8, f32>(word(a));
+            let (x, y, z) = (u(0), u(1), u(2));
+            let (nx, ny, nz) = (f(4), f(5), f(6));
+            Voxels {
+                coords: (0..k as usize).map(|i| [x[i], y[i], z[i]]).collect(),
+                colors: u(3).into_iter().map(u32::to_le_bytes).collect(),
+                normals: (0..k as usize).map(|i| [nx[i], ny[i], nz[i]]).collect(),
+                coverage: f(7),
+                ..Voxels::default()
+            }
+        })?;
+        prof.collect(ctx)?;
+        Ok(out)
     }
 }
