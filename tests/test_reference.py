@@ -149,3 +149,17 @@ def test_small_mesh_at_4096():
     ico.apply_translation((0.61, 0.27, 0.83))
     cons, _, want = check(svo.Mesh(ico.vertices, ico.faces), 4096, origin=(0, 0, 0), size=1.0)
     assert len(want) > 3000 and cons.coords.max() > 3000
+
+
+def test_fragments_beyond_one_binding_are_all_kept(monkeypatch):
+    # Sponza at 1100^3 emits more fragments than one 128 MiB storage binding holds (8.4 M): the
+    # work is split into chunks. A different split must give exactly the same voxels.
+    sponza = svo.load_mesh(shared("sponza-dabrovic/sponza.obj"))
+    whole = svo.voxelize(sponza, 1100)
+    assert whole.fragments > (128 << 20) // 16
+    monkeypatch.setenv("SVO_FRAGMENT_LIMIT", "3000000")
+    split = svo.voxelize(sponza, 1100)
+    assert split.fragments == whole.fragments
+    np.testing.assert_array_equal(whole.coords, split.coords)
+    np.testing.assert_array_equal(whole.colors, split.colors)
+    np.testing.assert_array_equal(whole.coverage, split.coverage)
