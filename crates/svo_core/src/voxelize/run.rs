@@ -278,8 +278,8 @@ impl Voxelizer {
                 }
                 let fl = frags.as_ref().expect("fragments");
                 let nfrag = last[C_FRAGS];
-                // Surfaces need about 1/3 node tile per fragment; at most one new voxel per fragment.
-                nodes.ensure(ctx, 1, (nfrag / 3).max(1024))?;
+                // Surfaces need about 1/3 node tile per new fragment; at most one new voxel each.
+                nodes.ensure(ctx, last[C_NODE_TILES].saturating_add(nfrag / 3), 1024)?;
                 store.ensure(ctx, last[C_VOXELS].saturating_add(nfrag), 0)?;
                 // Insert, growing the pools until nothing overflows (insertion is idempotent).
                 loop {
