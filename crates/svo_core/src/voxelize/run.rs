@@ -51,6 +51,66 @@ impl Fragments {
     }
 }
 
+/// Consecutive triangles `start..end` of a batch whose fragment bounds sum to `bound`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Chunk {
+    start: u32,
+    end: u32,
+    bound: u64,
+}
+
+/// Splits a batch into chunks whose fragment bounds fit one fragment list of `max_frags`.
+fn plan_chunks(bounds: &[u32], max_frags: u32) -> Result<Vec<Chunk>> {
+    let mut chunks = Vec::new();
+    let mut current = Chunk {
+        start: 0,
+        end: 0,
+        bound: 0,
+    };
+    for (t, &b) in bounds.iter().enumerate() {
+        let b = b as u64;
+        if b > max_frags as u64 {
+            return Err(SvoError::OutOfMemory(format!(
+                "one triangle may emit {b} fragments, more than one fragment list holds ({max_frags}): lower the resolution"
+            )));
+        }
+        if current.bound + b > max_frags as u64 {
+            chunks.push(current);
+            current = Chunk {
+                start: t as u32,
+                end: t as u32,
+                bound: 0,
+            };
+        }
+        current.end = t as u32 + 1;
+        current.bound += b;
+    }
+    chunks.push(current);
+    Ok(chunks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunks_cover_every_triangle_within_the_list() {
+        let bounds = [5, 5, 9, 1, 0, 10, 3];
+        let chunks = plan_chunks(&bounds, 10).unwrap();
+        let spans: Vec<_> = chunks.iter().map(|c| (c.start, c.end, c.bound)).collect();
+        assert_eq!(spans, vec![(0, 2, 10), (2, 5, 10), (5, 6, 10), (6, 7, 3)]);
+        assert!(plan_chunks(&[3, 11], 10).is_err());
+        assert_eq!(
+            plan_chunks(&[], 10).unwrap(),
+            vec![Chunk {
+                start: 0,
+                end: 0,
+                bound: 0
+            }]
+        );
+    }
+}
+
 /// With SVO_TRACE set, prints wall-clock milliseconds since `start` at each named step.
 fn trace(start: Instant, what: &str) {
     static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
@@ -215,26 +275,14 @@ impl Voxelizer {
             prof.collect(ctx)?;
             trace(wall, "setup read back");
 
-            // Chunks of consecutive triangles whose fragment bounds fit one fragment list.
-            let mut chunks: Vec<(u32, u32, u64)> = Vec::new();
-            let (mut start, mut sum) = (0u32, 0u64);
-            for (t, &b) in tri_bounds.iter().enumerate() {
-                let b = b as u64;
-                if b > max_frags as u64 {
-                    return Err(SvoError::OutOfMemory(format!(
-                        "one triangle may emit {b} fragments, more than one fragment list holds ({max_frags}): lower the resolution"
-                    )));
-                }
-                if sum + b > max_frags as u64 {
-                    chunks.push((start, t as u32, sum));
-                    start = t as u32;
-                    sum = 0;
-                }
-                sum += b;
-            }
-            chunks.push((start, n, sum));
+            let chunks = plan_chunks(&tri_bounds, max_frags)?;
             let mut bound_done = 0u64;
-            for &(c0, c1, bound) in &chunks {
+            for &Chunk {
+                start: c0,
+                end: c1,
+                bound,
+            } in &chunks
+            {
                 let need = (bound.max(1) as u32).min(max_frags);
                 if frags.as_ref().is_none_or(|f| f.cap < need) {
                     frags = Some(Fragments::new(ctx, need)?);
@@ -317,7 +365,7 @@ impl Voxelizer {
                 // Voxels expected in all, from the share of the fragment bound done so far: chunked
                 // work then allocates the accumulators once.
                 bound_done += bound;
-                let batch_share = bound_done as f64 / chunks.iter().map(|c| c.2).sum::<u64>().max(1) as f64;
+                let batch_share = bound_done as f64 / chunks.iter().map(|c| c.bound).sum::<u64>().max(1) as f64;
                 let share = ((b0 as f64 + batch_share * n as f64) / ntri as f64).clamp(1e-3, 1.0);
                 let hint = (last[C_VOXELS] as f64 / share * 1.1).min(store.cap as f64);
                 acc.ensure(ctx, last[C_VOXELS], hint as u32)?;
