@@ -89,28 +89,6 @@ fn plan_chunks(bounds: &[u32], max_frags: u32) -> Result<Vec<Chunk>> {
     Ok(chunks)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn chunks_cover_every_triangle_within_the_list() {
-        let bounds = [5, 5, 9, 1, 0, 10, 3];
-        let chunks = plan_chunks(&bounds, 10).unwrap();
-        let spans: Vec<_> = chunks.iter().map(|c| (c.start, c.end, c.bound)).collect();
-        assert_eq!(spans, vec![(0, 2, 10), (2, 5, 10), (5, 6, 10), (6, 7, 3)]);
-        assert!(plan_chunks(&[3, 11], 10).is_err());
-        assert_eq!(
-            plan_chunks(&[], 10).unwrap(),
-            vec![Chunk {
-                start: 0,
-                end: 0,
-                bound: 0
-            }]
-        );
-    }
-}
-
 /// With SVO_TRACE set, prints wall-clock milliseconds since `start` at each named step.
 fn trace(start: Instant, what: &str) {
     static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
@@ -616,5 +594,27 @@ impl Voxelizer {
         })?;
         prof.collect(ctx)?;
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunks_cover_every_triangle_within_the_list() {
+        let bounds = [5, 5, 9, 1, 0, 10, 3];
+        let chunks = plan_chunks(&bounds, 10).unwrap();
+        let spans: Vec<_> = chunks.iter().map(|c| (c.start, c.end, c.bound)).collect();
+        assert_eq!(spans, vec![(0, 2, 10), (2, 5, 10), (5, 6, 10), (6, 7, 3)]);
+        assert!(plan_chunks(&[3, 11], 10).is_err());
+        assert_eq!(
+            plan_chunks(&[], 10).unwrap(),
+            vec![Chunk {
+                start: 0,
+                end: 0,
+                bound: 0
+            }]
+        );
     }
 }
