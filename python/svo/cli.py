@@ -76,7 +76,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--mode",
         choices=("conservative", "thin"),
         default="conservative",
-        help="conservative: every voxel a triangle touches (default); thin: one voxel per rasterized pixel",
+        help="conservative: every voxel a triangle touches (default); thin: the voxels whose centre lines "
+        "a triangle crosses (a watertight shell for closed meshes, about 40%% fewer voxels)",
     )
     v.add_argument(
         "-o",

@@ -22,8 +22,9 @@ class Voxels:
 
     Attributes: ``coords`` (K, 3) uint32; ``colors`` (K, 4) uint8, the mean colour of the voxel's
     fragments; ``normals`` (K, 3) float32, their normalised mean face normal; ``coverage`` (K,)
-    float32, the fraction of the four MSAA sample positions of the voxel's pixel that its
-    triangles cover (0 for voxels only the conservative test reaches); ``resolution``; ``origin``
+    float32, the fraction of the standard 4x MSAA sample positions of the voxel's pixel (in each
+    triangle's dominant projection) that its triangles cover, 0 where they only graze the pixel;
+    ``resolution``; ``origin``
     (3,) float32; ``size`` (the grid cube's edge); ``voxel_size``; ``mode``; ``fragments``, the
     voxel fragments the rasterizer emitted; ``timings``, GPU milliseconds per stage from timestamp
     queries plus ``total`` (their sum) and ``wall`` (the whole call).
@@ -80,8 +81,10 @@ def voxelize(
     """Voxelizes ``mesh`` (a :class:`Mesh`, a ``trimesh.Trimesh`` or a path) into a ``resolution``^3
     grid, on the GPU, in one pass of the hardware rasterizer.
 
-    ``mode="conservative"`` returns every voxel whose box meets a triangle; ``"thin"`` one voxel per
-    covered pixel along each triangle's dominant axis. The grid is the cube at ``origin`` with edge
+    ``mode="conservative"`` returns every voxel whose closed box meets a triangle; ``"thin"`` the
+    voxels whose three axis-aligned centre lines a triangle crosses (rasterization at pixel centres
+    along the dominant axis plus the other two axes), a 6-separating subset: a closed mesh gives a
+    watertight shell. The grid is the cube at ``origin`` with edge
     ``size``; by default the mesh's bounding cube with 1.5 voxels of margin on each side.
     ``progress(stage, fraction)`` is called as the work advances.
     """
