@@ -88,14 +88,13 @@ def conservative_voxels(tris: np.ndarray, resolution: int, grow: float = 0.0, ba
     ncol = nu * nv
     found = []
     # Process triangles in groups whose column counts fit one batch.
-    order = np.arange(len(tris))
     csum = np.cumsum(ncol)
     group_start = 0
     while group_start < len(tris):
         base = csum[group_start - 1] if group_start else 0
         group_end = int(np.searchsorted(csum, base + batch, side="right"))
         group_end = max(group_end, group_start + 1)
-        ids = order[group_start:group_end]
+        ids = np.arange(group_start, group_end)
         owner, rank = _expand(ncol[ids])
         t = ids[owner]
         cu = u0[t] + rank % nu[t]

@@ -175,23 +175,6 @@ impl Context {
         Ok(buf)
     }
 
-    /// Copies `size` bytes of `src` back to the CPU (submits and waits).
-    pub fn read_back(&self, src: &wgpu::Buffer, offset: u64, size: u64) -> Result<Vec<u8>> {
-        if size == 0 {
-            return Ok(Vec::new());
-        }
-        let padded = size.next_multiple_of(4);
-        let staging = self.buffer(
-            "svo.readback",
-            padded,
-            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        )?;
-        let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(src, offset, &staging, 0, padded);
-        self.queue.submit([enc.finish()]);
-        self.map_read(&staging, size)
-    }
-
     /// Maps an already filled MAP_READ buffer and copies out its first `size` bytes.
     pub fn map_read(&self, staging: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
         self.map_read_with(staging, |bytes| bytes[..size as usize].to_vec())

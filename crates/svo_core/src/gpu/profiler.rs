@@ -8,7 +8,8 @@ const CAPACITY: u32 = 256;
 /// Hands out begin/end timestamp pairs for passes and sums their durations by label.
 pub struct Profiler {
     set: Option<wgpu::QuerySet>,
-    resolve: Option<wgpu::Buffer>,
+    /// Resolve target and its MAP_READ copy, filled in the same submission as the passes.
+    resolve: Option<(wgpu::Buffer, wgpu::Buffer)>,
     labels: Vec<&'static str>,
     period_ns: f64,
     totals: Vec<(&'static str, f64)>,
@@ -22,12 +23,18 @@ impl Profiler {
                 ty: wgpu::QueryType::Timestamp,
                 count: CAPACITY * 2,
             });
+            let size = CAPACITY as u64 * 16;
             let buf = ctx.buffer(
                 "svo.timestamps.resolve",
-                CAPACITY as u64 * 16,
+                size,
                 wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
             )?;
-            (Some(set), Some(buf))
+            let staging = ctx.buffer(
+                "svo.timestamps.readback",
+                size,
+                wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            )?;
+            (Some(set), Some((buf, staging)))
         } else {
             (None, None)
         };
@@ -65,26 +72,28 @@ impl Profiler {
         })
     }
 
-    /// Records the resolve of this submission's queries; call before `encoder.finish()`.
+    /// Records the resolve of this submission's queries and their copy to the read-back buffer;
+    /// call before `encoder.finish()`.
     pub fn resolve(&self, enc: &mut wgpu::CommandEncoder) {
-        if let (Some(set), Some(buf)) = (&self.set, &self.resolve) {
+        if let (Some(set), Some((buf, staging))) = (&self.set, &self.resolve) {
             let n = self.labels.len() as u32 * 2;
             if n > 0 {
                 enc.resolve_query_set(set, 0..n, buf, 0);
+                enc.copy_buffer_to_buffer(buf, 0, staging, 0, n as u64 * 8);
             }
         }
     }
 
     /// After the submission completed: adds its durations to the totals and frees the queries.
     pub fn collect(&mut self, ctx: &Context) -> Result<()> {
-        let Some(buf) = &self.resolve else {
+        let Some((_, staging)) = &self.resolve else {
             return Ok(());
         };
         if self.labels.is_empty() {
             return Ok(());
         }
-        let bytes = ctx.read_back(buf, 0, self.labels.len() as u64 * 16)?;
-        let stamps: Vec<u64> = bytemuck::pod_collect_to_vec(&bytes);
+        let n = self.labels.len() * 16;
+        let stamps: Vec<u64> = ctx.map_read_with(staging, |b| bytemuck::pod_collect_to_vec(&b[..n]))?;
         for (i, label) in self.labels.drain(..).enumerate() {
             let ms = stamps[2 * i + 1].saturating_sub(stamps[2 * i]) as f64 * self.period_ns * 1e-6;
             match self.totals.iter_mut().find(|(l, _)| *l == label) {

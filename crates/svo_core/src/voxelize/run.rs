@@ -97,6 +97,39 @@ fn trace(start: Instant, what: &str) {
     }
 }
 
+/// How a compute dispatch is sized: by invocation count (256-wide workgroups) or by the
+/// workgroup counts the GPU wrote into an indirect-args buffer.
+enum Size<'a> {
+    Invocations(u32),
+    Indirect(&'a wgpu::Buffer),
+}
+
+/// Records one compute pass of `pipeline`: one dispatch per bind group, timed as `timing`.
+fn compute_pass(
+    enc: &mut wgpu::CommandEncoder,
+    label: &str,
+    timing: Option<wgpu::ComputePassTimestampWrites<'_>>,
+    pipeline: &wgpu::ComputePipeline,
+    groups: &[wgpu::BindGroup],
+    size: Size<'_>,
+) {
+    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some(label),
+        timestamp_writes: timing,
+    });
+    pass.set_pipeline(pipeline);
+    for bg in groups {
+        pass.set_bind_group(0, bg, &[]);
+        match size {
+            Size::Invocations(n) => {
+                let (x, y) = workgroups(n);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            Size::Indirect(args) => pass.dispatch_workgroups_indirect(args, 0),
+        }
+    }
+}
+
 fn as_u32s(bytes: &[u8]) -> Vec<u32> {
     bytemuck::pod_collect_to_vec(bytes)
 }
@@ -190,6 +223,11 @@ impl Voxelizer {
         let batch_len = ntri.min(BATCH);
         let tris = ctx.buffer("svo.voxelize.triangles", batch_len as u64 * TRI_BYTES, U::STORAGE)?;
         let bounds = ctx.buffer("svo.voxelize.bounds", batch_len as u64 * 4, U::STORAGE | U::COPY_SRC)?;
+        let bounds_staging = ctx.buffer(
+            "svo.voxelize.bounds.readback",
+            batch_len as u64 * 4,
+            U::MAP_READ | U::COPY_DST,
+        )?;
         let attachment = ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("svo.voxelize.attachment"),
             size: wgpu::Extent3d {
@@ -238,18 +276,20 @@ impl Voxelizer {
                         bounds.as_entire_buffer_binding(),
                     ],
                 );
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("svo.voxelize_setup"),
-                    timestamp_writes: prof.compute("setup"),
-                });
-                pass.set_pipeline(&self.pipes.setup);
-                pass.set_bind_group(0, &bg, &[]);
-                let (x, y) = workgroups(n);
-                pass.dispatch_workgroups(x, y, 1);
+                let timing = prof.compute("setup");
+                compute_pass(
+                    &mut enc,
+                    "svo.voxelize_setup",
+                    timing,
+                    &self.pipes.setup,
+                    &[bg],
+                    Size::Invocations(n),
+                );
             }
+            enc.copy_buffer_to_buffer(&bounds, 0, &bounds_staging, 0, n as u64 * 4);
             prof.resolve(&mut enc);
             ctx.queue.submit([enc.finish()]);
-            let tri_bounds = as_u32s(&ctx.read_back(&bounds, 0, n as u64 * 4)?);
+            let tri_bounds = ctx.map_read_with(&bounds_staging, |b| as_u32s(&b[..n as usize * 4]))?;
             prof.collect(ctx)?;
             trace(wall, "setup read back");
 
@@ -430,13 +470,15 @@ impl Voxelizer {
                 args.as_entire_buffer_binding(),
             ],
         );
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("svo.indirect_args"),
-            timestamp_writes: None,
-        });
-        pass.set_pipeline(&self.pipes.fragment_args);
-        pass.set_bind_group(0, &bg, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
+        // One invocation (workgroup size 1, so any invocation count gives one workgroup).
+        compute_pass(
+            enc,
+            "svo.indirect_args",
+            None,
+            &self.pipes.fragment_args,
+            &[bg],
+            Size::Invocations(1),
+        );
     }
 
     /// Levels 0 ..= L, one indirect dispatch each (L: the voxels), in one pass.
@@ -474,15 +516,15 @@ impl Voxelizer {
                 )
             })
             .collect();
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("svo.octree_insert"),
-            timestamp_writes: prof.compute("octree"),
-        });
-        pass.set_pipeline(&self.pipes.insert);
-        for bg in &groups {
-            pass.set_bind_group(0, bg, &[]);
-            pass.dispatch_workgroups_indirect(args, 0);
-        }
+        let timing = prof.compute("octree");
+        compute_pass(
+            enc,
+            "svo.octree_insert",
+            timing,
+            &self.pipes.insert,
+            &groups,
+            Size::Indirect(args),
+        );
     }
 
     /// Submits `enc` with a copy of the counters, waits, and returns them.
@@ -527,13 +569,15 @@ impl Voxelizer {
             "svo.voxels_merge",
             &buffers,
         );
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("svo.voxels_merge"),
-            timestamp_writes: prof.compute("merge"),
-        });
-        pass.set_pipeline(&self.pipes.merge);
-        pass.set_bind_group(0, &bg, &[]);
-        pass.dispatch_workgroups_indirect(args, 0);
+        let timing = prof.compute("merge");
+        compute_pass(
+            enc,
+            "svo.voxels_merge",
+            timing,
+            &self.pipes.merge,
+            &[bg],
+            Size::Indirect(args),
+        );
     }
 
     /// Turns the sums into voxel values in place, then reads the first `k` entries of each array.
@@ -558,16 +602,15 @@ impl Voxelizer {
             &buffers,
         );
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("svo.voxels_compact"),
-                timestamp_writes: prof.compute("compact"),
-            });
-            pass.set_pipeline(&self.pipes.compact);
-            pass.set_bind_group(0, &bg, &[]);
-            let (x, y) = workgroups(k);
-            pass.dispatch_workgroups(x, y, 1);
-        }
+        let timing = prof.compute("compact");
+        compute_pass(
+            &mut enc,
+            "svo.voxels_compact",
+            timing,
+            &self.pipes.compact,
+            &[bg],
+            Size::Invocations(k),
+        );
         // x, y, z, colour, nx, ny, nz, coverage: k words each, through one staging buffer.
         let part = k as u64 * 4;
         let staging = ctx.buffer("svo.voxels.readback", part * 8, U::MAP_READ | U::COPY_DST)?;
