@@ -1,16 +1,35 @@
-// Writes the workgroup counts of the fragment dispatches from the fragment counter, so that the
-// octree passes run without a read-back to the CPU.
+// Writes the workgroup counts of the octree build's dispatches from GPU counters, so the build
+// runs level after level without a read-back to the CPU. args: [fragments | create | init].
 
 @group(0) @binding(0) var<uniform> grid: GridParams;
 @group(0) @binding(1) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read_write> args: array<u32>;
 
-@compute @workgroup_size(1)
-fn fragment_args() {
-    let n = min(atomicLoad(&counters[C_FRAGS]), grid.frag_capacity);
+// Workgroups of 256 for n invocations, folded into x * y <= 65535 * 65535 (see `linear_id`).
+fn write_args(slot: u32, n: u32) {
     let groups = (n + 255u) / 256u;
     let x = min(groups, 65535u);
-    args[0] = x;
-    args[1] = select((groups + x - 1u) / max(x, 1u), 0u, groups == 0u);
-    args[2] = 1u;
+    args[slot * 4u] = x;
+    args[slot * 4u + 1u] = select((groups + x - 1u) / max(x, 1u), 0u, groups == 0u);
+    args[slot * 4u + 2u] = 1u;
+}
+
+@compute @workgroup_size(1)
+fn fragment_args() {
+    write_args(0u, min(atomicLoad(&counters[C_FRAGS]), grid.frag_capacity));
+}
+
+// After a level's flag step: the create list's size; remembers where the new tiles will start.
+@compute @workgroup_size(1)
+fn create_args() {
+    write_args(1u, min(atomicLoad(&counters[C_FLAGGED]), grid.voxel_capacity));
+    atomicStore(&counters[C_TILES_BEFORE], min(atomicLoad(&counters[C_NODE_TILES]), grid.node_capacity));
+}
+
+// After a level's create step: eight words per new tile; the create list is emptied.
+@compute @workgroup_size(1)
+fn init_args() {
+    let end = min(atomicLoad(&counters[C_NODE_TILES]), grid.node_capacity);
+    write_args(2u, (end - atomicLoad(&counters[C_TILES_BEFORE])) * 8u);
+    atomicStore(&counters[C_FLAGGED], 0u);
 }

@@ -1,5 +1,5 @@
 // Shared by every voxelization stage: the grid parameters, the voxel-fragment record and the
-// node-pool encoding. Rust mirrors `GridParams` in `voxelize/gpu_types.rs`.
+// node-pool encoding. Rust mirrors `GridParams` in `voxelize/pipelines.rs`.
 
 struct GridParams {
     origin: vec3<f32>,
@@ -23,6 +23,8 @@ const C_FRAGS: u32 = 0u;       // fragments emitted (may exceed capacity: then F
 const C_NODE_TILES: u32 = 1u;  // node tiles allocated (tile 0 holds the root)
 const C_VOXELS: u32 = 2u;      // voxels allocated (dense ids 0..)
 const C_FLAGS: u32 = 3u;
+const C_FLAGGED: u32 = 4u;       // nodes newly flagged at the current level (the create list)
+const C_TILES_BEFORE: u32 = 5u;  // node tiles before the current level's create step
 
 const FLAG_FRAG_OVERFLOW: u32 = 1u;
 const FLAG_NODE_OVERFLOW: u32 = 2u;
@@ -32,6 +34,25 @@ const FLAG_VOXEL_OVERFLOW: u32 = 4u;
 // nodes of the finest level (voxels) the voxel's index in the voxel store.
 const NODE_FLAG: u32 = 0x80000000u;
 const NODE_CHILD: u32 = 0x7fffffffu;
+
+// Tile metadata: the coordinates and level of the node whose children the tile holds.
+fn pack_tile_meta(c: vec3<u32>, lvl: u32) -> vec2<u32> {
+    return vec2<u32>(c.x | (c.y << 16u), c.z | (lvl << 16u));
+}
+
+fn tile_meta_coords(m: vec2<u32>) -> vec3<u32> {
+    return vec3<u32>(m.x & 0xffffu, m.x >> 16u, m.y & 0xffffu);
+}
+
+fn tile_meta_level(m: vec2<u32>) -> u32 {
+    return m.y >> 16u;
+}
+
+// Octant of finest-level coordinates c among the children of their node at `lvl`.
+fn octant_at(c: vec3<u32>, lvl: u32, levels: u32) -> u32 {
+    let s = levels - 1u - lvl;
+    return ((c.x >> s) & 1u) | (((c.y >> s) & 1u) << 1u) | (((c.z >> s) & 1u) << 2u);
+}
 
 // Voxel fragment: x | y << 16, z | coverage mask << 16, RGBA8 colour, normal as 3 x 10-bit snorm.
 fn pack_coords(c: vec3<u32>, mask: u32) -> vec2<u32> {

@@ -42,10 +42,20 @@ pub const INDIRECT_ARGS: Stage = Stage {
     common: &[GRID],
     body: include_str!("../../../shaders/indirect_args.wgsl"),
 };
-pub const OCTREE_INSERT: Stage = Stage {
-    name: "octree_insert",
+pub const OCTREE_FLAG: Stage = Stage {
+    name: "octree_flag",
     common: &[GRID],
-    body: include_str!("../../../shaders/octree_insert.wgsl"),
+    body: include_str!("../../../shaders/octree_flag.wgsl"),
+};
+pub const OCTREE_CREATE: Stage = Stage {
+    name: "octree_create",
+    common: &[GRID],
+    body: include_str!("../../../shaders/octree_create.wgsl"),
+};
+pub const OCTREE_INIT: Stage = Stage {
+    name: "octree_init",
+    common: &[GRID],
+    body: include_str!("../../../shaders/octree_init.wgsl"),
 };
 pub const VOXELS_MERGE: Stage = Stage {
     name: "voxels_merge",
@@ -63,7 +73,9 @@ pub const ALL: &[&Stage] = &[
     &VOXELIZE_SETUP,
     &VOXELIZE_RASTER,
     &INDIRECT_ARGS,
-    &OCTREE_INSERT,
+    &OCTREE_FLAG,
+    &OCTREE_CREATE,
+    &OCTREE_INIT,
     &VOXELS_MERGE,
     &VOXELS_COMPACT,
 ];

@@ -67,9 +67,16 @@ impl Growable {
     }
 }
 
-/// Node pool: 2x2x2 tiles of node words (32 bytes a tile).
+/// Node pool: 2x2x2 tiles of node words (32 bytes a tile), and each tile's metadata (the
+/// coordinates and level of the node whose children it holds; 8 bytes).
 pub fn node_pool() -> Growable {
-    Growable::new("octree node pool", &[32])
+    Growable::new("octree node pool", &[32, 8])
+}
+
+/// The create list of one level: (node, fragment) of each newly flagged node. A level flags at
+/// most as many new nodes as the chunk adds voxels, so it is sized like the voxel store.
+pub fn create_list() -> Growable {
+    Growable::new("octree create list", &[8])
 }
 
 /// Voxel store: packed x | y << 16 and z of each allocated voxel.

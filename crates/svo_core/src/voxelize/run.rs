@@ -1,6 +1,6 @@
 //! Drives the voxelizer's passes: batches, chunks, pool growth and compaction.
 
-use super::buffers::{accumulators, node_pool, voxel_store, Growable};
+use super::buffers::{accumulators, create_list, node_pool, voxel_store, Growable};
 use super::grid::{Grid, MAX_RESOLUTION};
 use super::pipelines::{bind, GridParams, Pipelines, ATTACHMENT_FORMAT, FRAG_BYTES, TRI_BYTES};
 use super::sort::sort;
@@ -101,7 +101,7 @@ fn trace(start: Instant, what: &str) {
 /// workgroup counts the GPU wrote into an indirect-args buffer.
 enum Size<'a> {
     Invocations(u32),
-    Indirect(&'a wgpu::Buffer),
+    Indirect(&'a wgpu::Buffer, u64),
 }
 
 /// Records one compute pass of `pipeline`: one dispatch per bind group, timed as `timing`.
@@ -125,7 +125,7 @@ fn compute_pass(
                 let (x, y) = workgroups(n);
                 pass.dispatch_workgroups(x, y, 1);
             }
-            Size::Indirect(args) => pass.dispatch_workgroups_indirect(args, 0),
+            Size::Indirect(args, offset) => pass.dispatch_workgroups_indirect(args, offset),
         }
     }
 }
@@ -217,7 +217,7 @@ impl Voxelizer {
             bytemuck::cast_slice(&[0u32, 1, 0, 0, 0, 0, 0, 0]),
             U::COPY_SRC,
         )?;
-        let args = ctx.buffer("svo.voxelize.indirect", 16, U::STORAGE | U::INDIRECT)?;
+        let args = ctx.buffer("svo.voxelize.indirect", 48, U::STORAGE | U::INDIRECT)?;
         let staging = ctx.buffer("svo.voxelize.counters.readback", 32, U::MAP_READ | U::COPY_DST)?;
         let ntri = mesh.triangles.len() as u32;
         let batch_len = ntri.min(BATCH);
@@ -248,6 +248,7 @@ impl Voxelizer {
         trace(wall, "uploaded");
         let mut prof = Profiler::new(ctx)?;
         let (mut nodes, mut store, mut acc) = (node_pool(), voxel_store(), accumulators());
+        let mut flagged = create_list();
         let mut frags: Option<Fragments> = None;
         let mut fragments_total = 0u64;
         let mut last = [0u32, 1, 0, 0, 0, 0, 0, 0];
@@ -347,13 +348,14 @@ impl Voxelizer {
                 // Surfaces need about 1/3 node tile per new fragment; at most one new voxel each.
                 nodes.ensure(ctx, last[C_NODE_TILES].saturating_add(nfrag / 3), 1024)?;
                 store.ensure(ctx, last[C_VOXELS].saturating_add(nfrag), 0)?;
+                flagged.ensure(ctx, store.cap, 0)?;
                 // Insert, growing the pools until nothing overflows (insertion is idempotent).
                 loop {
                     params.node_capacity = nodes.cap;
                     params.voxel_capacity = store.cap;
                     ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
                     ctx.queue
-                        .write_buffer(&counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&0u32));
+                        .write_buffer(&counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&[0u32, 0]));
                     let mut enc = ctx.device.create_command_encoder(&Default::default());
                     self.record_insert(
                         &mut enc,
@@ -362,6 +364,7 @@ impl Voxelizer {
                         fl,
                         &nodes,
                         &store,
+                        &flagged,
                         &counters,
                         &args,
                         params.levels,
@@ -376,7 +379,9 @@ impl Voxelizer {
                         nodes.ensure(ctx, last[C_NODE_TILES], 0)?;
                     }
                     if flags & FLAG_VOXEL_OVERFLOW != 0 {
-                        store.ensure(ctx, last[C_VOXELS], 0)?;
+                        // The voxel store or the create list (sized alike) was full: both grow.
+                        store.ensure(ctx, last[C_VOXELS].max(store.cap.saturating_add(1)), 0)?;
+                        flagged.ensure(ctx, store.cap, 0)?;
                     }
                 }
                 fragments_total += nfrag as u64;
@@ -481,7 +486,8 @@ impl Voxelizer {
         );
     }
 
-    /// Levels 0 ..= L, one indirect dispatch each (L: the voxels), in one pass.
+    /// The octree build proper, top-down: for each level 0 ..= L (L: the voxels) a flag, a create
+    /// and an init step, each sized by indirect args the GPU writes from its counters.
     #[allow(clippy::too_many_arguments)]
     fn record_insert(
         &self,
@@ -491,40 +497,105 @@ impl Voxelizer {
         fl: &Fragments,
         nodes: &Growable,
         store: &Growable,
+        flagged: &Growable,
         counters: &wgpu::Buffer,
         args: &wgpu::Buffer,
         levels: u32,
     ) {
         let ctx = &*self.ctx;
-        let layout = self.pipes.insert.get_bind_group_layout(0);
-        let groups: Vec<wgpu::BindGroup> = (0..=levels)
-            .map(|l| {
-                bind(
-                    ctx,
-                    &layout,
-                    "svo.octree_insert",
-                    &[
-                        uniform.as_entire_buffer_binding(),
-                        self.levels[l as usize].as_entire_buffer_binding(),
-                        fl.frags.as_entire_buffer_binding(),
-                        fl.node.as_entire_buffer_binding(),
-                        nodes.bufs[0].as_entire_buffer_binding(),
-                        store.bufs[0].as_entire_buffer_binding(),
-                        counters.as_entire_buffer_binding(),
-                        store.bufs[1].as_entire_buffer_binding(),
-                    ],
-                )
-            })
-            .collect();
-        let timing = prof.compute("octree");
-        compute_pass(
-            enc,
-            "svo.octree_insert",
-            timing,
-            &self.pipes.insert,
-            &groups,
-            Size::Indirect(args),
+        let p = &self.pipes;
+        let args_group = |pipe: &wgpu::ComputePipeline| {
+            bind(
+                ctx,
+                &pipe.get_bind_group_layout(0),
+                "svo.indirect_args",
+                &[
+                    uniform.as_entire_buffer_binding(),
+                    counters.as_entire_buffer_binding(),
+                    args.as_entire_buffer_binding(),
+                ],
+            )
+        };
+        let (create_args, init_args) = (args_group(&p.create_args), args_group(&p.init_args));
+        let init = bind(
+            ctx,
+            &p.init.get_bind_group_layout(0),
+            "svo.octree_init",
+            &[
+                uniform.as_entire_buffer_binding(),
+                nodes.bufs[0].as_entire_buffer_binding(),
+                counters.as_entire_buffer_binding(),
+            ],
         );
+        for l in 0..=levels {
+            let level = self.levels[l as usize].as_entire_buffer_binding();
+            let flag = bind(
+                ctx,
+                &p.flag.get_bind_group_layout(0),
+                "svo.octree_flag",
+                &[
+                    uniform.as_entire_buffer_binding(),
+                    level.clone(),
+                    fl.frags.as_entire_buffer_binding(),
+                    fl.node.as_entire_buffer_binding(),
+                    nodes.bufs[0].as_entire_buffer_binding(),
+                    counters.as_entire_buffer_binding(),
+                    flagged.bufs[0].as_entire_buffer_binding(),
+                ],
+            );
+            let create = bind(
+                ctx,
+                &p.create.get_bind_group_layout(0),
+                "svo.octree_create",
+                &[
+                    uniform.as_entire_buffer_binding(),
+                    level,
+                    fl.frags.as_entire_buffer_binding(),
+                    nodes.bufs[0].as_entire_buffer_binding(),
+                    counters.as_entire_buffer_binding(),
+                    flagged.bufs[0].as_entire_buffer_binding(),
+                    nodes.bufs[1].as_entire_buffer_binding(),
+                    store.bufs[0].as_entire_buffer_binding(),
+                    store.bufs[1].as_entire_buffer_binding(),
+                ],
+            );
+            let t = prof.compute("flag");
+            compute_pass(enc, "svo.octree_flag", t, &p.flag, &[flag], Size::Indirect(args, 0));
+            compute_pass(
+                enc,
+                "svo.indirect_args",
+                None,
+                &p.create_args,
+                &[create_args.clone()],
+                Size::Invocations(1),
+            );
+            let t = prof.compute("create");
+            compute_pass(
+                enc,
+                "svo.octree_create",
+                t,
+                &p.create,
+                &[create],
+                Size::Indirect(args, 16),
+            );
+            compute_pass(
+                enc,
+                "svo.indirect_args",
+                None,
+                &p.init_args,
+                &[init_args.clone()],
+                Size::Invocations(1),
+            );
+            let t = prof.compute("init");
+            compute_pass(
+                enc,
+                "svo.octree_init",
+                t,
+                &p.init,
+                &[init.clone()],
+                Size::Indirect(args, 32),
+            );
+        }
     }
 
     /// Submits `enc` with a copy of the counters, waits, and returns them.
@@ -576,7 +647,7 @@ impl Voxelizer {
             timing,
             &self.pipes.merge,
             &[bg],
-            Size::Indirect(args),
+            Size::Indirect(args, 0),
         );
     }
 
