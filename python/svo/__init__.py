@@ -7,6 +7,11 @@ Mesa's lavapipe, from numpy arrays or mesh files::
     mesh = svo.load_mesh("bunny.obj")
     voxels = svo.voxelize(mesh, 512, mode="conservative")
     voxels.coords, voxels.colors, voxels.normals, voxels.coverage, voxels.timings
+
+and build the sparse voxel octree on the GPU, with MIP-mapped bricks sampled by the hardware::
+
+    octree = svo.build_octree(mesh, levels=9)
+    octree.sample(points, lod=0.0)
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from .errors import (
     SvoError,
 )
 from .mesh import Mesh, demo_scene, load_mesh
+from .octree import Octree, build_octree, load_octree
 from .voxels import Voxels, voxelize
 
 __version__ = _svo.__version__
@@ -41,13 +47,16 @@ __all__ = [
     "FormatError",
     "GpuError",
     "Mesh",
+    "Octree",
     "MeshError",
     "OutOfMemoryError",
     "SvoError",
     "Voxels",
+    "build_octree",
     "demo_scene",
     "device_info",
     "load_mesh",
+    "load_octree",
     "voxelize",
     "__version__",
 ]

@@ -145,3 +145,72 @@ def compare(gpu_coords: np.ndarray, ref_coords: np.ndarray, resolution: int) -> 
     """(missed, extra): reference voxels the GPU lacks, GPU voxels the reference lacks."""
     g, r = keys(gpu_coords, resolution), keys(ref_coords, resolution)
     return int(np.setdiff1d(r, g, assume_unique=True).size), int(np.setdiff1d(g, r, assume_unique=True).size)
+
+
+# --- The octree's values (CPU reference of svo.Octree, dense, for small levels only) ---------
+
+
+def octree_values(coords, colors, levels: int) -> list[np.ndarray]:
+    """Premultiplied RGBA of every level as dense float64 arrays ``V[d]`` of shape (2^d,)*3 + (4,),
+    indexed [x, y, z]: leaves hold their colour / 255 with opacity 1, each coarser level the mean of
+    its 2x2x2 children (empty ones zero)."""
+    r = 1 << levels
+    v = np.zeros((r, r, r, 4))
+    c = np.asarray(coords, np.int64)
+    v[c[:, 0], c[:, 1], c[:, 2], :3] = np.asarray(colors, np.float64)[:, :3] / 255.0
+    v[c[:, 0], c[:, 1], c[:, 2], 3] = 1.0
+    out = [v]
+    while r > 1:
+        r //= 2
+        out.append(out[-1].reshape(r, 2, r, 2, r, 2, 4).mean(axis=(1, 3, 5)))
+    return out[::-1]
+
+
+def brick_lattice(values: np.ndarray) -> np.ndarray:
+    """The brick texels of one level: at each corner of its voxels, the mean of the 2x2x2 voxels
+    around it (zero outside), shape (2^d + 1,)*3 + (4,)."""
+    p = np.pad(values, ((1, 1), (1, 1), (1, 1), (0, 0)))
+    s = sum(
+        p[i : i + p.shape[0] - 1, j : j + p.shape[1] - 1, k : k + p.shape[2] - 1]
+        for i in (0, 1)
+        for j in (0, 1)
+        for k in (0, 1)
+    )
+    return s / 8.0
+
+
+def trilinear(lattice: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Trilinear interpolation of a lattice (values at integer points) at points q (P, 3)."""
+    n = np.array(lattice.shape[:3]) - 1
+    i0 = np.clip(np.floor(q).astype(np.int64), 0, n - 1)
+    f = q - i0
+    out = 0.0
+    for dx in (0, 1):
+        for dy in (0, 1):
+            for dz in (0, 1):
+                w = (
+                    (f[:, 0] if dx else 1 - f[:, 0])
+                    * (f[:, 1] if dy else 1 - f[:, 1])
+                    * (f[:, 2] if dz else 1 - f[:, 2])
+                )
+                out = out + w[:, None] * lattice[i0[:, 0] + dx, i0[:, 1] + dy, i0[:, 2] + dz]
+    return out
+
+
+def octree_sample(values: list[np.ndarray], u: np.ndarray, level: int, quantize: bool = True) -> np.ndarray:
+    """What :meth:`svo.Octree.sample` returns for level ``level`` (1 ..= L) at points ``u`` given
+    in finest-voxel units: trilinear interpolation of that level's brick lattice (quantised to
+    8 bits as the texture stores it), zero where the node of level - 1 holding the point is empty
+    or the point lies outside the grid."""
+    levels = len(values) - 1
+    r = 1 << levels
+    u = np.asarray(u, np.float64)
+    lattice = brick_lattice(values[level])
+    if quantize:
+        lattice = np.round(lattice * 255.0) / 255.0
+    out = trilinear(lattice, u / (1 << (levels - level)))
+    inside = np.all((u >= 0) & (u < r), axis=1)
+    parent = np.clip(np.floor(u / (1 << (levels - level + 1))).astype(np.int64), 0, (1 << (level - 1)) - 1)
+    occupied = values[level - 1][parent[:, 0], parent[:, 1], parent[:, 2], 3] > 0
+    out[~(inside & occupied)] = 0.0
+    return out

@@ -70,6 +70,35 @@ class Voxels:
         return io.save(self, path)
 
 
+def as_mesh(mesh) -> Mesh:
+    """A :class:`Mesh` from an svo.Mesh, a ``trimesh.Trimesh`` or a path."""
+    if isinstance(mesh, (str, os.PathLike)):
+        return load_mesh(mesh)
+    if isinstance(mesh, Mesh):
+        return mesh
+    try:
+        import trimesh
+    except ImportError:  # pragma: no cover - trimesh is a dependency
+        trimesh = None
+    if trimesh is not None and isinstance(mesh, trimesh.Trimesh):
+        return Mesh.from_trimesh(mesh)
+    raise ArgumentError(f"mesh must be an svo.Mesh, a trimesh.Trimesh or a path, not {type(mesh).__name__}")
+
+
+def grid_arguments(mode, origin, size):
+    """Checked ``mode``, ``origin`` (a 3-tuple or None) and ``size`` (a float or None)."""
+    if mode not in MODES:
+        raise ArgumentError(f"mode must be one of {MODES}, not {mode!r}")
+    if origin is not None:
+        origin = np.asarray(origin, dtype=np.float64).reshape(-1)
+        if origin.shape != (3,):
+            raise ArgumentError(f"origin must be 3 numbers, not {origin.shape[0]}")
+        origin = tuple(float(c) for c in origin)
+    if size is not None:
+        size = float(size)
+    return mode, origin, size
+
+
 def voxelize(
     mesh,
     resolution: int,
@@ -88,28 +117,10 @@ def voxelize(
     ``size``; by default the mesh's bounding cube with 1.5 voxels of margin on each side.
     ``progress(stage, fraction)`` is called as the work advances.
     """
-    if isinstance(mesh, (str, os.PathLike)):
-        mesh = load_mesh(mesh)
-    elif not isinstance(mesh, Mesh):
-        try:
-            import trimesh
-        except ImportError:  # pragma: no cover - trimesh is a dependency
-            trimesh = None
-        if trimesh is not None and isinstance(mesh, trimesh.Trimesh):
-            mesh = Mesh.from_trimesh(mesh)
-        else:
-            raise ArgumentError(f"mesh must be an svo.Mesh, a trimesh.Trimesh or a path, not {type(mesh).__name__}")
-    if mode not in MODES:
-        raise ArgumentError(f"mode must be one of {MODES}, not {mode!r}")
+    mesh = as_mesh(mesh)
+    mode, origin, size = grid_arguments(mode, origin, size)
     if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
         raise ArgumentError(f"resolution must be an integer, not {resolution!r}")
-    if origin is not None:
-        origin = np.asarray(origin, dtype=np.float64).reshape(-1)
-        if origin.shape != (3,):
-            raise ArgumentError(f"origin must be 3 numbers, not {origin.shape[0]}")
-        origin = tuple(float(c) for c in origin)
-    if size is not None:
-        size = float(size)
     out = _svo.voxelize(mesh.vertices, mesh.faces, mesh.colors, int(resolution), mode, origin, size, progress)
     return Voxels(
         out["coords"],

@@ -16,10 +16,12 @@
 pub mod error;
 pub mod gpu;
 pub mod mesh;
+pub mod octree;
 pub mod shaders;
 pub mod voxelize;
 
 pub use error::{Result, SvoError};
 pub use gpu::{Context, DeviceInfo};
 pub use mesh::{load_gltf, Mesh};
+pub use octree::{Builder, Octree, OctreeOptions};
 pub use voxelize::{Grid, Mode, VoxelizeOptions, Voxelizer, Voxels};

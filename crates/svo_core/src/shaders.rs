@@ -3,6 +3,7 @@
 
 const GRID: &str = include_str!("../../../shaders/common/grid.wgsl");
 const TRIANGLE: &str = include_str!("../../../shaders/common/triangle.wgsl");
+const OCTREE: &str = include_str!("../../../shaders/common/octree.wgsl");
 
 /// A pipeline stage: its label (`svo.<stage>`) and its full WGSL source.
 pub struct Stage {
@@ -68,6 +69,27 @@ pub const VOXELS_COMPACT: Stage = Stage {
     body: include_str!("../../../shaders/voxels_compact.wgsl"),
 };
 
+pub const OCTREE_LEVELS: Stage = Stage {
+    name: "octree_levels",
+    common: &[GRID, OCTREE],
+    body: include_str!("../../../shaders/octree_levels.wgsl"),
+};
+pub const OCTREE_MIPMAP: Stage = Stage {
+    name: "octree_mipmap",
+    common: &[GRID, OCTREE],
+    body: include_str!("../../../shaders/octree_mipmap.wgsl"),
+};
+pub const BRICKS_WRITE: Stage = Stage {
+    name: "bricks_write",
+    common: &[GRID, OCTREE],
+    body: include_str!("../../../shaders/bricks_write.wgsl"),
+};
+pub const OCTREE_SAMPLE: Stage = Stage {
+    name: "octree_sample",
+    common: &[GRID, OCTREE],
+    body: include_str!("../../../shaders/octree_sample.wgsl"),
+};
+
 /// Every stage, for validation.
 pub const ALL: &[&Stage] = &[
     &VOXELIZE_SETUP,
@@ -78,6 +100,10 @@ pub const ALL: &[&Stage] = &[
     &OCTREE_INIT,
     &VOXELS_MERGE,
     &VOXELS_COMPACT,
+    &OCTREE_LEVELS,
+    &OCTREE_MIPMAP,
+    &BRICKS_WRITE,
+    &OCTREE_SAMPLE,
 ];
 
 #[cfg(test)]

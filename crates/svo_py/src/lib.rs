@@ -5,7 +5,7 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUnty
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Arc, Mutex};
-use svo_core::{Context, Mesh, Mode, SvoError, VoxelizeOptions, Voxelizer};
+use svo_core::{Builder, Context, Mesh, Mode, Octree, OctreeOptions, SvoError, VoxelizeOptions, Voxelizer};
 
 /// The Python class of an error: defined in `svo/errors.py`, because several need two bases
 /// (`SvoError` and `ValueError` / `MemoryError` / `OSError`), which PyO3's exception macro lacks.
@@ -36,15 +36,64 @@ fn panic_message(p: &Box<dyn std::any::Any + Send>) -> String {
         .unwrap_or_default()
 }
 
-fn voxelizer() -> Result<Arc<Voxelizer>, SvoError> {
-    static SHARED: Mutex<Option<Arc<Voxelizer>>> = Mutex::new(None);
+/// The process's octree builder (and its voxelizer), created on first use.
+fn builder() -> Result<Arc<Builder>, SvoError> {
+    static SHARED: Mutex<Option<Arc<Builder>>> = Mutex::new(None);
     let mut slot = SHARED.lock().unwrap_or_else(|p| p.into_inner());
-    if let Some(v) = slot.as_ref() {
-        return Ok(v.clone());
+    if let Some(b) = slot.as_ref() {
+        return Ok(b.clone());
     }
-    let v = Arc::new(Voxelizer::new(Context::shared()?));
-    *slot = Some(v.clone());
-    Ok(v)
+    let b = Arc::new(Builder::new(Arc::new(Voxelizer::new(Context::shared()?))));
+    *slot = Some(b.clone());
+    Ok(b)
+}
+
+fn voxelizer() -> Result<Arc<Voxelizer>, SvoError> {
+    Ok(builder()?.voxelizer().clone())
+}
+
+/// Runs GPU work with the GIL released, reporting progress to the optional Python callback. A
+/// bug must not surface as PyO3's PanicException (a BaseException): it becomes GpuError.
+fn run_detached<T: Send>(
+    py: Python<'_>,
+    progress: Option<Py<PyAny>>,
+    work: impl FnOnce(&mut dyn FnMut(&str, f64)) -> Result<T, SvoError> + Send,
+) -> PyResult<T> {
+    let result = py.detach(|| {
+        let mut report = |stage: &str, fraction: f64| {
+            if let Some(cb) = &progress {
+                Python::attach(|py| {
+                    if let Err(e) = cb.call1(py, (stage, fraction)) {
+                        e.print(py);
+                    }
+                });
+            }
+        };
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&mut report)))
+            .unwrap_or_else(|p| Err(SvoError::Gpu(format!("internal error in svo: {}", panic_message(&p)))))
+    });
+    result.map_err(|e| py_err(py, e))
+}
+
+fn mesh_from(
+    vertices: &PyReadonlyArray2<'_, f32>,
+    faces: &PyReadonlyArray2<'_, u32>,
+    colors: &Option<PyReadonlyArray2<'_, u8>>,
+) -> Result<Mesh, SvoError> {
+    let colors = colors.as_ref().map(|c| rows::<u8, 4>(c, "colors")).transpose()?;
+    Mesh::new(
+        rows::<f32, 3>(vertices, "vertices")?,
+        rows::<u32, 3>(faces, "faces")?,
+        colors,
+    )
+}
+
+fn timings_dict<'py>(py: Python<'py>, timings: &[(String, f64)]) -> PyResult<Bound<'py, PyDict>> {
+    let t = PyDict::new(py);
+    for (stage, ms) in timings {
+        t.set_item(stage, ms)?;
+    }
+    Ok(t)
 }
 
 /// The adapter svo runs on, as a dict.
@@ -101,39 +150,16 @@ fn voxelize<'py>(
         let resolution = u32::try_from(resolution).map_err(|_| {
             SvoError::InvalidArgument(format!("resolution must be a positive integer, not {resolution}"))
         })?;
-        let colors = colors.as_ref().map(|c| rows::<u8, 4>(c, "colors")).transpose()?;
-        let mesh = Mesh::new(
-            rows::<f32, 3>(&vertices, "vertices")?,
-            rows::<u32, 3>(&faces, "faces")?,
-            colors,
-        )?;
-        Ok((
-            mesh,
-            VoxelizeOptions {
-                resolution,
-                mode,
-                origin,
-                size,
-            },
-        ))
+        let opts = VoxelizeOptions {
+            resolution,
+            mode,
+            origin,
+            size,
+        };
+        Ok((mesh_from(&vertices, &faces, &colors)?, opts))
     })();
     let (mesh, opts) = prepared.map_err(|e| py_err(py, e))?;
-    let result = py.detach(|| {
-        let v = voxelizer()?;
-        let mut report = |stage: &str, fraction: f64| {
-            if let Some(cb) = &progress {
-                Python::attach(|py| {
-                    if let Err(e) = cb.call1(py, (stage, fraction)) {
-                        e.print(py);
-                    }
-                });
-            }
-        };
-        // A bug must not surface as PyO3's PanicException (a BaseException): it becomes GpuError.
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| v.voxelize(&mesh, &opts, &mut report)))
-            .unwrap_or_else(|p| Err(SvoError::Gpu(format!("internal error in svo: {}", panic_message(&p)))))
-    });
-    let vox = result.map_err(|e| py_err(py, e))?;
+    let vox = run_detached(py, progress, |report| voxelizer()?.voxelize(&mesh, &opts, report))?;
     let k = vox.len();
     let d = PyDict::new(py);
     // Rows become flat vectors without copying (same alignment), then numpy arrays that own them.
@@ -154,12 +180,136 @@ fn voxelize<'py>(
     d.set_item("origin", vox.grid.origin)?;
     d.set_item("size", vox.grid.size)?;
     d.set_item("fragments", vox.fragments)?;
-    let t = PyDict::new(py);
-    for (stage, ms) in &vox.timings {
-        t.set_item(stage, ms)?;
-    }
-    d.set_item("timings", t)?;
+    d.set_item("timings", timings_dict(py, &vox.timings)?)?;
     Ok(d)
+}
+
+/// An octree held on the GPU (see `svo.Octree`).
+#[pyclass(name = "Octree", module = "svo._svo", frozen)]
+struct PyOctree {
+    inner: Octree,
+}
+
+fn coords_array(py: Python<'_>, c: Vec<[u32; 3]>) -> PyResult<Bound<'_, PyAny>> {
+    let k = c.len();
+    Ok(PyArray1::from_vec(py, bytemuck::cast_vec::<[u32; 3], u32>(c))
+        .reshape([k, 3])?
+        .into_any())
+}
+
+#[pymethods]
+impl PyOctree {
+    #[getter]
+    fn levels(&self) -> u32 {
+        self.inner.levels
+    }
+    #[getter]
+    fn origin(&self) -> [f32; 3] {
+        self.inner.grid.origin
+    }
+    #[getter]
+    fn size(&self) -> f32 {
+        self.inner.grid.size
+    }
+    #[getter]
+    fn level_nodes(&self) -> Vec<u64> {
+        self.inner.level_nodes.clone()
+    }
+    #[getter]
+    fn tile_count(&self) -> u32 {
+        self.inner.tile_count()
+    }
+    #[getter]
+    fn brick_count(&self) -> u64 {
+        self.inner.brick_count()
+    }
+    #[getter]
+    fn memory_bytes(&self) -> u64 {
+        self.inner.memory_bytes()
+    }
+    #[getter]
+    fn fragments(&self) -> u64 {
+        self.inner.fragments
+    }
+    #[getter]
+    fn timings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        timings_dict(py, &self.inner.timings)
+    }
+    /// Occupied node coordinates of every level, as a list of (K, 3) uint32 arrays.
+    fn level_coords<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        let levels = run_detached(py, None, |_| self.inner.all_level_coords())?;
+        levels.into_iter().map(|c| coords_array(py, c)).collect()
+    }
+    /// (P, 4) float32 premultiplied RGBA at world points.
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        points: PyReadonlyArray2<'py, f32>,
+        lod: f32,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let pts = rows::<f32, 3>(&points, "points").map_err(|e| py_err(py, e))?;
+        let v = run_detached(py, None, |_| self.inner.sample(&pts, lod))?;
+        let k = v.len();
+        Ok(PyArray1::from_vec(py, bytemuck::cast_vec::<[f32; 4], f32>(v))
+            .reshape([k, 4])?
+            .into_any())
+    }
+    /// The brick texture as a (D, H, W, 4) uint8 array (z, y, x).
+    fn bricks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = run_detached(py, None, |_| self.inner.read_bricks())?;
+        let [w, h, d] = self.inner.layout().extent();
+        Ok(PyArray1::from_vec(py, v)
+            .reshape([d as usize, h as usize, w as usize, 4])?
+            .into_any())
+    }
+    /// The node pool's words, (tiles, 8) uint32.
+    fn nodes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = run_detached(py, None, |_| self.inner.read_nodes())?;
+        let k = v.len() / 8;
+        Ok(PyArray1::from_vec(py, v).reshape([k, 8])?.into_any())
+    }
+    fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
+        run_detached(py, None, |_| self.inner.save(&path))
+    }
+}
+
+/// Builds an octree of 2^levels voxels a side on the GPU.
+#[pyfunction]
+#[pyo3(signature = (vertices, faces, colors, levels, mode, origin=None, size=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+fn build_octree<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f32>,
+    faces: PyReadonlyArray2<'py, u32>,
+    colors: Option<PyReadonlyArray2<'py, u8>>,
+    levels: i64,
+    mode: &str,
+    origin: Option<[f32; 3]>,
+    size: Option<f32>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<PyOctree> {
+    let prepared = (|| -> Result<(Mesh, OctreeOptions), SvoError> {
+        let mode: Mode = mode.parse()?;
+        let levels = u32::try_from(levels)
+            .map_err(|_| SvoError::InvalidArgument(format!("levels must be a positive integer, not {levels}")))?;
+        let opts = OctreeOptions {
+            levels,
+            mode,
+            origin,
+            size,
+        };
+        Ok((mesh_from(&vertices, &faces, &colors)?, opts))
+    })();
+    let (mesh, opts) = prepared.map_err(|e| py_err(py, e))?;
+    let inner = run_detached(py, progress, |report| builder()?.build(&mesh, &opts, report))?;
+    Ok(PyOctree { inner })
+}
+
+/// Loads an octree saved with `Octree.save`.
+#[pyfunction]
+fn load_octree(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyOctree> {
+    let inner = run_detached(py, None, |_| builder()?.load(&path))?;
+    Ok(PyOctree { inner })
 }
 
 /// Loads a glTF / GLB file with the Rust loader: (vertices, faces, colors).
@@ -201,6 +351,9 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(voxelize, m)?)?;
     m.add_function(wrap_pyfunction!(load_gltf, m)?)?;
     m.add_function(wrap_pyfunction!(write_png, m)?)?;
+    m.add_function(wrap_pyfunction!(build_octree, m)?)?;
+    m.add_function(wrap_pyfunction!(load_octree, m)?)?;
+    m.add_class::<PyOctree>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,7 +1,9 @@
 //! The headless GPU context: adapter choice, device with captured errors, read-back helpers.
 
+mod pass;
 mod profiler;
 
+pub use pass::{bind, compute_pass, Size};
 pub use profiler::Profiler;
 
 use crate::error::{Result, SvoError};

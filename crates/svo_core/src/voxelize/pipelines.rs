@@ -1,5 +1,6 @@
 //! Shader modules and pipelines of the voxelizer, created once per `Voxelizer`.
 
+pub use crate::gpu::bind;
 use crate::gpu::Context;
 use crate::shaders::{self, Stage};
 
@@ -111,26 +112,4 @@ impl Pipelines {
             compact: compute(ctx, &shaders::VOXELS_COMPACT, "compact"),
         }
     }
-}
-
-/// A bind group for group 0 of `layout` with the given buffers at bindings 0, 1, 2, ...
-pub fn bind(
-    ctx: &Context,
-    layout: &wgpu::BindGroupLayout,
-    label: &str,
-    buffers: &[wgpu::BufferBinding<'_>],
-) -> wgpu::BindGroup {
-    let entries: Vec<wgpu::BindGroupEntry> = buffers
-        .iter()
-        .enumerate()
-        .map(|(i, b)| wgpu::BindGroupEntry {
-            binding: i as u32,
-            resource: wgpu::BindingResource::Buffer(b.clone()),
-        })
-        .collect();
-    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout,
-        entries: &entries,
-    })
 }

@@ -7,7 +7,7 @@ use super::sort::sort;
 use super::split::split_large;
 use super::{Mode, VoxelizeOptions, Voxels};
 use crate::error::{Result, SvoError};
-use crate::gpu::{workgroups, Context, Profiler};
+use crate::gpu::{compute_pass, Context, Profiler, Size};
 use crate::mesh::Mesh;
 use std::sync::Arc;
 use std::time::Instant;
@@ -97,39 +97,6 @@ fn trace(start: Instant, what: &str) {
     }
 }
 
-/// How a compute dispatch is sized: by invocation count (256-wide workgroups) or by the
-/// workgroup counts the GPU wrote into an indirect-args buffer.
-enum Size<'a> {
-    Invocations(u32),
-    Indirect(&'a wgpu::Buffer, u64),
-}
-
-/// Records one compute pass of `pipeline`: one dispatch per bind group, timed as `timing`.
-fn compute_pass(
-    enc: &mut wgpu::CommandEncoder,
-    label: &str,
-    timing: Option<wgpu::ComputePassTimestampWrites<'_>>,
-    pipeline: &wgpu::ComputePipeline,
-    groups: &[wgpu::BindGroup],
-    size: Size<'_>,
-) {
-    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-        label: Some(label),
-        timestamp_writes: timing,
-    });
-    pass.set_pipeline(pipeline);
-    for bg in groups {
-        pass.set_bind_group(0, bg, &[]);
-        match size {
-            Size::Invocations(n) => {
-                let (x, y) = workgroups(n);
-                pass.dispatch_workgroups(x, y, 1);
-            }
-            Size::Indirect(args, offset) => pass.dispatch_workgroups_indirect(args, offset),
-        }
-    }
-}
-
 fn as_u32s(bytes: &[u8]) -> Vec<u32> {
     bytemuck::pod_collect_to_vec(bytes)
 }
@@ -180,6 +147,26 @@ impl Voxelizer {
 
     /// Voxelizes `mesh`. `progress(stage, fraction)` is called as batches and chunks complete.
     pub fn voxelize(&self, mesh: &Mesh, opts: &VoxelizeOptions, progress: &mut dyn FnMut(&str, f64)) -> Result<Voxels> {
+        let mut b = self.build(mesh, opts, progress)?;
+        let voxels = self.read_voxels(&mut b)?;
+        trace(b.wall, "compacted and read back");
+        progress("voxelize", 1.0);
+        let mut out = sort(voxels);
+        trace(b.wall, "sorted");
+        out.grid = b.grid;
+        out.fragments = b.fragments;
+        out.timings = b.timings();
+        Ok(out)
+    }
+
+    /// Rasterizes, builds the octree and merges the fragments into their voxels, leaving all of
+    /// it on the GPU with the voxel values compacted in place.
+    pub(crate) fn build(
+        &self,
+        mesh: &Mesh,
+        opts: &VoxelizeOptions,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Built> {
         let wall = Instant::now();
         mesh.validate()?;
         let grid = Grid::resolve(mesh, opts.resolution, opts.origin, opts.size, self.max_resolution())?;
@@ -401,20 +388,20 @@ impl Voxelizer {
             }
         }
         drop(frags);
-
-        let voxels = self.compact(&mut prof, &mut params, &uniform, &store, &acc, last[C_VOXELS])?;
-        trace(wall, "compacted and read back");
-        progress("voxelize", 1.0);
-        let mut out = sort(voxels);
-        trace(wall, "sorted");
-        out.grid = grid;
-        out.fragments = fragments_total;
-        let mut timings = prof.totals();
-        let total: f64 = timings.iter().map(|t| t.1).sum();
-        timings.push(("total".into(), total));
-        timings.push(("wall".into(), wall.elapsed().as_secs_f64() * 1e3));
-        out.timings = timings;
-        Ok(out)
+        let mut built = Built {
+            grid,
+            params,
+            uniform,
+            nodes,
+            store,
+            acc,
+            prof,
+            last,
+            fragments: fragments_total,
+            wall,
+        };
+        self.compact(&mut built)?;
+        Ok(built)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -566,7 +553,7 @@ impl Voxelizer {
                 "svo.indirect_args",
                 None,
                 &p.create_args,
-                &[create_args.clone()],
+                std::slice::from_ref(&create_args),
                 Size::Invocations(1),
             );
             let t = prof.compute("create");
@@ -583,7 +570,7 @@ impl Voxelizer {
                 "svo.indirect_args",
                 None,
                 &p.init_args,
-                &[init_args.clone()],
+                std::slice::from_ref(&init_args),
                 Size::Invocations(1),
             );
             let t = prof.compute("init");
@@ -592,7 +579,7 @@ impl Voxelizer {
                 "svo.octree_init",
                 t,
                 &p.init,
-                &[init.clone()],
+                std::slice::from_ref(&init),
                 Size::Indirect(args, 32),
             );
         }
@@ -651,21 +638,20 @@ impl Voxelizer {
         );
     }
 
-    /// Turns the sums into voxel values in place, then reads the first `k` entries of each array.
-    fn compact(
-        &self,
-        prof: &mut Profiler,
-        params: &mut GridParams,
-        uniform: &wgpu::Buffer,
-        store: &Growable,
-        acc: &Growable,
-        k: u32,
-    ) -> Result<Voxels> {
+    /// Turns the sums into voxel values in place.
+    fn compact(&self, b: &mut Built) -> Result<()> {
         let ctx = &*self.ctx;
-        params.voxel_count = k;
-        ctx.queue.write_buffer(uniform, 0, bytemuck::bytes_of(params));
-        let mut buffers = vec![uniform.as_entire_buffer_binding()];
-        buffers.extend(store.bufs.iter().chain(&acc.bufs).map(|b| b.as_entire_buffer_binding()));
+        let k = b.voxel_count();
+        b.params.voxel_count = k;
+        ctx.queue.write_buffer(&b.uniform, 0, bytemuck::bytes_of(&b.params));
+        let mut buffers = vec![b.uniform.as_entire_buffer_binding()];
+        buffers.extend(
+            b.store
+                .bufs
+                .iter()
+                .chain(&b.acc.bufs)
+                .map(|b| b.as_entire_buffer_binding()),
+        );
         let bg = bind(
             ctx,
             &self.pipes.compact.get_bind_group_layout(0),
@@ -673,7 +659,7 @@ impl Voxelizer {
             &buffers,
         );
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        let timing = prof.compute("compact");
+        let timing = b.prof.compute("compact");
         compute_pass(
             &mut enc,
             "svo.voxels_compact",
@@ -682,17 +668,26 @@ impl Voxelizer {
             &[bg],
             Size::Invocations(k),
         );
+        b.prof.resolve(&mut enc);
+        ctx.queue.submit([enc.finish()]);
+        b.prof.collect(ctx)
+    }
+
+    /// Reads the compacted voxels back (unsorted).
+    fn read_voxels(&self, b: &mut Built) -> Result<Voxels> {
+        let ctx = &*self.ctx;
+        let k = b.voxel_count();
         // x, y, z, colour, nx, ny, nz, coverage: k words each, through one staging buffer.
         let part = k as u64 * 4;
-        let staging = ctx.buffer("svo.voxels.readback", part * 8, U::MAP_READ | U::COPY_DST)?;
+        let staging = ctx.buffer("svo.voxels.readback", (part * 8).max(4), U::MAP_READ | U::COPY_DST)?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
         if part > 0 {
-            for (i, b) in acc.bufs.iter().enumerate() {
-                enc.copy_buffer_to_buffer(b, 0, &staging, i as u64 * part, part);
+            for (i, buf) in b.acc.bufs.iter().enumerate() {
+                enc.copy_buffer_to_buffer(buf, 0, &staging, i as u64 * part, part);
             }
         }
-        prof.resolve(&mut enc);
         ctx.queue.submit([enc.finish()]);
-        let out = ctx.map_read_with(&staging, |bytes| {
+        ctx.map_read_with(&staging, |bytes| {
             let word = |a: usize| -> &[u8] { &bytes[a * part as usize..(a + 1) * part as usize] };
             let u = |a: usize| bytemuck::pod_collect_to_vec::<u8, u32>(word(a));
             let f = |a: usize| bytemuck::pod_collect_to_vec::<u8, f32>(word(a));
@@ -705,9 +700,42 @@ impl Voxelizer {
                 coverage: f(7),
                 ..Voxels::default()
             }
-        })?;
-        prof.collect(ctx)?;
-        Ok(out)
+        })
+    }
+}
+
+/// A voxelization left on the GPU: the octree's node pool (with each tile's metadata), the voxel
+/// store and the compacted per-voxel values (acc: x, y, z, colour, nx, ny, nz, coverage).
+pub(crate) struct Built {
+    pub grid: Grid,
+    pub params: GridParams,
+    pub uniform: wgpu::Buffer,
+    pub nodes: Growable,
+    pub store: Growable,
+    pub acc: Growable,
+    pub prof: Profiler,
+    pub last: [u32; 8],
+    pub fragments: u64,
+    pub wall: Instant,
+}
+
+impl Built {
+    pub fn voxel_count(&self) -> u32 {
+        self.last[C_VOXELS]
+    }
+
+    /// Node tiles allocated, including tile 0 (which holds only the root).
+    pub fn tile_count(&self) -> u32 {
+        self.last[C_NODE_TILES]
+    }
+
+    /// GPU milliseconds per stage, then `total` (their sum) and `wall`.
+    pub fn timings(&self) -> Vec<(String, f64)> {
+        let mut timings = self.prof.totals();
+        let total: f64 = timings.iter().map(|t| t.1).sum();
+        timings.push(("total".into(), total));
+        timings.push(("wall".into(), self.wall.elapsed().as_secs_f64() * 1e3));
+        timings
     }
 }
 

@@ -1,0 +1,353 @@
+//! Building the octree: the voxelizer's fragment list, top-down flag/create/init per level and
+//! the merge of fragments into leaves, then (this module) the bottom-up MIP-map of node values and
+//! the brick pool written from them, all on the GPU.
+
+use super::{BrickLayout, Octree, MAX_LEVELS};
+use crate::error::{Result, SvoError};
+use crate::gpu::{compute_pass, Context, Size};
+use crate::mesh::Mesh;
+use crate::shaders::{self, Stage};
+use crate::voxelize::{Mode, VoxelizeOptions, Voxelizer};
+use std::sync::Arc;
+use wgpu::BufferUsages as U;
+
+/// What to build: `2^levels` voxels a side at the finest level, the voxelization mode, and
+/// optionally the grid cube (default: the mesh's bounding cube with a margin).
+#[derive(Clone, Debug)]
+pub struct OctreeOptions {
+    pub levels: u32,
+    pub mode: Mode,
+    pub origin: Option<[f32; 3]>,
+    pub size: Option<f32>,
+}
+
+pub(crate) struct OctreePipelines {
+    pub count: wgpu::ComputePipeline,
+    pub offsets: wgpu::ComputePipeline,
+    pub scatter: wgpu::ComputePipeline,
+    pub mipmap: wgpu::ComputePipeline,
+    pub bricks: wgpu::ComputePipeline,
+    pub sample: wgpu::ComputePipeline,
+    pub sampler: wgpu::Sampler,
+}
+
+fn pipeline(ctx: &Context, stage: &Stage, entry: &str) -> wgpu::ComputePipeline {
+    let module = ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(&stage.label()),
+        source: wgpu::ShaderSource::Wgsl(stage.source().into()),
+    });
+    ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some(&stage.label()),
+        layout: None,
+        module: &module,
+        entry_point: Some(entry),
+        compilation_options: Default::default(),
+        cache: None,
+    })
+}
+
+impl OctreePipelines {
+    fn new(ctx: &Context) -> OctreePipelines {
+        OctreePipelines {
+            count: pipeline(ctx, &shaders::OCTREE_LEVELS, "count"),
+            offsets: pipeline(ctx, &shaders::OCTREE_LEVELS, "offsets"),
+            scatter: pipeline(ctx, &shaders::OCTREE_LEVELS, "scatter"),
+            mipmap: pipeline(ctx, &shaders::OCTREE_MIPMAP, "mipmap"),
+            bricks: pipeline(ctx, &shaders::BRICKS_WRITE, "write_bricks"),
+            sample: pipeline(ctx, &shaders::OCTREE_SAMPLE, "sample"),
+            sampler: ctx.device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("svo.bricks.trilinear"),
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            }),
+        }
+    }
+}
+
+/// Builds octrees on one voxelizer's context; pipelines are compiled once.
+pub struct Builder {
+    voxelizer: Arc<Voxelizer>,
+    pipes: Arc<OctreePipelines>,
+    levels: Vec<wgpu::Buffer>,
+}
+
+pub(crate) fn level_uniforms(ctx: &Context) -> Vec<wgpu::Buffer> {
+    (0..32u32)
+        .map(|l| {
+            let b = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("svo.octree.level"),
+                size: 16,
+                usage: U::UNIFORM | U::COPY_DST,
+                mapped_at_creation: false,
+            });
+            ctx.queue.write_buffer(&b, 0, bytemuck::cast_slice(&[l, 0, 0, 0]));
+            b
+        })
+        .collect()
+}
+
+pub(crate) fn brick_texture(ctx: &Context, layout: &BrickLayout) -> wgpu::Texture {
+    let [w, h, d] = layout.extent();
+    ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("svo.octree.bricks"),
+        size: wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: d,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format: wgpu::TextureFormat::Rgba8Unorm,
+        usage: wgpu::TextureUsages::STORAGE_BINDING
+            | wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    })
+}
+
+/// A bind group for group 0 of `pipe` with `res[i]` at binding i, for the bindings the pipeline's
+/// entry point uses (its derived layout leaves out the others).
+pub(crate) fn bind_resources(
+    ctx: &Context,
+    pipe: &wgpu::ComputePipeline,
+    label: &str,
+    res: &[wgpu::BindingResource<'_>],
+) -> wgpu::BindGroup {
+    bind_some(ctx, pipe, label, res, &(0..res.len() as u32).collect::<Vec<_>>())
+}
+
+/// As `bind_resources`, with only the listed bindings.
+fn bind_some(
+    ctx: &Context,
+    pipe: &wgpu::ComputePipeline,
+    label: &str,
+    res: &[wgpu::BindingResource<'_>],
+    used: &[u32],
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = used
+        .iter()
+        .map(|&i| wgpu::BindGroupEntry {
+            binding: i,
+            resource: res[i as usize].clone(),
+        })
+        .collect();
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout: &pipe.get_bind_group_layout(0),
+        entries: &entries,
+    })
+}
+
+impl Builder {
+    pub fn new(voxelizer: Arc<Voxelizer>) -> Builder {
+        let ctx = voxelizer.context().clone();
+        Builder {
+            pipes: Arc::new(OctreePipelines::new(&ctx)),
+            levels: level_uniforms(&ctx),
+            voxelizer,
+        }
+    }
+
+    pub fn voxelizer(&self) -> &Arc<Voxelizer> {
+        &self.voxelizer
+    }
+
+    /// Loads an octree saved with [`Octree::save`]; a damaged file is a `Format` error.
+    pub fn load(&self, path: &std::path::Path) -> Result<Octree> {
+        Octree::load(self.voxelizer.context(), &self.pipes, path)
+    }
+
+    /// Most levels this device can build (its largest raster viewport).
+    pub fn max_levels(&self) -> u32 {
+        (31 - self.voxelizer.max_resolution().leading_zeros()).min(MAX_LEVELS)
+    }
+
+    /// Builds the octree of `mesh`. `progress(stage, fraction)` reports the voxelization.
+    pub fn build(&self, mesh: &Mesh, opts: &OctreeOptions, progress: &mut dyn FnMut(&str, f64)) -> Result<Octree> {
+        let max = self.max_levels();
+        if opts.levels < 1 || opts.levels > max {
+            return Err(SvoError::InvalidArgument(format!(
+                "levels must be between 1 and {max} on this device, not {}",
+                opts.levels
+            )));
+        }
+        let vopts = VoxelizeOptions {
+            resolution: 1 << opts.levels,
+            mode: opts.mode,
+            origin: opts.origin,
+            size: opts.size,
+        };
+        let mut b = self.voxelizer.build(mesh, &vopts, progress)?;
+        let ctx = self.voxelizer.context();
+        let tiles = b.tile_count();
+        let levels = opts.levels;
+        let layout = BrickLayout::new(tiles, levels, ctx.limits.max_texture_dimension_3d)?;
+        let layout_buf = ctx.buffer("svo.octree.layout", 16, U::UNIFORM | U::COPY_DST)?;
+        ctx.queue.write_buffer(&layout_buf, 0, bytemuck::bytes_of(&layout));
+        let bricks = brick_texture(ctx, &layout);
+        let value_rg = ctx.buffer("svo.octree.values", tiles as u64 * 4, U::STORAGE)?;
+        let value_ba = ctx.buffer("svo.octree.values", tiles as u64 * 4, U::STORAGE)?;
+        let level_tiles = ctx.buffer("svo.octree.level_tiles", tiles as u64 * 4, U::STORAGE)?;
+        let info = ctx.storage_with("svo.octree.level_info", &[0u8; 48 * 4], U::COPY_SRC)?;
+        let args = ctx.buffer("svo.octree.level_args", 16 * 16, U::STORAGE | U::INDIRECT)?;
+        let nodes = ctx.buffer(
+            "svo.octree.nodes",
+            tiles as u64 * 32,
+            U::STORAGE | U::COPY_SRC | U::COPY_DST,
+        )?;
+        let info_staging = ctx.buffer("svo.octree.level_info.readback", 48 * 4, U::MAP_READ | U::COPY_DST)?;
+
+        let p = &*self.pipes;
+        let pool = &b.nodes.bufs[0];
+        let meta = &b.nodes.bufs[1];
+        let colors = &b.acc.bufs[3];
+        let group = |pipe: &wgpu::ComputePipeline, label: &str, res: Vec<wgpu::BindingResource<'_>>| {
+            bind_resources(ctx, pipe, label, &res)
+        };
+        let levels_res = [
+            layout_buf.as_entire_binding(),
+            meta.as_entire_binding(),
+            info.as_entire_binding(),
+            level_tiles.as_entire_binding(),
+            args.as_entire_binding(),
+        ];
+        let levels_group =
+            |pipe: &wgpu::ComputePipeline, used: &[u32]| bind_some(ctx, pipe, "svo.octree_levels", &levels_res, used);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        {
+            let t = b.prof.compute("mipmap");
+            let g = levels_group(&p.count, &[0, 1, 2]);
+            compute_pass(
+                &mut enc,
+                "svo.octree_levels",
+                t,
+                &p.count,
+                &[g],
+                Size::Invocations(tiles),
+            );
+            let g = levels_group(&p.offsets, &[2, 4]);
+            compute_pass(
+                &mut enc,
+                "svo.octree_levels",
+                None,
+                &p.offsets,
+                &[g],
+                Size::Invocations(1),
+            );
+            let g = levels_group(&p.scatter, &[0, 1, 2, 3]);
+            let t = b.prof.compute("mipmap");
+            compute_pass(
+                &mut enc,
+                "svo.octree_levels",
+                t,
+                &p.scatter,
+                &[g],
+                Size::Invocations(tiles),
+            );
+            for l in (0..levels).rev() {
+                let g = group(
+                    &p.mipmap,
+                    "svo.octree_mipmap",
+                    vec![
+                        layout_buf.as_entire_binding(),
+                        self.levels[l as usize].as_entire_binding(),
+                        pool.as_entire_binding(),
+                        colors.as_entire_binding(),
+                        info.as_entire_binding(),
+                        level_tiles.as_entire_binding(),
+                        value_rg.as_entire_binding(),
+                        value_ba.as_entire_binding(),
+                    ],
+                );
+                let t = b.prof.compute("mipmap");
+                compute_pass(
+                    &mut enc,
+                    "svo.octree_mipmap",
+                    t,
+                    &p.mipmap,
+                    &[g],
+                    Size::Indirect(&args, l as u64 * 16),
+                );
+            }
+            let view = bricks.create_view(&Default::default());
+            let g = group(
+                &p.bricks,
+                "svo.bricks_write",
+                vec![
+                    layout_buf.as_entire_binding(),
+                    pool.as_entire_binding(),
+                    meta.as_entire_binding(),
+                    colors.as_entire_binding(),
+                    value_rg.as_entire_binding(),
+                    value_ba.as_entire_binding(),
+                    wgpu::BindingResource::TextureView(&view),
+                ],
+            );
+            let t = b.prof.compute("bricks");
+            compute_pass(
+                &mut enc,
+                "svo.bricks_write",
+                t,
+                &p.bricks,
+                &[g],
+                Size::Invocations(tiles),
+            );
+        }
+        // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
+        enc.copy_buffer_to_buffer(pool, 0, &nodes, 0, tiles as u64 * 32);
+        enc.copy_buffer_to_buffer(&info, 0, &info_staging, 0, 48 * 4);
+        b.prof.resolve(&mut enc);
+        ctx.queue.submit([enc.finish()]);
+        let counts: Vec<u32> = ctx.map_read_with(&info_staging, |bytes| bytemuck::pod_collect_to_vec(&bytes[..64]))?;
+        b.prof.collect(ctx)?;
+        ctx.check()?;
+
+        let mut level_nodes: Vec<u64> = counts[..levels as usize].iter().map(|&c| c as u64).collect();
+        level_nodes.push(b.voxel_count() as u64);
+        let timings = seed_breakdown(&b.timings());
+        Ok(Octree {
+            ctx: ctx.clone(),
+            pipes: self.pipes.clone(),
+            grid: b.grid,
+            levels,
+            level_nodes,
+            fragments: b.fragments,
+            timings,
+            layout,
+            layout_buf,
+            nodes,
+            bricks,
+        })
+    }
+}
+
+/// The seed's table from the stage times: fragment list (setup + raster), flag, create, init,
+/// octree (their sum), write (merge + compact + bricks), mipmap, total; then wall.
+fn seed_breakdown(stages: &[(String, f64)]) -> Vec<(String, f64)> {
+    let get = |names: &[&str]| -> f64 {
+        stages
+            .iter()
+            .filter(|(n, _)| names.contains(&n.as_str()))
+            .map(|(_, t)| t)
+            .sum()
+    };
+    let fragment_list = get(&["setup", "raster"]);
+    let (flag, create, init) = (get(&["flag"]), get(&["create"]), get(&["init"]));
+    let write = get(&["merge", "compact", "bricks"]);
+    let mipmap = get(&["mipmap"]);
+    let octree = flag + create + init;
+    vec![
+        ("fragment_list".into(), fragment_list),
+        ("flag".into(), flag),
+        ("create".into(), create),
+        ("init".into(), init),
+        ("octree".into(), octree),
+        ("write".into(), write),
+        ("mipmap".into(), mipmap),
+        ("total".into(), fragment_list + octree + write + mipmap),
+        ("wall".into(), get(&["wall"])),
+    ]
+}

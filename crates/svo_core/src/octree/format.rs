@@ -1,0 +1,225 @@
+//! The `.svo` file: an octree as the GPU holds it, so loading is two uploads.
+//!
+//! Little-endian throughout:
+//! ```text
+//! magic      8 bytes  "SVOOCT\r\n"
+//! version    u32      FORMAT_VERSION
+//! levels     u32      L (resolution 2^L)
+//! tiles      u32      node tiles (tile 0 holds the root)
+//! cols, rows u32 x2   brick layout (bricks per row, rows per slab)
+//! origin     f32 x3   grid corner, world units
+//! size       f32      grid edge, world units
+//! fragments  u64      voxel fragments of the build
+//! nodes      u64 x (L + 1)   occupied nodes per level
+//! node pool  u32 x (8 tiles)
+//! bricks     RGBA8 texels of the brick texture, x fastest, then y, then z
+//! crc32      u32      of every byte before it
+//! ```
+
+use super::build::{brick_texture, OctreePipelines};
+use super::{BrickLayout, Octree, MAX_LEVELS};
+use crate::error::{Result, SvoError};
+use crate::gpu::Context;
+use crate::voxelize::Grid;
+use std::path::Path;
+use std::sync::Arc;
+use wgpu::BufferUsages as U;
+
+pub const MAGIC: &[u8; 8] = b"SVOOCT\r\n";
+pub const FORMAT_VERSION: u32 = 1;
+
+fn io_err(path: &Path, e: std::io::Error) -> SvoError {
+    SvoError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// Rows of a texture copy are padded to 256 bytes.
+fn padded_row(width: u32) -> u32 {
+    (width * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+}
+
+impl Octree {
+    /// The brick texture's texels, tightly packed.
+    pub fn read_bricks(&self) -> Result<Vec<u8>> {
+        let ctx = &*self.ctx;
+        let [w, h, d] = self.layout.extent();
+        let row = padded_row(w);
+        let staging = ctx.buffer(
+            "svo.octree.bricks.readback",
+            row as u64 * h as u64 * d as u64,
+            U::MAP_READ | U::COPY_DST,
+        )?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.copy_texture_to_buffer(
+            self.bricks.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &staging,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: Some(h),
+                },
+            },
+            self.bricks.size(),
+        );
+        ctx.queue.submit([enc.finish()]);
+        ctx.map_read_with(&staging, |b| {
+            let mut out = Vec::with_capacity((w * h * d * 4) as usize);
+            for r in b.chunks(row as usize).take((h * d) as usize) {
+                out.extend_from_slice(&r[..(w * 4) as usize]);
+            }
+            out
+        })
+    }
+
+    /// Writes the octree to `path` (format above).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let nodes = self.read_nodes()?;
+        let bricks = self.read_bricks()?;
+        let mut out = Vec::with_capacity(64 + nodes.len() * 4 + bricks.len());
+        out.extend_from_slice(MAGIC);
+        for v in [
+            FORMAT_VERSION,
+            self.levels,
+            self.layout.count,
+            self.layout.cols,
+            self.layout.rows,
+        ] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        for v in self.grid.origin.iter().chain([&self.grid.size]) {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out.extend_from_slice(&self.fragments.to_le_bytes());
+        for v in &self.level_nodes {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out.extend_from_slice(bytemuck::cast_slice(&nodes));
+        out.extend_from_slice(&bricks);
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
+        std::fs::write(path, out).map_err(|e| io_err(path, e))
+    }
+
+    /// Reads an octree written by [`Octree::save`] onto `ctx`.
+    pub(crate) fn load(ctx: &Arc<Context>, pipes: &Arc<OctreePipelines>, path: &Path) -> Result<Octree> {
+        let data = std::fs::read(path).map_err(|e| io_err(path, e))?;
+        let bad = |what: &str| SvoError::Format(format!("{}: {what}", path.display()));
+        if data.len() < 8 || &data[..8] != MAGIC {
+            return Err(bad("not an svo octree file (bad magic)"));
+        }
+        let mut r = Reader { data: &data, at: 8 };
+        let version = r.u32().ok_or_else(|| bad("truncated header"))?;
+        if version != FORMAT_VERSION {
+            return Err(bad(&format!(
+                "format version {version}, this svo reads version {FORMAT_VERSION}"
+            )));
+        }
+        let header = (|| {
+            let [levels, tiles, cols, rows] = [r.u32()?, r.u32()?, r.u32()?, r.u32()?];
+            let origin = [r.f32()?, r.f32()?, r.f32()?];
+            let size = r.f32()?;
+            let fragments = r.u64()?;
+            Some((levels, tiles, cols, rows, origin, size, fragments))
+        })();
+        let (levels, tiles, cols, rows, origin, size, fragments) = header.ok_or_else(|| bad("truncated header"))?;
+        if !(1..=MAX_LEVELS).contains(&levels) || tiles == 0 || cols == 0 || rows == 0 {
+            return Err(bad("corrupt header"));
+        }
+        let layout = BrickLayout {
+            cols,
+            rows,
+            count: tiles,
+            levels,
+        };
+        let level_nodes: Vec<u64> = (0..=levels)
+            .map(|_| r.u64())
+            .collect::<Option<_>>()
+            .ok_or_else(|| bad("truncated header"))?;
+        let node_bytes = tiles as usize * 32;
+        let brick_bytes = layout.bytes() as usize;
+        if data.len() != r.at + node_bytes + brick_bytes + 4 {
+            return Err(bad(&format!(
+                "{} bytes, the header implies {} (truncated or corrupt)",
+                data.len(),
+                r.at + node_bytes + brick_bytes + 4
+            )));
+        }
+        let body_end = data.len() - 4;
+        let stored = u32::from_le_bytes(data[body_end..].try_into().expect("4 bytes"));
+        if crc32fast::hash(&data[..body_end]) != stored {
+            return Err(bad("checksum mismatch (the file is corrupt)"));
+        }
+        let nodes_data = &data[r.at..r.at + node_bytes];
+        let bricks_data = &data[r.at + node_bytes..body_end];
+
+        let [w, h, d] = layout.extent();
+        let max = ctx.limits.max_texture_dimension_3d;
+        if w.max(h).max(d) > max {
+            return Err(SvoError::OutOfMemory(format!(
+                "the brick pool is {w}x{h}x{d} texels, more than this device's 3D textures ({max})"
+            )));
+        }
+        let nodes = ctx.buffer(
+            "svo.octree.nodes",
+            node_bytes as u64,
+            U::STORAGE | U::COPY_SRC | U::COPY_DST,
+        )?;
+        ctx.queue.write_buffer(&nodes, 0, nodes_data);
+        let bricks = brick_texture(ctx, &layout);
+        ctx.queue.write_texture(
+            bricks.as_image_copy(),
+            bricks_data,
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(w * 4),
+                rows_per_image: Some(h),
+            },
+            bricks.size(),
+        );
+        let layout_buf = ctx.buffer("svo.octree.layout", 16, U::UNIFORM | U::COPY_DST)?;
+        ctx.queue.write_buffer(&layout_buf, 0, bytemuck::bytes_of(&layout));
+        ctx.check()?;
+        Ok(Octree {
+            ctx: ctx.clone(),
+            pipes: pipes.clone(),
+            grid: Grid {
+                origin,
+                size,
+                resolution: 1 << levels,
+            },
+            levels,
+            level_nodes,
+            fragments,
+            timings: Vec::new(),
+            layout,
+            layout_buf,
+            nodes,
+            bricks,
+        })
+    }
+}
+
+struct Reader<'a> {
+    data: &'a [u8],
+    at: usize,
+}
+
+impl Reader<'_> {
+    fn take<const N: usize>(&mut self) -> Option<[u8; N]> {
+        let b = self.data.get(self.at..self.at + N)?.try_into().ok()?;
+        self.at += N;
+        Some(b)
+    }
+    fn u32(&mut self) -> Option<u32> {
+        self.take().map(u32::from_le_bytes)
+    }
+    fn u64(&mut self) -> Option<u64> {
+        self.take().map(u64::from_le_bytes)
+    }
+    fn f32(&mut self) -> Option<f32> {
+        self.take().map(f32::from_le_bytes)
+    }
+}

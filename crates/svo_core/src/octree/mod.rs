@@ -1,0 +1,197 @@
+//! The sparse voxel octree of Crassin & Green, built and kept on the GPU.
+//!
+//! Node pool: a storage buffer of 2x2x2 node tiles, one word per node (bit 31: occupied, bits
+//! 0..30: child tile, or at the finest level the voxel's index during the build). Tile 0 holds
+//! only the root (word 0); the root's children are tile 1's. Brick pool: one rgba8unorm 3D texture
+//! with a 3x3x3 brick per tile (the brick of the node whose children the tile holds), laid out as
+//! described in `shaders/common/octree.wgsl`: shared, neighbour-consistent borders, so hardware
+//! trilinear filtering is continuous across bricks. Values are premultiplied colour and opacity.
+
+mod build;
+mod format;
+mod sample;
+
+pub use build::{Builder, OctreeOptions};
+pub use format::{FORMAT_VERSION, MAGIC};
+
+use crate::error::{Result, SvoError};
+use crate::gpu::Context;
+use crate::voxelize::Grid;
+use std::sync::Arc;
+
+/// Most levels an octree may have: 16-bit packed coordinates, 16 level lists.
+pub const MAX_LEVELS: u32 = 15;
+
+/// Mirrors `BrickLayout` in `shaders/common/octree.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct BrickLayout {
+    /// Bricks per texture row, rows per slab.
+    pub cols: u32,
+    pub rows: u32,
+    /// Bricks (tiles) in use, including tile 0.
+    pub count: u32,
+    pub levels: u32,
+}
+
+impl BrickLayout {
+    /// A near-cubic arrangement of `count` bricks, refused where the texture would exceed `max_dim`.
+    pub fn new(count: u32, levels: u32, max_dim: u32) -> Result<BrickLayout> {
+        let side = ((count.max(1) as f64).cbrt().ceil() as u32).max(1);
+        let slabs = count.max(1).div_ceil(side * side);
+        let layout = BrickLayout {
+            cols: side,
+            rows: side,
+            count,
+            levels,
+        };
+        if 3 * side.max(slabs) > max_dim {
+            return Err(SvoError::OutOfMemory(format!(
+                "the brick pool needs {count} bricks, more than this device's largest 3D texture holds \
+                 ({max_dim} texels a side): lower the levels"
+            )));
+        }
+        Ok(layout)
+    }
+
+    /// Texture size in texels.
+    pub fn extent(&self) -> [u32; 3] {
+        let slabs = self.count.max(1).div_ceil(self.cols * self.rows);
+        [3 * self.cols, 3 * self.rows, 3 * slabs]
+    }
+
+    pub fn bytes(&self) -> u64 {
+        let [w, h, d] = self.extent();
+        w as u64 * h as u64 * d as u64 * 4
+    }
+}
+
+/// An octree on the GPU, with what the build measured.
+pub struct Octree {
+    ctx: Arc<Context>,
+    pipes: Arc<build::OctreePipelines>,
+    pub grid: Grid,
+    pub levels: u32,
+    /// Occupied nodes per level, 0 (root) ..= levels (leaves).
+    pub level_nodes: Vec<u64>,
+    /// Voxel fragments the rasterizer emitted.
+    pub fragments: u64,
+    /// GPU milliseconds in the seed's breakdown, then `total` and `wall`.
+    pub timings: Vec<(String, f64)>,
+    layout: BrickLayout,
+    layout_buf: wgpu::Buffer,
+    nodes: wgpu::Buffer,
+    bricks: wgpu::Texture,
+}
+
+impl Octree {
+    pub fn resolution(&self) -> u32 {
+        1 << self.levels
+    }
+
+    /// Occupied nodes of every level, root and leaves included.
+    pub fn node_count(&self) -> u64 {
+        self.level_nodes.iter().sum()
+    }
+
+    /// Bricks holding values: one per occupied non-leaf node.
+    pub fn brick_count(&self) -> u64 {
+        self.layout.count.saturating_sub(1) as u64
+    }
+
+    /// Node tiles allocated (tile 0, which holds the root, included).
+    pub fn tile_count(&self) -> u32 {
+        self.layout.count
+    }
+
+    /// GPU bytes held: the node pool and the brick pool texture.
+    pub fn memory_bytes(&self) -> u64 {
+        self.nodes.size() + self.layout.bytes()
+    }
+
+    pub fn layout(&self) -> BrickLayout {
+        self.layout
+    }
+
+    /// The node pool's words (8 a tile).
+    pub fn read_nodes(&self) -> Result<Vec<u32>> {
+        let size = self.layout.count as u64 * 32;
+        let staging = self.ctx.buffer(
+            "svo.octree.nodes.readback",
+            size,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        )?;
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&self.nodes, 0, &staging, 0, size);
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx
+            .map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..size as usize]))
+    }
+
+    /// The occupied nodes of every level as coordinates in that level's grid (2^l per axis),
+    /// sorted, from a depth-first walk of the node pool read back.
+    pub fn all_level_coords(&self) -> Result<Vec<Vec<[u32; 3]>>> {
+        Ok(level_coords(&self.read_nodes()?, self.levels))
+    }
+}
+
+/// Occupied node coordinates per level of a node pool (`words`: 8 per tile, tile 0 = root).
+pub fn level_coords(words: &[u32], levels: u32) -> Vec<Vec<[u32; 3]>> {
+    const FLAG: u32 = 0x8000_0000;
+    let mut out = vec![Vec::new(); levels as usize + 1];
+    if words.first().is_none_or(|w| w & FLAG == 0) {
+        return out;
+    }
+    // (word index, level, coordinates)
+    let mut stack = vec![(0usize, 0u32, [0u32; 3])];
+    while let Some((n, l, c)) = stack.pop() {
+        out[l as usize].push(c);
+        if l == levels {
+            continue;
+        }
+        let child = (words[n] & !FLAG) as usize;
+        for o in 0..8usize {
+            let m = child * 8 + o;
+            if words.get(m).is_some_and(|w| w & FLAG != 0) {
+                let cc = [
+                    2 * c[0] + (o & 1) as u32,
+                    2 * c[1] + ((o >> 1) & 1) as u32,
+                    2 * c[2] + ((o >> 2) & 1) as u32,
+                ];
+                stack.push((m, l + 1, cc));
+            }
+        }
+    }
+    for v in &mut out {
+        v.sort_unstable();
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn brick_layout_holds_every_brick() {
+        for count in [1u32, 2, 7, 8, 9, 27, 28, 1000, 545_000] {
+            let l = BrickLayout::new(count, 9, 2048).unwrap();
+            let [w, h, d] = l.extent();
+            assert!((w / 3) * (h / 3) * (d / 3) >= count, "{count}");
+            assert!(l.bytes() <= (count as u64 + 2 * l.cols as u64 * l.rows as u64) * 108 + 108);
+        }
+        assert!(BrickLayout::new(400_000_000, 12, 2048).is_err());
+    }
+
+    #[test]
+    fn level_coords_walks_the_pool() {
+        // Root -> tile 1; node (1,0,0) of level 1 -> tile 2 with leaf (3,1,0).
+        let f = 0x8000_0000u32;
+        let mut w = vec![0u32; 24];
+        w[0] = f | 1;
+        w[8 + 1] = f | 2;
+        w[16 + 1 + 2] = f | 7; // leaf word: voxel index 7
+        let c = level_coords(&w, 2);
+        assert_eq!(c, vec![vec![[0, 0, 0]], vec![[1, 0, 0]], vec![[3, 1, 0]]]);
+    }
+}

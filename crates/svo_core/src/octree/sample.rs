@@ -1,0 +1,73 @@
+//! Sampling the brick pool at points on the GPU, through the hardware trilinear filter.
+
+use super::Octree;
+use crate::error::{Result, SvoError};
+use crate::gpu::{compute_pass, Size};
+use wgpu::BufferUsages as U;
+
+/// Mirrors `SampleParams` in `shaders/octree_sample.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct SampleParams {
+    origin: [f32; 3],
+    inv_h: f32,
+    count: u32,
+    lod: f32,
+    _pad: [u32; 2],
+}
+
+impl Octree {
+    /// Premultiplied RGBA at world `points`, one dispatch. `lod` 0 is the finest level; a
+    /// fractional lod blends the two levels around it; it is clamped to 0 ..= levels - 1.
+    pub fn sample(&self, points: &[[f32; 3]], lod: f32) -> Result<Vec<[f32; 4]>> {
+        if !lod.is_finite() {
+            return Err(SvoError::InvalidArgument(format!("lod must be finite, not {lod}")));
+        }
+        if points.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(SvoError::InvalidArgument("points must be finite".into()));
+        }
+        let ctx = &*self.ctx;
+        let n = points.len();
+        if n == 0 {
+            return Ok(Vec::new());
+        }
+        let padded: Vec<[f32; 4]> = points.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
+        let pts = ctx.storage_with("svo.sample.points", bytemuck::cast_slice(&padded), U::empty())?;
+        let out = ctx.buffer("svo.sample.values", n as u64 * 16, U::STORAGE | U::COPY_SRC)?;
+        let staging = ctx.buffer("svo.sample.readback", n as u64 * 16, U::MAP_READ | U::COPY_DST)?;
+        let params = SampleParams {
+            origin: self.grid.origin,
+            inv_h: self.resolution() as f32 / self.grid.size,
+            count: n as u32,
+            lod,
+            _pad: [0; 2],
+        };
+        let params = ctx.storage_with("svo.sample.params", bytemuck::bytes_of(&params), U::UNIFORM)?;
+        let view = self.bricks.create_view(&Default::default());
+        let p = &self.pipes;
+        let res = [
+            self.layout_buf.as_entire_binding(),
+            params.as_entire_binding(),
+            self.nodes.as_entire_binding(),
+            wgpu::BindingResource::TextureView(&view),
+            wgpu::BindingResource::Sampler(&p.sampler),
+            pts.as_entire_binding(),
+            out.as_entire_binding(),
+        ];
+        let bg = super::build::bind_resources(ctx, &p.sample, "svo.octree_sample", &res);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        compute_pass(
+            &mut enc,
+            "svo.octree_sample",
+            None,
+            &p.sample,
+            &[bg],
+            Size::Invocations(n as u32),
+        );
+        enc.copy_buffer_to_buffer(&out, 0, &staging, 0, n as u64 * 16);
+        ctx.queue.submit([enc.finish()]);
+        let v = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n * 16]))?;
+        ctx.check()?;
+        Ok(v)
+    }
+}

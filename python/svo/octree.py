@@ -1,0 +1,123 @@
+"""The sparse voxel octree built on the GPU (Crassin & Green), and :func:`build_octree`."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from . import _svo
+from .errors import ArgumentError
+from .voxels import as_mesh, grid_arguments
+
+
+class Octree:
+    """A sparse voxel octree held on the GPU: a node pool of 2x2x2 tiles (one child pointer per
+    node) and a brick pool, a 3D rgba8 texture of 3x3x3 node-centred bricks with shared borders, so
+    that :meth:`sample` gets continuous values from the hardware trilinear filter.
+
+    Level 0 is the root, level ``levels`` the leaves (``resolution = 2**levels`` voxels a side).
+    Leaves hold the mean colour of their voxel fragments with opacity 1; interior values are box
+    filtered (the mean of the 8 children, empty ones counting as zero). Colours are premultiplied
+    by opacity.
+
+    Attributes: ``levels``, ``resolution``, ``origin`` (3,) float32, ``size`` (the grid cube's
+    edge), ``voxel_size``, ``level_nodes`` (occupied nodes per level), ``node_count``,
+    ``brick_count`` (one brick per occupied non-leaf node), ``memory_bytes`` (GPU bytes of the node
+    pool and the brick texture), ``fragments``, and ``timings``: GPU milliseconds in the seed
+    paper's breakdown (``fragment_list``, ``flag``, ``create``, ``init``, ``octree``, ``write``,
+    ``mipmap``, ``total``) and ``wall``.
+    """
+
+    def __init__(self, handle):
+        self._h = handle
+        self._levels = None
+
+    levels = property(lambda self: self._h.levels)
+    resolution = property(lambda self: 1 << self._h.levels)
+    origin = property(lambda self: np.asarray(self._h.origin, np.float32))
+    size = property(lambda self: float(self._h.size))
+    voxel_size = property(lambda self: self.size / self.resolution)
+    level_nodes = property(lambda self: list(self._h.level_nodes))
+    node_count = property(lambda self: int(sum(self._h.level_nodes)))
+    brick_count = property(lambda self: int(self._h.brick_count))
+    memory_bytes = property(lambda self: int(self._h.memory_bytes))
+    fragments = property(lambda self: int(self._h.fragments))
+    timings = property(lambda self: dict(self._h.timings))
+
+    def __repr__(self) -> str:
+        return (
+            f"Octree({self.levels} levels, {self.resolution}^3, {self.level_nodes[-1]} leaves, "
+            f"{self.node_count} nodes, {self.memory_bytes / 2**20:.1f} MiB)"
+        )
+
+    def level_coords(self, level: int) -> np.ndarray:
+        """(K, 3) uint32 coordinates (in that level's 2**level grid) of the occupied nodes of
+        ``level``, sorted by (x, y, z)."""
+        if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 0 <= level <= self.levels:
+            raise ArgumentError(f"level must be an integer from 0 to {self.levels}, not {level!r}")
+        if self._levels is None:
+            self._levels = self._h.level_coords()
+        return self._levels[int(level)]
+
+    def leaf_coords(self) -> np.ndarray:
+        """(K, 3) uint32 voxel coordinates of the leaves, sorted by (x, y, z)."""
+        return self.level_coords(self.levels)
+
+    def sample(self, points, lod: float = 0.0) -> np.ndarray:
+        """(P, 4) float32 premultiplied RGBA at world ``points`` (P, 3), through the brick pool's
+        hardware trilinear filter, in one GPU dispatch. ``lod`` 0 is the finest level, ``lod`` k
+        the level ``levels - k``; a fractional lod blends the two levels around it. Points outside
+        the grid or in empty nodes give zero."""
+        pts = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+        if not np.isfinite(pts).all():
+            raise ArgumentError("points must be finite")
+        lod = float(lod)
+        if not np.isfinite(lod) or lod < 0:
+            raise ArgumentError(f"lod must be a finite number >= 0, not {lod}")
+        return self._h.sample(pts, lod)
+
+    def bricks(self) -> np.ndarray:
+        """The brick texture read back, (D, H, W, 4) uint8 indexed [z, y, x]."""
+        return self._h.bricks()
+
+    def nodes(self) -> np.ndarray:
+        """The node pool read back, (tiles, 8) uint32: bit 31 occupied, bits 0-30 the child tile
+        (at the leaves: the voxel's index during the build). Tile 0 holds only the root (word 0)."""
+        return self._h.nodes()
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Writes the octree to ``path`` in svo's versioned binary format (header, node pool,
+        brick texture, CRC-32; see ``crates/svo_core/src/octree/format.rs``)."""
+        path = Path(path)
+        self._h.save(path)
+        return path
+
+
+def build_octree(
+    mesh,
+    levels: int,
+    mode: str = "conservative",
+    origin=None,
+    size: float | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> Octree:
+    """Builds the sparse voxel octree of ``mesh`` (an :class:`svo.Mesh`, a ``trimesh.Trimesh``
+    or a path) with ``2**levels`` voxels a side, entirely on the GPU: the rasterizer's voxel
+    fragment list, then top-down per level flag / create / init (indirect dispatches), the leaves
+    merged from the fragments, interior nodes MIP-mapped bottom-up, and the brick pool written.
+    ``mode``, ``origin`` and ``size`` are as in :func:`svo.voxelize`."""
+    mesh = as_mesh(mesh)
+    mode, origin, size = grid_arguments(mode, origin, size)
+    if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)):
+        raise ArgumentError(f"levels must be an integer, not {levels!r}")
+    handle = _svo.build_octree(mesh.vertices, mesh.faces, mesh.colors, int(levels), mode, origin, size, progress)
+    return Octree(handle)
+
+
+def load_octree(path: str | os.PathLike) -> Octree:
+    """Loads an octree written by :meth:`Octree.save`; a truncated or corrupt file raises
+    :class:`svo.FormatError`, a missing one :class:`svo.FileError`."""
+    return Octree(_svo.load_octree(Path(path)))

@@ -1,0 +1,36 @@
+// MIP-maps the voxel values up the octree, one level per dispatch from the bottom: each tile of
+// the level gets the box filter of its 2x2x2 nodes (empty nodes count as zero, so opacity is the
+// occupied fraction), which is the value of the tile's parent node. Values are RGBA16 unorm,
+// colour premultiplied by opacity; leaves read their voxel's mean colour with opacity 1.
+
+@group(0) @binding(0) var<uniform> pool: BrickLayout;
+@group(0) @binding(1) var<uniform> level: vec4<u32>;    // x: the parent level l of this dispatch
+@group(0) @binding(2) var<storage, read> nodes: array<u32>;
+@group(0) @binding(3) var<storage, read> voxel_color: array<u32>;
+@group(0) @binding(4) var<storage, read> info: array<u32, 48>;
+@group(0) @binding(5) var<storage, read> level_tiles: array<u32>;
+@group(0) @binding(6) var<storage, read_write> value_rg: array<u32>;
+@group(0) @binding(7) var<storage, read_write> value_ba: array<u32>;
+
+// The value of node word m, a node of level d.
+fn node_value(m: u32, d: u32) -> vec4<f32> {
+    let w = nodes[m];
+    if (w & NODE_FLAG) == 0u { return vec4<f32>(0.0); }
+    let c = w & NODE_CHILD;
+    if d == pool.levels { return vec4<f32>(unpack4x8unorm(voxel_color[c]).rgb, 1.0); }
+    return vec4<f32>(unpack2x16unorm(value_rg[c]), unpack2x16unorm(value_ba[c]));
+}
+
+@compute @workgroup_size(256)
+fn mipmap(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+          @builtin(local_invocation_index) lid: u32) {
+    let i = linear_id(wid, nwg, lid);
+    let l = level.x;
+    if i >= info[l] { return; }
+    let t = level_tiles[info[16u + l] + i];
+    var sum = vec4<f32>(0.0);
+    for (var o = 0u; o < 8u; o++) { sum += node_value(t * 8u + o, l + 1u); }
+    let v = sum * 0.125;
+    value_rg[t] = pack2x16unorm(v.xy);
+    value_ba[t] = pack2x16unorm(v.zw);
+}
