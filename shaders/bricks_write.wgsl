@@ -8,7 +8,14 @@
 @group(0) @binding(3) var<storage, read> voxel_color: array<u32>;
 @group(0) @binding(4) var<storage, read> value_rg: array<u32>;
 @group(0) @binding(5) var<storage, read> value_ba: array<u32>;
-@group(0) @binding(6) var bricks: texture_storage_3d<rgba8unorm, write>;
+struct Slabs {
+    first_tile: u32,   // first tile of the first slab of this range
+    end_tile: u32,
+    row_words: u32,    // texture row pitch in the buffer, in texels (256-byte aligned)
+    height: u32,       // texture height in texels
+}
+@group(0) @binding(6) var<uniform> slabs: Slabs;
+@group(0) @binding(7) var<storage, read_write> texels: array<u32>;
 
 fn node_value(m: u32, d: u32) -> vec4<f32> {
     let w = nodes[m];
@@ -84,8 +91,8 @@ fn find_block(p: vec3<i32>, l: u32) -> array<u32, 27> {
 @compute @workgroup_size(256)
 fn write_bricks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                 @builtin(local_invocation_index) lid: u32) {
-    let t = linear_id(wid, nwg, lid);
-    if t < 1u || t >= pool.count { return; }
+    let t = slabs.first_tile + linear_id(wid, nwg, lid);
+    if t < 1u || t >= slabs.end_tile { return; }
     let m = tile_meta[t];
     let l = tile_meta_level(m);
     let p = vec3<i32>(tile_meta_coords(m));
@@ -100,7 +107,7 @@ fn write_bricks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
         if w != NONE { value = node_value(w, l + 1u); }
         vals[v] = value;
     }
-    let base = brick_origin(t, pool);
+    let base = brick_origin(t, pool) - vec3<u32>(0u, 0u, 3u * (slabs.first_tile / (pool.cols * pool.rows)));
     for (var o = 0u; o < 27u; o++) {
         let e = vec3<u32>(offset3(o));
         var sum = vec4<f32>(0.0);
@@ -108,6 +115,7 @@ fn write_bricks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
             let s = e + vec3<u32>(offset2(c));
             sum += vals[s.x + 4u * s.y + 16u * s.z];
         }
-        textureStore(bricks, base + e, sum * 0.125);
+        let x = base + e;
+        texels[(x.z * slabs.height + x.y) * slabs.row_words + x.x] = pack4x8unorm(sum * 0.125);
     }
 }

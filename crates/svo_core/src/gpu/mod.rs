@@ -3,7 +3,7 @@
 mod pass;
 mod profiler;
 
-pub use pass::{bind, compute_pass, Size};
+pub use pass::{bind, compute_pass, trace, Size};
 pub use profiler::Profiler;
 
 use crate::error::{Result, SvoError};

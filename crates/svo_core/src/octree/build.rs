@@ -4,7 +4,7 @@
 
 use super::{BrickLayout, Octree, MAX_LEVELS};
 use crate::error::{Result, SvoError};
-use crate::gpu::{compute_pass, Context, Size};
+use crate::gpu::{compute_pass, trace, Context, Size};
 use crate::mesh::Mesh;
 use crate::shaders::{self, Stage};
 use crate::voxelize::{Mode, VoxelizeOptions, Voxelizer};
@@ -100,10 +100,7 @@ pub(crate) fn brick_texture(ctx: &Context, layout: &BrickLayout) -> wgpu::Textur
         sample_count: 1,
         dimension: wgpu::TextureDimension::D3,
         format: wgpu::TextureFormat::Rgba8Unorm,
-        usage: wgpu::TextureUsages::STORAGE_BINDING
-            | wgpu::TextureUsages::TEXTURE_BINDING
-            | wgpu::TextureUsages::COPY_SRC
-            | wgpu::TextureUsages::COPY_DST,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     })
 }
@@ -216,6 +213,8 @@ impl Builder {
         ];
         let levels_group =
             |pipe: &wgpu::ComputePipeline, used: &[u32]| bind_some(ctx, pipe, "svo.octree_levels", &levels_res, used);
+        trace(b.wall, "octree buffers created");
+        let (counts, mipmap_wall): (Vec<u32>, f64);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         {
             let t = b.prof.compute("mipmap");
@@ -272,42 +271,101 @@ impl Builder {
                     Size::Indirect(&args, l as u64 * 16),
                 );
             }
-            let view = bricks.create_view(&Default::default());
-            let g = group(
-                &p.bricks,
-                "svo.bricks_write",
-                vec![
-                    layout_buf.as_entire_binding(),
-                    pool.as_entire_binding(),
-                    meta.as_entire_binding(),
-                    colors.as_entire_binding(),
-                    value_rg.as_entire_binding(),
-                    value_ba.as_entire_binding(),
-                    wgpu::BindingResource::TextureView(&view),
-                ],
-            );
-            let t = b.prof.compute("bricks");
-            compute_pass(
-                &mut enc,
-                "svo.bricks_write",
-                t,
-                &p.bricks,
-                &[g],
-                Size::Invocations(tiles),
-            );
+            // Both value stages are timed by the wall clock around their own submission as well:
+            // lavapipe's timestamps under-report the brick pass several times over.
+            enc.copy_buffer_to_buffer(&info, 0, &info_staging, 0, 48 * 4);
+            b.prof.resolve(&mut enc);
+            let e = std::mem::replace(&mut enc, ctx.device.create_command_encoder(&Default::default()));
+            let t0 = std::time::Instant::now();
+            ctx.queue.submit([e.finish()]);
+            counts = ctx.map_read_with(&info_staging, |bytes| bytemuck::pod_collect_to_vec(&bytes[..64]))?;
+            mipmap_wall = t0.elapsed().as_secs_f64() * 1e3;
+            b.prof.collect(ctx)?;
+            trace(b.wall, "mipmap done");
+            // Bricks, a range of slabs at a time through a staging buffer one binding holds.
+            let [w, h, _] = layout.extent();
+            let row = w.next_multiple_of(64);
+            let slab_bytes = 3 * h as u64 * row as u64 * 4;
+            let per_slab = layout.cols * layout.rows;
+            let slabs = tiles.div_ceil(per_slab);
+            let max_binding = ctx
+                .limits
+                .max_storage_buffer_binding_size
+                .min(ctx.limits.max_buffer_size);
+            let step = ((max_binding / slab_bytes).max(1) as u32).min(slabs);
+            let staging = ctx.buffer(
+                "svo.octree.bricks.staging",
+                step as u64 * slab_bytes,
+                U::STORAGE | U::COPY_SRC,
+            )?;
+            for s0 in (0..slabs).step_by(step as usize) {
+                let n = step.min(slabs - s0);
+                let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
+                let range_buf =
+                    ctx.storage_with("svo.octree.bricks.range", bytemuck::cast_slice(&range), U::UNIFORM)?;
+                let g = group(
+                    &p.bricks,
+                    "svo.bricks_write",
+                    vec![
+                        layout_buf.as_entire_binding(),
+                        pool.as_entire_binding(),
+                        meta.as_entire_binding(),
+                        colors.as_entire_binding(),
+                        value_rg.as_entire_binding(),
+                        value_ba.as_entire_binding(),
+                        range_buf.as_entire_binding(),
+                        staging.as_entire_binding(),
+                    ],
+                );
+                let t = b.prof.compute("bricks");
+                let count = range[1] - range[0];
+                compute_pass(
+                    &mut enc,
+                    "svo.bricks_write",
+                    t,
+                    &p.bricks,
+                    &[g],
+                    Size::Invocations(count),
+                );
+                enc.copy_buffer_to_texture(
+                    wgpu::TexelCopyBufferInfo {
+                        buffer: &staging,
+                        layout: wgpu::TexelCopyBufferLayout {
+                            offset: 0,
+                            bytes_per_row: Some(row * 4),
+                            rows_per_image: Some(h),
+                        },
+                    },
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &bricks,
+                        mip_level: 0,
+                        origin: wgpu::Origin3d { x: 0, y: 0, z: 3 * s0 },
+                        aspect: wgpu::TextureAspect::All,
+                    },
+                    wgpu::Extent3d {
+                        width: w,
+                        height: h,
+                        depth_or_array_layers: 3 * n,
+                    },
+                );
+            }
         }
         // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
         enc.copy_buffer_to_buffer(pool, 0, &nodes, 0, tiles as u64 * 32);
-        enc.copy_buffer_to_buffer(&info, 0, &info_staging, 0, 48 * 4);
         b.prof.resolve(&mut enc);
+        let t0 = std::time::Instant::now();
         ctx.queue.submit([enc.finish()]);
-        let counts: Vec<u32> = ctx.map_read_with(&info_staging, |bytes| bytemuck::pod_collect_to_vec(&bytes[..64]))?;
+        ctx.check()?;
+        let bricks_wall = t0.elapsed().as_secs_f64() * 1e3;
         b.prof.collect(ctx)?;
+        trace(b.wall, "bricks written");
         ctx.check()?;
 
         let mut level_nodes: Vec<u64> = counts[..levels as usize].iter().map(|&c| c as u64).collect();
         level_nodes.push(b.voxel_count() as u64);
-        let timings = seed_breakdown(&b.timings());
+        let mut timings = seed_breakdown(&b.timings());
+        timings.insert(timings.len() - 1, ("mipmap_wall".into(), mipmap_wall));
+        timings.insert(timings.len() - 1, ("bricks_wall".into(), bricks_wall));
         Ok(Octree {
             ctx: ctx.clone(),
             pipes: self.pipes.clone(),

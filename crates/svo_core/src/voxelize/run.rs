@@ -7,7 +7,7 @@ use super::sort::sort;
 use super::split::split_large;
 use super::{Mode, VoxelizeOptions, Voxels};
 use crate::error::{Result, SvoError};
-use crate::gpu::{compute_pass, Context, Profiler, Size};
+use crate::gpu::{compute_pass, trace, Context, Profiler, Size};
 use crate::mesh::Mesh;
 use std::sync::Arc;
 use std::time::Instant;
@@ -87,14 +87,6 @@ fn plan_chunks(bounds: &[u32], max_frags: u32) -> Result<Vec<Chunk>> {
     }
     chunks.push(current);
     Ok(chunks)
-}
-
-/// With SVO_TRACE set, prints wall-clock milliseconds since `start` at each named step.
-fn trace(start: Instant, what: &str) {
-    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    if *ON.get_or_init(|| std::env::var_os("SVO_TRACE").is_some()) {
-        eprintln!("svo trace: {:9.2} ms  {what}", start.elapsed().as_secs_f64() * 1e3);
-    }
 }
 
 fn as_u32s(bytes: &[u8]) -> Vec<u32> {
@@ -401,6 +393,7 @@ impl Voxelizer {
             wall,
         };
         self.compact(&mut built)?;
+        trace(wall, "compacted");
         Ok(built)
     }
 
