@@ -27,6 +27,7 @@ from .errors import (
     OutOfMemoryError,
     SvoError,
 )
+from .io import save_image
 from .mesh import Mesh, demo_scene, load_mesh
 from .octree import Octree, build_octree, load_octree
 from .voxels import Voxels, voxelize
@@ -57,6 +58,7 @@ __all__ = [
     "device_info",
     "load_mesh",
     "load_octree",
+    "save_image",
     "voxelize",
     "__version__",
 ]

@@ -13,7 +13,10 @@ EPILOG = """examples:
   svo voxelize -o demo.png                   the built-in scene, as a picture
   svo voxelize bunny.obj -r 512 -o bunny.ply  a coloured point per voxel
   svo voxelize dragon.obj -r 1024 --mode thin -o dragon.binvox
+  svo render --mode voxels -o octree.png     the built-in scene's octree, ray-cast on the GPU
+  svo render dragon.obj --levels 10 -o dragon.png --size 1024x768
   svo bench voxelize                         speed against Open3D and trimesh
+  svo bench octree                           the seed paper's octree build table
 
 Adapter choice: WGPU_BACKEND=vulkan, WGPU_ADAPTER_NAME=<substring of the adapter's name>."""
 
@@ -43,6 +46,38 @@ def _voxelize(args) -> int:
     voxels.save(out)
     if args.preview:
         voxels.save(args.preview)
+    print(out)
+    return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 512x512, not {text!r}") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"size must be positive, not {text!r}")
+    return w, h
+
+
+def _render(args) -> int:
+    from . import build_octree, demo_scene, load_mesh
+    from .io import save_image
+    from .progress import Progress
+
+    if args.mesh is None:
+        mesh, name = demo_scene(), "built-in scene"
+    else:
+        mesh, name = load_mesh(args.mesh), args.mesh
+    bar = Progress(f"octree of {name} ({len(mesh)} triangles), {args.levels} levels")
+    octree = build_octree(mesh, args.levels, mode=args.voxelization, progress=bar)
+    bar.finish(f"{octree.level_nodes[-1]} leaves, {octree.node_count} nodes, {octree.memory_bytes / 2**20:.1f} MiB")
+    stages = ", ".join(f"{k} {v:.1f}" for k, v in octree.timings.items())
+    print(f"build ms: {stages}", file=sys.stderr)
+    width, height = args.size
+    camera = {k: v for k, v in (("eye", args.eye), ("target", args.target), ("fov", args.fov)) if v is not None}
+    image = octree.render(width, height, camera)
+    out = save_image(image, args.output)
     print(out)
     return 0
 
@@ -92,8 +127,31 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--size", type=float, help="grid cube edge (default: the mesh's bounding cube plus 1.5 voxels)")
     v.set_defaults(run=_voxelize)
 
+    r = sub.add_parser(
+        "render",
+        help="build a mesh's octree and render it to an image",
+        description="Build the sparse voxel octree of a mesh (or the built-in scene) on the GPU and render "
+        "it. --mode voxels ray-casts the octree's leaves (primary rays through the node pool, shaded by "
+        "their colour and normal).",
+    )
+    r.add_argument("mesh", nargs="?", help="mesh file; omitted: the built-in scene")
+    r.add_argument("-o", "--output", default="render.png", help="output image: .png (sRGB) or .npy (linear float)")
+    r.add_argument("--mode", choices=("voxels",), default="voxels", help="what to render (default voxels)")
+    r.add_argument("--levels", type=int, default=8, help="octree levels: 2^levels voxels a side (default 8)")
+    r.add_argument("--size", type=_size, default=(512, 512), help="image WIDTHxHEIGHT (default 512x512)")
+    r.add_argument(
+        "--voxelization",
+        choices=("conservative", "thin"),
+        default="conservative",
+        help="voxelization mode of the octree's leaves (default conservative)",
+    )
+    r.add_argument("--eye", type=float, nargs=3, metavar=("X", "Y", "Z"), help="camera position (default: outside)")
+    r.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"), help="point looked at (default: centre)")
+    r.add_argument("--fov", type=float, help="vertical field of view in degrees (default 40)")
+    r.set_defaults(run=_render)
+
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
-    b.add_argument("what", choices=("voxelize",), help="what to benchmark")
+    b.add_argument("what", choices=("voxelize", "octree"), help="what to benchmark")
     b.add_argument(
         "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"
     )

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _svo
 from .errors import ArgumentError, FileError
 
 SUFFIXES = (".npz", ".ply", ".binvox", ".png")
@@ -125,3 +126,28 @@ def write_png(voxels, path: Path) -> None:
     from .preview import render_voxels
 
     _svo.write_png(render_voxels(voxels), str(path))
+
+
+IMAGE_SUFFIXES = (".png", ".npy")
+
+
+def save_image(image, path: str | os.PathLike) -> Path:
+    """Writes an (H, W, 3) float linear RGB image: ``.png`` as 8-bit sRGB (values clipped to
+    [0, 1]), ``.npy`` as the linear float32 array itself."""
+    from .preview import srgb
+
+    path = Path(path)
+    img = np.asarray(image, np.float32)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise ArgumentError(f"image must have shape (H, W, 3), not {img.shape}")
+    suffix = path.suffix.lower()
+    if suffix == ".png":
+        _svo.write_png(np.ascontiguousarray(srgb(img)), str(path))
+    elif suffix == ".npy":
+        try:
+            np.save(path, img)
+        except OSError as e:
+            raise FileError(f"cannot write {path}: {e.strerror or e}") from None
+    else:
+        raise ArgumentError(f"unknown image type {path.suffix!r}: use one of {', '.join(IMAGE_SUFFIXES)}")
+    return path

@@ -25,3 +25,27 @@ fn octant_of(c: vec3<u32>) -> u32 {
     let o = c & vec3<u32>(1u);
     return o.x | (o.y << 1u) | (o.z << 2u);
 }
+
+// After the build, a leaf's node word holds its voxel's mean normal (the fragments' face normals),
+// octahedral-encoded in 2 x 15 bits (0: none, where they cancel); during the build, its voxel index.
+fn encode_normal(n: vec3<f32>) -> u32 {
+    let l1 = abs(n.x) + abs(n.y) + abs(n.z);
+    if l1 < 1e-6 { return 0u; }
+    var p = n.xy / l1;
+    if n.z < 0.0 {
+        p = (vec2<f32>(1.0) - abs(p.yx)) * select(vec2<f32>(-1.0), vec2<f32>(1.0), p >= vec2<f32>(0.0));
+    }
+    let q = vec2<u32>(round((clamp(p, vec2<f32>(-1.0), vec2<f32>(1.0)) * 0.5 + 0.5) * 32766.0)) + vec2<u32>(1u);
+    return q.x | (q.y << 15u);
+}
+
+fn decode_normal(w: u32) -> vec3<f32> {
+    let q = vec2<u32>(w & 0x7fffu, (w >> 15u) & 0x7fffu);
+    if q.x == 0u { return vec3<f32>(0.0); }
+    let p = (vec2<f32>(q - vec2<u32>(1u)) / 32766.0) * 2.0 - 1.0;
+    var n = vec3<f32>(p, 1.0 - abs(p.x) - abs(p.y));
+    if n.z < 0.0 {
+        n = vec3<f32>((vec2<f32>(1.0) - abs(n.yx)) * select(vec2<f32>(-1.0), vec2<f32>(1.0), n.xy >= vec2<f32>(0.0)), n.z);
+    }
+    return normalize(n);
+}

@@ -4,6 +4,7 @@
 const GRID: &str = include_str!("../../../shaders/common/grid.wgsl");
 const TRIANGLE: &str = include_str!("../../../shaders/common/triangle.wgsl");
 const OCTREE: &str = include_str!("../../../shaders/common/octree.wgsl");
+const OCTREE_LOOKUP: &str = include_str!("../../../shaders/common/octree_lookup.wgsl");
 
 /// A pipeline stage: its label (`svo.<stage>`) and its full WGSL source.
 pub struct Stage {
@@ -86,8 +87,19 @@ pub const BRICKS_WRITE: Stage = Stage {
 };
 pub const OCTREE_SAMPLE: Stage = Stage {
     name: "octree_sample",
-    common: &[GRID, OCTREE],
+    common: &[GRID, OCTREE, OCTREE_LOOKUP],
     body: include_str!("../../../shaders/octree_sample.wgsl"),
+};
+
+pub const OCTREE_LEAF_NORMALS: Stage = Stage {
+    name: "octree_leaf_normals",
+    common: &[GRID, OCTREE],
+    body: include_str!("../../../shaders/octree_leaf_normals.wgsl"),
+};
+pub const OCTREE_RAYCAST: Stage = Stage {
+    name: "octree_raycast",
+    common: &[GRID, OCTREE, OCTREE_LOOKUP],
+    body: include_str!("../../../shaders/octree_raycast.wgsl"),
 };
 
 /// Every stage, for validation.
@@ -104,6 +116,8 @@ pub const ALL: &[&Stage] = &[
     &OCTREE_MIPMAP,
     &BRICKS_WRITE,
     &OCTREE_SAMPLE,
+    &OCTREE_LEAF_NORMALS,
+    &OCTREE_RAYCAST,
 ];
 
 #[cfg(test)]

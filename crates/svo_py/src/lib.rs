@@ -5,6 +5,7 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUnty
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Arc, Mutex};
+use svo_core::octree::Camera;
 use svo_core::{Builder, Context, Mesh, Mode, Octree, OctreeOptions, SvoError, VoxelizeOptions, Voxelizer};
 
 /// The Python class of an error: defined in `svo/errors.py`, because several need two bases
@@ -184,6 +185,9 @@ fn voxelize<'py>(
     Ok(d)
 }
 
+/// (eye, target, up, vertical fov in degrees), as Python passes a camera.
+type CameraTuple = ([f32; 3], [f32; 3], [f32; 3], f32);
+
 /// An octree held on the GPU (see `svo.Octree`).
 #[pyclass(name = "Octree", module = "svo._svo", frozen)]
 struct PyOctree {
@@ -267,6 +271,26 @@ impl PyOctree {
         let v = run_detached(py, None, |_| self.inner.read_nodes())?;
         let k = v.len() / 8;
         Ok(PyArray1::from_vec(py, v).reshape([k, 8])?.into_any())
+    }
+    /// The default camera: (eye, target, up, fov_y).
+    fn default_camera(&self, py: Python<'_>) -> PyResult<CameraTuple> {
+        let c = run_detached(py, None, |_| Camera::framing(&self.inner))?;
+        Ok((c.eye, c.target, c.up, c.fov_y))
+    }
+    /// Ray-casts the octree: (height, width, 4) float32, linear RGB and hit mask.
+    fn render_voxels<'py>(
+        &self,
+        py: Python<'py>,
+        width: u32,
+        height: u32,
+        camera: CameraTuple,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (eye, target, up, fov_y) = camera;
+        let cam = Camera { eye, target, up, fov_y };
+        let v = run_detached(py, None, |_| self.inner.render_voxels(width, height, &cam))?;
+        Ok(PyArray1::from_vec(py, bytemuck::cast_vec::<[f32; 4], f32>(v))
+            .reshape([height as usize, width as usize, 4])?
+            .into_any())
     }
     fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
         run_detached(py, None, |_| self.inner.save(&path))

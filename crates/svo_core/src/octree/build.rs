@@ -28,6 +28,8 @@ pub(crate) struct OctreePipelines {
     pub mipmap: wgpu::ComputePipeline,
     pub bricks: wgpu::ComputePipeline,
     pub sample: wgpu::ComputePipeline,
+    pub raycast: wgpu::ComputePipeline,
+    pub leaf_normals: wgpu::ComputePipeline,
     pub sampler: wgpu::Sampler,
 }
 
@@ -55,6 +57,8 @@ impl OctreePipelines {
             mipmap: pipeline(ctx, &shaders::OCTREE_MIPMAP, "mipmap"),
             bricks: pipeline(ctx, &shaders::BRICKS_WRITE, "write_bricks"),
             sample: pipeline(ctx, &shaders::OCTREE_SAMPLE, "sample"),
+            raycast: pipeline(ctx, &shaders::OCTREE_RAYCAST, "raycast"),
+            leaf_normals: pipeline(ctx, &shaders::OCTREE_LEAF_NORMALS, "leaf_normals"),
             sampler: ctx.device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some("svo.bricks.trilinear"),
                 mag_filter: wgpu::FilterMode::Linear,
@@ -352,6 +356,26 @@ impl Builder {
         }
         // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
         enc.copy_buffer_to_buffer(pool, 0, &nodes, 0, tiles as u64 * 32);
+        {
+            let res = [
+                layout_buf.as_entire_binding(),
+                nodes.as_entire_binding(),
+                meta.as_entire_binding(),
+                b.acc.bufs[4].as_entire_binding(),
+                b.acc.bufs[5].as_entire_binding(),
+                b.acc.bufs[6].as_entire_binding(),
+            ];
+            let g = bind_resources(ctx, &p.leaf_normals, "svo.octree_leaf_normals", &res);
+            let t = b.prof.compute("bricks");
+            compute_pass(
+                &mut enc,
+                "svo.octree_leaf_normals",
+                t,
+                &p.leaf_normals,
+                &[g],
+                Size::Invocations(tiles),
+            );
+        }
         b.prof.resolve(&mut enc);
         let t0 = std::time::Instant::now();
         ctx.queue.submit([enc.finish()]);

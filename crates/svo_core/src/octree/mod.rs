@@ -9,10 +9,12 @@
 
 mod build;
 mod format;
+mod raycast;
 mod sample;
 
 pub use build::{Builder, OctreeOptions};
 pub use format::{FORMAT_VERSION, MAGIC};
+pub use raycast::Camera;
 
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
@@ -128,6 +130,24 @@ impl Octree {
             .map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..size as usize]))
     }
 
+    /// World-space box (min, max) of the occupied nodes of a coarse level (at most 6): the
+    /// occupied space, to within 1/64 of the grid; the whole grid when the octree is empty.
+    pub fn occupied_bounds(&self) -> Result<([f32; 3], [f32; 3])> {
+        let upto = self.levels.min(6);
+        let coords = level_coords_to(&self.read_nodes()?, self.levels, upto);
+        let cell = self.grid.size / (1u32 << upto) as f32;
+        let g = &self.grid;
+        let last = &coords[upto as usize];
+        if last.is_empty() {
+            return Ok((g.origin, g.origin.map(|o| o + g.size)));
+        }
+        let lo: [f32; 3] =
+            std::array::from_fn(|a| g.origin[a] + cell * last.iter().map(|c| c[a]).min().unwrap_or(0) as f32);
+        let hi: [f32; 3] =
+            std::array::from_fn(|a| g.origin[a] + cell * (last.iter().map(|c| c[a]).max().unwrap_or(0) + 1) as f32);
+        Ok((lo, hi))
+    }
+
     /// The occupied nodes of every level as coordinates in that level's grid (2^l per axis),
     /// sorted, from a depth-first walk of the node pool read back.
     pub fn all_level_coords(&self) -> Result<Vec<Vec<[u32; 3]>>> {
@@ -137,8 +157,13 @@ impl Octree {
 
 /// Occupied node coordinates per level of a node pool (`words`: 8 per tile, tile 0 = root).
 pub fn level_coords(words: &[u32], levels: u32) -> Vec<Vec<[u32; 3]>> {
+    level_coords_to(words, levels, levels)
+}
+
+/// As [`level_coords`], for levels 0 ..= `upto` only.
+fn level_coords_to(words: &[u32], levels: u32, upto: u32) -> Vec<Vec<[u32; 3]>> {
     const FLAG: u32 = 0x8000_0000;
-    let mut out = vec![Vec::new(); levels as usize + 1];
+    let mut out = vec![Vec::new(); upto as usize + 1];
     if words.first().is_none_or(|w| w & FLAG == 0) {
         return out;
     }
@@ -146,7 +171,7 @@ pub fn level_coords(words: &[u32], levels: u32) -> Vec<Vec<[u32; 3]>> {
     let mut stack = vec![(0usize, 0u32, [0u32; 3])];
     while let Some((n, l, c)) = stack.pop() {
         out[l as usize].push(c);
-        if l == levels {
+        if l == levels || l == upto {
             continue;
         }
         let child = (words[n] & !FLAG) as usize;

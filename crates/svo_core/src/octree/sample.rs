@@ -2,7 +2,7 @@
 
 use super::Octree;
 use crate::error::{Result, SvoError};
-use crate::gpu::{compute_pass, Size};
+use crate::gpu::workgroups;
 use wgpu::BufferUsages as U;
 
 /// Mirrors `SampleParams` in `shaders/octree_sample.wgsl`.
@@ -43,31 +43,69 @@ impl Octree {
             _pad: [0; 2],
         };
         let params = ctx.storage_with("svo.sample.params", bytemuck::bytes_of(&params), U::UNIFORM)?;
-        let view = self.bricks.create_view(&Default::default());
         let p = &self.pipes;
         let res = [
-            self.layout_buf.as_entire_binding(),
             params.as_entire_binding(),
-            self.nodes.as_entire_binding(),
-            wgpu::BindingResource::TextureView(&view),
-            wgpu::BindingResource::Sampler(&p.sampler),
             pts.as_entire_binding(),
             out.as_entire_binding(),
         ];
         let bg = super::build::bind_resources(ctx, &p.sample, "svo.octree_sample", &res);
+        let lookup = self.lookup_group(&p.sample);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        compute_pass(
-            &mut enc,
-            "svo.octree_sample",
-            None,
-            &p.sample,
-            &[bg],
-            Size::Invocations(n as u32),
-        );
+        dispatch_with_lookup(&mut enc, "svo.octree_sample", &p.sample, &bg, &lookup, n as u32);
         enc.copy_buffer_to_buffer(&out, 0, &staging, 0, n as u64 * 16);
         ctx.queue.submit([enc.finish()]);
         let v = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n * 16]))?;
         ctx.check()?;
         Ok(v)
     }
+}
+
+impl Octree {
+    /// Bind group 1 of the stages that read the octree (`shaders/common/octree_lookup.wgsl`).
+    pub(crate) fn lookup_group(&self, pipe: &wgpu::ComputePipeline) -> wgpu::BindGroup {
+        let view = self.bricks.create_view(&Default::default());
+        self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("svo.octree_lookup"),
+            layout: &pipe.get_bind_group_layout(1),
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.layout_buf.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: self.nodes.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::Sampler(&self.pipes.sampler),
+                },
+            ],
+        })
+    }
+}
+
+/// One compute pass of `n` invocations with the stage's own group 0 and the octree's group 1.
+pub(crate) fn dispatch_with_lookup(
+    enc: &mut wgpu::CommandEncoder,
+    label: &str,
+    pipe: &wgpu::ComputePipeline,
+    own: &wgpu::BindGroup,
+    lookup: &wgpu::BindGroup,
+    n: u32,
+) {
+    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+        label: Some(label),
+        timestamp_writes: None,
+    });
+    pass.set_pipeline(pipe);
+    pass.set_bind_group(0, own, &[]);
+    pass.set_bind_group(1, lookup, &[]);
+    let (x, y) = workgroups(n);
+    pass.dispatch_workgroups(x, y, 1);
 }

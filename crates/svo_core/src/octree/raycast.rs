@@ -1,0 +1,126 @@
+//! A quick look at an octree: primary rays through the node pool on the GPU, shaded by the
+//! leaves' brick colour and the filtered opacity's normal.
+
+use super::sample::dispatch_with_lookup;
+use super::Octree;
+use crate::error::{Result, SvoError};
+use glam::Vec3;
+use wgpu::BufferUsages as U;
+
+/// A pinhole camera in world units.
+#[derive(Clone, Copy, Debug)]
+pub struct Camera {
+    pub eye: [f32; 3],
+    pub target: [f32; 3],
+    pub up: [f32; 3],
+    /// Vertical field of view, degrees.
+    pub fov_y: f32,
+}
+
+/// Mirrors `Camera` in `shaders/octree_raycast.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuCamera {
+    eye: [f32; 3],
+    tan_half_fov: f32,
+    forward: [f32; 3],
+    aspect: f32,
+    right: [f32; 3],
+    width: u32,
+    up: [f32; 3],
+    height: u32,
+    light: [f32; 3],
+    _pad: u32,
+}
+
+impl Camera {
+    /// Looking at the centre of `octree`'s occupied space from the front-right and above, far
+    /// enough to see all of it.
+    pub fn framing(octree: &Octree) -> Result<Camera> {
+        let (lo, hi) = octree.occupied_bounds()?;
+        let (lo, hi) = (Vec3::from(lo), Vec3::from(hi));
+        let centre = (lo + hi) * 0.5;
+        let dir = Vec3::new(0.55, 0.45, 0.75).normalize();
+        let fov_y = 40.0f32;
+        let radius = (hi - lo).length() * 0.5;
+        let distance = radius / (fov_y.to_radians() * 0.5).sin();
+        Ok(Camera {
+            eye: (centre + dir * distance).into(),
+            target: centre.into(),
+            up: [0.0, 1.0, 0.0],
+            fov_y,
+        })
+    }
+
+    fn validate(&self) -> Result<(Vec3, Vec3, Vec3)> {
+        let eye = Vec3::from(self.eye);
+        let forward = Vec3::from(self.target) - eye;
+        let all = self.eye.iter().chain(&self.target).chain(&self.up).chain([&self.fov_y]);
+        if all.into_iter().any(|v| !v.is_finite()) {
+            return Err(SvoError::InvalidArgument("camera values must be finite".into()));
+        }
+        if !(1.0..179.0).contains(&self.fov_y) {
+            return Err(SvoError::InvalidArgument(format!(
+                "camera fov must be between 1 and 179 degrees, not {}",
+                self.fov_y
+            )));
+        }
+        let forward = forward
+            .try_normalize()
+            .ok_or_else(|| SvoError::InvalidArgument("camera eye and target must differ".into()))?;
+        let right = forward
+            .cross(Vec3::from(self.up))
+            .try_normalize()
+            .ok_or_else(|| SvoError::InvalidArgument("camera up must not be parallel to the view direction".into()))?;
+        Ok((forward, right, right.cross(forward)))
+    }
+}
+
+impl Octree {
+    /// Renders `width` x `height` linear RGB + coverage (alpha 1 where a voxel was hit), row 0 at the top.
+    pub fn render_voxels(&self, width: u32, height: u32, camera: &Camera) -> Result<Vec<[f32; 4]>> {
+        let ctx = &*self.ctx;
+        let max = ctx.limits.max_texture_dimension_2d;
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(SvoError::InvalidArgument(format!(
+                "image size must be between 1 and {max} pixels a side, not {width}x{height}"
+            )));
+        }
+        let (forward, right, up) = camera.validate()?;
+        let inv_h = self.resolution() as f32 / self.grid.size;
+        let eye = (Vec3::from(camera.eye) - Vec3::from(self.grid.origin)) * inv_h;
+        // The key light comes from above, behind the camera's left shoulder.
+        let light = (up * 0.8 - right * 0.45 - forward * 0.4).normalize();
+        let gpu = GpuCamera {
+            eye: eye.into(),
+            tan_half_fov: (camera.fov_y.to_radians() * 0.5).tan(),
+            forward: forward.into(),
+            aspect: width as f32 / height as f32,
+            right: right.into(),
+            width,
+            up: up.into(),
+            height,
+            light: light.into(),
+            _pad: 0,
+        };
+        let n = width as u64 * height as u64;
+        let cam = ctx.storage_with("svo.raycast.camera", bytemuck::bytes_of(&gpu), U::UNIFORM)?;
+        let image = ctx.buffer("svo.raycast.image", n * 16, U::STORAGE | U::COPY_SRC)?;
+        let staging = ctx.buffer("svo.raycast.readback", n * 16, U::MAP_READ | U::COPY_DST)?;
+        let p = &self.pipes;
+        let own = super::build::bind_resources(
+            ctx,
+            &p.raycast,
+            "svo.octree_raycast",
+            &[cam.as_entire_binding(), image.as_entire_binding()],
+        );
+        let lookup = self.lookup_group(&p.raycast);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        dispatch_with_lookup(&mut enc, "svo.octree_raycast", &p.raycast, &own, &lookup, n as u32);
+        enc.copy_buffer_to_buffer(&image, 0, &staging, 0, n * 16);
+        ctx.queue.submit([enc.finish()]);
+        let out = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n as usize * 16]))?;
+        ctx.check()?;
+        Ok(out)
+    }
+}
