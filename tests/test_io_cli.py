@@ -106,3 +106,23 @@ def test_cli_reports_errors_without_a_traceback(tmp_path):
     assert out.returncode == 2 and "svo: error:" in out.stderr and "Traceback" not in out.stderr
     out = run("voxelize", "-r", "0", "-o", str(tmp_path / "x.npz"))
     assert out.returncode == 2 and "resolution" in out.stderr
+
+
+@pytest.mark.parametrize(
+    "what,extra,columns",
+    [
+        ("voxelize", ["--resolutions", "32", "--modes", "conservative"], ["svo wall ms", "flag ms", "missed"]),
+        ("octree", ["--levels", "5"], ["fragment_list ms", "mipmap ms", "% of dense RGBA8"]),
+    ],
+)
+def test_bench_runs_and_prints_its_table(what, extra, columns, tmp_path):
+    from conftest import DATA
+
+    md = tmp_path / "table.md"
+    cmd = [sys.executable, "-m", "svo", "bench", what, "--data", str(DATA), "--meshes", "bunny", "--repeats", "1"]
+    run = subprocess.run([*cmd, *extra, "--no-peers", "--markdown", str(md)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    table = md.read_text()
+    for column in columns:
+        assert column in table
+    assert table.startswith("Adapter:") and "| bunny |" in table

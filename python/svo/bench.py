@@ -1,4 +1,7 @@
 """``svo bench voxelize``: svo against Open3D and trimesh on the shared meshes, in one run.
+``svo bench octree``: the seed paper's octree build table (fragment list, flag, create, init,
+octree, write, MIP-map, total) with memory against a dense RGBA8 grid and Open3D's voxelization of
+the same mesh and grid as the peer.
 
 Reports medians of several runs (after a warm-up run), svo's GPU stage times from timestamp
 queries, voxel counts, the ratio of each peer's time to svo's wall time, and svo's missed/extra
@@ -139,8 +142,14 @@ def format_row(r: dict) -> str:
     )
 
 
+def header(device: dict) -> str:
+    machine = f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+    return f"Adapter: {device['name']} ({device['backend']}, {device['driver_info']}); machine: {machine}.\n\n"
+
+
 def markdown(rows: list[dict], device: dict) -> str:
-    stages = sorted({s for r in rows for s in r["stages"]}, key=["setup", "raster", "octree", "merge", "compact"].index)
+    order = ["setup", "raster", "flag", "create", "init", "merge", "compact"]
+    stages = sorted({s for r in rows for s in r["stages"]}, key=order.index)
     head = (
         "| mesh | triangles | R | mode | svo wall ms | svo GPU ms | "
         + " | ".join(f"{s} ms" for s in stages)
@@ -168,21 +177,99 @@ def markdown(rows: list[dict], device: dict) -> str:
             str(r.get("extra", "-")),
         ]
         lines.append("| " + " | ".join(cells) + " |")
-    machine = f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
-    return (
-        f"Adapter: {device['name']} ({device['backend']}, {device['driver_info']}); machine: {machine}.\n\n"
-        + "\n".join(lines)
-        + "\n"
+    return header(device) + "\n".join(lines) + "\n"
+
+
+OCTREE_STAGES = ("fragment_list", "flag", "create", "init", "octree", "write", "mipmap", "total")
+
+
+def run_octree(args) -> list[dict]:
+    import svo
+
+    data = find_data(args.data)
+    rows = []
+    for name in args.meshes or list(MESHES):
+        mesh = svo.load_mesh(data / MESHES[name])
+        for levels in args.levels:
+            runs = []
+
+            def ours(mesh=mesh, levels=levels, runs=runs):
+                o = svo.build_octree(mesh, levels)
+                runs.append(o.timings)
+                return o
+
+            wall, octree = median_ms(ours, args.repeats)
+            runs = runs[1:]
+            stages = {k: statistics.median(t[k] for t in runs) for k in runs[0]}
+            dense = 8**levels * 4
+            row = {
+                "mesh": name,
+                "triangles": len(mesh),
+                "levels": levels,
+                "fragments": octree.fragments,
+                "leaves": octree.level_nodes[-1],
+                "nodes": octree.node_count,
+                "bricks": octree.brick_count,
+                "memory": octree.memory_bytes,
+                "dense": dense,
+                "wall_ms": wall,
+                "stages": stages,
+            }
+            if not args.no_peers:
+                try:
+                    ms, _ = median_ms(open3d_voxelize(mesh, 1 << levels, octree.origin, octree.size), args.repeats)
+                    row["open3d_ms"] = ms
+                except ImportError:
+                    print("bench: open3d is not installed (pip install open3d); skipping it", file=sys.stderr)
+            del octree
+            rows.append(row)
+            s = row["stages"]
+            peer = f"  Open3D {row['open3d_ms']:.0f} ms (x{row['open3d_ms'] / wall:.2f})" if "open3d_ms" in row else ""
+            print(
+                f"{name:>7} L{levels}: {wall:8.1f} ms wall, GPU {s['total']:.1f} ms, "
+                f"{row['memory'] / dense * 100:.2f}% of dense RGBA8{peer}",
+                file=sys.stderr,
+                flush=True,
+            )
+    return rows
+
+
+def octree_markdown(rows: list[dict], device: dict) -> str:
+    head = (
+        "| mesh | triangles | levels (R) | fragments | "
+        + " | ".join(f"{s} ms" for s in OCTREE_STAGES)
+        + " | bricks wall ms | wall ms | leaves | nodes | memory MiB | % of dense RGBA8 | Open3D ms | x Open3D |"
     )
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        s = r["stages"]
+        o3d = r.get("open3d_ms")
+        cells = [
+            r["mesh"],
+            f"{r['triangles']:,}",
+            f"{r['levels']} ({1 << r['levels']})",
+            f"{r['fragments']:,}",
+            *[f"{s.get(k, 0):.1f}" for k in OCTREE_STAGES],
+            f"{s.get('bricks_wall', 0):.1f}",
+            f"{r['wall_ms']:.1f}",
+            f"{r['leaves']:,}",
+            f"{r['nodes']:,}",
+            f"{r['memory'] / 2**20:.1f}",
+            f"{r['memory'] / r['dense'] * 100:.2f}",
+            f"{o3d:.1f}" if o3d else "-",
+            f"{o3d / r['wall_ms']:.2f}" if o3d else "-",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return header(device) + "\n".join(lines) + "\n"
 
 
 def main(args) -> int:
     import svo
 
-    if args.what != "voxelize":
-        raise SystemExit(f"bench: unknown benchmark {args.what!r}")
-    rows = run(args)
-    table = markdown(rows, svo.device_info())
+    if args.what == "octree":
+        table = octree_markdown(run_octree(args), svo.device_info())
+    else:
+        table = markdown(run(args), svo.device_info())
     print(table)
     if args.markdown:
         Path(args.markdown).write_text(table)

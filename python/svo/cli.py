@@ -156,7 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"
     )
     b.add_argument("--meshes", nargs="*", default=None, help="mesh names: bunny dragon sponza (default: all)")
-    b.add_argument("--resolutions", type=int, nargs="*", default=[128, 512, 1024])
+    b.add_argument("--resolutions", type=int, nargs="*", default=[128, 512, 1024], help="voxelize: grid resolutions")
+    b.add_argument("--levels", type=int, nargs="*", default=[9, 10], help="octree: levels (default 9 10)")
     b.add_argument("--modes", nargs="*", default=["conservative", "thin"], choices=("conservative", "thin"))
     b.add_argument("--repeats", type=int, default=3, help="runs per measurement; the median is reported")
     b.add_argument("--no-peers", action="store_true", help="skip Open3D and trimesh")
