@@ -3,7 +3,6 @@
 // around the parent's cube are gathered, and each of the 27 texels is the mean of its 2x2x2.
 
 @group(0) @binding(0) var<uniform> pool: BrickLayout;
-@group(0) @binding(1) var<storage, read> nodes: array<u32>;
 @group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
 @group(0) @binding(3) var<storage, read> voxel_color: array<u32>;
 @group(0) @binding(4) var<storage, read> value_rg: array<u32>;
@@ -18,7 +17,7 @@ struct Slabs {
 @group(0) @binding(7) var<storage, read_write> texels: array<u32>;
 
 fn node_value(m: u32, d: u32) -> vec4<f32> {
-    let w = nodes[m];
+    let w = node_get(m);
     if (w & NODE_FLAG) == 0u { return vec4<f32>(0.0); }
     let c = w & NODE_CHILD;
     if d == pool.levels { return vec4<f32>(unpack4x8unorm(voxel_color[c]).rgb, 1.0); }
@@ -32,7 +31,7 @@ fn in_grid(c: vec3<i32>, k: u32) -> bool {
 // The word of the child of node word `parent` that has coordinates c (NONE if there is none).
 fn child_word(parent: u32, c: vec3<i32>) -> u32 {
     if parent == NONE { return NONE; }
-    let w = nodes[parent];
+    let w = node_get(parent);
     let child = w & NODE_CHILD;
     if (w & NODE_FLAG) == 0u || child == 0u { return NONE; }
     return child * 8u + octant_of(vec3<u32>(c));

@@ -22,7 +22,7 @@ fn fragment_args() {
 // After a level's flag step: the create list's size; remembers where the new tiles will start.
 @compute @workgroup_size(1)
 fn create_args() {
-    write_args(1u, min(atomicLoad(&counters[C_FLAGGED]), grid.voxel_capacity));
+    write_args(1u, min(atomicLoad(&counters[C_FLAGGED]), grid.list_capacity));
     atomicStore(&counters[C_TILES_BEFORE], min(atomicLoad(&counters[C_NODE_TILES]), grid.node_capacity));
 }
 

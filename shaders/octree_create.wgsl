@@ -6,7 +6,6 @@
 @group(0) @binding(0) var<uniform> grid: GridParams;
 @group(0) @binding(1) var<uniform> level: vec4<u32>;
 @group(0) @binding(2) var<storage, read> frags: array<vec4<u32>>;
-@group(0) @binding(3) var<storage, read_write> nodes: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(5) var<storage, read> flagged: array<vec2<u32>>;
 @group(0) @binding(6) var<storage, read_write> tile_meta: array<vec2<u32>>;
@@ -17,7 +16,7 @@
 fn create(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
           @builtin(local_invocation_index) lid: u32) {
     let k = linear_id(wid, nwg, lid);
-    if k >= min(atomicLoad(&counters[C_FLAGGED]), grid.voxel_capacity) { return; }
+    if k >= min(atomicLoad(&counters[C_FLAGGED]), grid.list_capacity) { return; }
     let e = flagged[k];
     let n = e.x;
     let c = unpack_coords(frags[e.y]);
@@ -27,9 +26,9 @@ fn create(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
         if id < grid.voxel_capacity {
             voxel_xy[id] = c.x | (c.y << 16u);
             voxel_z[id] = c.z;
-            atomicOr(&nodes[n], id);
+            node_or(n, id);
         } else {
-            atomicAnd(&nodes[n], ~NODE_FLAG);
+            node_and(n, ~NODE_FLAG);
             atomicOr(&counters[C_FLAGS], FLAG_VOXEL_OVERFLOW);
         }
         return;
@@ -37,9 +36,9 @@ fn create(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     let t = atomicAdd(&counters[C_NODE_TILES], 1u);
     if t < grid.node_capacity {
         tile_meta[t] = pack_tile_meta(c >> vec3<u32>(grid.levels - lvl), lvl);
-        atomicOr(&nodes[n], t);
+        node_or(n, t);
     } else {
-        atomicAnd(&nodes[n], ~NODE_FLAG);
+        node_and(n, ~NODE_FLAG);
         atomicOr(&counters[C_FLAGS], FLAG_NODE_OVERFLOW);
     }
 }

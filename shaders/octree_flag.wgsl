@@ -7,7 +7,6 @@
 @group(0) @binding(1) var<uniform> level: vec4<u32>;   // x: the level being flagged
 @group(0) @binding(2) var<storage, read> frags: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read_write> frag_node: array<u32>;
-@group(0) @binding(4) var<storage, read_write> nodes: array<atomic<u32>>;
 @group(0) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(6) var<storage, read_write> flagged: array<vec2<u32>>;  // (node, fragment)
 
@@ -19,7 +18,7 @@ fn flag(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let lvl = level.x;
     var n = 0u;
     if lvl > 0u {
-        let child = atomicLoad(&nodes[frag_node[f]]) & NODE_CHILD;
+        let child = node_load(frag_node[f]) & NODE_CHILD;
         if child == 0u {
             // The parent's tile could not be allocated: the pool overflowed, the chunk is re-run.
             atomicOr(&counters[C_FLAGS], FLAG_NODE_OVERFLOW);
@@ -29,14 +28,14 @@ fn flag(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     frag_node[f] = n;
     // Most fragments find their node already flagged: a plain load spares the contended write.
-    if (atomicLoad(&nodes[n]) & NODE_FLAG) != 0u { return; }
-    let old = atomicOr(&nodes[n], NODE_FLAG);
+    if (node_load(n) & NODE_FLAG) != 0u { return; }
+    let old = node_or(n, NODE_FLAG);
     if (old & NODE_FLAG) != 0u { return; }
     let k = atomicAdd(&counters[C_FLAGGED], 1u);
-    if k < grid.voxel_capacity {
+    if k < grid.list_capacity {
         flagged[k] = vec2<u32>(n, f);
     } else {
-        atomicAnd(&nodes[n], ~NODE_FLAG);
+        node_and(n, ~NODE_FLAG);
         atomicOr(&counters[C_FLAGS], FLAG_VOXEL_OVERFLOW);
     }
 }

@@ -2,7 +2,6 @@
 // allocated (pools are reused across builds, so new tiles may hold old words).
 
 @group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<storage, read_write> nodes: array<u32>;
 @group(0) @binding(2) var<storage, read_write> counters: array<atomic<u32>>;
 
 @compute @workgroup_size(256)
@@ -14,5 +13,5 @@ fn init(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // Eight invocations a tile, one word each.
     let w = start * 8u + i;
     if w >= end * 8u { return; }
-    nodes[w] = 0u;
+    node_set(w, 0u);
 }

@@ -2,7 +2,6 @@
 // mean normal, octahedral-encoded (common/octree.wgsl), so the octree keeps normals at no cost.
 
 @group(0) @binding(0) var<uniform> pool: BrickLayout;
-@group(0) @binding(1) var<storage, read_write> nodes: array<u32>;
 @group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
 @group(0) @binding(3) var<storage, read> normal_x: array<f32>;
 @group(0) @binding(4) var<storage, read> normal_y: array<f32>;
@@ -14,10 +13,10 @@ fn leaf_normals(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     let t = linear_id(wid, nwg, lid);
     if t < 1u || t >= pool.count || tile_meta_level(tile_meta[t]) != pool.levels - 1u { return; }
     for (var o = 0u; o < 8u; o++) {
-        let w = nodes[t * 8u + o];
+        let w = node_get(t * 8u + o);
         if (w & NODE_FLAG) != 0u {
             let id = w & NODE_CHILD;
-            nodes[t * 8u + o] = NODE_FLAG | encode_normal(vec3<f32>(normal_x[id], normal_y[id], normal_z[id]));
+            node_set(t * 8u + o, NODE_FLAG | encode_normal(vec3<f32>(normal_x[id], normal_y[id], normal_z[id])));
         }
     }
 }

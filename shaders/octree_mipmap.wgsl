@@ -5,7 +5,6 @@
 
 @group(0) @binding(0) var<uniform> pool: BrickLayout;
 @group(0) @binding(1) var<uniform> level: vec4<u32>;    // x: the parent level l of this dispatch
-@group(0) @binding(2) var<storage, read> nodes: array<u32>;
 @group(0) @binding(3) var<storage, read> voxel_color: array<u32>;
 @group(0) @binding(4) var<storage, read> info: array<u32, 48>;
 @group(0) @binding(5) var<storage, read> level_tiles: array<u32>;
@@ -14,7 +13,7 @@
 
 // The value of node word m, a node of level d.
 fn node_value(m: u32, d: u32) -> vec4<f32> {
-    let w = nodes[m];
+    let w = node_get(m);
     if (w & NODE_FLAG) == 0u { return vec4<f32>(0.0); }
     let c = w & NODE_CHILD;
     if d == pool.levels { return vec4<f32>(unpack4x8unorm(voxel_color[c]).rgb, 1.0); }

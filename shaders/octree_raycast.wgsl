@@ -51,7 +51,7 @@ fn trace_leaf(o: vec3<f32>, d: vec3<f32>) -> Hit {
         var n = 0u;
         var k = 0u;
         loop {
-            let w = nodes[n];
+            let w = node_get(n);
             if (w & NODE_FLAG) == 0u { break; }
             if k == levels { return Hit(vec3<f32>(c), t, w); }
             n = (w & NODE_CHILD) * 8u + octant_at(c, k, levels);

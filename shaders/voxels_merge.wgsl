@@ -5,7 +5,6 @@
 @group(0) @binding(0) var<uniform> grid: GridParams;
 @group(0) @binding(1) var<storage, read> frags: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read> frag_node: array<u32>;
-@group(0) @binding(3) var<storage, read> nodes: array<u32>;
 @group(0) @binding(4) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(5) var<storage, read_write> acc_r: array<atomic<u32>>;
 @group(0) @binding(6) var<storage, read_write> acc_g: array<atomic<u32>>;
@@ -23,7 +22,7 @@ fn merge(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     let f = linear_id(wid, nwg, lid);
     if f >= min(atomicLoad(&counters[C_FRAGS]), grid.frag_capacity) { return; }
     let fr = frags[f];
-    let s = nodes[frag_node[f]] & NODE_CHILD;
+    let s = node_get(frag_node[f]) & NODE_CHILD;
     let rgba = (vec4<u32>(fr.z) >> vec4<u32>(0u, 8u, 16u, 24u)) & vec4<u32>(0xffu);
     atomicAdd(&acc_r[s], rgba.x);
     atomicAdd(&acc_g[s], rgba.y);

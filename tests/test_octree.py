@@ -269,3 +269,38 @@ def test_sponza_sparse_memory():
         ratios.append(octree.memory_bytes / (8**levels * 4))
         np.testing.assert_array_equal(octree.leaf_coords(), svo.voxelize(sponza, 1 << levels).coords)
     assert ratios[1] < 0.65 * ratios[0], ratios
+
+
+def test_node_pool_across_several_bindings(bunny6, tmp_path):
+    # Pages of 2048 tiles: the bunny's 4236 tiles span three bindings; the tree, the bricks and the
+    # voxels must not change (the pages let Sponza at 2048^3 exceed lavapipe's 128 MiB binding).
+    import os
+    import subprocess
+    import sys
+
+    octree, voxels, _ = bunny6
+    path = tmp_path / "paged.svo"
+    script = (
+        "import sys, numpy as np, svo\n"
+        "m = svo.load_mesh(sys.argv[1])\n"
+        "o = svo.build_octree(m, 6)\n"
+        "o.save(sys.argv[2])\n"
+        "np.save(sys.argv[2] + '.npy', svo.voxelize(m, 64).coords)\n"
+    )
+    env = dict(os.environ, SVO_NODE_PAGE_TILES="2048")
+    run = subprocess.run(
+        [sys.executable, "-c", script, str(shared("bunny/stanford-bunny.obj")), str(path)],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    assert octree.brick_count + 1 > 2 * 2048
+    np.testing.assert_array_equal(np.load(str(path) + ".npy"), voxels.coords)
+    paged = svo.load_octree(path)
+    # Tile order follows the GPU's atomic allocation order, so compare the trees, not the pools.
+    for level in range(7):
+        np.testing.assert_array_equal(paged.level_coords(level), octree.level_coords(level))
+    pts, _ = world(octree, np.concatenate([voxels.coords + 0.5, voxels.coords + 0.1]))
+    for lod in (0.0, 1.5, 4.0):
+        np.testing.assert_array_equal(paged.sample(pts, lod), octree.sample(pts, lod))

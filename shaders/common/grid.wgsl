@@ -14,7 +14,7 @@ struct GridParams {
     eps: f32,             // conservative tolerance in voxels (covers f32 rounding)
     has_colors: u32,
     voxel_count: u32,     // voxels to compact
-    _pad0: u32,
+    list_capacity: u32,   // entries in the create list
     _pad1: u32,
 }
 

@@ -1,11 +1,11 @@
-// Octree lookups shared by the stages that read a built octree: the node pool, the brick pool and
-// its sampler in bind group 1. Sampling descends from the root to the
-// node of level d - 1 holding the point and filters its brick with the hardware trilinear sampler.
+// Octree lookups shared by the stages that read a built octree: its layout, brick pool and sampler
+// at bindings 12-14 (the node pool at 16-19, common/nodes_read.wgsl). Sampling descends from the
+// root to the node of level d - 1 holding the point and filters its brick with the hardware
+// trilinear sampler.
 
-@group(1) @binding(0) var<uniform> pool: BrickLayout;
-@group(1) @binding(1) var<storage, read> nodes: array<u32>;
-@group(1) @binding(2) var bricks: texture_3d<f32>;
-@group(1) @binding(3) var trilinear: sampler;
+@group(0) @binding(12) var<uniform> pool: BrickLayout;
+@group(0) @binding(13) var bricks: texture_3d<f32>;
+@group(0) @binding(14) var trilinear: sampler;
 
 // Premultiplied RGBA of level d (1 ..= L) at u, in finest-voxel units.
 fn sample_level(u: vec3<f32>, d: u32) -> vec4<f32> {
@@ -14,7 +14,7 @@ fn sample_level(u: vec3<f32>, d: u32) -> vec4<f32> {
     let c = vec3<u32>(u);
     var n = 0u;
     for (var k = 0u; k < d; k++) {
-        let w = nodes[n];
+        let w = node_get(n);
         let child = w & NODE_CHILD;
         if (w & NODE_FLAG) == 0u || child == 0u { return vec4<f32>(0.0); }
         if k == d - 1u {

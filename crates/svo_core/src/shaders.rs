@@ -5,6 +5,9 @@ const GRID: &str = include_str!("../../../shaders/common/grid.wgsl");
 const TRIANGLE: &str = include_str!("../../../shaders/common/triangle.wgsl");
 const OCTREE: &str = include_str!("../../../shaders/common/octree.wgsl");
 const OCTREE_LOOKUP: &str = include_str!("../../../shaders/common/octree_lookup.wgsl");
+const NODES_READ: &str = include_str!("../../../shaders/common/nodes_read.wgsl");
+const NODES_RW: &str = include_str!("../../../shaders/common/nodes_rw.wgsl");
+const NODES_ATOMIC: &str = include_str!("../../../shaders/common/nodes_atomic.wgsl");
 
 /// A pipeline stage: its label (`svo.<stage>`) and its full WGSL source.
 pub struct Stage {
@@ -46,22 +49,22 @@ pub const INDIRECT_ARGS: Stage = Stage {
 };
 pub const OCTREE_FLAG: Stage = Stage {
     name: "octree_flag",
-    common: &[GRID],
+    common: &[GRID, NODES_ATOMIC],
     body: include_str!("../../../shaders/octree_flag.wgsl"),
 };
 pub const OCTREE_CREATE: Stage = Stage {
     name: "octree_create",
-    common: &[GRID],
+    common: &[GRID, NODES_ATOMIC],
     body: include_str!("../../../shaders/octree_create.wgsl"),
 };
 pub const OCTREE_INIT: Stage = Stage {
     name: "octree_init",
-    common: &[GRID],
+    common: &[GRID, NODES_RW],
     body: include_str!("../../../shaders/octree_init.wgsl"),
 };
 pub const VOXELS_MERGE: Stage = Stage {
     name: "voxels_merge",
-    common: &[GRID],
+    common: &[GRID, NODES_READ],
     body: include_str!("../../../shaders/voxels_merge.wgsl"),
 };
 pub const VOXELS_COMPACT: Stage = Stage {
@@ -77,30 +80,56 @@ pub const OCTREE_LEVELS: Stage = Stage {
 };
 pub const OCTREE_MIPMAP: Stage = Stage {
     name: "octree_mipmap",
-    common: &[GRID, OCTREE],
+    common: &[GRID, OCTREE, NODES_READ],
     body: include_str!("../../../shaders/octree_mipmap.wgsl"),
 };
 pub const BRICKS_WRITE: Stage = Stage {
     name: "bricks_write",
-    common: &[GRID, OCTREE],
+    common: &[GRID, OCTREE, NODES_READ],
     body: include_str!("../../../shaders/bricks_write.wgsl"),
 };
 pub const OCTREE_SAMPLE: Stage = Stage {
     name: "octree_sample",
-    common: &[GRID, OCTREE, OCTREE_LOOKUP],
+    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_READ],
     body: include_str!("../../../shaders/octree_sample.wgsl"),
 };
 
 pub const OCTREE_LEAF_NORMALS: Stage = Stage {
     name: "octree_leaf_normals",
-    common: &[GRID, OCTREE],
+    common: &[GRID, OCTREE, NODES_RW],
     body: include_str!("../../../shaders/octree_leaf_normals.wgsl"),
 };
 pub const OCTREE_RAYCAST: Stage = Stage {
     name: "octree_raycast",
-    common: &[GRID, OCTREE, OCTREE_LOOKUP],
+    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_READ],
     body: include_str!("../../../shaders/octree_raycast.wgsl"),
 };
+
+impl Stage {
+    /// The compute pipeline of entry point `entry`, with the device's node-pool page size.
+    pub fn compute_pipeline(&self, ctx: &crate::gpu::Context, entry: &str) -> wgpu::ComputePipeline {
+        let module = ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(&self.label()),
+            source: wgpu::ShaderSource::Wgsl(self.source().into()),
+        });
+        let shift = [("NODE_SHIFT", ctx.node_page_tiles().trailing_zeros() as f64 + 3.0)];
+        let uses_nodes = self
+            .common
+            .iter()
+            .any(|c| [NODES_READ, NODES_RW, NODES_ATOMIC].contains(c));
+        ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(&self.label()),
+            layout: None,
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: if uses_nodes { &shift } else { &[] },
+                ..Default::default()
+            },
+            cache: None,
+        })
+    }
+}
 
 /// Every stage, for validation.
 pub const ALL: &[&Stage] = &[

@@ -3,7 +3,7 @@
 mod pass;
 mod profiler;
 
-pub use pass::{bind, compute_pass, trace, Size};
+pub use pass::{bind, bind_numbered, compute_pass, numbered, trace, Size};
 pub use profiler::Profiler;
 
 use crate::error::{Result, SvoError};
@@ -141,6 +141,20 @@ impl Context {
             )),
             Some(e) => Err(SvoError::Gpu(e.to_string())),
         }
+    }
+
+    /// Node tiles in one page of the node pool: the most one storage binding holds (a power of
+    /// two, at most 2^26), or fewer where `SVO_NODE_PAGE_TILES` says (tests use it to page small trees).
+    pub fn node_page_tiles(&self) -> u32 {
+        let binding = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
+        let device = 1u32 << (63 - (binding / 32).max(1).leading_zeros()).min(26);
+        let env = std::env::var("SVO_NODE_PAGE_TILES")
+            .ok()
+            .and_then(|v| v.parse::<u32>().ok());
+        env.map_or(device, |e| e.clamp(64, device).next_power_of_two().min(device))
     }
 
     /// Creates a buffer, refusing sizes beyond the device's limits with `OutOfMemory`.

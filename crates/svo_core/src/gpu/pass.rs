@@ -64,3 +64,33 @@ pub fn trace(start: std::time::Instant, what: &str) {
         eprintln!("svo trace: {:9.2} ms  {what}", start.elapsed().as_secs_f64() * 1e3);
     }
 }
+
+/// A bind group for group 0 of `pipe` with explicitly numbered resources.
+pub fn bind_numbered(
+    ctx: &Context,
+    pipe: &wgpu::ComputePipeline,
+    label: &str,
+    entries: Vec<(u32, wgpu::BindingResource<'_>)>,
+) -> wgpu::BindGroup {
+    let entries: Vec<wgpu::BindGroupEntry> = entries
+        .into_iter()
+        .map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource })
+        .collect();
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout: &pipe.get_bind_group_layout(0),
+        entries: &entries,
+    })
+}
+
+/// `(0, a), (1, b), ...` followed by `rest`.
+pub fn numbered<'a>(
+    seq: impl IntoIterator<Item = wgpu::BindingResource<'a>>,
+    rest: Vec<(u32, wgpu::BindingResource<'a>)>,
+) -> Vec<(u32, wgpu::BindingResource<'a>)> {
+    seq.into_iter()
+        .enumerate()
+        .map(|(i, r)| (i as u32, r))
+        .chain(rest)
+        .collect()
+}

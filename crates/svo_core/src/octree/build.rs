@@ -4,9 +4,10 @@
 
 use super::{BrickLayout, Octree, MAX_LEVELS};
 use crate::error::{Result, SvoError};
-use crate::gpu::{compute_pass, trace, Context, Size};
+use crate::gpu::{bind_numbered, compute_pass, trace, Context, Size};
 use crate::mesh::Mesh;
 use crate::shaders::{self, Stage};
+use crate::voxelize::NodePool;
 use crate::voxelize::{Mode, VoxelizeOptions, Voxelizer};
 use std::sync::Arc;
 use wgpu::BufferUsages as U;
@@ -34,18 +35,7 @@ pub(crate) struct OctreePipelines {
 }
 
 fn pipeline(ctx: &Context, stage: &Stage, entry: &str) -> wgpu::ComputePipeline {
-    let module = ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(&stage.label()),
-        source: wgpu::ShaderSource::Wgsl(stage.source().into()),
-    });
-    ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some(&stage.label()),
-        layout: None,
-        module: &module,
-        entry_point: Some(entry),
-        compilation_options: Default::default(),
-        cache: None,
-    })
+    stage.compute_pipeline(ctx, entry)
 }
 
 impl OctreePipelines {
@@ -109,39 +99,6 @@ pub(crate) fn brick_texture(ctx: &Context, layout: &BrickLayout) -> wgpu::Textur
     })
 }
 
-/// A bind group for group 0 of `pipe` with `res[i]` at binding i, for the bindings the pipeline's
-/// entry point uses (its derived layout leaves out the others).
-pub(crate) fn bind_resources(
-    ctx: &Context,
-    pipe: &wgpu::ComputePipeline,
-    label: &str,
-    res: &[wgpu::BindingResource<'_>],
-) -> wgpu::BindGroup {
-    bind_some(ctx, pipe, label, res, &(0..res.len() as u32).collect::<Vec<_>>())
-}
-
-/// As `bind_resources`, with only the listed bindings.
-fn bind_some(
-    ctx: &Context,
-    pipe: &wgpu::ComputePipeline,
-    label: &str,
-    res: &[wgpu::BindingResource<'_>],
-    used: &[u32],
-) -> wgpu::BindGroup {
-    let entries: Vec<wgpu::BindGroupEntry> = used
-        .iter()
-        .map(|&i| wgpu::BindGroupEntry {
-            binding: i,
-            resource: res[i as usize].clone(),
-        })
-        .collect();
-    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout: &pipe.get_bind_group_layout(0),
-        entries: &entries,
-    })
-}
-
 impl Builder {
     pub fn new(voxelizer: Arc<Voxelizer>) -> Builder {
         let ctx = voxelizer.context().clone();
@@ -194,20 +151,12 @@ impl Builder {
         let level_tiles = ctx.buffer("svo.octree.level_tiles", tiles as u64 * 4, U::STORAGE)?;
         let info = ctx.storage_with("svo.octree.level_info", &[0u8; 48 * 4], U::COPY_SRC)?;
         let args = ctx.buffer("svo.octree.level_args", 16 * 16, U::STORAGE | U::INDIRECT)?;
-        let nodes = ctx.buffer(
-            "svo.octree.nodes",
-            tiles as u64 * 32,
-            U::STORAGE | U::COPY_SRC | U::COPY_DST,
-        )?;
+        let nodes = node_pages(ctx, tiles)?;
         let info_staging = ctx.buffer("svo.octree.level_info.readback", 48 * 4, U::MAP_READ | U::COPY_DST)?;
 
         let p = &*self.pipes;
-        let pool = &b.nodes.bufs[0];
-        let meta = &b.nodes.bufs[1];
+        let meta = &b.nodes.meta.bufs[0];
         let colors = &b.acc.bufs[3];
-        let group = |pipe: &wgpu::ComputePipeline, label: &str, res: Vec<wgpu::BindingResource<'_>>| {
-            bind_resources(ctx, pipe, label, &res)
-        };
         let levels_res = [
             layout_buf.as_entire_binding(),
             meta.as_entire_binding(),
@@ -215,8 +164,10 @@ impl Builder {
             level_tiles.as_entire_binding(),
             args.as_entire_binding(),
         ];
-        let levels_group =
-            |pipe: &wgpu::ComputePipeline, used: &[u32]| bind_some(ctx, pipe, "svo.octree_levels", &levels_res, used);
+        let levels_group = |pipe: &wgpu::ComputePipeline, used: &[u32]| {
+            let entries = used.iter().map(|&i| (i, levels_res[i as usize].clone())).collect();
+            bind_numbered(ctx, pipe, "svo.octree_levels", entries)
+        };
         trace(b.wall, "octree buffers created");
         let (counts, mipmap_wall): (Vec<u32>, f64);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
@@ -251,20 +202,17 @@ impl Builder {
                 Size::Invocations(tiles),
             );
             for l in (0..levels).rev() {
-                let g = group(
-                    &p.mipmap,
-                    "svo.octree_mipmap",
-                    vec![
-                        layout_buf.as_entire_binding(),
-                        self.levels[l as usize].as_entire_binding(),
-                        pool.as_entire_binding(),
-                        colors.as_entire_binding(),
-                        info.as_entire_binding(),
-                        level_tiles.as_entire_binding(),
-                        value_rg.as_entire_binding(),
-                        value_ba.as_entire_binding(),
-                    ],
-                );
+                let mut entries = vec![
+                    (0, layout_buf.as_entire_binding()),
+                    (1, self.levels[l as usize].as_entire_binding()),
+                    (3, colors.as_entire_binding()),
+                    (4, info.as_entire_binding()),
+                    (5, level_tiles.as_entire_binding()),
+                    (6, value_rg.as_entire_binding()),
+                    (7, value_ba.as_entire_binding()),
+                ];
+                entries.extend(b.nodes.page_entries());
+                let g = bind_numbered(ctx, &p.mipmap, "svo.octree_mipmap", entries);
                 let t = b.prof.compute("mipmap");
                 compute_pass(
                     &mut enc,
@@ -307,20 +255,17 @@ impl Builder {
                 let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
                 let range_buf =
                     ctx.storage_with("svo.octree.bricks.range", bytemuck::cast_slice(&range), U::UNIFORM)?;
-                let g = group(
-                    &p.bricks,
-                    "svo.bricks_write",
-                    vec![
-                        layout_buf.as_entire_binding(),
-                        pool.as_entire_binding(),
-                        meta.as_entire_binding(),
-                        colors.as_entire_binding(),
-                        value_rg.as_entire_binding(),
-                        value_ba.as_entire_binding(),
-                        range_buf.as_entire_binding(),
-                        staging.as_entire_binding(),
-                    ],
-                );
+                let mut entries = vec![
+                    (0, layout_buf.as_entire_binding()),
+                    (2, meta.as_entire_binding()),
+                    (3, colors.as_entire_binding()),
+                    (4, value_rg.as_entire_binding()),
+                    (5, value_ba.as_entire_binding()),
+                    (6, range_buf.as_entire_binding()),
+                    (7, staging.as_entire_binding()),
+                ];
+                entries.extend(b.nodes.page_entries());
+                let g = bind_numbered(ctx, &p.bricks, "svo.bricks_write", entries);
                 let t = b.prof.compute("bricks");
                 let count = range[1] - range[0];
                 compute_pass(
@@ -355,17 +300,19 @@ impl Builder {
             }
         }
         // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
-        enc.copy_buffer_to_buffer(pool, 0, &nodes, 0, tiles as u64 * 32);
+        for (from, to) in b.nodes.pages.iter().zip(&nodes) {
+            enc.copy_buffer_to_buffer(from, 0, to, 0, to.size());
+        }
         {
-            let res = [
-                layout_buf.as_entire_binding(),
-                nodes.as_entire_binding(),
-                meta.as_entire_binding(),
-                b.acc.bufs[4].as_entire_binding(),
-                b.acc.bufs[5].as_entire_binding(),
-                b.acc.bufs[6].as_entire_binding(),
+            let mut entries = vec![
+                (0, layout_buf.as_entire_binding()),
+                (2, meta.as_entire_binding()),
+                (3, b.acc.bufs[4].as_entire_binding()),
+                (4, b.acc.bufs[5].as_entire_binding()),
+                (5, b.acc.bufs[6].as_entire_binding()),
             ];
-            let g = bind_resources(ctx, &p.leaf_normals, "svo.octree_leaf_normals", &res);
+            entries.extend(NodePool::entries(&nodes, b.nodes.dummy()));
+            let g = bind_numbered(ctx, &p.leaf_normals, "svo.octree_leaf_normals", entries);
             let t = b.prof.compute("bricks");
             compute_pass(
                 &mut enc,
@@ -401,9 +348,21 @@ impl Builder {
             layout,
             layout_buf,
             nodes,
+            dummy: b.nodes.dummy().clone(),
             bricks,
         })
     }
+}
+
+/// Exactly sized node pages for `tiles` tiles (pages of the device's page size).
+pub(crate) fn node_pages(ctx: &Context, tiles: u32) -> Result<Vec<wgpu::Buffer>> {
+    let page = ctx.node_page_tiles();
+    (0..tiles.div_ceil(page))
+        .map(|p| {
+            let n = (tiles - p * page).min(page) as u64;
+            ctx.buffer("svo.octree.nodes", n * 32, U::STORAGE | U::COPY_SRC | U::COPY_DST)
+        })
+        .collect()
 }
 
 /// The seed's table from the stage times: fragment list (setup + raster), flag, create, init,

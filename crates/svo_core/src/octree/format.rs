@@ -16,7 +16,7 @@
 //! crc32      u32      of every byte before it
 //! ```
 
-use super::build::{brick_texture, OctreePipelines};
+use super::build::{brick_texture, node_pages, OctreePipelines};
 use super::{BrickLayout, Octree, MAX_LEVELS};
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
@@ -162,12 +162,14 @@ impl Octree {
                 "the brick pool is {w}x{h}x{d} texels, more than this device's 3D textures ({max})"
             )));
         }
-        let nodes = ctx.buffer(
-            "svo.octree.nodes",
-            node_bytes as u64,
-            U::STORAGE | U::COPY_SRC | U::COPY_DST,
-        )?;
-        ctx.queue.write_buffer(&nodes, 0, nodes_data);
+        let nodes = node_pages(ctx, tiles)?;
+        let mut at = 0;
+        for page in &nodes {
+            ctx.queue
+                .write_buffer(page, 0, &nodes_data[at..at + page.size() as usize]);
+            at += page.size() as usize;
+        }
+        let dummy = ctx.buffer("svo.octree.nodes.unused_page", 32, U::STORAGE)?;
         let bricks = brick_texture(ctx, &layout);
         ctx.queue.write_texture(
             bricks.as_image_copy(),
@@ -197,6 +199,7 @@ impl Octree {
             layout,
             layout_buf,
             nodes,
+            dummy,
             bricks,
         })
     }

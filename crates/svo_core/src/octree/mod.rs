@@ -82,7 +82,9 @@ pub struct Octree {
     pub timings: Vec<(String, f64)>,
     layout: BrickLayout,
     layout_buf: wgpu::Buffer,
-    nodes: wgpu::Buffer,
+    /// The node pool in pages (`voxelize::NodePool`), exactly sized; `dummy` binds unused pages.
+    nodes: Vec<wgpu::Buffer>,
+    dummy: wgpu::Buffer,
     bricks: wgpu::Texture,
 }
 
@@ -108,7 +110,7 @@ impl Octree {
 
     /// GPU bytes held: the node pool and the brick pool texture.
     pub fn memory_bytes(&self) -> u64 {
-        self.nodes.size() + self.layout.bytes()
+        self.nodes.iter().map(|b| b.size()).sum::<u64>() + self.layout.bytes()
     }
 
     pub fn layout(&self) -> BrickLayout {
@@ -124,7 +126,11 @@ impl Octree {
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         )?;
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&self.nodes, 0, &staging, 0, size);
+        let mut at = 0;
+        for page in &self.nodes {
+            enc.copy_buffer_to_buffer(page, 0, &staging, at, page.size());
+            at += page.size();
+        }
         self.ctx.queue.submit([enc.finish()]);
         self.ctx
             .map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..size as usize]))

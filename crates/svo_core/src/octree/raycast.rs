@@ -1,9 +1,10 @@
 //! A quick look at an octree: primary rays through the node pool on the GPU, shaded by the
 //! leaves' brick colour and the filtered opacity's normal.
 
-use super::sample::dispatch_with_lookup;
+use super::sample::dispatch;
 use super::Octree;
 use crate::error::{Result, SvoError};
+use crate::gpu::{bind_numbered, numbered};
 use glam::Vec3;
 use wgpu::BufferUsages as U;
 
@@ -108,15 +109,12 @@ impl Octree {
         let image = ctx.buffer("svo.raycast.image", n * 16, U::STORAGE | U::COPY_SRC)?;
         let staging = ctx.buffer("svo.raycast.readback", n * 16, U::MAP_READ | U::COPY_DST)?;
         let p = &self.pipes;
-        let own = super::build::bind_resources(
-            ctx,
-            &p.raycast,
-            "svo.octree_raycast",
-            &[cam.as_entire_binding(), image.as_entire_binding()],
-        );
-        let lookup = self.lookup_group(&p.raycast);
+        let view = self.bricks.create_view(&Default::default());
+        let own = [cam.as_entire_binding(), image.as_entire_binding()];
+        let entries = numbered(own, self.lookup_entries(&view));
+        let bg = bind_numbered(ctx, &p.raycast, "svo.octree_raycast", entries);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        dispatch_with_lookup(&mut enc, "svo.octree_raycast", &p.raycast, &own, &lookup, n as u32);
+        dispatch(&mut enc, "svo.octree_raycast", &p.raycast, &bg, n as u32);
         enc.copy_buffer_to_buffer(&image, 0, &staging, 0, n * 16);
         ctx.queue.submit([enc.finish()]);
         let out = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n as usize * 16]))?;

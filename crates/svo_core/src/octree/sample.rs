@@ -2,7 +2,8 @@
 
 use super::Octree;
 use crate::error::{Result, SvoError};
-use crate::gpu::workgroups;
+use crate::gpu::{bind_numbered, numbered, workgroups};
+use crate::voxelize::NodePool;
 use wgpu::BufferUsages as U;
 
 /// Mirrors `SampleParams` in `shaders/octree_sample.wgsl`.
@@ -44,15 +45,20 @@ impl Octree {
         };
         let params = ctx.storage_with("svo.sample.params", bytemuck::bytes_of(&params), U::UNIFORM)?;
         let p = &self.pipes;
-        let res = [
+        let view = self.bricks.create_view(&Default::default());
+        let own = [
             params.as_entire_binding(),
             pts.as_entire_binding(),
             out.as_entire_binding(),
         ];
-        let bg = super::build::bind_resources(ctx, &p.sample, "svo.octree_sample", &res);
-        let lookup = self.lookup_group(&p.sample);
+        let bg = bind_numbered(
+            ctx,
+            &p.sample,
+            "svo.octree_sample",
+            numbered(own, self.lookup_entries(&view)),
+        );
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        dispatch_with_lookup(&mut enc, "svo.octree_sample", &p.sample, &bg, &lookup, n as u32);
+        dispatch(&mut enc, "svo.octree_sample", &p.sample, &bg, n as u32);
         enc.copy_buffer_to_buffer(&out, 0, &staging, 0, n as u64 * 16);
         ctx.queue.submit([enc.finish()]);
         let v = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n * 16]))?;
@@ -62,41 +68,25 @@ impl Octree {
 }
 
 impl Octree {
-    /// Bind group 1 of the stages that read the octree (`shaders/common/octree_lookup.wgsl`).
-    pub(crate) fn lookup_group(&self, pipe: &wgpu::ComputePipeline) -> wgpu::BindGroup {
-        let view = self.bricks.create_view(&Default::default());
-        self.ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("svo.octree_lookup"),
-            layout: &pipe.get_bind_group_layout(1),
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.layout_buf.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: self.nodes.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::Sampler(&self.pipes.sampler),
-                },
-            ],
-        })
+    /// Bind group entries of the octree for the stages that read it (bindings 12-14 and the node
+    /// pages 16-19: `shaders/common/octree_lookup.wgsl`).
+    pub(crate) fn lookup_entries<'a>(&'a self, view: &'a wgpu::TextureView) -> Vec<(u32, wgpu::BindingResource<'a>)> {
+        let mut e = vec![
+            (12, self.layout_buf.as_entire_binding()),
+            (13, wgpu::BindingResource::TextureView(view)),
+            (14, wgpu::BindingResource::Sampler(&self.pipes.sampler)),
+        ];
+        e.extend(NodePool::entries(&self.nodes, &self.dummy));
+        e
     }
 }
 
-/// One compute pass of `n` invocations with the stage's own group 0 and the octree's group 1.
-pub(crate) fn dispatch_with_lookup(
+/// One compute pass of `n` invocations of `pipe` with bind group `group`.
+pub(crate) fn dispatch(
     enc: &mut wgpu::CommandEncoder,
     label: &str,
     pipe: &wgpu::ComputePipeline,
-    own: &wgpu::BindGroup,
-    lookup: &wgpu::BindGroup,
+    group: &wgpu::BindGroup,
     n: u32,
 ) {
     let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -104,8 +94,7 @@ pub(crate) fn dispatch_with_lookup(
         timestamp_writes: None,
     });
     pass.set_pipeline(pipe);
-    pass.set_bind_group(0, own, &[]);
-    pass.set_bind_group(1, lookup, &[]);
+    pass.set_bind_group(0, group, &[]);
     let (x, y) = workgroups(n);
     pass.dispatch_workgroups(x, y, 1);
 }

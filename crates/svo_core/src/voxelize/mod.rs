@@ -6,13 +6,14 @@
 //! the finest level allocates each voxel's index), and the merge of fragments into their voxels'
 //! sums. A last pass turns the sums into values in place.
 
-mod buffers;
+pub(crate) mod buffers;
 mod grid;
 mod pipelines;
 mod run;
 mod sort;
 mod split;
 
+pub use buffers::NodePool;
 pub use grid::Grid;
 pub use run::Voxelizer;
 

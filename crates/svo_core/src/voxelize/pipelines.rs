@@ -20,7 +20,7 @@ pub struct GridParams {
     pub eps: f32,
     pub has_colors: u32,
     pub voxel_count: u32,
-    pub _pad0: u32,
+    pub list_capacity: u32,
     pub _pad1: u32,
 }
 
@@ -50,15 +50,7 @@ fn module(ctx: &Context, stage: &Stage) -> wgpu::ShaderModule {
 }
 
 fn compute(ctx: &Context, stage: &Stage, entry: &str) -> wgpu::ComputePipeline {
-    let m = module(ctx, stage);
-    ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some(&stage.label()),
-        layout: None,
-        module: &m,
-        entry_point: Some(entry),
-        compilation_options: Default::default(),
-        cache: None,
-    })
+    stage.compute_pipeline(ctx, entry)
 }
 
 fn raster(ctx: &Context, m: &wgpu::ShaderModule) -> wgpu::RenderPipeline {

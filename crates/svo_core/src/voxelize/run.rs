@@ -1,13 +1,13 @@
 //! Drives the voxelizer's passes: batches, chunks, pool growth and compaction.
 
-use super::buffers::{accumulators, create_list, node_pool, voxel_store, Growable};
+use super::buffers::{accumulators, create_list, voxel_store, Growable, NodePool};
 use super::grid::{Grid, MAX_RESOLUTION};
 use super::pipelines::{bind, GridParams, Pipelines, ATTACHMENT_FORMAT, FRAG_BYTES, TRI_BYTES};
 use super::sort::sort;
 use super::split::split_large;
 use super::{Mode, VoxelizeOptions, Voxels};
 use crate::error::{Result, SvoError};
-use crate::gpu::{compute_pass, trace, Context, Profiler, Size};
+use crate::gpu::{bind_numbered, compute_pass, trace, Context, Profiler, Size};
 use crate::mesh::Mesh;
 use std::sync::Arc;
 use std::time::Instant;
@@ -226,7 +226,7 @@ impl Voxelizer {
 
         trace(wall, "uploaded");
         let mut prof = Profiler::new(ctx)?;
-        let (mut nodes, mut store, mut acc) = (node_pool(), voxel_store(), accumulators());
+        let (mut nodes, mut store, mut acc) = (NodePool::new(ctx)?, voxel_store(), accumulators());
         let mut flagged = create_list();
         let mut frags: Option<Fragments> = None;
         let mut fragments_total = 0u64;
@@ -325,13 +325,18 @@ impl Voxelizer {
                 let fl = frags.as_ref().expect("fragments");
                 let nfrag = last[C_FRAGS];
                 // Surfaces need about 1/3 node tile per new fragment; at most one new voxel each.
-                nodes.ensure(ctx, last[C_NODE_TILES].saturating_add(nfrag / 3), 1024)?;
-                store.ensure(ctx, last[C_VOXELS].saturating_add(nfrag), 0)?;
-                flagged.ensure(ctx, store.cap, 0)?;
+                // These are bounds, clamped to what the device holds: overflow grows the pools.
+                let tiles = last[C_NODE_TILES].saturating_add(nfrag / 3).min(nodes.max_tiles(ctx));
+                nodes.ensure(ctx, tiles.max(last[C_NODE_TILES] + 1), 1024)?;
+                let voxels = last[C_VOXELS].saturating_add(nfrag).min(store.max_entries(ctx));
+                store.ensure(ctx, voxels.max(last[C_VOXELS] + 1), 0)?;
+                // A level flags at most one new node per fragment (and per new voxel).
+                flagged.ensure(ctx, nfrag.clamp(1, flagged.max_entries(ctx)), 0)?;
                 // Insert, growing the pools until nothing overflows (insertion is idempotent).
                 loop {
                     params.node_capacity = nodes.cap;
                     params.voxel_capacity = store.cap;
+                    params.list_capacity = flagged.cap;
                     ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
                     ctx.queue
                         .write_buffer(&counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&[0u32, 0]));
@@ -358,9 +363,12 @@ impl Voxelizer {
                         nodes.ensure(ctx, last[C_NODE_TILES], 0)?;
                     }
                     if flags & FLAG_VOXEL_OVERFLOW != 0 {
-                        // The voxel store or the create list (sized alike) was full: both grow.
-                        store.ensure(ctx, last[C_VOXELS].max(store.cap.saturating_add(1)), 0)?;
-                        flagged.ensure(ctx, store.cap, 0)?;
+                        // The voxel store or the create list was full.
+                        if last[C_VOXELS] > store.cap {
+                            store.ensure(ctx, last[C_VOXELS], 0)?;
+                        } else {
+                            flagged.ensure(ctx, flagged.cap.saturating_add(1), 0)?;
+                        }
                     }
                 }
                 fragments_total += nfrag as u64;
@@ -475,7 +483,7 @@ impl Voxelizer {
         prof: &mut Profiler,
         uniform: &wgpu::Buffer,
         fl: &Fragments,
-        nodes: &Growable,
+        nodes: &NodePool,
         store: &Growable,
         flagged: &Growable,
         counters: &wgpu::Buffer,
@@ -497,48 +505,39 @@ impl Voxelizer {
             )
         };
         let (create_args, init_args) = (args_group(&p.create_args), args_group(&p.init_args));
-        let init = bind(
+        let init = bind_numbered(
             ctx,
-            &p.init.get_bind_group_layout(0),
+            &p.init,
             "svo.octree_init",
-            &[
-                uniform.as_entire_buffer_binding(),
-                nodes.bufs[0].as_entire_buffer_binding(),
-                counters.as_entire_buffer_binding(),
-            ],
+            [(0, uniform.as_entire_binding()), (2, counters.as_entire_binding())]
+                .into_iter()
+                .chain(nodes.page_entries())
+                .collect(),
         );
         for l in 0..=levels {
-            let level = self.levels[l as usize].as_entire_buffer_binding();
-            let flag = bind(
-                ctx,
-                &p.flag.get_bind_group_layout(0),
-                "svo.octree_flag",
-                &[
-                    uniform.as_entire_buffer_binding(),
-                    level.clone(),
-                    fl.frags.as_entire_buffer_binding(),
-                    fl.node.as_entire_buffer_binding(),
-                    nodes.bufs[0].as_entire_buffer_binding(),
-                    counters.as_entire_buffer_binding(),
-                    flagged.bufs[0].as_entire_buffer_binding(),
-                ],
-            );
-            let create = bind(
-                ctx,
-                &p.create.get_bind_group_layout(0),
-                "svo.octree_create",
-                &[
-                    uniform.as_entire_buffer_binding(),
-                    level,
-                    fl.frags.as_entire_buffer_binding(),
-                    nodes.bufs[0].as_entire_buffer_binding(),
-                    counters.as_entire_buffer_binding(),
-                    flagged.bufs[0].as_entire_buffer_binding(),
-                    nodes.bufs[1].as_entire_buffer_binding(),
-                    store.bufs[0].as_entire_buffer_binding(),
-                    store.bufs[1].as_entire_buffer_binding(),
-                ],
-            );
+            let level = self.levels[l as usize].as_entire_binding();
+            let mut entries = vec![
+                (0, uniform.as_entire_binding()),
+                (1, level.clone()),
+                (2, fl.frags.as_entire_binding()),
+                (3, fl.node.as_entire_binding()),
+                (5, counters.as_entire_binding()),
+                (6, flagged.bufs[0].as_entire_binding()),
+            ];
+            entries.extend(nodes.page_entries());
+            let flag = bind_numbered(ctx, &p.flag, "svo.octree_flag", entries);
+            let mut entries = vec![
+                (0, uniform.as_entire_binding()),
+                (1, level),
+                (2, fl.frags.as_entire_binding()),
+                (4, counters.as_entire_binding()),
+                (5, flagged.bufs[0].as_entire_binding()),
+                (6, nodes.meta.bufs[0].as_entire_binding()),
+                (7, store.bufs[0].as_entire_binding()),
+                (8, store.bufs[1].as_entire_binding()),
+            ];
+            entries.extend(nodes.page_entries());
+            let create = bind_numbered(ctx, &p.create, "svo.octree_create", entries);
             let t = prof.compute("flag");
             compute_pass(enc, "svo.octree_flag", t, &p.flag, &[flag], Size::Indirect(args, 0));
             compute_pass(
@@ -601,25 +600,25 @@ impl Voxelizer {
         prof: &mut Profiler,
         uniform: &wgpu::Buffer,
         fl: &Fragments,
-        nodes: &Growable,
+        nodes: &NodePool,
         acc: &Growable,
         counters: &wgpu::Buffer,
         args: &wgpu::Buffer,
     ) {
-        let mut buffers = vec![
-            uniform.as_entire_buffer_binding(),
-            fl.frags.as_entire_buffer_binding(),
-            fl.node.as_entire_buffer_binding(),
-            nodes.bufs[0].as_entire_buffer_binding(),
-            counters.as_entire_buffer_binding(),
+        let mut entries = vec![
+            (0, uniform.as_entire_binding()),
+            (1, fl.frags.as_entire_binding()),
+            (2, fl.node.as_entire_binding()),
+            (4, counters.as_entire_binding()),
         ];
-        buffers.extend(acc.bufs.iter().map(|b| b.as_entire_buffer_binding()));
-        let bg = bind(
-            &self.ctx,
-            &self.pipes.merge.get_bind_group_layout(0),
-            "svo.voxels_merge",
-            &buffers,
+        entries.extend(
+            acc.bufs
+                .iter()
+                .enumerate()
+                .map(|(i, b)| (5 + i as u32, b.as_entire_binding())),
         );
+        entries.extend(nodes.page_entries());
+        let bg = bind_numbered(&self.ctx, &self.pipes.merge, "svo.voxels_merge", entries);
         let timing = prof.compute("merge");
         compute_pass(
             enc,
@@ -703,7 +702,7 @@ pub(crate) struct Built {
     pub grid: Grid,
     pub params: GridParams,
     pub uniform: wgpu::Buffer,
-    pub nodes: Growable,
+    pub nodes: NodePool,
     pub store: Growable,
     pub acc: Growable,
     pub prof: Profiler,
