@@ -23,3 +23,36 @@ def load_gltf(
     path: str | PathLike[str],
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.uint8]]: ...
 def write_png(image: npt.NDArray[np.uint8], path: str | PathLike[str]) -> None: ...
+
+Vec3 = tuple[float, float, float]
+Camera = tuple[Vec3, Vec3, Vec3, float]
+
+class Octree:
+    levels: int
+    origin: Vec3
+    size: float
+    level_nodes: list[int]
+    tile_count: int
+    brick_count: int
+    memory_bytes: int
+    fragments: int
+    timings: dict[str, float]
+    def level_coords(self) -> list[npt.NDArray[np.uint32]]: ...
+    def sample(self, points: npt.NDArray[np.float32], lod: float) -> npt.NDArray[np.float32]: ...
+    def bricks(self) -> npt.NDArray[np.uint8]: ...
+    def nodes(self) -> npt.NDArray[np.uint32]: ...
+    def default_camera(self) -> Camera: ...
+    def render_voxels(self, width: int, height: int, camera: Camera) -> npt.NDArray[np.float32]: ...
+    def save(self, path: str | PathLike[str]) -> None: ...
+
+def build_octree(
+    vertices: npt.NDArray[np.float32],
+    faces: npt.NDArray[np.uint32],
+    colors: npt.NDArray[np.uint8] | None,
+    levels: int,
+    mode: str,
+    origin: tuple[float, float, float] | None = None,
+    size: float | None = None,
+    progress: Callable[[str, float], None] | None = None,
+) -> Octree: ...
+def load_octree(path: str | PathLike[str]) -> Octree: ...
