@@ -304,3 +304,31 @@ def test_node_pool_across_several_bindings(bunny6, tmp_path):
     pts, _ = world(octree, np.concatenate([voxels.coords + 0.5, voxels.coords + 0.1]))
     for lod in (0.0, 1.5, 4.0):
         np.testing.assert_array_equal(paged.sample(pts, lod), octree.sample(pts, lod))
+
+
+def test_octree_of_voxels_equals_octree_of_mesh(bunny6):
+    octree, voxels, _ = bunny6
+    from_voxels = svo.build_octree(voxels, 6)
+    assert from_voxels.level_nodes == octree.level_nodes
+    np.testing.assert_array_equal(from_voxels.leaf_coords(), voxels.coords)
+    pts, _ = world(octree, np.concatenate([voxels.coords + 0.5, voxels.coords + 0.9]))
+    for lod in (0.0, 2.5):
+        np.testing.assert_array_equal(from_voxels.sample(pts, lod), octree.sample(pts, lod))
+
+
+def test_octree_of_hand_made_voxels():
+    coords = np.array([[0, 0, 0], [3, 1, 2], [3, 2, 2]], np.uint32)
+    colors = np.array([[255, 0, 0, 255], [0, 255, 0, 255], [0, 0, 255, 255]], np.uint8)
+    voxels = svo.Voxels(coords, colors, np.zeros((3, 3)), np.ones(3), 4, (0, 0, 0), 4.0, "conservative")
+    octree = svo.build_octree(voxels, 2)
+    assert octree.level_nodes == [1, 3, 3]
+    values = ref.octree_values(coords, colors, 2)
+    u = np.array([[0.5, 0.5, 0.5], [3.5, 1.5, 2.5], [3.5, 2.0, 2.5], [2.0, 2.0, 2.0]])
+    np.testing.assert_allclose(octree.sample(u.astype(np.float32)), ref.octree_sample(values, u, 2), atol=SAMPLE_TOL)
+    with pytest.raises(svo.ArgumentError, match="4\\^3"):
+        svo.build_octree(voxels, 3)
+    bad = svo.Voxels(coords + 4, colors, np.zeros((3, 3)), np.ones(3), 4, (0, 0, 0), 4.0, "conservative")
+    with pytest.raises(svo.ArgumentError, match="outside"):
+        svo.build_octree(bad, 2)
+    with pytest.raises(svo.ArgumentError, match="origin"):
+        svo.build_octree(voxels, 2, origin=(0, 0, 0))

@@ -56,3 +56,14 @@ def build_octree(
     progress: Callable[[str, float], None] | None = None,
 ) -> Octree: ...
 def load_octree(path: str | PathLike[str]) -> Octree: ...
+def build_octree_from_voxels(
+    coords: npt.NDArray[np.uint32],
+    colors: npt.NDArray[np.uint8],
+    normals: npt.NDArray[np.float32],
+    coverage: npt.NDArray[np.float32],
+    resolution: int,
+    origin: tuple[float, float, float],
+    size: float,
+    levels: int,
+    mode: str,
+) -> Octree: ...

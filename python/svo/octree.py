@@ -10,7 +10,7 @@ import numpy as np
 
 from . import _svo
 from .errors import ArgumentError
-from .voxels import as_mesh, grid_arguments
+from .voxels import Voxels, as_mesh, grid_arguments
 
 
 class Octree:
@@ -125,7 +125,7 @@ class Octree:
 
 
 def build_octree(
-    mesh,
+    mesh: object,
     levels: int,
     mode: str = "conservative",
     origin=None,
@@ -136,11 +136,30 @@ def build_octree(
     or a path) with ``2**levels`` voxels a side, entirely on the GPU: the rasterizer's voxel
     fragment list, then top-down per level flag / create / init (indirect dispatches), the leaves
     merged from the fragments, interior nodes MIP-mapped bottom-up, and the brick pool written.
-    ``mode``, ``origin`` and ``size`` are as in :func:`svo.voxelize`."""
-    mesh = as_mesh(mesh)
-    mode, origin, size = grid_arguments(mode, origin, size)
+    ``mode``, ``origin`` and ``size`` are as in :func:`svo.voxelize`.
+
+    ``mesh`` may also be :class:`svo.Voxels` of a ``2**levels`` grid (from :func:`svo.voxelize` or
+    built by hand): each voxel is then one fragment, and the grid is the voxels' own."""
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)):
         raise ArgumentError(f"levels must be an integer, not {levels!r}")
+    if isinstance(mesh, Voxels):
+        if origin is not None or size is not None:
+            raise ArgumentError("the voxels define the grid: do not pass origin or size with Voxels")
+        v = mesh
+        handle = _svo.build_octree_from_voxels(
+            np.ascontiguousarray(v.coords, np.uint32),
+            np.ascontiguousarray(v.colors, np.uint8),
+            np.ascontiguousarray(v.normals, np.float32),
+            np.ascontiguousarray(v.coverage, np.float32),
+            v.resolution,
+            tuple(float(c) for c in v.origin),
+            v.size,
+            int(levels),
+            v.mode if v.mode in ("thin", "conservative") else "conservative",
+        )
+        return Octree(handle)
+    mesh = as_mesh(mesh)
+    mode, origin, size = grid_arguments(mode, origin, size)
     handle = _svo.build_octree(mesh.vertices, mesh.faces, mesh.colors, int(levels), mode, origin, size, progress)
     return Octree(handle)
 

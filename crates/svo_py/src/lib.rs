@@ -1,12 +1,14 @@
 //! PyO3 bindings of svo_core. Inputs are copied into owned Rust values first, GPU work runs with
 //! the GIL released, and each `SvoError` variant becomes one class of `svo.errors`.
 
-use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Arc, Mutex};
 use svo_core::octree::Camera;
-use svo_core::{Builder, Context, Mesh, Mode, Octree, OctreeOptions, SvoError, VoxelizeOptions, Voxelizer};
+use svo_core::{
+    Builder, Context, Grid, Mesh, Mode, Octree, OctreeOptions, SvoError, VoxelizeOptions, Voxelizer, Voxels,
+};
 
 /// The Python class of an error: defined in `svo/errors.py`, because several need two bases
 /// (`SvoError` and `ValueError` / `MemoryError` / `OSError`), which PyO3's exception macro lacks.
@@ -329,6 +331,48 @@ fn build_octree<'py>(
     Ok(PyOctree { inner })
 }
 
+/// Builds an octree from voxels (one fragment per voxel) of a 2^levels grid.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn build_octree_from_voxels<'py>(
+    py: Python<'py>,
+    coords: PyReadonlyArray2<'py, u32>,
+    colors: PyReadonlyArray2<'py, u8>,
+    normals: PyReadonlyArray2<'py, f32>,
+    coverage: PyReadonlyArray1<'py, f32>,
+    resolution: u32,
+    origin: [f32; 3],
+    size: f32,
+    levels: i64,
+    mode: &str,
+) -> PyResult<PyOctree> {
+    let prepared = (|| -> Result<(Voxels, u32, Mode), SvoError> {
+        let mode: Mode = mode.parse()?;
+        let levels = u32::try_from(levels)
+            .map_err(|_| SvoError::InvalidArgument(format!("levels must be a positive integer, not {levels}")))?;
+        let arg = |e: SvoError| SvoError::InvalidArgument(e.to_string());
+        let voxels = Voxels {
+            coords: rows::<u32, 3>(&coords, "coords").map_err(arg)?,
+            colors: rows::<u8, 4>(&colors, "colors").map_err(arg)?,
+            normals: rows::<f32, 3>(&normals, "normals").map_err(arg)?,
+            coverage: coverage
+                .as_slice()
+                .map_err(|_| SvoError::InvalidArgument("coverage must be a contiguous array".into()))?
+                .to_vec(),
+            grid: Grid {
+                origin,
+                size,
+                resolution,
+            },
+            ..Voxels::default()
+        };
+        Ok((voxels, levels, mode))
+    })();
+    let (voxels, levels, mode) = prepared.map_err(|e| py_err(py, e))?;
+    let inner = run_detached(py, None, |_| builder()?.build_from_voxels(&voxels, levels, mode))?;
+    Ok(PyOctree { inner })
+}
+
 /// Loads an octree saved with `Octree.save`.
 #[pyfunction]
 fn load_octree(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyOctree> {
@@ -377,6 +421,7 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(write_png, m)?)?;
     m.add_function(wrap_pyfunction!(build_octree, m)?)?;
     m.add_function(wrap_pyfunction!(load_octree, m)?)?;
+    m.add_function(wrap_pyfunction!(build_octree_from_voxels, m)?)?;
     m.add_class::<PyOctree>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -8,7 +8,7 @@ use crate::gpu::{bind_numbered, compute_pass, trace, Context, Size};
 use crate::mesh::Mesh;
 use crate::shaders::{self, Stage};
 use crate::voxelize::NodePool;
-use crate::voxelize::{Mode, VoxelizeOptions, Voxelizer};
+use crate::voxelize::{Built, Mode, VoxelizeOptions, Voxelizer, Voxels};
 use std::sync::Arc;
 use wgpu::BufferUsages as U;
 
@@ -125,23 +125,81 @@ impl Builder {
 
     /// Builds the octree of `mesh`. `progress(stage, fraction)` reports the voxelization.
     pub fn build(&self, mesh: &Mesh, opts: &OctreeOptions, progress: &mut dyn FnMut(&str, f64)) -> Result<Octree> {
-        let max = self.max_levels();
-        if opts.levels < 1 || opts.levels > max {
-            return Err(SvoError::InvalidArgument(format!(
-                "levels must be between 1 and {max} on this device, not {}",
-                opts.levels
-            )));
-        }
+        self.check_levels(opts.levels)?;
         let vopts = VoxelizeOptions {
             resolution: 1 << opts.levels,
             mode: opts.mode,
             origin: opts.origin,
             size: opts.size,
         };
-        let mut b = self.voxelizer.build(mesh, &vopts, progress)?;
+        let b = self.voxelizer.build(mesh, &vopts, progress)?;
+        self.finish(b, opts.levels)
+    }
+
+    /// Builds the octree of given voxels (coordinates below 2^levels in `grid`, RGBA8 colours,
+    /// normals, coverage in [0, 1]): each voxel becomes one fragment, merged as the rasterizer's are.
+    pub fn build_from_voxels(&self, voxels: &Voxels, levels: u32, mode: Mode) -> Result<Octree> {
+        self.check_levels(levels)?;
+        let r = 1u32 << levels;
+        if voxels.grid.resolution != r {
+            return Err(SvoError::InvalidArgument(format!(
+                "the voxels are a {0}^3 grid; {levels} levels need {r}^3: voxelize at resolution {r}",
+                voxels.grid.resolution
+            )));
+        }
+        let n = voxels.coords.len();
+        if voxels.colors.len() != n || voxels.normals.len() != n || voxels.coverage.len() != n {
+            return Err(SvoError::InvalidArgument(
+                "coords, colors, normals and coverage must have one row per voxel".into(),
+            ));
+        }
+        if let Some(c) = voxels.coords.iter().find(|c| c.iter().any(|&x| x >= r)) {
+            return Err(SvoError::InvalidArgument(format!(
+                "voxel {c:?} lies outside the {r}^3 grid"
+            )));
+        }
+        if voxels
+            .normals
+            .iter()
+            .flatten()
+            .chain(&voxels.coverage)
+            .any(|v| !v.is_finite())
+        {
+            return Err(SvoError::InvalidArgument("normals and coverage must be finite".into()));
+        }
+        let fragments: Vec<[u32; 4]> = (0..n)
+            .map(|i| {
+                let [x, y, z] = voxels.coords[i];
+                let mask = (1u32 << (voxels.coverage[i].clamp(0.0, 1.0) * 4.0).round() as u32) - 1;
+                let q = voxels.normals[i].map(|v| ((v.clamp(-1.0, 1.0) * 511.0).round() as i32 + 512) as u32);
+                [
+                    x | (y << 16),
+                    z | (mask << 16),
+                    u32::from_le_bytes(voxels.colors[i]),
+                    q[0] | (q[1] << 10) | (q[2] << 20),
+                ]
+            })
+            .collect();
+        let b = self
+            .voxelizer
+            .build_from_fragments(voxels.grid, mode, &fragments, &mut |_, _| {})?;
+        self.finish(b, levels)
+    }
+
+    fn check_levels(&self, levels: u32) -> Result<()> {
+        let max = self.max_levels();
+        if levels < 1 || levels > max {
+            return Err(SvoError::InvalidArgument(format!(
+                "levels must be between 1 and {max} on this device, not {levels}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// MIP-maps a built tree's values and writes its bricks.
+    fn finish(&self, mut b: Built, levels: u32) -> Result<Octree> {
         let ctx = self.voxelizer.context();
         let tiles = b.tile_count();
-        let levels = opts.levels;
         let layout = BrickLayout::new(tiles, levels, ctx.limits.max_texture_dimension_3d)?;
         let layout_buf = ctx.buffer("svo.octree.layout", 16, U::UNIFORM | U::COPY_DST)?;
         ctx.queue.write_buffer(&layout_buf, 0, bytemuck::bytes_of(&layout));

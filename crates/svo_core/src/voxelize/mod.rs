@@ -15,6 +15,7 @@ mod split;
 
 pub use buffers::NodePool;
 pub use grid::Grid;
+pub(crate) use run::Built;
 pub use run::Voxelizer;
 
 /// Conservative: every voxel whose closed box meets a triangle.

@@ -45,7 +45,11 @@ impl Fragments {
     fn new(ctx: &Context, cap: u32) -> Result<Fragments> {
         Ok(Fragments {
             cap,
-            frags: ctx.buffer("svo.voxelize.fragments", cap as u64 * FRAG_BYTES, U::STORAGE)?,
+            frags: ctx.buffer(
+                "svo.voxelize.fragments",
+                cap as u64 * FRAG_BYTES,
+                U::STORAGE | U::COPY_DST,
+            )?,
             node: ctx.buffer("svo.voxelize.fragment_nodes", cap as u64 * 4, U::STORAGE)?,
         })
     }
@@ -167,7 +171,7 @@ impl Voxelizer {
         let mesh = split_large(mesh, &grid, max_frags as u64 / 2);
         let mesh = &*mesh;
         let r = grid.resolution;
-        let mut params = GridParams {
+        let params = GridParams {
             origin: grid.origin,
             inv_h: r as f32 / grid.size,
             resolution: r,
@@ -186,18 +190,7 @@ impl Voxelizer {
             None => vec![0],
         };
         let colors = ctx.storage_with("svo.mesh.colors", bytemuck::cast_slice(&colors), U::empty())?;
-        let uniform = ctx.buffer(
-            "svo.voxelize.grid",
-            std::mem::size_of::<GridParams>() as u64,
-            U::UNIFORM | U::COPY_DST,
-        )?;
-        let counters = ctx.storage_with(
-            "svo.voxelize.counters",
-            bytemuck::cast_slice(&[0u32, 1, 0, 0, 0, 0, 0, 0]),
-            U::COPY_SRC,
-        )?;
-        let args = ctx.buffer("svo.voxelize.indirect", 48, U::STORAGE | U::INDIRECT)?;
-        let staging = ctx.buffer("svo.voxelize.counters.readback", 32, U::MAP_READ | U::COPY_DST)?;
+        let mut b = self.start(grid, params, wall)?;
         let ntri = mesh.triangles.len() as u32;
         let batch_len = ntri.min(BATCH);
         let tris = ctx.buffer("svo.voxelize.triangles", batch_len as u64 * TRI_BYTES, U::STORAGE)?;
@@ -225,17 +218,12 @@ impl Voxelizer {
         let raster = &self.pipes.raster;
 
         trace(wall, "uploaded");
-        let mut prof = Profiler::new(ctx)?;
-        let (mut nodes, mut store, mut acc) = (NodePool::new(ctx)?, voxel_store(), accumulators());
-        let mut flagged = create_list();
         let mut frags: Option<Fragments> = None;
-        let mut fragments_total = 0u64;
-        let mut last = [0u32, 1, 0, 0, 0, 0, 0, 0];
 
         for b0 in (0..ntri).step_by(BATCH as usize) {
             let n = (ntri - b0).min(BATCH);
-            params.tri_count = n;
-            ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+            b.params.tri_count = n;
+            ctx.queue.write_buffer(&b.uniform, 0, bytemuck::bytes_of(&b.params));
             // Setup: one record and one fragment bound per triangle.
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             {
@@ -244,7 +232,7 @@ impl Voxelizer {
                     &self.pipes.setup.get_bind_group_layout(0),
                     "svo.voxelize_setup",
                     &[
-                        uniform.as_entire_buffer_binding(),
+                        b.uniform.as_entire_buffer_binding(),
                         positions.as_entire_buffer_binding(),
                         wgpu::BufferBinding {
                             buffer: &indices,
@@ -256,7 +244,7 @@ impl Voxelizer {
                         bounds.as_entire_buffer_binding(),
                     ],
                 );
-                let timing = prof.compute("setup");
+                let timing = b.prof.compute("setup");
                 compute_pass(
                     &mut enc,
                     "svo.voxelize_setup",
@@ -267,10 +255,10 @@ impl Voxelizer {
                 );
             }
             enc.copy_buffer_to_buffer(&bounds, 0, &bounds_staging, 0, n as u64 * 4);
-            prof.resolve(&mut enc);
+            b.prof.resolve(&mut enc);
             ctx.queue.submit([enc.finish()]);
             let tri_bounds = ctx.map_read_with(&bounds_staging, |b| as_u32s(&b[..n as usize * 4]))?;
-            prof.collect(ctx)?;
+            b.prof.collect(ctx)?;
             trace(wall, "setup read back");
 
             let chunks = plan_chunks(&tri_bounds, max_frags)?;
@@ -288,121 +276,160 @@ impl Voxelizer {
                 // Raster: the fragment count sizes the pools before the first insertion.
                 loop {
                     let fl = frags.as_ref().expect("fragments");
-                    params.frag_capacity = fl.cap;
-                    ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+                    b.params.frag_capacity = fl.cap;
+                    ctx.queue.write_buffer(&b.uniform, 0, bytemuck::bytes_of(&b.params));
                     ctx.queue
-                        .write_buffer(&counters, (C_FRAGS * 4) as u64, bytemuck::bytes_of(&0u32));
+                        .write_buffer(&b.counters, (C_FRAGS * 4) as u64, bytemuck::bytes_of(&0u32));
                     ctx.queue
-                        .write_buffer(&counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&0u32));
+                        .write_buffer(&b.counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&0u32));
                     let mut enc = ctx.device.create_command_encoder(&Default::default());
                     self.record_raster(
                         &mut enc,
-                        &mut prof,
+                        &mut b.prof,
                         raster,
                         &view,
-                        &uniform,
+                        &b.uniform,
                         &tris,
                         fl,
-                        &counters,
-                        &args,
+                        &b.counters,
+                        &b.args,
                         c0..c1,
                     );
-                    last = self.submit_and_read(enc, &mut prof, &counters, &staging)?;
+                    b.last = self.submit_and_read(enc, &mut b.prof, &b.counters, &b.staging)?;
                     trace(wall, "raster done");
-                    if last[C_FLAGS] & FLAG_FRAG_OVERFLOW == 0 {
+                    if b.last[C_FLAGS] & FLAG_FRAG_OVERFLOW == 0 {
                         break;
                     }
                     // The bound was exceeded (it should not be): a larger list, and raster again.
-                    let cap = (last[C_FRAGS] as u64).max(fl.cap as u64 * 2);
+                    let cap = (b.last[C_FRAGS] as u64).max(fl.cap as u64 * 2);
                     if cap > max_frags as u64 {
                         return Err(SvoError::OutOfMemory(format!(
                             "a chunk emitted {} fragments, more than one fragment list holds ({max_frags})",
-                            last[C_FRAGS]
+                            b.last[C_FRAGS]
                         )));
                     }
                     frags = Some(Fragments::new(ctx, cap as u32)?);
                 }
                 let fl = frags.as_ref().expect("fragments");
-                let nfrag = last[C_FRAGS];
-                // Surfaces need about 1/3 node tile per new fragment; at most one new voxel each.
-                // These are bounds, clamped to what the device holds: overflow grows the pools.
-                let tiles = last[C_NODE_TILES].saturating_add(nfrag / 3).min(nodes.max_tiles(ctx));
-                nodes.ensure(ctx, tiles.max(last[C_NODE_TILES] + 1), 1024)?;
-                let voxels = last[C_VOXELS].saturating_add(nfrag).min(store.max_entries(ctx));
-                store.ensure(ctx, voxels.max(last[C_VOXELS] + 1), 0)?;
-                // A level flags at most one new node per fragment (and per new voxel).
-                flagged.ensure(ctx, nfrag.clamp(1, flagged.max_entries(ctx)), 0)?;
-                // Insert, growing the pools until nothing overflows (insertion is idempotent).
-                loop {
-                    params.node_capacity = nodes.cap;
-                    params.voxel_capacity = store.cap;
-                    params.list_capacity = flagged.cap;
-                    ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
-                    ctx.queue
-                        .write_buffer(&counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&[0u32, 0]));
-                    let mut enc = ctx.device.create_command_encoder(&Default::default());
-                    self.record_insert(
-                        &mut enc,
-                        &mut prof,
-                        &uniform,
-                        fl,
-                        &nodes,
-                        &store,
-                        &flagged,
-                        &counters,
-                        &args,
-                        params.levels,
-                    );
-                    last = self.submit_and_read(enc, &mut prof, &counters, &staging)?;
-                    trace(wall, "insert done");
-                    let flags = last[C_FLAGS];
-                    if flags & (FLAG_NODE_OVERFLOW | FLAG_VOXEL_OVERFLOW) == 0 {
-                        break;
-                    }
-                    if flags & FLAG_NODE_OVERFLOW != 0 {
-                        nodes.ensure(ctx, last[C_NODE_TILES], 0)?;
-                    }
-                    if flags & FLAG_VOXEL_OVERFLOW != 0 {
-                        // The voxel store or the create list was full.
-                        if last[C_VOXELS] > store.cap {
-                            store.ensure(ctx, last[C_VOXELS], 0)?;
-                        } else {
-                            flagged.ensure(ctx, flagged.cap.saturating_add(1), 0)?;
-                        }
-                    }
-                }
-                fragments_total += nfrag as u64;
-                // Voxels expected in all, from the share of the fragment bound done so far: chunked
-                // work then allocates the accumulators once.
+                // Share of all the work done after this chunk (it sizes the accumulators once).
                 bound_done += bound;
                 let batch_share = bound_done as f64 / chunks.iter().map(|c| c.bound).sum::<u64>().max(1) as f64;
                 let share = ((b0 as f64 + batch_share * n as f64) / ntri as f64).clamp(1e-3, 1.0);
-                let hint = (last[C_VOXELS] as f64 / share * 1.1).min(store.cap as f64);
-                acc.ensure(ctx, last[C_VOXELS], hint as u32)?;
-                let mut enc = ctx.device.create_command_encoder(&Default::default());
-                self.record_merge(&mut enc, &mut prof, &uniform, fl, &nodes, &acc, &counters, &args);
-                last = self.submit_and_read(enc, &mut prof, &counters, &staging)?;
-                trace(wall, "merge done");
+                self.insert_and_merge(&mut b, fl, share)?;
                 let done = b0 as f64 + c1 as f64;
                 progress("voxelize", done / ntri as f64);
             }
         }
         drop(frags);
-        let mut built = Built {
+        self.compact(&mut b)?;
+        trace(wall, "compacted");
+        Ok(b)
+    }
+
+    /// The build state before any fragment: empty pools, counters (tile 0 holds the root).
+    fn start(&self, grid: Grid, params: GridParams, wall: Instant) -> Result<Built> {
+        let ctx = &*self.ctx;
+        let uniform = ctx.buffer(
+            "svo.voxelize.grid",
+            std::mem::size_of::<GridParams>() as u64,
+            U::UNIFORM | U::COPY_DST,
+        )?;
+        ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
+        Ok(Built {
             grid,
             params,
             uniform,
-            nodes,
-            store,
-            acc,
-            prof,
-            last,
-            fragments: fragments_total,
+            counters: ctx.storage_with(
+                "svo.voxelize.counters",
+                bytemuck::cast_slice(&[0u32, 1, 0, 0, 0, 0, 0, 0]),
+                U::COPY_SRC,
+            )?,
+            args: ctx.buffer("svo.voxelize.indirect", 48, U::STORAGE | U::INDIRECT)?,
+            staging: ctx.buffer("svo.voxelize.counters.readback", 32, U::MAP_READ | U::COPY_DST)?,
+            flagged: create_list(),
+            nodes: NodePool::new(ctx)?,
+            store: voxel_store(),
+            acc: accumulators(),
+            prof: Profiler::new(ctx)?,
+            last: [0, 1, 0, 0, 0, 0, 0, 0],
+            fragments: 0,
             wall,
-        };
-        self.compact(&mut built)?;
-        trace(wall, "compacted");
-        Ok(built)
+        })
+    }
+
+    /// Inserts the fragment list `fl` (its count in `b.last`) into the octree and merges it into
+    /// the voxels; `share` is the part of all the work done after it (for sizing).
+    fn insert_and_merge(&self, b: &mut Built, fl: &Fragments, share: f64) -> Result<()> {
+        let ctx = &*self.ctx;
+        let nfrag = b.last[C_FRAGS];
+        // Surfaces need about 1/3 node tile per new fragment; at most one new voxel each.
+        // These are bounds, clamped to what the device holds: overflow grows the pools.
+        let tiles = b.last[C_NODE_TILES]
+            .saturating_add(nfrag / 3)
+            .min(b.nodes.max_tiles(ctx));
+        b.nodes.ensure(ctx, tiles.max(b.last[C_NODE_TILES] + 1), 1024)?;
+        let voxels = b.last[C_VOXELS].saturating_add(nfrag).min(b.store.max_entries(ctx));
+        b.store.ensure(ctx, voxels.max(b.last[C_VOXELS] + 1), 0)?;
+        // A level flags at most one new node per fragment (and per new voxel).
+        b.flagged.ensure(ctx, nfrag.clamp(1, b.flagged.max_entries(ctx)), 0)?;
+        // Insert, growing the pools until nothing overflows (insertion is idempotent).
+        loop {
+            b.params.node_capacity = b.nodes.cap;
+            b.params.voxel_capacity = b.store.cap;
+            b.params.list_capacity = b.flagged.cap;
+            ctx.queue.write_buffer(&b.uniform, 0, bytemuck::bytes_of(&b.params));
+            ctx.queue
+                .write_buffer(&b.counters, (C_FLAGS * 4) as u64, bytemuck::bytes_of(&[0u32, 0]));
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            self.record_insert(
+                &mut enc,
+                &mut b.prof,
+                &b.uniform,
+                fl,
+                &b.nodes,
+                &b.store,
+                &b.flagged,
+                &b.counters,
+                &b.args,
+                b.params.levels,
+            );
+            b.last = self.submit_and_read(enc, &mut b.prof, &b.counters, &b.staging)?;
+            trace(b.wall, "insert done");
+            let flags = b.last[C_FLAGS];
+            if flags & (FLAG_NODE_OVERFLOW | FLAG_VOXEL_OVERFLOW) == 0 {
+                break;
+            }
+            if flags & FLAG_NODE_OVERFLOW != 0 {
+                b.nodes.ensure(ctx, b.last[C_NODE_TILES], 0)?;
+            }
+            if flags & FLAG_VOXEL_OVERFLOW != 0 {
+                // The voxel store or the create list was full.
+                if b.last[C_VOXELS] > b.store.cap {
+                    b.store.ensure(ctx, b.last[C_VOXELS], 0)?;
+                } else {
+                    b.flagged.ensure(ctx, b.flagged.cap.saturating_add(1), 0)?;
+                }
+            }
+        }
+        b.fragments += nfrag as u64;
+        // Voxels expected in all, from the share of the work done: chunked work then
+        // allocates the accumulators once.
+        let hint = (b.last[C_VOXELS] as f64 / share * 1.1).min(b.store.cap as f64);
+        b.acc.ensure(ctx, b.last[C_VOXELS], hint as u32)?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        self.record_merge(
+            &mut enc,
+            &mut b.prof,
+            &b.uniform,
+            fl,
+            &b.nodes,
+            &b.acc,
+            &b.counters,
+            &b.args,
+        );
+        b.last = self.submit_and_read(enc, &mut b.prof, &b.counters, &b.staging)?;
+        trace(b.wall, "merge done");
+        Ok(())
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -453,8 +480,19 @@ impl Voxelizer {
             pass.set_bind_group(0, &bg, &[]);
             pass.draw(range.start * 6..range.end * 6, 0..1);
         }
+        self.record_fragment_args(enc, uniform, counters, args);
+    }
+
+    /// The fragment dispatches' workgroup counts, from the fragment counter.
+    fn record_fragment_args(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        uniform: &wgpu::Buffer,
+        counters: &wgpu::Buffer,
+        args: &wgpu::Buffer,
+    ) {
         let bg = bind(
-            ctx,
+            &self.ctx,
             &self.pipes.fragment_args.get_bind_group_layout(0),
             "svo.indirect_args",
             &[
@@ -472,6 +510,49 @@ impl Voxelizer {
             &[bg],
             Size::Invocations(1),
         );
+    }
+
+    /// Builds from given voxel fragments instead of a raster pass (one fragment per voxel:
+    /// `svo.build_octree` of a `Voxels`), in chunks of one fragment list.
+    pub(crate) fn build_from_fragments(
+        &self,
+        grid: Grid,
+        mode: Mode,
+        fragments: &[[u32; 4]],
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Built> {
+        let wall = Instant::now();
+        let ctx = &*self.ctx;
+        let r = grid.resolution;
+        let params = GridParams {
+            origin: grid.origin,
+            inv_h: r as f32 / grid.size,
+            resolution: r,
+            levels: grid.levels(),
+            mode: (mode == Mode::Conservative) as u32,
+            ..Default::default()
+        };
+        let mut b = self.start(grid, params, wall)?;
+        let limit = self.fragment_limit() as usize;
+        let fl = Fragments::new(ctx, fragments.len().clamp(1, limit) as u32)?;
+        b.params.frag_capacity = fl.cap;
+        let total = fragments.len().max(1) as f64;
+        let mut done = 0usize;
+        for chunk in fragments.chunks(limit) {
+            ctx.queue.write_buffer(&fl.frags, 0, bytemuck::cast_slice(chunk));
+            ctx.queue.write_buffer(&b.uniform, 0, bytemuck::bytes_of(&b.params));
+            let n = chunk.len() as u32;
+            ctx.queue
+                .write_buffer(&b.counters, (C_FRAGS * 4) as u64, bytemuck::bytes_of(&n));
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            self.record_fragment_args(&mut enc, &b.uniform, &b.counters, &b.args);
+            b.last = self.submit_and_read(enc, &mut b.prof, &b.counters, &b.staging)?;
+            done += chunk.len();
+            self.insert_and_merge(&mut b, &fl, done as f64 / total)?;
+            progress("octree", done as f64 / total);
+        }
+        self.compact(&mut b)?;
+        Ok(b)
     }
 
     /// The octree build proper, top-down: for each level 0 ..= L (L: the voxels) a flag, a create
@@ -702,6 +783,10 @@ pub(crate) struct Built {
     pub grid: Grid,
     pub params: GridParams,
     pub uniform: wgpu::Buffer,
+    counters: wgpu::Buffer,
+    args: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    flagged: Growable,
     pub nodes: NodePool,
     pub store: Growable,
     pub acc: Growable,
