@@ -198,9 +198,16 @@ def test_chunked_build_gives_the_same_octree(bunny, bunny6, monkeypatch):
     np.testing.assert_allclose(split.sample(pts, 0.0), octree.sample(pts, 0.0), atol=1.5 / 255)
 
 
-def test_rebuild_is_identical(bunny6, bunny):
+def test_rebuild_is_identical(bunny6, bunny, dragon):
+    # Builds reuse the last build's pools (cleared): a larger build in between must not leak into
+    # the next one, and releasing the pools changes nothing either.
     octree, voxels, _ = bunny6
+    svo.build_octree(dragon, 7)
     again = svo.build_octree(bunny, 6)
+    np.testing.assert_array_equal(svo.voxelize(bunny, 64).coords, voxels.coords)
+    for level in range(7):
+        np.testing.assert_array_equal(again.level_coords(level), octree.level_coords(level))
+    svo.release_scratch()
     pts, _ = world(octree, voxels.coords + 0.5)
     np.testing.assert_array_equal(again.sample(pts, 0.0), octree.sample(pts, 0.0))
     assert again.memory_bytes == octree.memory_bytes
@@ -332,3 +339,24 @@ def test_octree_of_hand_made_voxels():
         svo.build_octree(bad, 2)
     with pytest.raises(svo.ArgumentError, match="origin"):
         svo.build_octree(voxels, 2, origin=(0, 0, 0))
+
+
+def test_a_pool_too_small_raises_out_of_memory():
+    # Four pages of 64 tiles hold 256 tiles; the bunny at 6 levels needs 4236.
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, svo\n"
+        "try:\n"
+        "    svo.build_octree(svo.load_mesh(sys.argv[1]), 6)\n"
+        "except svo.OutOfMemoryError as e:\n"
+        "    print(e); sys.exit(3)\n"
+    )
+    env = dict(os.environ, SVO_NODE_PAGE_TILES="64")
+    run = subprocess.run(
+        [sys.executable, "-c", script, str(shared("bunny/stanford-bunny.obj"))], env=env, capture_output=True, text=True
+    )
+    assert run.returncode == 3, run.stderr
+    assert "node pool needs" in run.stdout and "lower the levels" in run.stdout

@@ -35,6 +35,12 @@ from .voxels import Voxels, voxelize
 __version__ = _svo.__version__
 
 
+def release_scratch() -> None:
+    """Frees the GPU scratch memory (fragment list, pools) kept from the last voxelization or
+    octree build so that the next one reuses it instead of allocating again."""
+    _svo.release_scratch()
+
+
 def device_info() -> dict:
     """The adapter svo runs on: ``name``, ``backend``, ``driver``, ``driver_info``,
     ``device_type``, ``timestamps`` and limits. Raises :class:`DeviceError` without one."""
@@ -58,6 +64,7 @@ __all__ = [
     "device_info",
     "load_mesh",
     "load_octree",
+    "release_scratch",
     "save_image",
     "voxelize",
     "__version__",

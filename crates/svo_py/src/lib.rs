@@ -373,6 +373,15 @@ fn build_octree_from_voxels<'py>(
     Ok(PyOctree { inner })
 }
 
+/// Frees the GPU scratch pools kept from the last build for the next one.
+#[pyfunction]
+fn release_scratch(py: Python<'_>) -> PyResult<()> {
+    run_detached(py, None, |_| {
+        voxelizer()?.release_scratch();
+        Ok(())
+    })
+}
+
 /// Loads an octree saved with `Octree.save`.
 #[pyfunction]
 fn load_octree(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyOctree> {
@@ -422,6 +431,7 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(build_octree, m)?)?;
     m.add_function(wrap_pyfunction!(load_octree, m)?)?;
     m.add_function(wrap_pyfunction!(build_octree_from_voxels, m)?)?;
+    m.add_function(wrap_pyfunction!(release_scratch, m)?)?;
     m.add_class::<PyOctree>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

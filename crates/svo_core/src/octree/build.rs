@@ -395,7 +395,7 @@ impl Builder {
         let mut timings = seed_breakdown(&b.timings());
         timings.insert(timings.len() - 1, ("mipmap_wall".into(), mipmap_wall));
         timings.insert(timings.len() - 1, ("bricks_wall".into(), bricks_wall));
-        Ok(Octree {
+        let octree = Octree {
             ctx: ctx.clone(),
             pipes: self.pipes.clone(),
             grid: b.grid,
@@ -408,7 +408,9 @@ impl Builder {
             nodes,
             dummy: b.nodes.dummy().clone(),
             bricks,
-        })
+        };
+        self.voxelizer.recycle(b);
+        Ok(octree)
     }
 }
 

@@ -32,6 +32,16 @@ pub struct Voxelizer {
     ctx: Arc<Context>,
     pipes: Pipelines,
     levels: Vec<wgpu::Buffer>,
+    /// The last build's pools, kept for the next one (see `release_scratch`).
+    pools: std::sync::Mutex<Option<Pools>>,
+}
+
+/// The growable pools of a build: create list, node pool, voxel store, accumulators.
+struct Pools {
+    flagged: Growable,
+    nodes: NodePool,
+    store: Growable,
+    acc: Growable,
 }
 
 /// Fragment list and its per-fragment node index.
@@ -112,7 +122,12 @@ impl Voxelizer {
                 b
             })
             .collect();
-        Voxelizer { ctx, pipes, levels }
+        Voxelizer {
+            ctx,
+            pipes,
+            levels,
+            pools: std::sync::Mutex::new(None),
+        }
     }
 
     pub fn context(&self) -> &Arc<Context> {
@@ -152,6 +167,7 @@ impl Voxelizer {
         out.grid = b.grid;
         out.fragments = b.fragments;
         out.timings = b.timings();
+        self.recycle(b);
         Ok(out)
     }
 
@@ -326,9 +342,47 @@ impl Voxelizer {
         Ok(b)
     }
 
-    /// The build state before any fragment: empty pools, counters (tile 0 holds the root).
+    /// Frees the pools kept from the last build (GPU scratch memory, the size of that build's).
+    pub fn release_scratch(&self) {
+        *self.pools.lock().unwrap_or_else(|p| p.into_inner()) = None;
+    }
+
+    /// Keeps a finished build's pools for the next build.
+    pub(crate) fn recycle(&self, b: Built) {
+        *self.pools.lock().unwrap_or_else(|p| p.into_inner()) = Some(Pools {
+            flagged: b.flagged,
+            nodes: b.nodes,
+            store: b.store,
+            acc: b.acc,
+        });
+    }
+
+    /// The build state before any fragment: empty pools (the last build's, cleared, where kept)
+    /// and counters (tile 0 holds the root).
     fn start(&self, grid: Grid, params: GridParams, wall: Instant) -> Result<Built> {
         let ctx = &*self.ctx;
+        let kept = self.pools.lock().unwrap_or_else(|p| p.into_inner()).take();
+        let pools = match kept {
+            Some(p) => {
+                // New tiles are cleared by the init step and voxel records written before they
+                // are read; the root and the sums must start at zero.
+                let mut enc = ctx.device.create_command_encoder(&Default::default());
+                if let Some(page) = p.nodes.pages.first() {
+                    enc.clear_buffer(page, 0, Some(32));
+                }
+                for buf in &p.acc.bufs {
+                    enc.clear_buffer(buf, 0, None);
+                }
+                ctx.queue.submit([enc.finish()]);
+                p
+            }
+            None => Pools {
+                flagged: create_list(),
+                nodes: NodePool::new(ctx)?,
+                store: voxel_store(),
+                acc: accumulators(),
+            },
+        };
         let uniform = ctx.buffer(
             "svo.voxelize.grid",
             std::mem::size_of::<GridParams>() as u64,
@@ -346,10 +400,10 @@ impl Voxelizer {
             )?,
             args: ctx.buffer("svo.voxelize.indirect", 48, U::STORAGE | U::INDIRECT)?,
             staging: ctx.buffer("svo.voxelize.counters.readback", 32, U::MAP_READ | U::COPY_DST)?,
-            flagged: create_list(),
-            nodes: NodePool::new(ctx)?,
-            store: voxel_store(),
-            acc: accumulators(),
+            flagged: pools.flagged,
+            nodes: pools.nodes,
+            store: pools.store,
+            acc: pools.acc,
             prof: Profiler::new(ctx)?,
             last: [0, 1, 0, 0, 0, 0, 0, 0],
             fragments: 0,
