@@ -4,9 +4,6 @@
 
 @group(0) @binding(0) var<uniform> pool: BrickLayout;
 @group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
-@group(0) @binding(3) var<storage, read> voxel_color: array<u32>;
-@group(0) @binding(4) var<storage, read> value_rg: array<u32>;
-@group(0) @binding(5) var<storage, read> value_ba: array<u32>;
 struct Slabs {
     first_tile: u32,   // first tile of the first slab of this range
     end_tile: u32,
@@ -15,14 +12,6 @@ struct Slabs {
 }
 @group(0) @binding(6) var<uniform> slabs: Slabs;
 @group(0) @binding(7) var<storage, read_write> texels: array<u32>;
-
-fn node_value(m: u32, d: u32) -> vec4<f32> {
-    let w = node_get(m);
-    if (w & NODE_FLAG) == 0u { return vec4<f32>(0.0); }
-    let c = w & NODE_CHILD;
-    if d == pool.levels { return vec4<f32>(unpack4x8unorm(voxel_color[c]).rgb, 1.0); }
-    return vec4<f32>(unpack2x16unorm(value_rg[c]), unpack2x16unorm(value_ba[c]));
-}
 
 fn in_grid(c: vec3<i32>, k: u32) -> bool {
     return all(c >= vec3<i32>(0)) && all(c < vec3<i32>(1 << k));

@@ -5,13 +5,11 @@
 @group(0) @binding(1) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read_write> args: array<u32>;
 
-// Workgroups of 256 for n invocations, folded into x * y <= 65535 * 65535 (see `linear_id`).
 fn write_args(slot: u32, n: u32) {
-    let groups = (n + 255u) / 256u;
-    let x = min(groups, 65535u);
-    args[slot * 4u] = x;
-    args[slot * 4u + 1u] = select((groups + x - 1u) / max(x, 1u), 0u, groups == 0u);
-    args[slot * 4u + 2u] = 1u;
+    let a = dispatch_args(n);
+    args[slot * 4u] = a.x;
+    args[slot * 4u + 1u] = a.y;
+    args[slot * 4u + 2u] = a.z;
 }
 
 @compute @workgroup_size(1)

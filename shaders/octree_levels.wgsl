@@ -37,11 +37,10 @@ fn offsets() {
         atomicStore(&info[16u + l], sum);
         atomicStore(&info[32u + l], sum);
         sum += n;
-        let groups = (n + 255u) / 256u;
-        let x = min(groups, 65535u);
-        args[l * 4u] = x;
-        args[l * 4u + 1u] = select((groups + x - 1u) / max(x, 1u), 0u, groups == 0u);
-        args[l * 4u + 2u] = 1u;
+        let a = dispatch_args(n);
+        args[l * 4u] = a.x;
+        args[l * 4u + 1u] = a.y;
+        args[l * 4u + 2u] = a.z;
     }
 }
 

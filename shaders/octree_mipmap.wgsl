@@ -5,20 +5,8 @@
 
 @group(0) @binding(0) var<uniform> pool: BrickLayout;
 @group(0) @binding(1) var<uniform> level: vec4<u32>;    // x: the parent level l of this dispatch
-@group(0) @binding(3) var<storage, read> voxel_color: array<u32>;
 @group(0) @binding(4) var<storage, read> info: array<u32, 48>;
 @group(0) @binding(5) var<storage, read> level_tiles: array<u32>;
-@group(0) @binding(6) var<storage, read_write> value_rg: array<u32>;
-@group(0) @binding(7) var<storage, read_write> value_ba: array<u32>;
-
-// The value of node word m, a node of level d.
-fn node_value(m: u32, d: u32) -> vec4<f32> {
-    let w = node_get(m);
-    if (w & NODE_FLAG) == 0u { return vec4<f32>(0.0); }
-    let c = w & NODE_CHILD;
-    if d == pool.levels { return vec4<f32>(unpack4x8unorm(voxel_color[c]).rgb, 1.0); }
-    return vec4<f32>(unpack2x16unorm(value_rg[c]), unpack2x16unorm(value_ba[c]));
-}
 
 @compute @workgroup_size(256)
 fn mipmap(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,

@@ -1,13 +1,4 @@
-// The node pool, paged: node word i lives in page i >> NODE_SHIFT (bindings 16-19), so a pool
-// may exceed one storage binding (128 MiB on lavapipe). NODE_SHIFT is set per device at pipeline
-// creation; unused pages are bound to a small dummy buffer.
-
-override NODE_SHIFT: u32 = 24u;
-
-fn node_page_index(i: u32) -> u32 {
-    return i & ((1u << NODE_SHIFT) - 1u);
-}
-
+// Node pages with atomic access (with nodes_page.wgsl).
 @group(0) @binding(16) var<storage, read_write> nodes0: array<atomic<u32>>;
 @group(0) @binding(17) var<storage, read_write> nodes1: array<atomic<u32>>;
 @group(0) @binding(18) var<storage, read_write> nodes2: array<atomic<u32>>;

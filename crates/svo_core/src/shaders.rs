@@ -5,6 +5,9 @@ const GRID: &str = include_str!("../../../shaders/common/grid.wgsl");
 const TRIANGLE: &str = include_str!("../../../shaders/common/triangle.wgsl");
 const OCTREE: &str = include_str!("../../../shaders/common/octree.wgsl");
 const OCTREE_LOOKUP: &str = include_str!("../../../shaders/common/octree_lookup.wgsl");
+const NODES_PAGE: &str = include_str!("../../../shaders/common/nodes_page.wgsl");
+const NODES_GET: &str = include_str!("../../../shaders/common/nodes_get.wgsl");
+const NODE_VALUES: &str = include_str!("../../../shaders/common/node_values.wgsl");
 const NODES_READ: &str = include_str!("../../../shaders/common/nodes_read.wgsl");
 const NODES_RW: &str = include_str!("../../../shaders/common/nodes_rw.wgsl");
 const NODES_ATOMIC: &str = include_str!("../../../shaders/common/nodes_atomic.wgsl");
@@ -49,22 +52,22 @@ pub const INDIRECT_ARGS: Stage = Stage {
 };
 pub const OCTREE_FLAG: Stage = Stage {
     name: "octree_flag",
-    common: &[GRID, NODES_ATOMIC],
+    common: &[GRID, NODES_PAGE, NODES_ATOMIC],
     body: include_str!("../../../shaders/octree_flag.wgsl"),
 };
 pub const OCTREE_CREATE: Stage = Stage {
     name: "octree_create",
-    common: &[GRID, NODES_ATOMIC],
+    common: &[GRID, NODES_PAGE, NODES_ATOMIC],
     body: include_str!("../../../shaders/octree_create.wgsl"),
 };
 pub const OCTREE_INIT: Stage = Stage {
     name: "octree_init",
-    common: &[GRID, NODES_RW],
+    common: &[GRID, NODES_PAGE, NODES_RW, NODES_GET],
     body: include_str!("../../../shaders/octree_init.wgsl"),
 };
 pub const VOXELS_MERGE: Stage = Stage {
     name: "voxels_merge",
-    common: &[GRID, NODES_READ],
+    common: &[GRID, NODES_PAGE, NODES_READ, NODES_GET],
     body: include_str!("../../../shaders/voxels_merge.wgsl"),
 };
 pub const VOXELS_COMPACT: Stage = Stage {
@@ -80,28 +83,28 @@ pub const OCTREE_LEVELS: Stage = Stage {
 };
 pub const OCTREE_MIPMAP: Stage = Stage {
     name: "octree_mipmap",
-    common: &[GRID, OCTREE, NODES_READ],
+    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, NODE_VALUES],
     body: include_str!("../../../shaders/octree_mipmap.wgsl"),
 };
 pub const BRICKS_WRITE: Stage = Stage {
     name: "bricks_write",
-    common: &[GRID, OCTREE, NODES_READ],
+    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, NODE_VALUES],
     body: include_str!("../../../shaders/bricks_write.wgsl"),
 };
 pub const OCTREE_SAMPLE: Stage = Stage {
     name: "octree_sample",
-    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_READ],
+    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_PAGE, NODES_READ, NODES_GET],
     body: include_str!("../../../shaders/octree_sample.wgsl"),
 };
 
 pub const OCTREE_LEAF_NORMALS: Stage = Stage {
     name: "octree_leaf_normals",
-    common: &[GRID, OCTREE, NODES_RW],
+    common: &[GRID, OCTREE, NODES_PAGE, NODES_RW, NODES_GET],
     body: include_str!("../../../shaders/octree_leaf_normals.wgsl"),
 };
 pub const OCTREE_RAYCAST: Stage = Stage {
     name: "octree_raycast",
-    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_READ],
+    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_PAGE, NODES_READ, NODES_GET],
     body: include_str!("../../../shaders/octree_raycast.wgsl"),
 };
 
@@ -113,10 +116,7 @@ impl Stage {
             source: wgpu::ShaderSource::Wgsl(self.source().into()),
         });
         let shift = [("NODE_SHIFT", ctx.node_page_tiles().trailing_zeros() as f64 + 3.0)];
-        let uses_nodes = self
-            .common
-            .iter()
-            .any(|c| [NODES_READ, NODES_RW, NODES_ATOMIC].contains(c));
+        let uses_nodes = self.common.contains(&NODES_PAGE);
         ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(&self.label()),
             layout: None,

@@ -6,7 +6,7 @@ use super::{BrickLayout, Octree, MAX_LEVELS};
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, trace, Context, Size};
 use crate::mesh::Mesh;
-use crate::shaders::{self, Stage};
+use crate::shaders;
 use crate::voxelize::NodePool;
 use crate::voxelize::{Built, Mode, VoxelizeOptions, Voxelizer, Voxels};
 use std::sync::Arc;
@@ -34,21 +34,17 @@ pub(crate) struct OctreePipelines {
     pub sampler: wgpu::Sampler,
 }
 
-fn pipeline(ctx: &Context, stage: &Stage, entry: &str) -> wgpu::ComputePipeline {
-    stage.compute_pipeline(ctx, entry)
-}
-
 impl OctreePipelines {
     fn new(ctx: &Context) -> OctreePipelines {
         OctreePipelines {
-            count: pipeline(ctx, &shaders::OCTREE_LEVELS, "count"),
-            offsets: pipeline(ctx, &shaders::OCTREE_LEVELS, "offsets"),
-            scatter: pipeline(ctx, &shaders::OCTREE_LEVELS, "scatter"),
-            mipmap: pipeline(ctx, &shaders::OCTREE_MIPMAP, "mipmap"),
-            bricks: pipeline(ctx, &shaders::BRICKS_WRITE, "write_bricks"),
-            sample: pipeline(ctx, &shaders::OCTREE_SAMPLE, "sample"),
-            raycast: pipeline(ctx, &shaders::OCTREE_RAYCAST, "raycast"),
-            leaf_normals: pipeline(ctx, &shaders::OCTREE_LEAF_NORMALS, "leaf_normals"),
+            count: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "count"),
+            offsets: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "offsets"),
+            scatter: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "scatter"),
+            mipmap: shaders::OCTREE_MIPMAP.compute_pipeline(ctx, "mipmap"),
+            bricks: shaders::BRICKS_WRITE.compute_pipeline(ctx, "write_bricks"),
+            sample: shaders::OCTREE_SAMPLE.compute_pipeline(ctx, "sample"),
+            raycast: shaders::OCTREE_RAYCAST.compute_pipeline(ctx, "raycast"),
+            leaf_normals: shaders::OCTREE_LEAF_NORMALS.compute_pipeline(ctx, "leaf_normals"),
             sampler: ctx.device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some("svo.bricks.trilinear"),
                 mag_filter: wgpu::FilterMode::Linear,
@@ -263,11 +259,11 @@ impl Builder {
                 let mut entries = vec![
                     (0, layout_buf.as_entire_binding()),
                     (1, self.levels[l as usize].as_entire_binding()),
-                    (3, colors.as_entire_binding()),
                     (4, info.as_entire_binding()),
                     (5, level_tiles.as_entire_binding()),
-                    (6, value_rg.as_entire_binding()),
-                    (7, value_ba.as_entire_binding()),
+                    (8, colors.as_entire_binding()),
+                    (9, value_rg.as_entire_binding()),
+                    (10, value_ba.as_entire_binding()),
                 ];
                 entries.extend(b.nodes.page_entries());
                 let g = bind_numbered(ctx, &p.mipmap, "svo.octree_mipmap", entries);
@@ -316,11 +312,11 @@ impl Builder {
                 let mut entries = vec![
                     (0, layout_buf.as_entire_binding()),
                     (2, meta.as_entire_binding()),
-                    (3, colors.as_entire_binding()),
-                    (4, value_rg.as_entire_binding()),
-                    (5, value_ba.as_entire_binding()),
                     (6, range_buf.as_entire_binding()),
                     (7, staging.as_entire_binding()),
+                    (8, colors.as_entire_binding()),
+                    (9, value_rg.as_entire_binding()),
+                    (10, value_ba.as_entire_binding()),
                 ];
                 entries.extend(b.nodes.page_entries());
                 let g = bind_numbered(ctx, &p.bricks, "svo.bricks_write", entries);

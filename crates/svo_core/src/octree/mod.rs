@@ -12,6 +12,7 @@ mod format;
 mod raycast;
 mod sample;
 
+pub(crate) use build::level_uniforms;
 pub use build::{Builder, OctreeOptions};
 pub use format::{FORMAT_VERSION, MAGIC};
 pub use raycast::Camera;

@@ -49,10 +49,6 @@ fn module(ctx: &Context, stage: &Stage) -> wgpu::ShaderModule {
     })
 }
 
-fn compute(ctx: &Context, stage: &Stage, entry: &str) -> wgpu::ComputePipeline {
-    stage.compute_pipeline(ctx, entry)
-}
-
 fn raster(ctx: &Context, m: &wgpu::ShaderModule) -> wgpu::RenderPipeline {
     ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(&shaders::VOXELIZE_RASTER.label()),
@@ -92,16 +88,16 @@ impl Pipelines {
         let raster_module = module(ctx, &shaders::VOXELIZE_RASTER);
         // One pipeline for both modes: the fragment shader reads the mode from the grid.
         Pipelines {
-            setup: compute(ctx, &shaders::VOXELIZE_SETUP, "setup"),
+            setup: shaders::VOXELIZE_SETUP.compute_pipeline(ctx, "setup"),
             raster: raster(ctx, &raster_module),
-            fragment_args: compute(ctx, &shaders::INDIRECT_ARGS, "fragment_args"),
-            create_args: compute(ctx, &shaders::INDIRECT_ARGS, "create_args"),
-            init_args: compute(ctx, &shaders::INDIRECT_ARGS, "init_args"),
-            flag: compute(ctx, &shaders::OCTREE_FLAG, "flag"),
-            create: compute(ctx, &shaders::OCTREE_CREATE, "create"),
-            init: compute(ctx, &shaders::OCTREE_INIT, "init"),
-            merge: compute(ctx, &shaders::VOXELS_MERGE, "merge"),
-            compact: compute(ctx, &shaders::VOXELS_COMPACT, "compact"),
+            fragment_args: shaders::INDIRECT_ARGS.compute_pipeline(ctx, "fragment_args"),
+            create_args: shaders::INDIRECT_ARGS.compute_pipeline(ctx, "create_args"),
+            init_args: shaders::INDIRECT_ARGS.compute_pipeline(ctx, "init_args"),
+            flag: shaders::OCTREE_FLAG.compute_pipeline(ctx, "flag"),
+            create: shaders::OCTREE_CREATE.compute_pipeline(ctx, "create"),
+            init: shaders::OCTREE_INIT.compute_pipeline(ctx, "init"),
+            merge: shaders::VOXELS_MERGE.compute_pipeline(ctx, "merge"),
+            compact: shaders::VOXELS_COMPACT.compute_pipeline(ctx, "compact"),
         }
     }
 }

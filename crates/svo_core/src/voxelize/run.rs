@@ -110,18 +110,7 @@ fn as_u32s(bytes: &[u8]) -> Vec<u32> {
 impl Voxelizer {
     pub fn new(ctx: Arc<Context>) -> Voxelizer {
         let pipes = Pipelines::new(&ctx);
-        let levels = (0..32u32)
-            .map(|l| {
-                let b = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("svo.octree.level"),
-                    size: 16,
-                    usage: U::UNIFORM | U::COPY_DST,
-                    mapped_at_creation: false,
-                });
-                ctx.queue.write_buffer(&b, 0, bytemuck::cast_slice(&[l, 0, 0, 0]));
-                b
-            })
-            .collect();
+        let levels = crate::octree::level_uniforms(&ctx);
         Voxelizer {
             ctx,
             pipes,

@@ -1,0 +1,10 @@
+// The node pool, paged: node word i lives in page i >> NODE_SHIFT (bindings 16-19, declared by
+// nodes_read / nodes_rw / nodes_atomic), so a pool may exceed one storage binding (128 MiB on
+// lavapipe). NODE_SHIFT is set per device at pipeline creation; unused pages are bound to a small
+// dummy buffer.
+
+override NODE_SHIFT: u32 = 24u;
+
+fn node_page_index(i: u32) -> u32 {
+    return i & ((1u << NODE_SHIFT) - 1u);
+}
