@@ -360,3 +360,19 @@ def test_a_pool_too_small_raises_out_of_memory():
     )
     assert run.returncode == 3, run.stderr
     assert "node pool needs" in run.stdout and "lower the levels" in run.stdout
+
+
+def test_sponza_at_2048_fits():
+    # 11 levels: about 9.3 M tiles, more than one 128 MiB binding of lavapipe holds (4.19 M), so the
+    # node pool spans several pages; memory stays a few percent of a dense RGBA8 grid.
+    sponza = svo.load_mesh(shared("sponza-dabrovic/sponza.obj"))
+    octree = svo.build_octree(sponza, 11)
+    n = np.array(octree.level_nodes, np.float64)
+    assert octree.resolution == 2048 and n[-1] > 2.5e7
+    assert octree.brick_count + 1 > (128 << 20) // 32
+    assert ((n[7:] / n[6:-1] > 3.0) & (n[7:] / n[6:-1] < 5.0)).all(), n
+    assert octree.memory_bytes < 0.05 * 8**11 * 4
+    # The finest level is occupied where the mesh is: every vertex lies in an occupied leaf.
+    vertices = sponza.vertices[:: len(sponza.vertices) // 500]
+    assert (octree.sample(vertices, 0.0)[:, 3] > 0).all()
+    svo.release_scratch()
