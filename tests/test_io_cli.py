@@ -28,6 +28,41 @@ def test_load_formats(tmp_path, bunny):
         np.testing.assert_allclose(m.bounds, bunny.bounds, atol=1e-6)
 
 
+def test_obj_with_negative_indices_and_materials():
+    # McGuire's Cornell box: relative (negative) face indices, quads, 8 objects, an MTL file
+    # (trimesh 5.2 misreads both boxes; see ../shared/data/SOURCES.md).
+    box = svo.load_mesh(shared("cornell-box/CornellBox-Original.obj"))
+    assert len(box) == 36 and len(box.vertices) == 72
+    np.testing.assert_allclose(box.bounds, [[-1.02, 0.0, -1.04], [1.0, 1.99, 0.99]])
+    # Kd of the walls, linear: red 0.63 0.065 0.05 on the left (x = -1), green 0.14 0.45 0.091.
+    left = box.colors[box.vertices[:, 0] < -0.98]
+    right = box.colors[box.vertices[:, 0] > 0.98]
+    assert (np.abs(left[:, :3].astype(int) - np.round(np.array([0.63, 0.065, 0.05]) * 255)).max(axis=1) <= 1).any()
+    assert (np.abs(right[:, :3].astype(int) - np.round(np.array([0.14, 0.45, 0.091]) * 255)).max(axis=1) <= 1).any()
+    original = svo.load_mesh(shared("cornell-box/cornell_box.obj"))
+    np.testing.assert_allclose(original.bounds, [[0, 0, 0], [556, 548.8, 559.2]], atol=1e-4)
+
+
+def test_obj_texture_and_missing_mtl(tmp_path):
+    from PIL import Image
+
+    # A 2x1 texture: left texel sRGB 255 (linear 1.0), right texel sRGB 188 (linear ~0.5).
+    Image.fromarray(np.array([[[255, 255, 255], [188, 188, 188]]], np.uint8)).save(tmp_path / "t.png")
+    (tmp_path / "m.mtl").write_text("newmtl half\nKd 0.5 1.0 1.0\nmap_Kd t.png\n")
+    obj = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 0.75 0.5\nvt 0.25 0.5\nusemtl half\nf 1/1 2/2 3/3\n"
+    (tmp_path / "tri.obj").write_text(obj)
+    m = svo.load_mesh(tmp_path / "tri.obj")
+    got = {tuple(v): tuple(c[:3]) for v, c in zip(m.vertices.tolist(), m.colors.tolist(), strict=True)}
+    assert got[(0.0, 0.0, 0.0)] == (128, 255, 255)  # Kd x texel 1.0
+    assert got[(1.0, 0.0, 0.0)] == (64, 128, 128)  # Kd x texel ~0.5
+    (tmp_path / "bare.obj").write_text("mtllib missing.mtl\nusemtl x\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    assert len(svo.load_mesh(tmp_path / "bare.obj")) == 1
+    for name, text in (("index.obj", "v 0 0 0\nf 1 2 7\n"), ("garbage.obj", "v 0 0 0\nf a b c\n")):
+        (tmp_path / name).write_text(text)
+        with pytest.raises(svo.FormatError, match=name):
+            svo.load_mesh(tmp_path / name)
+
+
 def test_trimesh_and_paths_are_accepted(tmp_path):
     import trimesh
 

@@ -22,6 +22,9 @@ def voxelize(
 def load_gltf(
     path: str | PathLike[str],
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.uint8]]: ...
+def load_obj(
+    path: str | PathLike[str],
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.uint8] | None]: ...
 def write_png(image: npt.NDArray[np.uint8], path: str | PathLike[str]) -> None: ...
 
 Vec3 = tuple[float, float, float]

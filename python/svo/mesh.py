@@ -103,10 +103,11 @@ class Mesh:
 
 
 def load_mesh(path: str | os.PathLike) -> Mesh:
-    """Reads OBJ, PLY, STL, OFF (trimesh) or glTF / GLB (svo's Rust loader) into a :class:`Mesh`.
+    """Reads OBJ (+ MTL) and glTF / GLB (svo's Rust loaders) or PLY, STL, OFF (trimesh) into a
+    :class:`Mesh`.
 
-    Scenes are flattened with their transforms; colours come from vertex or face colours or the
-    base-colour texture sampled at each vertex's UV.
+    Scenes are flattened with their transforms; colours (linear) come from vertex or face colours,
+    the material's diffuse / base colour and its texture sampled at each vertex's UV.
     """
     p = Path(path)
     if not p.is_file():
@@ -115,6 +116,9 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
         raise FileError(f"{p}: not readable")
     if p.suffix.lower() in GLTF_SUFFIXES:
         v, f, c = _svo.load_gltf(str(p))
+        return Mesh(v, f, c)
+    if p.suffix.lower() == ".obj":
+        v, f, c = _svo.load_obj(str(p))
         return Mesh(v, f, c)
     import trimesh
 

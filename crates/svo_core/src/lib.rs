@@ -22,6 +22,6 @@ pub mod voxelize;
 
 pub use error::{Result, SvoError};
 pub use gpu::{Context, DeviceInfo};
-pub use mesh::{load_gltf, Mesh};
+pub use mesh::{load_gltf, load_obj, Mesh};
 pub use octree::{Builder, Octree, OctreeOptions};
 pub use voxelize::{Grid, Mode, VoxelizeOptions, Voxelizer, Voxels};

@@ -389,15 +389,30 @@ fn load_octree(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyOctree> {
     Ok(PyOctree { inner })
 }
 
+/// A mesh as (vertices, faces, colors) numpy arrays (colors None where the file has none).
+fn mesh_tuple(py: Python<'_>, mesh: Mesh) -> PyResult<Bound<'_, pyo3::types::PyTuple>> {
+    let (nv, nf) = (mesh.positions.len(), mesh.triangles.len());
+    let v = PyArray1::from_vec(py, mesh.positions.concat()).reshape([nv, 3])?;
+    let f = PyArray1::from_vec(py, mesh.triangles.concat()).reshape([nf, 3])?;
+    let c = match mesh.colors {
+        Some(c) => PyArray1::from_vec(py, c.concat()).reshape([nv, 4])?.into_any(),
+        None => py.None().into_bound(py),
+    };
+    pyo3::types::PyTuple::new(py, [v.into_any(), f.into_any(), c])
+}
+
 /// Loads a glTF / GLB file with the Rust loader: (vertices, faces, colors).
 #[pyfunction]
 fn load_gltf<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
     let mesh = py.detach(|| svo_core::load_gltf(&path)).map_err(|e| py_err(py, e))?;
-    let (nv, nf) = (mesh.positions.len(), mesh.triangles.len());
-    let v = PyArray1::from_vec(py, mesh.positions.concat()).reshape([nv, 3])?;
-    let f = PyArray1::from_vec(py, mesh.triangles.concat()).reshape([nf, 3])?;
-    let c = PyArray1::from_vec(py, mesh.colors.unwrap_or_else(|| vec![[255; 4]; nv]).concat()).reshape([nv, 4])?;
-    pyo3::types::PyTuple::new(py, [v.into_any(), f.into_any(), c.into_any()])
+    mesh_tuple(py, mesh)
+}
+
+/// Loads a Wavefront OBJ (+ MTL) file with the Rust loader: (vertices, faces, colors or None).
+#[pyfunction]
+fn load_obj<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+    let mesh = py.detach(|| svo_core::load_obj(&path)).map_err(|e| py_err(py, e))?;
+    mesh_tuple(py, mesh)
 }
 
 /// Writes an (H, W, 3|4) uint8 image as PNG.
@@ -427,6 +442,7 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(device_info, m)?)?;
     m.add_function(wrap_pyfunction!(voxelize, m)?)?;
     m.add_function(wrap_pyfunction!(load_gltf, m)?)?;
+    m.add_function(wrap_pyfunction!(load_obj, m)?)?;
     m.add_function(wrap_pyfunction!(write_png, m)?)?;
     m.add_function(wrap_pyfunction!(build_octree, m)?)?;
     m.add_function(wrap_pyfunction!(load_octree, m)?)?;

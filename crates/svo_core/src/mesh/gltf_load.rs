@@ -2,6 +2,7 @@
 //! node transform; base-colour factor times vertex colour times base-colour texture (sampled at
 //! each vertex's UV) becomes the vertex colour.
 
+use super::texture::{to_rgba8, Texture};
 use super::Mesh;
 use crate::error::{Result, SvoError};
 use glam::{Mat4, Vec3, Vec4};
@@ -71,24 +72,16 @@ fn primitive(
         None => vec![factor; positions.len()],
     };
     if let Some(info) = pbr.base_color_texture() {
-        if let (Some(image), Some(uvs)) = (
-            images.get(info.texture().source().index()),
+        if let (Some(tex), Some(uvs)) = (
+            images.get(info.texture().source().index()).and_then(texture),
             reader.read_tex_coords(info.tex_coord()),
         ) {
             for (c, uv) in colors.iter_mut().zip(uvs.into_f32()) {
-                *c *= sample(image, uv);
+                *c *= tex.sample(uv);
             }
         }
     }
-    let colors = colors
-        .iter()
-        .map(|c| {
-            (c.clamp(Vec4::ZERO, Vec4::ONE) * 255.0)
-                .round()
-                .to_array()
-                .map(|x| x as u8)
-        })
-        .collect();
+    let colors = colors.into_iter().map(to_rgba8).collect();
     Ok(Mesh {
         positions,
         triangles,
@@ -96,35 +89,20 @@ fn primitive(
     })
 }
 
-/// Nearest texel of an sRGB-encoded image at `uv` (wrapping), returned as linear RGBA.
-fn sample(image: &gltf::image::Data, uv: [f32; 2]) -> Vec4 {
+/// The glTF image as a [`Texture`] (formats other than 8-bit give none: white).
+fn texture(image: &gltf::image::Data) -> Option<Texture<'_>> {
     use gltf::image::Format;
     let channels = match image.format {
         Format::R8 => 1,
         Format::R8G8 => 2,
         Format::R8G8B8 => 3,
         Format::R8G8B8A8 => 4,
-        _ => return Vec4::ONE,
+        _ => return None,
     };
-    let (w, h) = (image.width as usize, image.height as usize);
-    if w == 0 || h == 0 {
-        return Vec4::ONE;
-    }
-    let x = ((uv[0] - uv[0].floor()) * w as f32) as usize % w;
-    let y = ((uv[1] - uv[1].floor()) * h as f32) as usize % h;
-    let px = &image.pixels[(y * w + x) * channels..(y * w + x + 1) * channels];
-    let lin = |v: u8| {
-        let s = v as f32 / 255.0;
-        if s <= 0.04045 {
-            s / 12.92
-        } else {
-            ((s + 0.055) / 1.055).powf(2.4)
-        }
-    };
-    match channels {
-        1 => Vec4::new(lin(px[0]), lin(px[0]), lin(px[0]), 1.0),
-        2 => Vec4::new(lin(px[0]), lin(px[0]), lin(px[0]), px[1] as f32 / 255.0),
-        3 => Vec4::new(lin(px[0]), lin(px[1]), lin(px[2]), 1.0),
-        _ => Vec4::new(lin(px[0]), lin(px[1]), lin(px[2]), px[3] as f32 / 255.0),
-    }
+    Some(Texture {
+        width: image.width as usize,
+        height: image.height as usize,
+        channels,
+        pixels: &image.pixels,
+    })
 }

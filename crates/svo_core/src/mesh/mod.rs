@@ -1,8 +1,11 @@
 //! Triangle meshes: positions, triangles and optional per-vertex colours, validated once.
 
 mod gltf_load;
+mod obj_load;
+mod texture;
 
 pub use gltf_load::load_gltf;
+pub use obj_load::load_obj;
 
 use crate::error::{Result, SvoError};
 

@@ -1,0 +1,89 @@
+//! Wavefront OBJ + MTL loading with `tobj` (polygons fanned into triangles, negative indices,
+//! several objects and groups): each material's diffuse colour Kd times its diffuse texture
+//! (`map_Kd`, sampled at each vertex's UV) times vertex colours, where present, becomes the
+//! vertex colour (linear); dissolve `d` becomes alpha. A missing MTL file leaves colours white.
+
+use super::texture::{to_rgba8, Texture};
+use super::Mesh;
+use crate::error::{Result, SvoError};
+use glam::Vec4;
+use std::collections::HashMap;
+use std::path::Path;
+
+pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
+    let path = path.as_ref();
+    if !path.exists() {
+        return Err(SvoError::io(path, "no such file"));
+    }
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let (models, materials) = tobj::load_obj(path, &opts).map_err(|e| match e {
+        tobj::LoadError::OpenFileFailed | tobj::LoadError::ReadError => SvoError::io(path, e.to_string()),
+        other => SvoError::Format(format!("{}: not a valid OBJ file: {other}", path.display())),
+    })?;
+    // A missing or broken MTL file is not fatal: the geometry is still the mesh.
+    let materials = materials.unwrap_or_default();
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut images: HashMap<String, Option<image::DynamicImage>> = HashMap::new();
+    let mut mesh = Mesh::default();
+    let mut any_color = false;
+    for model in &models {
+        let m = &model.mesh;
+        let n = m.positions.len() / 3;
+        let positions: Vec<[f32; 3]> = m.positions.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+        let triangles: Vec<[u32; 3]> = m.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        let material = m.material_id.and_then(|i| materials.get(i));
+        let mut colors = vec![Vec4::ONE; n];
+        if m.vertex_color.len() == 3 * n {
+            for (c, v) in colors.iter_mut().zip(m.vertex_color.chunks_exact(3)) {
+                *c = Vec4::new(v[0], v[1], v[2], 1.0);
+            }
+            any_color = true;
+        }
+        if let Some(mat) = material {
+            let kd = mat.diffuse.unwrap_or([1.0; 3]);
+            let factor = Vec4::new(kd[0], kd[1], kd[2], mat.dissolve.unwrap_or(1.0));
+            let texture = mat.diffuse_texture.as_ref().and_then(|name| {
+                images
+                    .entry(name.clone())
+                    .or_insert_with(|| image::open(dir.join(name.replace('\\', "/"))).ok())
+                    .as_ref()
+                    .map(|img| img.to_rgba8())
+            });
+            for (i, c) in colors.iter_mut().enumerate() {
+                *c *= factor;
+                if let (Some(img), Some(uv)) = (&texture, m.texcoords.get(2 * i..2 * i + 2)) {
+                    let tex = Texture {
+                        width: img.width() as usize,
+                        height: img.height() as usize,
+                        channels: 4,
+                        pixels: img.as_raw(),
+                    };
+                    // OBJ's v runs up from the bottom of the image.
+                    *c *= tex.sample([uv[0], 1.0 - uv[1]]);
+                }
+            }
+            any_color = true;
+        }
+        mesh.append(&Mesh {
+            positions,
+            triangles,
+            colors: Some(colors.into_iter().map(to_rgba8).collect()),
+        });
+    }
+    if !any_color {
+        mesh.colors = None;
+    }
+    if mesh.triangles.is_empty() {
+        return Err(SvoError::Format(format!(
+            "{}: the OBJ file has no triangles",
+            path.display()
+        )));
+    }
+    mesh.validate()?;
+    Ok(mesh)
+}
