@@ -31,8 +31,10 @@ fn vs(@builtin(vertex_index) vi: u32) -> VOut {
 // Standard 4x MSAA sample positions (Vulkan, D3D), y down like the framebuffer and v. The
 // coverage mask is this pattern evaluated against the undilated triangle (the rasterizer's own
 // sample mask would see the dilated one).
-const SAMPLES = array<vec2<f32>, 4>(
-    vec2<f32>(0.375, 0.125), vec2<f32>(0.875, 0.375), vec2<f32>(0.125, 0.625), vec2<f32>(0.625, 0.875));
+const SAMPLE0 = vec2<f32>(0.375, 0.125);
+const SAMPLE1 = vec2<f32>(0.875, 0.375);
+const SAMPLE2 = vec2<f32>(0.125, 0.625);
+const SAMPLE3 = vec2<f32>(0.625, 0.875);
 
 struct Local {
     axis: u32,
@@ -80,38 +82,49 @@ fn plane_depth(l: Local, q: vec2<f32>) -> f32 {
     return l.p0.z - (l.n.x * q.x + l.n.y * q.y) / l.n.z;
 }
 
+// Whether axis a separates the triangle (corners 0, p1, p2 on the axis) from the box of half-size
+// `half` centred at c. A vanishing axis never separates.
+fn separates(a: vec3<f32>, e0: vec3<f32>, e1: vec3<f32>, c: vec3<f32>, half: f32) -> bool {
+    let p1 = dot(a, e0);
+    let p2 = dot(a, e1);
+    let d = dot(a, c);
+    let r = half * (abs(a.x) + abs(a.y) + abs(a.z));
+    return d - r > max(0.0, max(p1, p2)) || d + r < min(0.0, min(p1, p2));
+}
+
+// The cross product of box axis j with f.
+fn box_cross(f: vec3<f32>, j: u32) -> vec3<f32> {
+    if j == 0u { return vec3<f32>(0.0, -f.z, f.y); }
+    if j == 1u { return vec3<f32>(f.z, 0.0, -f.x); }
+    return vec3<f32>(-f.y, f.x, 0.0);
+}
+
 // Separating-axis test (Akenine-Moller) of the triangle against the voxel whose centre is c
 // (xyz, relative to p0), the box grown by eps on every side, leaving out the three edge axes in
 // the projection plane (`pixel_meets` tested them). Axes that vanish (degenerate triangles, edges
-// of zero length) never separate, so segments and points are tested exactly.
+// of zero length) never separate, so segments and points are tested exactly. Written out without
+// arrays or loops: lavapipe runs per-invocation arrays slowly.
 fn overlaps(tri: Tri, c: vec3<f32>, axis: u32) -> bool {
     let half = 0.5 + grid.eps;
     let e0 = tri.e0.xyz;
     let e1 = tri.e1.xyz;
-    let n = tri.n.xyz;
-    // Plane (triangle normal) axis.
-    let pn = vec2<f32>(dot(n, e0), dot(n, e1));
-    let dn = dot(n, c);
-    let rn = half * (abs(n.x) + abs(n.y) + abs(n.z));
-    if dn - rn > max(0.0, max(pn.x, pn.y)) || dn + rn < min(0.0, min(pn.x, pn.y)) { return false; }
-    // Edge x box-axis axes.
-    let f = array<vec3<f32>, 3>(e0, e1 - e0, -e1);
-    for (var i = 0u; i < 3u; i++) {
-        let fi = f[i];
-        for (var j = 0u; j < 3u; j++) {
-            if j == axis { continue; }
-            var a: vec3<f32>;
-            if j == 0u { a = vec3<f32>(0.0, -fi.z, fi.y); }
-            else if j == 1u { a = vec3<f32>(fi.z, 0.0, -fi.x); }
-            else { a = vec3<f32>(-fi.y, fi.x, 0.0); }
-            let p1 = dot(a, e0);
-            let p2 = dot(a, e1);
-            let d = dot(a, c);
-            let r = half * (abs(a.x) + abs(a.y) + abs(a.z));
-            if d - r > max(0.0, max(p1, p2)) || d + r < min(0.0, min(p1, p2)) { return false; }
-        }
-    }
-    return true;
+    if separates(tri.n.xyz, e0, e1, c, half) { return false; }
+    let j1 = (axis + 1u) % 3u;
+    let j2 = (axis + 2u) % 3u;
+    let f1 = e1 - e0;
+    return !(separates(box_cross(e0, j1), e0, e1, c, half) || separates(box_cross(e0, j2), e0, e1, c, half)
+        || separates(box_cross(f1, j1), e0, e1, c, half) || separates(box_cross(f1, j2), e0, e1, c, half)
+        || separates(box_cross(e1, j1), e0, e1, c, half) || separates(box_cross(e1, j2), e0, e1, c, half));
+}
+
+// Whether 2-D axis m separates the projected triangle (0, b, c) from the square of half-size
+// `half` centred at qc.
+fn separates2(m: vec2<f32>, b: vec2<f32>, c: vec2<f32>, qc: vec2<f32>, half: f32) -> bool {
+    let pb = dot(m, b);
+    let pc = dot(m, c);
+    let d = dot(m, qc);
+    let r = half * (abs(m.x) + abs(m.y));
+    return d - r > max(0.0, max(pb, pc)) || d + r < min(0.0, min(pb, pc));
 }
 
 // The 2-D separating-axis test of the pixel square centred at qc (relative to p0, grown by eps)
@@ -121,16 +134,26 @@ fn pixel_meets(l: Local, qc: vec2<f32>) -> bool {
     let half = 0.5 + grid.eps;
     let b = l.e0.xy;
     let c = l.e1.xy;
-    let axes = array<vec2<f32>, 3>(vec2<f32>(-b.y, b.x), vec2<f32>(b.y - c.y, c.x - b.x), vec2<f32>(-c.y, c.x));
-    for (var i = 0u; i < 3u; i++) {
-        let m = axes[i];
-        let pb = dot(m, b);
-        let pc = dot(m, c);
-        let d = dot(m, qc);
-        let r = half * (abs(m.x) + abs(m.y));
-        if d - r > max(0.0, max(pb, pc)) || d + r < min(0.0, min(pb, pc)) { return false; }
-    }
-    return true;
+    return !(separates2(vec2<f32>(-b.y, b.x), b, c, qc, half)
+        || separates2(vec2<f32>(b.y - c.y, c.x - b.x), b, c, qc, half)
+        || separates2(vec2<f32>(-c.y, c.x), b, c, qc, half));
+}
+
+// Whether the triangle meets the segment of length 1 along x through the voxel centre c (all
+// vectors relative to p0; callers permute the components to test the other axes).
+fn crosses_x_line(n: vec3<f32>, e0: vec3<f32>, e1: vec3<f32>, c: vec3<f32>, tol: f32) -> bool {
+    if n.x == 0.0 { return false; }  // parallel to the line
+    let s = -dot(n, c) / n.x;
+    if abs(s) > 0.5 + tol { return false; }
+    // Inside the triangle in its projection along x (edge functions, either orientation); moving
+    // along x leaves the crossing point's y and z those of c.
+    let b2 = e0.yz;
+    let c2 = e1.yz;
+    let q2 = c.yz;
+    let sgn = select(-1.0, 1.0, cross2(b2, c2) >= 0.0);
+    let f = sgn * vec3<f32>(cross2(b2, q2), cross2(c2 - b2, q2 - b2), cross2(-c2, q2 - c2));
+    let scale = tol * max(length(b2), length(c2));
+    return f.x >= -scale && f.y >= -scale && f.z >= -scale;
 }
 
 // Whether the triangle crosses one of the three axis-aligned segments of length 1 through the
@@ -142,24 +165,8 @@ fn crosses_centre_lines(tri: Tri, c: vec3<f32>) -> bool {
     let e0 = tri.e0.xyz;
     let e1 = tri.e1.xyz;
     let tol = 1e-5 * (1.0 + length(c));
-    for (var a = 0u; a < 3u; a++) {
-        if n[a] == 0.0 { continue; }  // parallel to the line
-        let s = -dot(n, c) / n[a];
-        if abs(s) > 0.5 + tol { continue; }
-        var q = c;
-        q[a] += s;
-        // Inside the triangle, in its projection along a (edge functions, either orientation).
-        let u = (a + 1u) % 3u;
-        let v = (a + 2u) % 3u;
-        let b2 = vec2<f32>(e0[u], e0[v]);
-        let c2 = vec2<f32>(e1[u], e1[v]);
-        let q2 = vec2<f32>(q[u], q[v]);
-        let sgn = select(-1.0, 1.0, cross2(b2, c2) >= 0.0);
-        let f = sgn * vec3<f32>(cross2(b2, q2), cross2(c2 - b2, q2 - b2), cross2(-c2, q2 - c2));
-        let scale = tol * max(length(b2), length(c2));
-        if f.x >= -scale && f.y >= -scale && f.z >= -scale { return true; }
-    }
-    return false;
+    return crosses_x_line(n, e0, e1, c, tol) || crosses_x_line(n.yzx, e0.yzx, e1.yzx, c.yzx, tol)
+        || crosses_x_line(n.zxy, e0.zxy, e1.zxy, c.zxy, tol);
 }
 
 fn barycentric_color(tri: Tri, l: Local, q: vec2<f32>) -> u32 {
@@ -209,10 +216,8 @@ fn fs_voxelize(in: VOut) {
     if any(pix + vec2<f32>(1.0) < l.bmin.xy - eps) || any(pix > l.bmax.xy + eps) { return; }
     let r0 = pix - l.p0.xy;
     if !pixel_meets(l, r0 + vec2<f32>(0.5)) { return; }
-    var mask = 0u;
-    for (var s = 0u; s < 4u; s++) {
-        if inside(edges(l, r0 + SAMPLES[s])) { mask |= 1u << s; }
-    }
+    let mask = select(0u, 1u, inside(edges(l, r0 + SAMPLE0))) | select(0u, 2u, inside(edges(l, r0 + SAMPLE1)))
+        | select(0u, 4u, inside(edges(l, r0 + SAMPLE2))) | select(0u, 8u, inside(edges(l, r0 + SAMPLE3)));
     // Voxels in depth that the plane reaches over this pixel, within the triangle's bounds.
     var wlo = l.bmin.z;
     var whi = l.bmax.z;

@@ -35,6 +35,14 @@ def test_zero_extent_mesh_needs_a_grid():
     assert len(v) == 8 and v.coords.min() == 3 and v.coords.max() == 4
 
 
+def test_denormal_extent_is_refused_with_a_reason():
+    # Hypothesis found it: a triangle 3e-45 across has a default grid no float32 can index.
+    mesh = svo.Mesh([[0, 0, 0], [3e-45, 0, 0], [0, 3e-45, 0]], [[0, 1, 2]])
+    for build in (lambda: svo.voxelize(mesh, 1), lambda: svo.build_octree(mesh, 1)):
+        with pytest.raises(svo.ArgumentError, match="scale the mesh up"):
+            build()
+
+
 @pytest.mark.parametrize("resolution", [0, -1, 10**6, 2**40])
 def test_resolution_out_of_range(resolution):
     with pytest.raises(svo.ArgumentError, match="resolution"):

@@ -171,7 +171,7 @@ soup = st.lists(st.tuples(*[st.tuples(coord, coord, coord)] * 3), min_size=1, ma
 @given(tris=soup, levels=st.integers(1, 5), seed=st.integers(0, 2**16))
 def test_random_soups_match_the_reference(tris, levels, seed):
     v = np.asarray(tris, np.float32).reshape(-1, 3)
-    if np.ptp(v, axis=0).max() == 0:
+    if np.ptp(v, axis=0).max() < 1e-30:
         return
     rng = np.random.default_rng(seed)
     colors = rng.integers(0, 256, (len(v), 4), dtype=np.uint8)

@@ -35,8 +35,8 @@ triangle_soup = st.lists(st.tuples(*[st.tuples(coord, coord, coord)] * 3), min_s
 @given(tris=triangle_soup, resolution=st.integers(1, 64))
 def test_random_triangles_match_the_reference(tris, resolution):
     v = np.asarray(tris, np.float32).reshape(-1, 3)
-    if np.ptp(v, axis=0).max() == 0:
-        return  # zero extent: no default grid (tested in test_errors)
+    if np.ptp(v, axis=0).max() < 1e-30:
+        return  # zero or denormal extent: no float32 grid (tested in test_errors)
     mesh = svo.Mesh(v, np.arange(len(v)).reshape(-1, 3))
     check(mesh, resolution)
 

@@ -65,7 +65,8 @@ impl Grid {
         };
         if !(resolution as f32 / size).is_finite() {
             return Err(SvoError::InvalidArgument(format!(
-                "size {size} is too small for resolution {resolution}"
+                "a grid of size {size} is too small for float32 voxel coordinates at resolution \
+                 {resolution}: scale the mesh up or pass a larger size"
             )));
         }
         Ok(Grid {
