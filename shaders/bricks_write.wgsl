@@ -1,6 +1,9 @@
-// Writes every brick of the brick pool (pool in common/octree.wgsl): per tile, the 3x3x3 block
-// of nodes around its parent is found with one shared top-down descent, the 4x4x4 child values
-// around the parent's cube are gathered, and each of the 27 texels is the mean of its 2x2x2.
+// Writes every brick of the brick pool (layout in common/octree.wgsl): per tile, the child tiles of
+// the 3x3x3 block of nodes around its parent (a descent from the root each), the 4x4x4 child
+// values around the parent's cube, and each of the 27 texels as the mean of its 2x2x2. Written
+// out with scalars only: lavapipe runs per-invocation arrays (and loops over them) slowly. For
+// child offset s in 0..4 along an axis (coordinate 2p - 1 + s), the block index is [0, 1, 1, 2][s]
+// and the octant bit [1, 0, 1, 0][s].
 
 @group(0) @binding(0) var<uniform> pool: BrickLayout;
 @group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
@@ -26,54 +29,38 @@ fn child_word(parent: u32, c: vec3<i32>) -> u32 {
     return child * 8u + octant_of(vec3<u32>(c));
 }
 
-fn offset2(o: u32) -> vec3<i32> {
-    return vec3<i32>(vec3<u32>(o, o >> 1u, o >> 2u) & vec3<u32>(1u));
+// One of eight node words by a 3-bit index (a select tree: no array).
+fn pick8(a0: u32, a1: u32, a2: u32, a3: u32, a4: u32, a5: u32, a6: u32, a7: u32, i: vec3<i32>) -> u32 {
+    let x0 = select(a0, a1, i.x == 1);
+    let x1 = select(a2, a3, i.x == 1);
+    let x2 = select(a4, a5, i.x == 1);
+    let x3 = select(a6, a7, i.x == 1);
+    return select(select(x0, x1, i.y == 1), select(x2, x3, i.y == 1), i.z == 1);
 }
 
-fn offset3(o: u32) -> vec3<i32> {
-    return vec3<i32>(i32(o % 3u), i32((o / 3u) % 3u), i32(o / 9u));
+// The word of the node of level k at c, child of one of the eight ancestors a* of level k - 1
+// (the block from lo), or NONE.
+fn from_ancestors(a0: u32, a1: u32, a2: u32, a3: u32, a4: u32, a5: u32, a6: u32, a7: u32, lo: vec3<i32>,
+                  c: vec3<i32>, k: u32) -> u32 {
+    if !in_grid(c, k) { return NONE; }
+    return child_word(pick8(a0, a1, a2, a3, a4, a5, a6, a7, (c >> vec3<u32>(1u)) - lo), c);
 }
 
-// Node words of the 3x3x3 nodes of level l around p (NONE where empty or outside). Above level
-// l the ancestors of that block span at most 2 nodes per axis, so one descent serves all 27.
-fn find_block(p: vec3<i32>, l: u32) -> array<u32, 27> {
-    var out: array<u32, 27>;
-    var lo = (p - vec3<i32>(1)) >> vec3<u32>(l);
-    var anc: array<u32, 8>;
-    for (var o = 0u; o < 8u; o++) {
-        anc[o] = select(NONE, 0u, all(lo + offset2(o) == vec3<i32>(0)));
-    }
-    if l == 0u {
-        for (var o = 0u; o < 27u; o++) {
-            out[o] = select(NONE, 0u, all(p - vec3<i32>(1) + offset3(o) == vec3<i32>(0)));
-        }
-        return out;
-    }
-    for (var k = 1u; k < l; k++) {
-        let nlo = (p - vec3<i32>(1)) >> vec3<u32>(l - k);
-        var next: array<u32, 8>;
-        for (var o = 0u; o < 8u; o++) {
-            let c = nlo + offset2(o);
-            var r = NONE;
-            if in_grid(c, k) {
-                let pi = (c >> vec3<u32>(1u)) - lo;
-                r = child_word(anc[pi.x + 2 * pi.y + 4 * pi.z], c);
-            }
-            next[o] = r;
-        }
-        anc = next;
-        lo = nlo;
-    }
-    for (var o = 0u; o < 27u; o++) {
-        let c = p - vec3<i32>(1) + offset3(o);
-        var r = NONE;
-        if in_grid(c, l) {
-            let pi = (c >> vec3<u32>(1u)) - lo;
-            r = child_word(anc[pi.x + 2 * pi.y + 4 * pi.z], c);
-        }
-        out[o] = r;
-    }
-    return out;
+// Child tile (0: none) of node word m.
+fn tile_of(m: u32) -> u32 {
+    if m == NONE { return 0u; }
+    let w = node_get(m);
+    return select(0u, w & NODE_CHILD, (w & NODE_FLAG) != 0u);
+}
+
+// Value of child o of tile t, a node of level d (zero where there is no tile).
+fn child_value(t: u32, o: u32, d: u32) -> vec4<f32> {
+    if t == 0u { return vec4<f32>(0.0); }
+    return node_value(t * 8u + o, d);
+}
+
+fn store_texel(x: vec3<u32>, v: vec4<f32>) {
+    texels[(x.z * slabs.height + x.y) * slabs.row_words + x.x] = pack4x8unorm(v * 0.125);
 }
 
 @compute @workgroup_size(256)
@@ -84,26 +71,159 @@ fn write_bricks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     let m = tile_meta[t];
     let l = tile_meta_level(m);
     let p = vec3<i32>(tile_meta_coords(m));
-    let block = find_block(p, l);
-    // Child values (level l + 1) at coordinates 2p - 1 .. 2p + 2.
-    var vals: array<vec4<f32>, 64>;
-    for (var v = 0u; v < 64u; v++) {
-        let q = 2 * p - vec3<i32>(1) + vec3<i32>(i32(v & 3u), i32((v >> 2u) & 3u), i32(v >> 4u));
-        let bi = (q >> vec3<u32>(1u)) - (p - vec3<i32>(1));
-        let w = child_word(block[bi.x + 3 * bi.y + 9 * bi.z], q);
-        var value = vec4<f32>(0.0);
-        if w != NONE { value = node_value(w, l + 1u); }
-        vals[v] = value;
+    let d = l + 1u;
+    // Ancestors of the 3x3x3 block at each level above l: at most 2 per axis, 8 scalars (a0 is
+    // the block's low corner), one shared descent from the root.
+    var lo = (p - vec3<i32>(1)) >> vec3<u32>(l);
+    var a0 = select(NONE, 0u, all(lo + vec3<i32>(0, 0, 0) == vec3<i32>(0)));
+    var a1 = select(NONE, 0u, all(lo + vec3<i32>(1, 0, 0) == vec3<i32>(0)));
+    var a2 = select(NONE, 0u, all(lo + vec3<i32>(0, 1, 0) == vec3<i32>(0)));
+    var a3 = select(NONE, 0u, all(lo + vec3<i32>(1, 1, 0) == vec3<i32>(0)));
+    var a4 = select(NONE, 0u, all(lo + vec3<i32>(0, 0, 1) == vec3<i32>(0)));
+    var a5 = select(NONE, 0u, all(lo + vec3<i32>(1, 0, 1) == vec3<i32>(0)));
+    var a6 = select(NONE, 0u, all(lo + vec3<i32>(0, 1, 1) == vec3<i32>(0)));
+    var a7 = select(NONE, 0u, all(lo + vec3<i32>(1, 1, 1) == vec3<i32>(0)));
+    for (var k = 1u; k < l; k++) {
+        let nlo = (p - vec3<i32>(1)) >> vec3<u32>(l - k);
+        let nhi = (p + vec3<i32>(1)) >> vec3<u32>(l - k);
+        let c0 = nlo + vec3<i32>(0, 0, 0);
+        let n0 = select(NONE, from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, c0, k), all(c0 <= nhi));
+        let c1 = nlo + vec3<i32>(1, 0, 0);
+        let n1 = select(NONE, from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, c1, k), all(c1 <= nhi));
+        let c2 = nlo + vec3<i32>(0, 1, 0);
+        let n2 = select(NONE, from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, c2, k), all(c2 <= nhi));
+        let c3 = nlo + vec3<i32>(1, 1, 0);
+        let n3 = select(NONE, from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, c3, k), all(c3 <= nhi));
+        let c4 = nlo + vec3<i32>(0, 0, 1);
+        let n4 = select(NONE, from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, c4, k), all(c4 <= nhi));
+        let c5 = nlo + vec3<i32>(1, 0, 1);
+        let n5 = select(NONE, from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, c5, k), all(c5 <= nhi));
+        let c6 = nlo + vec3<i32>(0, 1, 1);
+        let n6 = select(NONE, from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, c6, k), all(c6 <= nhi));
+        let c7 = nlo + vec3<i32>(1, 1, 1);
+        let n7 = select(NONE, from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, c7, k), all(c7 <= nhi));
+        a0 = n0; a1 = n1; a2 = n2; a3 = n3; a4 = n4; a5 = n5; a6 = n6; a7 = n7;
+        lo = nlo;
     }
+    // Child tiles of the 3x3x3 block around p (t111: this tile; level 0 has only the root).
+    let t000 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, -1, -1), l)), 0u, l == 0u);
+    let t100 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, -1, -1), l)), 0u, l == 0u);
+    let t200 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, -1, -1), l)), 0u, l == 0u);
+    let t010 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, 0, -1), l)), 0u, l == 0u);
+    let t110 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, 0, -1), l)), 0u, l == 0u);
+    let t210 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, 0, -1), l)), 0u, l == 0u);
+    let t020 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, 1, -1), l)), 0u, l == 0u);
+    let t120 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, 1, -1), l)), 0u, l == 0u);
+    let t220 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, 1, -1), l)), 0u, l == 0u);
+    let t001 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, -1, 0), l)), 0u, l == 0u);
+    let t101 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, -1, 0), l)), 0u, l == 0u);
+    let t201 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, -1, 0), l)), 0u, l == 0u);
+    let t011 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, 0, 0), l)), 0u, l == 0u);
+    let t111 = t;
+    let t211 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, 0, 0), l)), 0u, l == 0u);
+    let t021 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, 1, 0), l)), 0u, l == 0u);
+    let t121 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, 1, 0), l)), 0u, l == 0u);
+    let t221 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, 1, 0), l)), 0u, l == 0u);
+    let t002 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, -1, 1), l)), 0u, l == 0u);
+    let t102 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, -1, 1), l)), 0u, l == 0u);
+    let t202 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, -1, 1), l)), 0u, l == 0u);
+    let t012 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, 0, 1), l)), 0u, l == 0u);
+    let t112 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, 0, 1), l)), 0u, l == 0u);
+    let t212 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, 0, 1), l)), 0u, l == 0u);
+    let t022 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, 1, 1), l)), 0u, l == 0u);
+    let t122 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, 1, 1), l)), 0u, l == 0u);
+    let t222 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, 1, 1), l)), 0u, l == 0u);
+    // Child values at 2p - 1 + (x, y, z).
+    let v000 = child_value(t000, 7u, d);
+    let v100 = child_value(t100, 6u, d);
+    let v200 = child_value(t100, 7u, d);
+    let v300 = child_value(t200, 6u, d);
+    let v010 = child_value(t010, 5u, d);
+    let v110 = child_value(t110, 4u, d);
+    let v210 = child_value(t110, 5u, d);
+    let v310 = child_value(t210, 4u, d);
+    let v020 = child_value(t010, 7u, d);
+    let v120 = child_value(t110, 6u, d);
+    let v220 = child_value(t110, 7u, d);
+    let v320 = child_value(t210, 6u, d);
+    let v030 = child_value(t020, 5u, d);
+    let v130 = child_value(t120, 4u, d);
+    let v230 = child_value(t120, 5u, d);
+    let v330 = child_value(t220, 4u, d);
+    let v001 = child_value(t001, 3u, d);
+    let v101 = child_value(t101, 2u, d);
+    let v201 = child_value(t101, 3u, d);
+    let v301 = child_value(t201, 2u, d);
+    let v011 = child_value(t011, 1u, d);
+    let v111 = child_value(t111, 0u, d);
+    let v211 = child_value(t111, 1u, d);
+    let v311 = child_value(t211, 0u, d);
+    let v021 = child_value(t011, 3u, d);
+    let v121 = child_value(t111, 2u, d);
+    let v221 = child_value(t111, 3u, d);
+    let v321 = child_value(t211, 2u, d);
+    let v031 = child_value(t021, 1u, d);
+    let v131 = child_value(t121, 0u, d);
+    let v231 = child_value(t121, 1u, d);
+    let v331 = child_value(t221, 0u, d);
+    let v002 = child_value(t001, 7u, d);
+    let v102 = child_value(t101, 6u, d);
+    let v202 = child_value(t101, 7u, d);
+    let v302 = child_value(t201, 6u, d);
+    let v012 = child_value(t011, 5u, d);
+    let v112 = child_value(t111, 4u, d);
+    let v212 = child_value(t111, 5u, d);
+    let v312 = child_value(t211, 4u, d);
+    let v022 = child_value(t011, 7u, d);
+    let v122 = child_value(t111, 6u, d);
+    let v222 = child_value(t111, 7u, d);
+    let v322 = child_value(t211, 6u, d);
+    let v032 = child_value(t021, 5u, d);
+    let v132 = child_value(t121, 4u, d);
+    let v232 = child_value(t121, 5u, d);
+    let v332 = child_value(t221, 4u, d);
+    let v003 = child_value(t002, 3u, d);
+    let v103 = child_value(t102, 2u, d);
+    let v203 = child_value(t102, 3u, d);
+    let v303 = child_value(t202, 2u, d);
+    let v013 = child_value(t012, 1u, d);
+    let v113 = child_value(t112, 0u, d);
+    let v213 = child_value(t112, 1u, d);
+    let v313 = child_value(t212, 0u, d);
+    let v023 = child_value(t012, 3u, d);
+    let v123 = child_value(t112, 2u, d);
+    let v223 = child_value(t112, 3u, d);
+    let v323 = child_value(t212, 2u, d);
+    let v033 = child_value(t022, 1u, d);
+    let v133 = child_value(t122, 0u, d);
+    let v233 = child_value(t122, 1u, d);
+    let v333 = child_value(t222, 0u, d);
     let base = brick_origin(t, pool) - vec3<u32>(0u, 0u, 3u * (slabs.first_tile / (pool.cols * pool.rows)));
-    for (var o = 0u; o < 27u; o++) {
-        let e = vec3<u32>(offset3(o));
-        var sum = vec4<f32>(0.0);
-        for (var c = 0u; c < 8u; c++) {
-            let s = e + vec3<u32>(offset2(c));
-            sum += vals[s.x + 4u * s.y + 16u * s.z];
-        }
-        let x = base + e;
-        texels[(x.z * slabs.height + x.y) * slabs.row_words + x.x] = pack4x8unorm(sum * 0.125);
-    }
+    store_texel(base + vec3<u32>(0u, 0u, 0u), v000 + v100 + v010 + v110 + v001 + v101 + v011 + v111);
+    store_texel(base + vec3<u32>(1u, 0u, 0u), v100 + v200 + v110 + v210 + v101 + v201 + v111 + v211);
+    store_texel(base + vec3<u32>(2u, 0u, 0u), v200 + v300 + v210 + v310 + v201 + v301 + v211 + v311);
+    store_texel(base + vec3<u32>(0u, 1u, 0u), v010 + v110 + v020 + v120 + v011 + v111 + v021 + v121);
+    store_texel(base + vec3<u32>(1u, 1u, 0u), v110 + v210 + v120 + v220 + v111 + v211 + v121 + v221);
+    store_texel(base + vec3<u32>(2u, 1u, 0u), v210 + v310 + v220 + v320 + v211 + v311 + v221 + v321);
+    store_texel(base + vec3<u32>(0u, 2u, 0u), v020 + v120 + v030 + v130 + v021 + v121 + v031 + v131);
+    store_texel(base + vec3<u32>(1u, 2u, 0u), v120 + v220 + v130 + v230 + v121 + v221 + v131 + v231);
+    store_texel(base + vec3<u32>(2u, 2u, 0u), v220 + v320 + v230 + v330 + v221 + v321 + v231 + v331);
+    store_texel(base + vec3<u32>(0u, 0u, 1u), v001 + v101 + v011 + v111 + v002 + v102 + v012 + v112);
+    store_texel(base + vec3<u32>(1u, 0u, 1u), v101 + v201 + v111 + v211 + v102 + v202 + v112 + v212);
+    store_texel(base + vec3<u32>(2u, 0u, 1u), v201 + v301 + v211 + v311 + v202 + v302 + v212 + v312);
+    store_texel(base + vec3<u32>(0u, 1u, 1u), v011 + v111 + v021 + v121 + v012 + v112 + v022 + v122);
+    store_texel(base + vec3<u32>(1u, 1u, 1u), v111 + v211 + v121 + v221 + v112 + v212 + v122 + v222);
+    store_texel(base + vec3<u32>(2u, 1u, 1u), v211 + v311 + v221 + v321 + v212 + v312 + v222 + v322);
+    store_texel(base + vec3<u32>(0u, 2u, 1u), v021 + v121 + v031 + v131 + v022 + v122 + v032 + v132);
+    store_texel(base + vec3<u32>(1u, 2u, 1u), v121 + v221 + v131 + v231 + v122 + v222 + v132 + v232);
+    store_texel(base + vec3<u32>(2u, 2u, 1u), v221 + v321 + v231 + v331 + v222 + v322 + v232 + v332);
+    store_texel(base + vec3<u32>(0u, 0u, 2u), v002 + v102 + v012 + v112 + v003 + v103 + v013 + v113);
+    store_texel(base + vec3<u32>(1u, 0u, 2u), v102 + v202 + v112 + v212 + v103 + v203 + v113 + v213);
+    store_texel(base + vec3<u32>(2u, 0u, 2u), v202 + v302 + v212 + v312 + v203 + v303 + v213 + v313);
+    store_texel(base + vec3<u32>(0u, 1u, 2u), v012 + v112 + v022 + v122 + v013 + v113 + v023 + v123);
+    store_texel(base + vec3<u32>(1u, 1u, 2u), v112 + v212 + v122 + v222 + v113 + v213 + v123 + v223);
+    store_texel(base + vec3<u32>(2u, 1u, 2u), v212 + v312 + v222 + v322 + v213 + v313 + v223 + v323);
+    store_texel(base + vec3<u32>(0u, 2u, 2u), v022 + v122 + v032 + v132 + v023 + v123 + v033 + v133);
+    store_texel(base + vec3<u32>(1u, 2u, 2u), v122 + v222 + v132 + v232 + v123 + v223 + v133 + v233);
+    store_texel(base + vec3<u32>(2u, 2u, 2u), v222 + v322 + v232 + v332 + v223 + v323 + v233 + v333);
 }
