@@ -376,3 +376,19 @@ def test_sponza_at_2048_fits():
     vertices = sponza.vertices[:: len(sponza.vertices) // 500]
     assert (octree.sample(vertices, 0.0)[:, 3] > 0).all()
     svo.release_scratch()
+
+
+def test_bricks_in_several_ranges_and_progress(bunny6, bunny, monkeypatch):
+    # A staging buffer of one slab: the brick pass runs a range of slabs per submission (as for
+    # Sponza at 2048^3), reporting progress after each; the texture must not change.
+    octree, voxels, _ = bunny6
+    monkeypatch.setenv("SVO_BRICK_STAGING_BYTES", "1")
+    seen = []
+    split = svo.build_octree(bunny, 6, progress=lambda stage, f: seen.append((stage, f)))
+    bricks = [f for stage, f in seen if stage == "bricks"]
+    slabs = octree.bricks().shape[0] // 3
+    assert len(bricks) == slabs and bricks == sorted(bricks) and bricks[-1] == 1.0
+    assert any(stage == "voxelize" for stage, _ in seen)
+    pts, _ = world(octree, np.concatenate([voxels.coords + 0.5, voxels.coords + 0.05]))
+    for lod in (0.0, 3.0):
+        np.testing.assert_array_equal(split.sample(pts, lod), octree.sample(pts, lod))

@@ -129,7 +129,7 @@ impl Builder {
             size: opts.size,
         };
         let b = self.voxelizer.build(mesh, &vopts, progress)?;
-        self.finish(b, opts.levels)
+        self.finish(b, opts.levels, progress)
     }
 
     /// Builds the octree of given voxels (coordinates below 2^levels in `grid`, RGBA8 colours,
@@ -179,7 +179,7 @@ impl Builder {
         let b = self
             .voxelizer
             .build_from_fragments(voxels.grid, mode, &fragments, &mut |_, _| {})?;
-        self.finish(b, levels)
+        self.finish(b, levels, &mut |_, _| {})
     }
 
     fn check_levels(&self, levels: u32) -> Result<()> {
@@ -193,7 +193,7 @@ impl Builder {
     }
 
     /// MIP-maps a built tree's values and writes its bricks.
-    fn finish(&self, mut b: Built, levels: u32) -> Result<Octree> {
+    fn finish(&self, mut b: Built, levels: u32, progress: &mut dyn FnMut(&str, f64)) -> Result<Octree> {
         let ctx = self.voxelizer.context();
         let tiles = b.tile_count();
         let layout = BrickLayout::new(tiles, levels, ctx.limits.max_texture_dimension_3d)?;
@@ -224,6 +224,7 @@ impl Builder {
         };
         trace(b.wall, "octree buffers created");
         let (counts, mipmap_wall): (Vec<u32>, f64);
+        let bricks_start: std::time::Instant;
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         {
             let t = b.prof.compute("mipmap");
@@ -298,12 +299,18 @@ impl Builder {
                 .limits
                 .max_storage_buffer_binding_size
                 .min(ctx.limits.max_buffer_size);
+            // SVO_BRICK_STAGING_BYTES (tests) makes the ranges smaller.
+            let max_binding = std::env::var("SVO_BRICK_STAGING_BYTES")
+                .ok()
+                .and_then(|v| v.parse::<u64>().ok())
+                .map_or(max_binding, |e| e.min(max_binding));
             let step = ((max_binding / slab_bytes).max(1) as u32).min(slabs);
             let staging = ctx.buffer(
                 "svo.octree.bricks.staging",
                 step as u64 * slab_bytes,
                 U::STORAGE | U::COPY_SRC,
             )?;
+            bricks_start = std::time::Instant::now();
             for s0 in (0..slabs).step_by(step as usize) {
                 let n = step.min(slabs - s0);
                 let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
@@ -351,6 +358,13 @@ impl Builder {
                         depth_or_array_layers: 3 * n,
                     },
                 );
+                // One submission a range of slabs, so that progress can be reported.
+                if s0 + n < slabs {
+                    let e = std::mem::replace(&mut enc, ctx.device.create_command_encoder(&Default::default()));
+                    ctx.queue.submit([e.finish()]);
+                    ctx.check()?;
+                    progress("bricks", (s0 + n) as f64 / slabs as f64);
+                }
             }
         }
         // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
@@ -378,10 +392,10 @@ impl Builder {
             );
         }
         b.prof.resolve(&mut enc);
-        let t0 = std::time::Instant::now();
         ctx.queue.submit([enc.finish()]);
         ctx.check()?;
-        let bricks_wall = t0.elapsed().as_secs_f64() * 1e3;
+        let bricks_wall = bricks_start.elapsed().as_secs_f64() * 1e3;
+        progress("bricks", 1.0);
         b.prof.collect(ctx)?;
         trace(b.wall, "bricks written");
         ctx.check()?;
