@@ -68,6 +68,5 @@ def build_octree_from_voxels(
     origin: tuple[float, float, float],
     size: float,
     levels: int,
-    mode: str,
 ) -> Octree: ...
 def release_scratch() -> None: ...

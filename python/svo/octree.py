@@ -155,7 +155,6 @@ def build_octree(
             tuple(float(c) for c in v.origin),
             v.size,
             int(levels),
-            v.mode if v.mode in ("thin", "conservative") else "conservative",
         )
         return Octree(handle)
     mesh = as_mesh(mesh)

@@ -344,10 +344,8 @@ fn build_octree_from_voxels<'py>(
     origin: [f32; 3],
     size: f32,
     levels: i64,
-    mode: &str,
 ) -> PyResult<PyOctree> {
-    let prepared = (|| -> Result<(Voxels, u32, Mode), SvoError> {
-        let mode: Mode = mode.parse()?;
+    let prepared = (|| -> Result<(Voxels, u32), SvoError> {
         let levels = u32::try_from(levels)
             .map_err(|_| SvoError::InvalidArgument(format!("levels must be a positive integer, not {levels}")))?;
         let arg = |e: SvoError| SvoError::InvalidArgument(e.to_string());
@@ -366,10 +364,10 @@ fn build_octree_from_voxels<'py>(
             },
             ..Voxels::default()
         };
-        Ok((voxels, levels, mode))
+        Ok((voxels, levels))
     })();
-    let (voxels, levels, mode) = prepared.map_err(|e| py_err(py, e))?;
-    let inner = run_detached(py, None, |_| builder()?.build_from_voxels(&voxels, levels, mode))?;
+    let (voxels, levels) = prepared.map_err(|e| py_err(py, e))?;
+    let inner = run_detached(py, None, |_| builder()?.build_from_voxels(&voxels, levels))?;
     Ok(PyOctree { inner })
 }
 

@@ -143,14 +143,17 @@ impl Context {
         }
     }
 
+    /// Bytes one storage binding may hold (and one buffer).
+    pub fn max_binding(&self) -> u64 {
+        self.limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size)
+    }
+
     /// Node tiles in one page of the node pool: the most one storage binding holds (a power of
     /// two, at most 2^26), or fewer where `SVO_NODE_PAGE_TILES` says (tests use it to page small trees).
     pub fn node_page_tiles(&self) -> u32 {
-        let binding = self
-            .limits
-            .max_storage_buffer_binding_size
-            .min(self.limits.max_buffer_size);
-        let device = 1u32 << (63 - (binding / 32).max(1).leading_zeros()).min(26);
+        let device = 1u32 << (63 - (self.max_binding() / 32).max(1).leading_zeros()).min(26);
         let env = std::env::var("SVO_NODE_PAGE_TILES")
             .ok()
             .and_then(|v| v.parse::<u32>().ok());

@@ -59,22 +59,6 @@ impl OctreePipelines {
 pub struct Builder {
     voxelizer: Arc<Voxelizer>,
     pipes: Arc<OctreePipelines>,
-    levels: Vec<wgpu::Buffer>,
-}
-
-pub(crate) fn level_uniforms(ctx: &Context) -> Vec<wgpu::Buffer> {
-    (0..32u32)
-        .map(|l| {
-            let b = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("svo.octree.level"),
-                size: 16,
-                usage: U::UNIFORM | U::COPY_DST,
-                mapped_at_creation: false,
-            });
-            ctx.queue.write_buffer(&b, 0, bytemuck::cast_slice(&[l, 0, 0, 0]));
-            b
-        })
-        .collect()
 }
 
 pub(crate) fn brick_texture(ctx: &Context, layout: &BrickLayout) -> wgpu::Texture {
@@ -100,7 +84,6 @@ impl Builder {
         let ctx = voxelizer.context().clone();
         Builder {
             pipes: Arc::new(OctreePipelines::new(&ctx)),
-            levels: level_uniforms(&ctx),
             voxelizer,
         }
     }
@@ -134,8 +117,15 @@ impl Builder {
 
     /// Builds the octree of given voxels (coordinates below 2^levels in `grid`, RGBA8 colours,
     /// normals, coverage in [0, 1]): each voxel becomes one fragment, merged as the rasterizer's are.
-    pub fn build_from_voxels(&self, voxels: &Voxels, levels: u32, mode: Mode) -> Result<Octree> {
+    pub fn build_from_voxels(&self, voxels: &Voxels, levels: u32) -> Result<Octree> {
         self.check_levels(levels)?;
+        let g = &voxels.grid;
+        if !(g.size.is_finite() && g.size > 0.0 && g.origin.iter().all(|o| o.is_finite())) {
+            return Err(SvoError::InvalidArgument(format!(
+                "the voxels' grid needs a finite origin and a positive finite size, not {:?} and {}",
+                g.origin, g.size
+            )));
+        }
         let r = 1u32 << levels;
         if voxels.grid.resolution != r {
             return Err(SvoError::InvalidArgument(format!(
@@ -178,7 +168,7 @@ impl Builder {
             .collect();
         let b = self
             .voxelizer
-            .build_from_fragments(voxels.grid, mode, &fragments, &mut |_, _| {})?;
+            .build_from_fragments(voxels.grid, &fragments, &mut |_, _| {})?;
         self.finish(b, levels, &mut |_, _| {})
     }
 
@@ -259,7 +249,7 @@ impl Builder {
             for l in (0..levels).rev() {
                 let mut entries = vec![
                     (0, layout_buf.as_entire_binding()),
-                    (1, self.levels[l as usize].as_entire_binding()),
+                    (1, self.voxelizer.level_uniform(l).as_entire_binding()),
                     (4, info.as_entire_binding()),
                     (5, level_tiles.as_entire_binding()),
                     (8, colors.as_entire_binding()),
@@ -295,10 +285,7 @@ impl Builder {
             let slab_bytes = 3 * h as u64 * row as u64 * 4;
             let per_slab = layout.cols * layout.rows;
             let slabs = tiles.div_ceil(per_slab);
-            let max_binding = ctx
-                .limits
-                .max_storage_buffer_binding_size
-                .min(ctx.limits.max_buffer_size);
+            let max_binding = ctx.max_binding();
             // SVO_BRICK_STAGING_BYTES (tests) makes the ranges smaller.
             let max_binding = std::env::var("SVO_BRICK_STAGING_BYTES")
                 .ok()
@@ -398,7 +385,6 @@ impl Builder {
         progress("bricks", 1.0);
         b.prof.collect(ctx)?;
         trace(b.wall, "bricks written");
-        ctx.check()?;
 
         let mut level_nodes: Vec<u64> = counts[..levels as usize].iter().map(|&c| c as u64).collect();
         level_nodes.push(b.voxel_count() as u64);

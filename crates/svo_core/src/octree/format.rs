@@ -155,13 +155,8 @@ impl Octree {
         let nodes_data = &data[r.at..r.at + node_bytes];
         let bricks_data = &data[r.at + node_bytes..body_end];
 
-        let [w, h, d] = layout.extent();
-        let max = ctx.limits.max_texture_dimension_3d;
-        if w.max(h).max(d) > max {
-            return Err(SvoError::OutOfMemory(format!(
-                "the brick pool is {w}x{h}x{d} texels, more than this device's 3D textures ({max})"
-            )));
-        }
+        layout.check(ctx.limits.max_texture_dimension_3d)?;
+        let [w, h, _] = layout.extent();
         let nodes = node_pages(ctx, tiles)?;
         let mut at = 0;
         for page in &nodes {

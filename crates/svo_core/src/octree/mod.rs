@@ -12,7 +12,6 @@ mod format;
 mod raycast;
 mod sample;
 
-pub(crate) use build::level_uniforms;
 pub use build::{Builder, OctreeOptions};
 pub use format::{FORMAT_VERSION, MAGIC};
 pub use raycast::Camera;
@@ -41,20 +40,27 @@ impl BrickLayout {
     /// A near-cubic arrangement of `count` bricks, refused where the texture would exceed `max_dim`.
     pub fn new(count: u32, levels: u32, max_dim: u32) -> Result<BrickLayout> {
         let side = ((count.max(1) as f64).cbrt().ceil() as u32).max(1);
-        let slabs = count.max(1).div_ceil(side * side);
         let layout = BrickLayout {
             cols: side,
             rows: side,
             count,
             levels,
         };
-        if 3 * side.max(slabs) > max_dim {
+        layout.check(max_dim)?;
+        Ok(layout)
+    }
+
+    /// Refuses a layout whose texture exceeds `max_dim` texels on a side.
+    pub fn check(&self, max_dim: u32) -> Result<()> {
+        let [w, h, d] = self.extent();
+        if w.max(h).max(d) > max_dim {
             return Err(SvoError::OutOfMemory(format!(
-                "the brick pool needs {count} bricks, more than this device's largest 3D texture holds \
-                 ({max_dim} texels a side): lower the levels"
+                "the brick pool needs {} bricks ({w}x{h}x{d} texels), more than this device's largest 3D \
+                 texture ({max_dim} texels a side): lower the levels",
+                self.count
             )));
         }
-        Ok(layout)
+        Ok(())
     }
 
     /// Texture size in texels.

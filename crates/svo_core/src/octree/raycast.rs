@@ -1,10 +1,10 @@
 //! A quick look at an octree: primary rays through the node pool on the GPU, shaded by the
-//! leaves' brick colour and the filtered opacity's normal.
+//! leaves' brick colour and their normals (kept in the leaf node words), with a shadow ray.
 
-use super::sample::dispatch;
 use super::Octree;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, numbered};
+use crate::gpu::{compute_pass, Size};
 use glam::Vec3;
 use wgpu::BufferUsages as U;
 
@@ -114,7 +114,14 @@ impl Octree {
         let entries = numbered(own, self.lookup_entries(&view));
         let bg = bind_numbered(ctx, &p.raycast, "svo.octree_raycast", entries);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        dispatch(&mut enc, "svo.octree_raycast", &p.raycast, &bg, n as u32);
+        compute_pass(
+            &mut enc,
+            "svo.octree_raycast",
+            None,
+            &p.raycast,
+            &[bg],
+            Size::Invocations(n as u32),
+        );
         enc.copy_buffer_to_buffer(&image, 0, &staging, 0, n * 16);
         ctx.queue.submit([enc.finish()]);
         let out = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n as usize * 16]))?;

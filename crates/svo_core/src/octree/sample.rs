@@ -2,7 +2,7 @@
 
 use super::Octree;
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, numbered, workgroups};
+use crate::gpu::{bind_numbered, compute_pass, numbered, Size};
 use crate::voxelize::NodePool;
 use wgpu::BufferUsages as U;
 
@@ -58,7 +58,14 @@ impl Octree {
             numbered(own, self.lookup_entries(&view)),
         );
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        dispatch(&mut enc, "svo.octree_sample", &p.sample, &bg, n as u32);
+        compute_pass(
+            &mut enc,
+            "svo.octree_sample",
+            None,
+            &p.sample,
+            &[bg],
+            Size::Invocations(n as u32),
+        );
         enc.copy_buffer_to_buffer(&out, 0, &staging, 0, n as u64 * 16);
         ctx.queue.submit([enc.finish()]);
         let v = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n * 16]))?;
@@ -79,22 +86,4 @@ impl Octree {
         e.extend(NodePool::entries(&self.nodes, &self.dummy));
         e
     }
-}
-
-/// One compute pass of `n` invocations of `pipe` with bind group `group`.
-pub(crate) fn dispatch(
-    enc: &mut wgpu::CommandEncoder,
-    label: &str,
-    pipe: &wgpu::ComputePipeline,
-    group: &wgpu::BindGroup,
-    n: u32,
-) {
-    let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-        label: Some(label),
-        timestamp_writes: None,
-    });
-    pass.set_pipeline(pipe);
-    pass.set_bind_group(0, group, &[]);
-    let (x, y) = workgroups(n);
-    pass.dispatch_workgroups(x, y, 1);
 }

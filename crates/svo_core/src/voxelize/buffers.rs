@@ -24,10 +24,7 @@ impl Growable {
 
     /// Most entries one binding of the widest buffer holds.
     pub fn max_entries(&self, ctx: &Context) -> u32 {
-        let binding = ctx
-            .limits
-            .max_storage_buffer_binding_size
-            .min(ctx.limits.max_buffer_size);
+        let binding = ctx.max_binding();
         let widest = self.widths.iter().copied().max().unwrap_or(4);
         (binding / widest).min(i32::MAX as u64) as u32
     }

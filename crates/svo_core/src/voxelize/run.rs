@@ -103,6 +103,37 @@ fn plan_chunks(bounds: &[u32], max_frags: u32) -> Result<Vec<Chunk>> {
     Ok(chunks)
 }
 
+/// The grid's parameters for the shaders (capacities and counts are set as the build goes).
+fn grid_params(grid: &Grid, mode: Mode) -> GridParams {
+    let r = grid.resolution;
+    GridParams {
+        origin: grid.origin,
+        inv_h: r as f32 / grid.size,
+        resolution: r,
+        levels: grid.levels(),
+        mode: (mode == Mode::Conservative) as u32,
+        // Tolerance (voxels) for float32 rounding of positions and products, which grows with R.
+        eps: EPS_ABS + r as f32 * EPS_PER_VOXEL,
+        ..Default::default()
+    }
+}
+
+/// Uniforms holding `[l, 0, 0, 0]` for l < 32, one per level of the per-level dispatches.
+fn level_uniforms(ctx: &Context) -> Vec<wgpu::Buffer> {
+    (0..32u32)
+        .map(|l| {
+            let b = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("svo.octree.level"),
+                size: 16,
+                usage: U::UNIFORM | U::COPY_DST,
+                mapped_at_creation: false,
+            });
+            ctx.queue.write_buffer(&b, 0, bytemuck::cast_slice(&[l, 0, 0, 0]));
+            b
+        })
+        .collect()
+}
+
 fn as_u32s(bytes: &[u8]) -> Vec<u32> {
     bytemuck::pod_collect_to_vec(bytes)
 }
@@ -110,7 +141,7 @@ fn as_u32s(bytes: &[u8]) -> Vec<u32> {
 impl Voxelizer {
     pub fn new(ctx: Arc<Context>) -> Voxelizer {
         let pipes = Pipelines::new(&ctx);
-        let levels = crate::octree::level_uniforms(&ctx);
+        let levels = level_uniforms(&ctx);
         Voxelizer {
             ctx,
             pipes,
@@ -123,6 +154,11 @@ impl Voxelizer {
         &self.ctx
     }
 
+    /// A uniform holding `[l, 0, 0, 0]`: the level of a per-level dispatch.
+    pub(crate) fn level_uniform(&self, l: u32) -> &wgpu::Buffer {
+        &self.levels[l as usize]
+    }
+
     /// Largest resolution this device can rasterize (its largest 2-D texture).
     pub fn max_resolution(&self) -> u32 {
         self.ctx.limits.max_texture_dimension_2d.min(MAX_RESOLUTION)
@@ -131,18 +167,11 @@ impl Voxelizer {
     /// Fragments one list holds: what one binding holds, or less where `SVO_FRAGMENT_LIMIT` says
     /// (tests use it to exercise chunking and triangle splitting on small meshes).
     fn fragment_limit(&self) -> u32 {
-        let device = (self.max_binding() / FRAG_BYTES).min(u32::MAX as u64 / 2) as u32;
+        let device = (self.ctx.max_binding() / FRAG_BYTES).min(u32::MAX as u64 / 2) as u32;
         let env = std::env::var("SVO_FRAGMENT_LIMIT")
             .ok()
             .and_then(|v| v.parse::<u32>().ok());
         env.map_or(device, |e| e.clamp(64, device))
-    }
-
-    fn max_binding(&self) -> u64 {
-        self.ctx
-            .limits
-            .max_storage_buffer_binding_size
-            .min(self.ctx.limits.max_buffer_size)
     }
 
     /// Voxelizes `mesh`. `progress(stage, fraction)` is called as batches and chunks complete.
@@ -177,15 +206,8 @@ impl Voxelizer {
         let mesh = &*mesh;
         let r = grid.resolution;
         let params = GridParams {
-            origin: grid.origin,
-            inv_h: r as f32 / grid.size,
-            resolution: r,
-            levels: grid.levels(),
-            mode: (opts.mode == Mode::Conservative) as u32,
-            // Tolerance (voxels) for float32 rounding of positions and products, which grows with R.
-            eps: EPS_ABS + r as f32 * EPS_PER_VOXEL,
             has_colors: mesh.colors.is_some() as u32,
-            ..Default::default()
+            ..grid_params(&grid, opts.mode)
         };
 
         let positions = ctx.storage_with("svo.mesh.positions", bytemuck::cast_slice(&mesh.positions), U::empty())?;
@@ -560,22 +582,13 @@ impl Voxelizer {
     pub(crate) fn build_from_fragments(
         &self,
         grid: Grid,
-        mode: Mode,
         fragments: &[[u32; 4]],
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<Built> {
         let wall = Instant::now();
         let ctx = &*self.ctx;
-        let r = grid.resolution;
-        let params = GridParams {
-            origin: grid.origin,
-            inv_h: r as f32 / grid.size,
-            resolution: r,
-            levels: grid.levels(),
-            mode: (mode == Mode::Conservative) as u32,
-            ..Default::default()
-        };
-        let mut b = self.start(grid, params, wall)?;
+        // The mode only steers the raster pass, which given fragments skip.
+        let mut b = self.start(grid, grid_params(&grid, Mode::Conservative), wall)?;
         let limit = self.fragment_limit() as usize;
         let fl = Fragments::new(ctx, fragments.len().clamp(1, limit) as u32)?;
         b.params.frag_capacity = fl.cap;
@@ -589,7 +602,9 @@ impl Voxelizer {
                 .write_buffer(&b.counters, (C_FRAGS * 4) as u64, bytemuck::bytes_of(&n));
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             self.record_fragment_args(&mut enc, &b.uniform, &b.counters, &b.args);
-            b.last = self.submit_and_read(enc, &mut b.prof, &b.counters, &b.staging)?;
+            // The count is known here: no read-back; the insertion's submission follows in order.
+            ctx.queue.submit([enc.finish()]);
+            b.last[C_FRAGS] = n;
             done += chunk.len();
             self.insert_and_merge(&mut b, &fl, done as f64 / total)?;
             progress("octree", done as f64 / total);
