@@ -339,6 +339,10 @@ def test_octree_of_hand_made_voxels():
         svo.build_octree(bad, 2)
     with pytest.raises(svo.ArgumentError, match="origin"):
         svo.build_octree(voxels, 2, origin=(0, 0, 0))
+    for size in (0.0, np.nan):
+        flat = svo.Voxels(coords, colors, np.zeros((3, 3)), np.ones(3), 4, (0, 0, 0), size, "conservative")
+        with pytest.raises(svo.ArgumentError, match="positive finite size"):
+            svo.build_octree(flat, 2)
 
 
 def test_a_pool_too_small_raises_out_of_memory():

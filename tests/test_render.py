@@ -48,6 +48,13 @@ def cpu_hits(occupied, eye, forward, right, up, tan_half, width, height):
     return hit.reshape(height, width)
 
 
+def background(height, width):
+    """The ray caster's background: a vertical grey ramp (shaders/octree_raycast.wgsl)."""
+    ys = (np.arange(height) + 0.5) / height
+    ramp = np.array([0.08, 0.085, 0.1]) + np.outer(1 - ys, np.array([0.24, 0.275, 0.32]))
+    return np.broadcast_to(ramp[:, None, :], (height, width, 3))
+
+
 def test_demo_scene_matches_golden():
     octree = svo.build_octree(svo.demo_scene(), 7)
     image = octree.render(160, 120)
@@ -73,10 +80,7 @@ def test_hits_match_a_cpu_ray_walk(bunny, levels):
     right /= np.linalg.norm(right)
     up = np.cross(right, forward)
     want = cpu_hits(occupied, eye, forward, right, up, np.tan(np.radians(cam["fov"]) / 2), width, height)
-    # The background is a vertical grey ramp; hit pixels are shaded voxels (bunny: near-white albedo).
-    ys = (np.arange(height) + 0.5) / height
-    ramp = np.array([0.08, 0.085, 0.1]) + np.outer(1 - ys, np.array([0.24, 0.275, 0.32]))
-    got = np.abs(image - ramp[:, None, :]).max(axis=2) > 1e-4
+    got = np.abs(image - background(height, width)).max(axis=2) > 1e-4
     assert want.sum() > 0.1 * want.size
     mismatch = (got != want).mean()
     assert mismatch <= 0.005, f"{mismatch:.4f} of pixels disagree with the CPU ray walk"
@@ -86,8 +90,8 @@ def test_empty_octree_renders_background():
     mesh = svo.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
     octree = svo.build_octree(mesh, 3, origin=(5, 5, 5), size=1.0)
     assert octree.level_nodes[-1] == 0
-    image = octree.render(8, 8)
-    assert np.allclose(image[:, 0], image[:, -1])
+    image = octree.render(8, 6)
+    np.testing.assert_allclose(image, background(6, 8), atol=1e-5)
 
 
 def test_bad_render_arguments(bunny):

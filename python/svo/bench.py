@@ -147,6 +147,13 @@ def header(device: dict) -> str:
     return f"Adapter: {device['name']} ({device['backend']}, {device['driver_info']}); machine: {machine}.\n\n"
 
 
+def md_table(head: str, rows: list[list[str]]) -> str:
+    """A Markdown table: the header line, its rule, a line per row."""
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    lines += ["| " + " | ".join(cells) + " |" for cells in rows]
+    return "\n".join(lines) + "\n"
+
+
 def markdown(rows: list[dict], device: dict) -> str:
     order = ["setup", "raster", "flag", "create", "init", "merge", "compact"]
     stages = sorted({s for r in rows for s in r["stages"]}, key=order.index)
@@ -155,7 +162,7 @@ def markdown(rows: list[dict], device: dict) -> str:
         + " | ".join(f"{s} ms" for s in stages)
         + " | voxels | Open3D ms | x Open3D | Open3D voxels | trimesh ms | x trimesh | missed | extra |"
     )
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    cells_of_rows = []
     for r in rows:
         o3d = r["peers"].get("open3d")
         tri = r["peers"].get("trimesh")
@@ -176,8 +183,8 @@ def markdown(rows: list[dict], device: dict) -> str:
             str(r.get("missed", "-")),
             str(r.get("extra", "-")),
         ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return header(device) + "\n".join(lines) + "\n"
+        cells_of_rows.append(cells)
+    return header(device) + md_table(head, cells_of_rows)
 
 
 OCTREE_STAGES = ("fragment_list", "flag", "create", "init", "octree", "write", "mipmap", "total")
@@ -240,7 +247,7 @@ def octree_markdown(rows: list[dict], device: dict) -> str:
         + " | ".join(f"{s} ms" for s in OCTREE_STAGES)
         + " | bricks wall ms | wall ms | leaves | nodes | memory MiB | % of dense RGBA8 | Open3D ms | x Open3D |"
     )
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    cells_of_rows = []
     for r in rows:
         s = r["stages"]
         o3d = r.get("open3d_ms")
@@ -259,8 +266,8 @@ def octree_markdown(rows: list[dict], device: dict) -> str:
             f"{o3d:.1f}" if o3d else "-",
             f"{o3d / r['wall_ms']:.2f}" if o3d else "-",
         ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return header(device) + "\n".join(lines) + "\n"
+        cells_of_rows.append(cells)
+    return header(device) + md_table(head, cells_of_rows)
 
 
 def main(args) -> int:
