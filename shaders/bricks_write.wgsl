@@ -14,7 +14,6 @@ struct Slabs {
     height: u32,       // texture height in texels
 }
 @group(0) @binding(6) var<uniform> slabs: Slabs;
-@group(0) @binding(7) var<storage, read_write> texels: array<u32>;
 
 fn in_grid(c: vec3<i32>, k: u32) -> bool {
     return all(c >= vec3<i32>(0)) && all(c < vec3<i32>(1 << k));
@@ -60,7 +59,7 @@ fn child_value(t: u32, o: u32, d: u32) -> vec4<f32> {
 }
 
 fn store_texel(x: vec3<u32>, v: vec4<f32>) {
-    texels[(x.z * slabs.height + x.y) * slabs.row_words + x.x] = pack4x8unorm(v * 0.125);
+    store_texel_sum((x.z * slabs.height + x.y) * slabs.row_words + x.x, v);
 }
 
 @compute @workgroup_size(256)

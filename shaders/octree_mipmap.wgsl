@@ -1,7 +1,7 @@
 // MIP-maps the voxel values up the octree, one level per dispatch from the bottom: each tile of
 // the level gets the box filter of its 2x2x2 nodes (empty nodes count as zero, so opacity is the
-// occupied fraction), which is the value of the tile's parent node. Values are RGBA16 unorm,
-// colour premultiplied by opacity; leaves read their voxel's mean colour with opacity 1.
+// occupied fraction), which is the value of the tile's parent node: node_values.wgsl (colour,
+// RGBA16 unorm, premultiplied by opacity) or radiance_values.wgsl (radiance, RGBA16 float).
 
 @group(0) @binding(0) var<uniform> pool: BrickLayout;
 @group(0) @binding(1) var<uniform> level: vec4<u32>;    // x: the parent level l of this dispatch
@@ -15,9 +15,5 @@ fn mipmap(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     let l = level.x;
     if i >= info[l] { return; }
     let t = level_tiles[info[16u + l] + i];
-    var sum = vec4<f32>(0.0);
-    for (var o = 0u; o < 8u; o++) { sum += node_value(t * 8u + o, l + 1u); }
-    let v = sum * 0.125;
-    value_rg[t] = pack2x16unorm(v.xy);
-    value_ba[t] = pack2x16unorm(v.zw);
+    store_tile_value(t, filter_tile(t, l + 1u));
 }

@@ -110,7 +110,7 @@ def test_bad_render_arguments(bunny):
 def test_cli_render_writes_png(tmp_path):
     out = tmp_path / "demo.png"
     run = subprocess.run(
-        [sys.executable, "-m", "svo", "render", "--levels", "6", "--size", "64x48", "-o", str(out)],
+        [sys.executable, "-m", "svo", "render", "--mode", "voxels", "--levels", "6", "--size", "64x48", "-o", str(out)],
         capture_output=True,
         text=True,
     )

@@ -12,6 +12,13 @@ and build the sparse voxel octree on the GPU, with MIP-mapped bricks sampled by 
 
     octree = svo.build_octree(mesh, levels=9)
     octree.sample(points, lod=0.0)
+
+and render scenes with voxel cone traced global illumination (linear radiance out)::
+
+    scene = svo.Scene.cornell_box()          # or svo.load_scene("scene.glb")
+    renderer = svo.Renderer(scene, levels=8)
+    image = renderer.render(512, 512, output="color")
+    svo.save_image(image, "cornell.png")
 """
 
 from __future__ import annotations
@@ -30,6 +37,8 @@ from .errors import (
 from .io import save_image
 from .mesh import Mesh, demo_scene, load_mesh
 from .octree import Octree, build_octree, load_octree
+from .render import ConeOptions, Renderer, render
+from .scene import Camera, Light, Material, Scene, load_scene
 from .voxels import Voxels, voxelize
 
 __version__ = _svo.__version__
@@ -49,6 +58,14 @@ def device_info() -> dict:
 
 __all__ = [
     "ArgumentError",
+    "Camera",
+    "ConeOptions",
+    "Light",
+    "Material",
+    "Renderer",
+    "Scene",
+    "load_scene",
+    "render",
     "DeviceError",
     "FileError",
     "FormatError",

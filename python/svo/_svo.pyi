@@ -70,3 +70,35 @@ def build_octree_from_voxels(
     levels: int,
 ) -> Octree: ...
 def release_scratch() -> None: ...
+
+Part = tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.uint8] | None, tuple[float, ...]]
+LightTuple = tuple[
+    int, tuple[float, float, float], tuple[float, float, float], tuple[float, float, float], float, float, float
+]
+
+class Renderer:
+    def __init__(
+        self,
+        parts: list[Part],
+        lights: list[LightTuple],
+        camera: Camera | None,
+        levels: int,
+        shadow_size: int,
+        diffuse_cones: int,
+        diffuse_aperture: float,
+        step: float,
+        max_distance: float | None,
+        offset: float,
+        ao_distance: float | None,
+        specular: bool,
+        progress: Callable[[str, float], None] | None = None,
+    ) -> None: ...
+    def render(self, width: int, height: int, camera: Camera | None = None) -> dict[str, npt.NDArray[np.float32]]: ...
+    def set_lights(self, lights: list[LightTuple]) -> None: ...
+    @property
+    def timings(self) -> dict[str, float]: ...
+    @property
+    def octree_info(self) -> dict: ...
+
+def load_scene(path: str | PathLike[str]) -> dict: ...
+def write_exr(image: npt.NDArray[np.float32], path: str | PathLike[str]) -> None: ...

@@ -273,7 +273,11 @@ def octree_markdown(rows: list[dict], device: dict) -> str:
 def main(args) -> int:
     import svo
 
-    if args.what == "octree":
+    if args.what == "render":
+        from .bench_render import run as run_render
+
+        table = run_render(args)
+    elif args.what == "octree":
         table = octree_markdown(run_octree(args), svo.device_info())
     else:
         table = markdown(run(args), svo.device_info())

@@ -13,10 +13,13 @@ EPILOG = """examples:
   svo voxelize -o demo.png                   the built-in scene, as a picture
   svo voxelize bunny.obj -r 512 -o bunny.ply  a coloured point per voxel
   svo voxelize dragon.obj -r 1024 --mode thin -o dragon.binvox
+  svo render -o cornell.png                  the built-in Cornell box, global illumination
+  svo render scene.glb --output indirect_diffuse -o gi.exr --size 1920x1080
   svo render --mode voxels -o octree.png     the built-in scene's octree, ray-cast on the GPU
-  svo render dragon.obj --levels 10 -o dragon.png --size 1024x768
+  svo render dragon.obj --mode voxels --levels 10 -o dragon.png --size 1024x768
   svo bench voxelize                         speed against Open3D and trimesh
   svo bench octree                           the seed paper's octree build table
+  svo bench render --levels 8                renderer passes; error and speed against Mitsuba 3
 
 Adapter choice: WGPU_BACKEND=vulkan, WGPU_ADAPTER_NAME=<substring of the adapter's name>."""
 
@@ -60,7 +63,61 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+SCENE_SUFFIXES = (".gltf", ".glb", ".obj")
+
+
+def _scene(path):
+    """The scene to render: a glTF / OBJ scene file, any other mesh file with a default light, or
+    the built-in Cornell box; lights and camera defaulted where the file has none (said on stderr)."""
+    from .mesh import load_mesh
+    from .scene import Light, Scene, load_scene
+
+    if path is None:
+        return Scene.cornell_box(), "the Cornell box"
+    if Path(path).suffix.lower() in SCENE_SUFFIXES:
+        scene = load_scene(path)
+    else:
+        scene = Scene().add_mesh(load_mesh(path))
+    if not scene.lights:
+        print("the scene has no lights: adding a directional light of irradiance 3 from above", file=sys.stderr)
+        scene.add_light(Light("directional", intensity=3.0, direction=(-0.3, -1.0, -0.45)))
+    if scene.camera is None:
+        print("the scene has no camera: looking at it from the front, above and right", file=sys.stderr)
+        scene.camera = scene.default_camera()
+    return scene, path
+
+
 def _render(args) -> int:
+    if args.mode == "voxels":
+        return _render_voxels(args)
+    from .io import save_image
+    from .progress import Progress
+    from .render import ConeOptions, Renderer
+
+    scene, name = _scene(args.mesh)
+    bar = Progress(f"octree of {name} ({scene.triangle_count()} triangles), {args.levels} levels")
+    renderer = Renderer(scene, levels=args.levels, cones=ConeOptions(diffuse_cones=args.cones), progress=bar)
+    info = renderer.octree
+    bar.finish(f"{info['level_nodes'][-1]} leaves, {info['memory_bytes'] / 2**20:.1f} MiB")
+    width, height = args.size
+    camera = scene.camera
+    if args.eye is not None or args.target is not None or args.fov is not None:
+        from dataclasses import replace
+
+        changes = {k: v for k, v in (("eye", args.eye), ("target", args.target), ("fov", args.fov)) if v is not None}
+        camera = replace(camera, **changes)
+    image = renderer.render(width, height, camera, output=args.output)
+    stages = ", ".join(f"{k} {v:.1f}" for k, v in renderer.timings.items())
+    print(f"render ms (GPU): {stages}", file=sys.stderr)
+    if args.output == "normal":
+        image = image * 0.5 + 0.5
+    tone = "clip" if args.output in ("ao", "albedo", "normal") else "aces"
+    out = save_image(image, args.image, tonemap_kind=tone, exposure=args.exposure)
+    print(out)
+    return 0
+
+
+def _render_voxels(args) -> int:
     from . import build_octree, demo_scene, load_mesh
     from .io import save_image
     from .progress import Progress
@@ -77,7 +134,7 @@ def _render(args) -> int:
     width, height = args.size
     camera = {k: v for k, v in (("eye", args.eye), ("target", args.target), ("fov", args.fov)) if v is not None}
     image = octree.render(width, height, camera)
-    out = save_image(image, args.output)
+    out = save_image(image, args.image, tonemap_kind="clip")
     print(out)
     return 0
 
@@ -129,15 +186,40 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser(
         "render",
-        help="build a mesh's octree and render it to an image",
-        description="Build the sparse voxel octree of a mesh (or the built-in scene) on the GPU and render "
-        "it. --mode voxels ray-casts the octree's leaves (primary rays through the node pool, shaded by "
-        "their colour and normal).",
+        help="render a scene with voxel cone traced global illumination",
+        description="Voxelize a scene into a sparse voxel octree on the GPU, inject its lights' direct light "
+        "(shadow maps), MIP-map the radiance and render a frame by cone tracing (Crassin et al. 2011): direct "
+        "light with shadows, indirect diffuse light, indirect specular light and ambient occlusion, as linear "
+        "radiance. --mode voxels instead ray-casts the octree's leaves (primary rays through the node pool, "
+        "shaded by their colour and normal) of a mesh or the built-in voxel demo scene.",
     )
-    r.add_argument("mesh", nargs="?", help="mesh file; omitted: the built-in scene")
-    r.add_argument("-o", "--output", default="render.png", help="output image: .png (sRGB) or .npy (linear float)")
-    r.add_argument("--mode", choices=("voxels",), default="voxels", help="what to render (default voxels)")
+    r.add_argument(
+        "mesh",
+        metavar="SCENE",
+        nargs="?",
+        help="glTF / GLB / OBJ scene, or any mesh file (a default light is added); omitted: the Cornell box",
+    )
+    r.add_argument(
+        "-o",
+        dest="image",
+        default="render.png",
+        help="output image: .png (tone-mapped sRGB), .exr or .npy (linear radiance); default render.png",
+    )
+    r.add_argument(
+        "--output",
+        choices=("color", "direct", "indirect_diffuse", "indirect_specular", "ao", "albedo", "normal"),
+        default="color",
+        help="which image of the frame (default color: direct + indirect diffuse + indirect specular)",
+    )
+    r.add_argument(
+        "--mode",
+        choices=("gi", "voxels"),
+        default="gi",
+        help="gi: voxel cone traced global illumination (default); voxels: ray-cast the octree's leaves",
+    )
     r.add_argument("--levels", type=int, default=8, help="octree levels: 2^levels voxels a side (default 8)")
+    r.add_argument("--cones", type=int, default=6, help="diffuse cones per pixel (default 6)")
+    r.add_argument("--exposure", type=float, default=1.0, help="exposure before the PNG tone map (default 1)")
     r.add_argument("--size", type=_size, default=(512, 512), help="image WIDTHxHEIGHT (default 512x512)")
     r.add_argument(
         "--voxelization",
@@ -151,7 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(run=_render)
 
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
-    b.add_argument("what", choices=("voxelize", "octree"), help="what to benchmark")
+    b.add_argument("what", choices=("voxelize", "octree", "render"), help="what to benchmark")
     b.add_argument(
         "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"
     )
@@ -165,6 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--reference-max", type=int, default=512, help="largest resolution checked against the reference")
     b.add_argument("--trimesh-max", type=int, default=512, help="largest resolution run with trimesh (it is slow)")
     b.add_argument("--markdown", help="also write the table as Markdown to this file")
+    b.add_argument("--quality-size", type=int, default=128, help="render: image size of the Mitsuba comparison")
+    b.add_argument("--reference-spp", type=int, default=1024, help="render: Mitsuba reference samples per pixel")
     b.set_defaults(run=_bench)
     return p
 

@@ -128,12 +128,25 @@ def write_png(voxels, path: Path) -> None:
     _svo.write_png(render_voxels(voxels), str(path))
 
 
-IMAGE_SUFFIXES = (".png", ".npy")
+IMAGE_SUFFIXES = (".png", ".exr", ".npy")
+TONEMAPS = ("aces", "clip")
 
 
-def save_image(image, path: str | os.PathLike) -> Path:
-    """Writes an (H, W, 3) float linear RGB image: ``.png`` as 8-bit sRGB (values clipped to
-    [0, 1]), ``.npy`` as the linear float32 array itself."""
+def tonemap(image: np.ndarray, kind: str = "aces", exposure: float = 1.0) -> np.ndarray:
+    """Linear radiance to display values in [0, 1]: ``aces`` (Narkowicz's fit of the ACES
+    filmic curve: highlights roll off instead of clipping) or ``clip``."""
+    x = np.maximum(np.asarray(image, np.float32) * exposure, 0.0)
+    if kind == "clip":
+        return np.minimum(x, 1.0)
+    if kind == "aces":
+        return np.clip(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0)
+    raise ArgumentError(f"tonemap must be one of {', '.join(TONEMAPS)}, not {kind!r}")
+
+
+def save_image(image, path: str | os.PathLike, tonemap_kind: str = "aces", exposure: float = 1.0) -> Path:
+    """Writes an (H, W, 3) float linear RGB image: ``.png`` as 8-bit sRGB after ``exposure`` and
+    the tone map (``aces`` or ``clip``), ``.exr`` (OpenEXR, 32-bit float) and ``.npy`` as linear
+    radiance itself."""
     from .preview import srgb
 
     path = Path(path)
@@ -142,7 +155,9 @@ def save_image(image, path: str | os.PathLike) -> Path:
         raise ArgumentError(f"image must have shape (H, W, 3), not {img.shape}")
     suffix = path.suffix.lower()
     if suffix == ".png":
-        _svo.write_png(np.ascontiguousarray(srgb(img)), str(path))
+        _svo.write_png(np.ascontiguousarray(srgb(tonemap(img, tonemap_kind, exposure))), str(path))
+    elif suffix == ".exr":
+        _svo.write_exr(np.ascontiguousarray(img), str(path))
     elif suffix == ".npy":
         try:
             np.save(path, img)

@@ -1,6 +1,7 @@
 // Node values during the build (octree_mipmap, bricks_write): a leaf's voxel colour with opacity 1,
 // an interior node's MIP-mapped value (RGBA16 unorm, colour premultiplied), per child tile.
 
+@group(0) @binding(7) var<storage, read_write> texels: array<u32>;
 @group(0) @binding(8) var<storage, read> voxel_color: array<u32>;
 @group(0) @binding(9) var<storage, read_write> value_rg: array<u32>;
 @group(0) @binding(10) var<storage, read_write> value_ba: array<u32>;
@@ -12,4 +13,21 @@ fn node_value(m: u32, d: u32) -> vec4<f32> {
     let c = w & NODE_CHILD;
     if d == pool.levels { return vec4<f32>(unpack4x8unorm(voxel_color[c]).rgb, 1.0); }
     return vec4<f32>(unpack2x16unorm(value_rg[c]), unpack2x16unorm(value_ba[c]));
+}
+
+// The box filter of tile t's 2x2x2 nodes (level d): the value of its parent node.
+fn filter_tile(t: u32, d: u32) -> vec4<f32> {
+    var sum = vec4<f32>(0.0);
+    for (var o = 0u; o < 8u; o++) { sum += node_value(t * 8u + o, d); }
+    return sum * 0.125;
+}
+
+fn store_tile_value(t: u32, v: vec4<f32>) {
+    value_rg[t] = pack2x16unorm(v.xy);
+    value_ba[t] = pack2x16unorm(v.zw);
+}
+
+// Brick texels are rgba8unorm; `sum` is the sum of the 8 values around the texel.
+fn store_texel_sum(i: u32, sum: vec4<f32>) {
+    texels[i] = pack4x8unorm(sum * 0.125);
 }

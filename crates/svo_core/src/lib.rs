@@ -17,11 +17,13 @@ pub mod error;
 pub mod gpu;
 pub mod mesh;
 pub mod octree;
+pub mod render;
 pub mod shaders;
 pub mod voxelize;
 
 pub use error::{Result, SvoError};
 pub use gpu::{Context, DeviceInfo};
 pub use mesh::{load_gltf, load_obj, Mesh};
-pub use octree::{Builder, Octree, OctreeOptions};
+pub use octree::{Builder, Camera, Octree, OctreeOptions};
+pub use render::{load_scene, Frame, Light, LightKind, Material, RenderOptions, Renderer, Scene};
 pub use voxelize::{Grid, Mode, VoxelizeOptions, Voxelizer, Voxels};

@@ -11,6 +11,8 @@ const NODE_VALUES: &str = include_str!("../../../shaders/common/node_values.wgsl
 const NODES_READ: &str = include_str!("../../../shaders/common/nodes_read.wgsl");
 const NODES_RW: &str = include_str!("../../../shaders/common/nodes_rw.wgsl");
 const NODES_ATOMIC: &str = include_str!("../../../shaders/common/nodes_atomic.wgsl");
+const RADIANCE_VALUES: &str = include_str!("../../../shaders/common/radiance_values.wgsl");
+const LIGHTS: &str = include_str!("../../../shaders/common/lights.wgsl");
 
 /// A pipeline stage: its label (`svo.<stage>`) and its full WGSL source.
 pub struct Stage {
@@ -108,13 +110,50 @@ pub const OCTREE_RAYCAST: Stage = Stage {
     body: include_str!("../../../shaders/octree_raycast.wgsl"),
 };
 
+// The renderer's stages (crate::render).
+pub const RADIANCE_MIPMAP: Stage = Stage {
+    name: "radiance_mipmap",
+    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, RADIANCE_VALUES],
+    body: include_str!("../../../shaders/octree_mipmap.wgsl"),
+};
+pub const RADIANCE_BRICKS: Stage = Stage {
+    name: "radiance_bricks",
+    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, RADIANCE_VALUES],
+    body: include_str!("../../../shaders/bricks_write.wgsl"),
+};
+pub const LIGHT_INJECT: Stage = Stage {
+    name: "light_inject",
+    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, LIGHTS],
+    body: include_str!("../../../shaders/light_inject.wgsl"),
+};
+pub const RENDER_SHADOW: Stage = Stage {
+    name: "render_shadow",
+    common: &[],
+    body: include_str!("../../../shaders/render_shadow.wgsl"),
+};
+pub const RENDER_GBUFFER: Stage = Stage {
+    name: "render_gbuffer",
+    common: &[],
+    body: include_str!("../../../shaders/render_gbuffer.wgsl"),
+};
+pub const RENDER_SHADE: Stage = Stage {
+    name: "render_shade",
+    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_PAGE, NODES_READ, NODES_GET, LIGHTS],
+    body: include_str!("../../../shaders/render_shade.wgsl"),
+};
+
 impl Stage {
-    /// The compute pipeline of entry point `entry`, with the device's node-pool page size.
-    pub fn compute_pipeline(&self, ctx: &crate::gpu::Context, entry: &str) -> wgpu::ComputePipeline {
-        let module = ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+    /// The shader module of a render (vertex + fragment) stage.
+    pub fn module(&self, ctx: &crate::gpu::Context) -> wgpu::ShaderModule {
+        ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(&self.label()),
             source: wgpu::ShaderSource::Wgsl(self.source().into()),
-        });
+        })
+    }
+
+    /// The compute pipeline of entry point `entry`, with the device's node-pool page size.
+    pub fn compute_pipeline(&self, ctx: &crate::gpu::Context, entry: &str) -> wgpu::ComputePipeline {
+        let module = self.module(ctx);
         let shift = [("NODE_SHIFT", ctx.node_page_tiles().trailing_zeros() as f64 + 3.0)];
         let uses_nodes = self.common.contains(&NODES_PAGE);
         ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -147,6 +186,12 @@ pub const ALL: &[&Stage] = &[
     &OCTREE_SAMPLE,
     &OCTREE_LEAF_NORMALS,
     &OCTREE_RAYCAST,
+    &RADIANCE_MIPMAP,
+    &RADIANCE_BRICKS,
+    &LIGHT_INJECT,
+    &RENDER_SHADOW,
+    &RENDER_GBUFFER,
+    &RENDER_SHADE,
 ];
 
 #[cfg(test)]

@@ -51,6 +51,7 @@ fn octree_levels_follow_the_voxels_and_sample_back() {
         mode: Mode::Conservative,
         origin: None,
         size: None,
+        keep_leaves: false,
     };
     let octree = b.build(&mesh, &opts, &mut |_, _| {}).unwrap();
     let voxels = b
@@ -102,6 +103,7 @@ fn levels_out_of_range_are_refused() {
             mode: Mode::Thin,
             origin: None,
             size: None,
+            keep_leaves: false,
         };
         assert!(matches!(
             b.build(&octahedron(), &opts, &mut |_, _| {}),

@@ -1,6 +1,8 @@
 //! PyO3 bindings of svo_core. Inputs are copied into owned Rust values first, GPU work runs with
 //! the GIL released, and each `SvoError` variant becomes one class of `svo.errors`.
 
+mod render;
+
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -188,7 +190,7 @@ fn voxelize<'py>(
 }
 
 /// (eye, target, up, vertical fov in degrees), as Python passes a camera.
-type CameraTuple = ([f32; 3], [f32; 3], [f32; 3], f32);
+pub(crate) type CameraTuple = ([f32; 3], [f32; 3], [f32; 3], f32);
 
 /// An octree held on the GPU (see `svo.Octree`).
 #[pyclass(name = "Octree", module = "svo._svo", frozen)]
@@ -323,6 +325,7 @@ fn build_octree<'py>(
             mode,
             origin,
             size,
+            keep_leaves: false,
         };
         Ok((mesh_from(&vertices, &faces, &colors)?, opts))
     })();
@@ -446,7 +449,10 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load_octree, m)?)?;
     m.add_function(wrap_pyfunction!(build_octree_from_voxels, m)?)?;
     m.add_function(wrap_pyfunction!(release_scratch, m)?)?;
+    m.add_function(wrap_pyfunction!(render::load_scene, m)?)?;
+    m.add_function(wrap_pyfunction!(render::write_exr, m)?)?;
     m.add_class::<PyOctree>()?;
+    m.add_class::<render::PyRenderer>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

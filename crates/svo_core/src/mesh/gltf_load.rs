@@ -1,6 +1,7 @@
 //! glTF 2.0 / GLB loading with the `gltf` crate: every mesh primitive of the default scene with its
 //! node transform; base-colour factor times vertex colour times base-colour texture (sampled at
-//! each vertex's UV) becomes the vertex colour.
+//! each vertex's UV) becomes the vertex colour. The renderer's scene loader (`render::load`)
+//! walks the same nodes and keeps materials, lights and cameras too.
 
 use super::texture::{to_rgba8, Texture};
 use super::Mesh;
@@ -10,31 +11,21 @@ use std::path::Path;
 
 pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh> {
     let path = path.as_ref();
-    if !path.exists() {
-        return Err(SvoError::io(path, "no such file"));
-    }
-    let (doc, buffers, images) = gltf::import(path).map_err(|e| match e {
-        gltf::Error::Io(io) => SvoError::io(path, io),
-        other => SvoError::Format(format!("{}: not a valid glTF file: {other}", path.display())),
-    })?;
-    let scene = doc.default_scene().or_else(|| doc.scenes().next());
+    let (doc, buffers, images) = import(path)?;
     let mut mesh = Mesh::default();
-    let mut stack: Vec<(gltf::Node, Mat4)> = match scene {
-        Some(s) => s.nodes().map(|n| (n, Mat4::IDENTITY)).collect(),
-        None => doc.nodes().map(|n| (n, Mat4::IDENTITY)).collect(),
-    };
-    while let Some((node, parent)) = stack.pop() {
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+    walk(&doc, &mut |node, world| {
         if let Some(m) = node.mesh() {
-            for prim in m.primitives() {
-                if prim.mode() != gltf::mesh::Mode::Triangles {
-                    continue;
+            for prim in m.primitives().filter(|p| p.mode() == gltf::mesh::Mode::Triangles) {
+                let mut part = primitive(&prim, &buffers, &images, world)?;
+                let factor = Vec4::from(prim.material().pbr_metallic_roughness().base_color_factor());
+                for c in part.colors.iter_mut().flatten() {
+                    *c = to_rgba8(Vec4::from(c.map(|v| v as f32 / 255.0)) * factor);
                 }
-                mesh.append(&primitive(&prim, &buffers, &images, world)?);
+                mesh.append(&part);
             }
         }
-        stack.extend(node.children().map(|c| (c, world)));
-    }
+        Ok(())
+    })?;
     if mesh.triangles.is_empty() {
         return Err(SvoError::Format(format!(
             "{}: the glTF scene has no triangles",
@@ -45,7 +36,36 @@ pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh> {
     Ok(mesh)
 }
 
-fn primitive(
+/// Reads a glTF / GLB file with its buffers and images.
+pub(crate) fn import(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::Data>, Vec<gltf::image::Data>)> {
+    if !path.exists() {
+        return Err(SvoError::io(path, "no such file"));
+    }
+    gltf::import(path).map_err(|e| match e {
+        gltf::Error::Io(io) => SvoError::io(path, io),
+        other => SvoError::Format(format!("{}: not a valid glTF file: {other}", path.display())),
+    })
+}
+
+/// Calls `f` on every node of the default scene (else of the first, else every node) with its
+/// world transform.
+pub(crate) fn walk(doc: &gltf::Document, f: &mut dyn FnMut(&gltf::Node, Mat4) -> Result<()>) -> Result<()> {
+    let scene = doc.default_scene().or_else(|| doc.scenes().next());
+    let mut stack: Vec<(gltf::Node, Mat4)> = match scene {
+        Some(s) => s.nodes().map(|n| (n, Mat4::IDENTITY)).collect(),
+        None => doc.nodes().map(|n| (n, Mat4::IDENTITY)).collect(),
+    };
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        f(&node, world)?;
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    Ok(())
+}
+
+/// A triangle primitive in world space; its colours are the vertex colours times the base-colour
+/// texture sampled at each vertex's UV (the material's factor is left to the caller).
+pub(crate) fn primitive(
     prim: &gltf::Primitive,
     buffers: &[gltf::buffer::Data],
     images: &[gltf::image::Data],
@@ -65,13 +85,11 @@ fn primitive(
         }
         None => (0..n / 3).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(),
     };
-    let pbr = prim.material().pbr_metallic_roughness();
-    let factor = Vec4::from(pbr.base_color_factor());
     let mut colors: Vec<Vec4> = match reader.read_colors(0) {
-        Some(c) => c.into_rgba_f32().map(|c| Vec4::from(c) * factor).collect(),
-        None => vec![factor; positions.len()],
+        Some(c) => c.into_rgba_f32().map(Vec4::from).collect(),
+        None => vec![Vec4::ONE; positions.len()],
     };
-    if let Some(info) = pbr.base_color_texture() {
+    if let Some(info) = prim.material().pbr_metallic_roughness().base_color_texture() {
         if let (Some(tex), Some(uvs)) = (
             images.get(info.texture().source().index()).and_then(texture),
             reader.read_tex_coords(info.tex_coord()),

@@ -1,7 +1,7 @@
 //! Triangle meshes: positions, triangles and optional per-vertex colours, validated once.
 
-mod gltf_load;
-mod obj_load;
+pub(crate) mod gltf_load;
+pub(crate) mod obj_load;
 mod texture;
 
 pub use gltf_load::load_gltf;

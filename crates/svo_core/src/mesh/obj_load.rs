@@ -12,6 +12,23 @@ use std::path::Path;
 
 pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
     let path = path.as_ref();
+    let (parts, any_color) = load_obj_parts(path)?;
+    let mut mesh = Mesh::default();
+    for (part, _) in &parts {
+        mesh.append(part);
+    }
+    if !any_color {
+        mesh.colors = None;
+    }
+    mesh.validate()?;
+    Ok(mesh)
+}
+
+/// Each OBJ model as a mesh with its vertex colours (Kd times map_Kd times vertex colours) and its
+/// material; whether any model had a colour.
+pub(crate) type ObjParts = Vec<(Mesh, Option<tobj::Material>)>;
+
+pub(crate) fn load_obj_parts(path: &Path) -> Result<(ObjParts, bool)> {
     if !path.exists() {
         return Err(SvoError::io(path, "no such file"));
     }
@@ -29,7 +46,7 @@ pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
     let materials = materials.unwrap_or_default();
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut images: HashMap<String, Option<image::DynamicImage>> = HashMap::new();
-    let mut mesh = Mesh::default();
+    let mut parts = Vec::new();
     let mut any_color = false;
     for model in &models {
         let m = &model.mesh;
@@ -69,21 +86,20 @@ pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
             }
             any_color = true;
         }
-        mesh.append(&Mesh {
+        let part = Mesh {
             positions,
             triangles,
             colors: Some(colors.into_iter().map(to_rgba8).collect()),
-        });
+        };
+        if !part.triangles.is_empty() {
+            parts.push((part, material.cloned()));
+        }
     }
-    if !any_color {
-        mesh.colors = None;
-    }
-    if mesh.triangles.is_empty() {
+    if parts.is_empty() {
         return Err(SvoError::Format(format!(
             "{}: the OBJ file has no triangles",
             path.display()
         )));
     }
-    mesh.validate()?;
-    Ok(mesh)
+    Ok((parts, any_color))
 }

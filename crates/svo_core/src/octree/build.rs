@@ -2,7 +2,8 @@
 //! the merge of fragments into leaves, then (this module) the bottom-up MIP-map of node values and
 //! the brick pool written from them, all on the GPU.
 
-use super::{BrickLayout, Octree, MAX_LEVELS};
+use super::values::{brick_texture, encode_mipmap, write_bricks, LevelLists, Values};
+use super::{BrickLayout, Leaves, Octree, MAX_LEVELS};
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, trace, Context, Size};
 use crate::mesh::Mesh;
@@ -20,6 +21,8 @@ pub struct OctreeOptions {
     pub mode: Mode,
     pub origin: Option<[f32; 3]>,
     pub size: Option<f32>,
+    /// Keep the leaves' colours and the level lists, which the renderer's light pass needs.
+    pub keep_leaves: bool,
 }
 
 pub(crate) struct OctreePipelines {
@@ -61,24 +64,6 @@ pub struct Builder {
     pipes: Arc<OctreePipelines>,
 }
 
-pub(crate) fn brick_texture(ctx: &Context, layout: &BrickLayout) -> wgpu::Texture {
-    let [w, h, d] = layout.extent();
-    ctx.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("svo.octree.bricks"),
-        size: wgpu::Extent3d {
-            width: w,
-            height: h,
-            depth_or_array_layers: d,
-        },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D3,
-        format: wgpu::TextureFormat::Rgba8Unorm,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    })
-}
-
 impl Builder {
     pub fn new(voxelizer: Arc<Voxelizer>) -> Builder {
         let ctx = voxelizer.context().clone();
@@ -112,7 +97,7 @@ impl Builder {
             size: opts.size,
         };
         let b = self.voxelizer.build(mesh, &vopts, progress)?;
-        self.finish(b, opts.levels, progress)
+        self.finish(b, opts.levels, opts.keep_leaves, progress)
     }
 
     /// Builds the octree of given voxels (coordinates below 2^levels in `grid`, RGBA8 colours,
@@ -169,7 +154,7 @@ impl Builder {
         let b = self
             .voxelizer
             .build_from_fragments(voxels.grid, &fragments, &mut |_, _| {})?;
-        self.finish(b, levels, &mut |_, _| {})
+        self.finish(b, levels, false, &mut |_, _| {})
     }
 
     fn check_levels(&self, levels: u32) -> Result<()> {
@@ -182,189 +167,149 @@ impl Builder {
         Ok(())
     }
 
-    /// MIP-maps a built tree's values and writes its bricks.
-    fn finish(&self, mut b: Built, levels: u32, progress: &mut dyn FnMut(&str, f64)) -> Result<Octree> {
+    /// MIP-maps a built tree's values and writes its bricks; with `keep_leaves`, the octree
+    /// keeps what the renderer's light pass needs (leaf colours, level lists).
+    fn finish(
+        &self,
+        mut b: Built,
+        levels: u32,
+        keep_leaves: bool,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Octree> {
         let ctx = self.voxelizer.context();
         let tiles = b.tile_count();
         let layout = BrickLayout::new(tiles, levels, ctx.limits.max_texture_dimension_3d)?;
         let layout_buf = ctx.buffer("svo.octree.layout", 16, U::UNIFORM | U::COPY_DST)?;
         ctx.queue.write_buffer(&layout_buf, 0, bytemuck::bytes_of(&layout));
-        let bricks = brick_texture(ctx, &layout);
+        let bricks = brick_texture(ctx, &layout, wgpu::TextureFormat::Rgba8Unorm);
         let value_rg = ctx.buffer("svo.octree.values", tiles as u64 * 4, U::STORAGE)?;
         let value_ba = ctx.buffer("svo.octree.values", tiles as u64 * 4, U::STORAGE)?;
-        let level_tiles = ctx.buffer("svo.octree.level_tiles", tiles as u64 * 4, U::STORAGE)?;
-        let info = ctx.storage_with("svo.octree.level_info", &[0u8; 48 * 4], U::COPY_SRC)?;
-        let args = ctx.buffer("svo.octree.level_args", 16 * 16, U::STORAGE | U::INDIRECT)?;
+        let lists = LevelLists {
+            layout: layout_buf,
+            meta: ctx.buffer("svo.octree.tile_meta", tiles as u64 * 8, U::STORAGE | U::COPY_DST)?,
+            info: ctx.storage_with("svo.octree.level_info", &[0u8; 48 * 4], U::COPY_SRC)?,
+            level_tiles: ctx.buffer("svo.octree.level_tiles", tiles as u64 * 4, U::STORAGE)?,
+            args: ctx.buffer("svo.octree.level_args", 16 * 16, U::STORAGE | U::INDIRECT)?,
+        };
         let nodes = node_pages(ctx, tiles)?;
+        let leaf_colors = match keep_leaves {
+            true => ctx.buffer("svo.octree.leaf_colors", tiles as u64 * 32, U::STORAGE)?,
+            false => b.nodes.dummy().clone(),
+        };
         let info_staging = ctx.buffer("svo.octree.level_info.readback", 48 * 4, U::MAP_READ | U::COPY_DST)?;
 
         let p = &*self.pipes;
         let meta = &b.nodes.meta.bufs[0];
         let colors = &b.acc.bufs[3];
         let levels_res = [
-            layout_buf.as_entire_binding(),
+            lists.layout.as_entire_binding(),
             meta.as_entire_binding(),
-            info.as_entire_binding(),
-            level_tiles.as_entire_binding(),
-            args.as_entire_binding(),
+            lists.info.as_entire_binding(),
+            lists.level_tiles.as_entire_binding(),
+            lists.args.as_entire_binding(),
         ];
         let levels_group = |pipe: &wgpu::ComputePipeline, used: &[u32]| {
             let entries = used.iter().map(|&i| (i, levels_res[i as usize].clone())).collect();
             bind_numbered(ctx, pipe, "svo.octree_levels", entries)
         };
         trace(b.wall, "octree buffers created");
-        let (counts, mipmap_wall): (Vec<u32>, f64);
-        let bricks_start: std::time::Instant;
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        {
-            let t = b.prof.compute("mipmap");
-            let g = levels_group(&p.count, &[0, 1, 2]);
-            compute_pass(
-                &mut enc,
-                "svo.octree_levels",
-                t,
-                &p.count,
-                &[g],
-                Size::Invocations(tiles),
-            );
-            let g = levels_group(&p.offsets, &[2, 4]);
-            compute_pass(
-                &mut enc,
-                "svo.octree_levels",
-                None,
-                &p.offsets,
-                &[g],
-                Size::Invocations(1),
-            );
-            let g = levels_group(&p.scatter, &[0, 1, 2, 3]);
-            let t = b.prof.compute("mipmap");
-            compute_pass(
-                &mut enc,
-                "svo.octree_levels",
-                t,
-                &p.scatter,
-                &[g],
-                Size::Invocations(tiles),
-            );
-            for l in (0..levels).rev() {
-                let mut entries = vec![
-                    (0, layout_buf.as_entire_binding()),
-                    (1, self.voxelizer.level_uniform(l).as_entire_binding()),
-                    (4, info.as_entire_binding()),
-                    (5, level_tiles.as_entire_binding()),
-                    (8, colors.as_entire_binding()),
-                    (9, value_rg.as_entire_binding()),
-                    (10, value_ba.as_entire_binding()),
-                ];
-                entries.extend(b.nodes.page_entries());
-                let g = bind_numbered(ctx, &p.mipmap, "svo.octree_mipmap", entries);
-                let t = b.prof.compute("mipmap");
-                compute_pass(
-                    &mut enc,
-                    "svo.octree_mipmap",
-                    t,
-                    &p.mipmap,
-                    &[g],
-                    Size::Indirect(&args, l as u64 * 16),
-                );
-            }
-            // Both value stages are timed by the wall clock around their own submission as well:
-            // lavapipe's timestamps under-report the brick pass several times over.
-            enc.copy_buffer_to_buffer(&info, 0, &info_staging, 0, 48 * 4);
-            b.prof.resolve(&mut enc);
-            let e = std::mem::replace(&mut enc, ctx.device.create_command_encoder(&Default::default()));
-            let t0 = std::time::Instant::now();
-            ctx.queue.submit([e.finish()]);
-            counts = ctx.map_read_with(&info_staging, |bytes| bytemuck::pod_collect_to_vec(&bytes[..64]))?;
-            mipmap_wall = t0.elapsed().as_secs_f64() * 1e3;
-            b.prof.collect(ctx)?;
-            trace(b.wall, "mipmap done");
-            // Bricks, a range of slabs at a time through a staging buffer one binding holds.
-            let [w, h, _] = layout.extent();
-            let row = w.next_multiple_of(64);
-            let slab_bytes = 3 * h as u64 * row as u64 * 4;
-            let per_slab = layout.cols * layout.rows;
-            let slabs = tiles.div_ceil(per_slab);
-            let max_binding = ctx.max_binding();
-            // SVO_BRICK_STAGING_BYTES (tests) makes the ranges smaller.
-            let max_binding = std::env::var("SVO_BRICK_STAGING_BYTES")
-                .ok()
-                .and_then(|v| v.parse::<u64>().ok())
-                .map_or(max_binding, |e| e.min(max_binding));
-            let step = ((max_binding / slab_bytes).max(1) as u32).min(slabs);
-            let staging = ctx.buffer(
-                "svo.octree.bricks.staging",
-                step as u64 * slab_bytes,
-                U::STORAGE | U::COPY_SRC,
-            )?;
-            bricks_start = std::time::Instant::now();
-            for s0 in (0..slabs).step_by(step as usize) {
-                let n = step.min(slabs - s0);
-                let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
-                let range_buf =
-                    ctx.storage_with("svo.octree.bricks.range", bytemuck::cast_slice(&range), U::UNIFORM)?;
-                let mut entries = vec![
-                    (0, layout_buf.as_entire_binding()),
-                    (2, meta.as_entire_binding()),
-                    (6, range_buf.as_entire_binding()),
-                    (7, staging.as_entire_binding()),
-                    (8, colors.as_entire_binding()),
-                    (9, value_rg.as_entire_binding()),
-                    (10, value_ba.as_entire_binding()),
-                ];
-                entries.extend(b.nodes.page_entries());
-                let g = bind_numbered(ctx, &p.bricks, "svo.bricks_write", entries);
-                let t = b.prof.compute("bricks");
-                let count = range[1] - range[0];
-                compute_pass(
-                    &mut enc,
-                    "svo.bricks_write",
-                    t,
-                    &p.bricks,
-                    &[g],
-                    Size::Invocations(count),
-                );
-                enc.copy_buffer_to_texture(
-                    wgpu::TexelCopyBufferInfo {
-                        buffer: &staging,
-                        layout: wgpu::TexelCopyBufferLayout {
-                            offset: 0,
-                            bytes_per_row: Some(row * 4),
-                            rows_per_image: Some(h),
-                        },
-                    },
-                    wgpu::TexelCopyTextureInfo {
-                        texture: &bricks,
-                        mip_level: 0,
-                        origin: wgpu::Origin3d { x: 0, y: 0, z: 3 * s0 },
-                        aspect: wgpu::TextureAspect::All,
-                    },
-                    wgpu::Extent3d {
-                        width: w,
-                        height: h,
-                        depth_or_array_layers: 3 * n,
-                    },
-                );
-                // One submission a range of slabs, so that progress can be reported.
-                if s0 + n < slabs {
-                    let e = std::mem::replace(&mut enc, ctx.device.create_command_encoder(&Default::default()));
-                    ctx.queue.submit([e.finish()]);
-                    ctx.check()?;
-                    progress("bricks", (s0 + n) as f64 / slabs as f64);
-                }
-            }
-        }
+        let t = b.prof.compute("mipmap");
+        let g = levels_group(&p.count, &[0, 1, 2]);
+        compute_pass(
+            &mut enc,
+            "svo.octree_levels",
+            t,
+            &p.count,
+            &[g],
+            Size::Invocations(tiles),
+        );
+        let g = levels_group(&p.offsets, &[2, 4]);
+        compute_pass(
+            &mut enc,
+            "svo.octree_levels",
+            None,
+            &p.offsets,
+            &[g],
+            Size::Invocations(1),
+        );
+        let g = levels_group(&p.scatter, &[0, 1, 2, 3]);
+        let t = b.prof.compute("mipmap");
+        compute_pass(
+            &mut enc,
+            "svo.octree_levels",
+            t,
+            &p.scatter,
+            &[g],
+            Size::Invocations(tiles),
+        );
+        let values: Values = [
+            colors.as_entire_binding(),
+            value_rg.as_entire_binding(),
+            value_ba.as_entire_binding(),
+        ];
+        let build_lists = LevelLists {
+            meta: meta.clone(),
+            ..lists.clone()
+        };
+        let page_entries = b.nodes.page_entries();
+        let vox = &self.voxelizer;
+        let level = |l: u32| vox.level_uniform(l);
+        encode_mipmap(
+            ctx,
+            &mut enc,
+            &mut b.prof,
+            "mipmap",
+            &p.mipmap,
+            &build_lists,
+            levels,
+            &level,
+            &values,
+            &page_entries,
+        );
+        // Both value stages are timed by the wall clock around their own submission as well:
+        // lavapipe's timestamps under-report the brick pass several times over.
+        enc.copy_buffer_to_buffer(&lists.info, 0, &info_staging, 0, 48 * 4);
+        b.prof.resolve(&mut enc);
+        let e = std::mem::replace(&mut enc, ctx.device.create_command_encoder(&Default::default()));
+        let t0 = std::time::Instant::now();
+        ctx.queue.submit([e.finish()]);
+        let counts: Vec<u32> = ctx.map_read_with(&info_staging, |bytes| bytemuck::pod_collect_to_vec(&bytes[..64]))?;
+        let mipmap_wall = t0.elapsed().as_secs_f64() * 1e3;
+        b.prof.collect(ctx)?;
+        trace(b.wall, "mipmap done");
+        let bricks_start = std::time::Instant::now();
+        write_bricks(
+            ctx,
+            &mut enc,
+            &mut b.prof,
+            "bricks",
+            &p.bricks,
+            &build_lists,
+            &layout,
+            &bricks,
+            4,
+            &values,
+            &page_entries,
+            progress,
+        )?;
+        drop(page_entries);
         // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
         for (from, to) in b.nodes.pages.iter().zip(&nodes) {
             enc.copy_buffer_to_buffer(from, 0, to, 0, to.size());
         }
+        if keep_leaves {
+            enc.copy_buffer_to_buffer(meta, 0, &lists.meta, 0, tiles as u64 * 8);
+        }
         {
             let mut entries = vec![
-                (0, layout_buf.as_entire_binding()),
+                (0, lists.layout.as_entire_binding()),
                 (2, meta.as_entire_binding()),
                 (3, b.acc.bufs[4].as_entire_binding()),
                 (4, b.acc.bufs[5].as_entire_binding()),
                 (5, b.acc.bufs[6].as_entire_binding()),
+                (6, colors.as_entire_binding()),
+                (7, leaf_colors.as_entire_binding()),
             ];
             entries.extend(NodePool::entries(&nodes, b.nodes.dummy()));
             let g = bind_numbered(ctx, &p.leaf_normals, "svo.octree_leaf_normals", entries);
@@ -391,6 +336,11 @@ impl Builder {
         let mut timings = seed_breakdown(&b.timings());
         timings.insert(timings.len() - 1, ("mipmap_wall".into(), mipmap_wall));
         timings.insert(timings.len() - 1, ("bricks_wall".into(), bricks_wall));
+        let layout_buf = lists.layout.clone();
+        let leaves = keep_leaves.then(|| Leaves {
+            colors: leaf_colors,
+            lists,
+        });
         let octree = Octree {
             ctx: ctx.clone(),
             pipes: self.pipes.clone(),
@@ -404,6 +354,7 @@ impl Builder {
             nodes,
             dummy: b.nodes.dummy().clone(),
             bricks,
+            leaves,
         };
         self.voxelizer.recycle(b);
         Ok(octree)

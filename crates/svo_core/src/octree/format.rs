@@ -16,7 +16,8 @@
 //! crc32      u32      of every byte before it
 //! ```
 
-use super::build::{brick_texture, node_pages, OctreePipelines};
+use super::build::{node_pages, OctreePipelines};
+use super::values::brick_texture;
 use super::{BrickLayout, Octree, MAX_LEVELS};
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
@@ -165,7 +166,7 @@ impl Octree {
             at += page.size() as usize;
         }
         let dummy = ctx.buffer("svo.octree.nodes.unused_page", 32, U::STORAGE)?;
-        let bricks = brick_texture(ctx, &layout);
+        let bricks = brick_texture(ctx, &layout, wgpu::TextureFormat::Rgba8Unorm);
         ctx.queue.write_texture(
             bricks.as_image_copy(),
             bricks_data,
@@ -196,6 +197,7 @@ impl Octree {
             nodes,
             dummy,
             bricks,
+            leaves: None,
         })
     }
 }

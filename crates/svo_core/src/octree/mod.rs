@@ -11,6 +11,7 @@ mod build;
 mod format;
 mod raycast;
 mod sample;
+pub(crate) mod values;
 
 pub use build::{Builder, OctreeOptions};
 pub use format::{FORMAT_VERSION, MAGIC};
@@ -77,8 +78,8 @@ impl BrickLayout {
 
 /// An octree on the GPU, with what the build measured.
 pub struct Octree {
-    ctx: Arc<Context>,
-    pipes: Arc<build::OctreePipelines>,
+    pub(crate) ctx: Arc<Context>,
+    pub(crate) pipes: Arc<build::OctreePipelines>,
     pub grid: Grid,
     pub levels: u32,
     /// Occupied nodes per level, 0 (root) ..= levels (leaves).
@@ -87,12 +88,20 @@ pub struct Octree {
     pub fragments: u64,
     /// GPU milliseconds in the seed's breakdown, then `total` and `wall`.
     pub timings: Vec<(String, f64)>,
-    layout: BrickLayout,
-    layout_buf: wgpu::Buffer,
+    pub(crate) layout: BrickLayout,
+    pub(crate) layout_buf: wgpu::Buffer,
     /// The node pool in pages (`voxelize::NodePool`), exactly sized; `dummy` binds unused pages.
-    nodes: Vec<wgpu::Buffer>,
-    dummy: wgpu::Buffer,
-    bricks: wgpu::Texture,
+    pub(crate) nodes: Vec<wgpu::Buffer>,
+    pub(crate) dummy: wgpu::Buffer,
+    pub(crate) bricks: wgpu::Texture,
+    /// What the renderer's light pass needs, kept where the build was asked to.
+    pub(crate) leaves: Option<Leaves>,
+}
+
+/// A leaf's colour per node word (tiles x 8, zero where empty) and the lists the value passes walk.
+pub(crate) struct Leaves {
+    pub colors: wgpu::Buffer,
+    pub lists: values::LevelLists,
 }
 
 impl Octree {

@@ -53,7 +53,7 @@ impl Camera {
         })
     }
 
-    fn validate(&self) -> Result<(Vec3, Vec3, Vec3)> {
+    pub(crate) fn validate(&self) -> Result<(Vec3, Vec3, Vec3)> {
         let eye = Vec3::from(self.eye);
         let forward = Vec3::from(self.target) - eye;
         let all = self.eye.iter().chain(&self.target).chain(&self.up).chain([&self.fov_y]);

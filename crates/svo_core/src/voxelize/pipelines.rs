@@ -2,7 +2,7 @@
 
 pub use crate::gpu::bind;
 use crate::gpu::Context;
-use crate::shaders::{self, Stage};
+use crate::shaders;
 
 /// Mirrors `GridParams` in `shaders/common/grid.wgsl` (64 bytes).
 #[repr(C)]
@@ -42,13 +42,6 @@ pub struct Pipelines {
     pub compact: wgpu::ComputePipeline,
 }
 
-fn module(ctx: &Context, stage: &Stage) -> wgpu::ShaderModule {
-    ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(&stage.label()),
-        source: wgpu::ShaderSource::Wgsl(stage.source().into()),
-    })
-}
-
 fn raster(ctx: &Context, m: &wgpu::ShaderModule) -> wgpu::RenderPipeline {
     ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(&shaders::VOXELIZE_RASTER.label()),
@@ -85,7 +78,7 @@ pub const ATTACHMENT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
 
 impl Pipelines {
     pub fn new(ctx: &Context) -> Pipelines {
-        let raster_module = module(ctx, &shaders::VOXELIZE_RASTER);
+        let raster_module = shaders::VOXELIZE_RASTER.module(ctx);
         // One pipeline for both modes: the fragment shader reads the mode from the grid.
         Pipelines {
             setup: shaders::VOXELIZE_SETUP.compute_pipeline(ctx, "setup"),

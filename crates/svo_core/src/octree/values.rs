@@ -1,0 +1,167 @@
+//! The bottom-up value passes over a built tree, shared by the build (albedo and opacity into
+//! rgba8unorm bricks) and the renderer (radiance into rgba16float bricks, each light change):
+//! the MIP-map, one indirect dispatch per level from the bottom, and the brick pass, a range of
+//! texture slabs at a time through a staging buffer one storage binding holds.
+
+use super::BrickLayout;
+use crate::error::Result;
+use crate::gpu::{bind_numbered, compute_pass, Context, Profiler, Size};
+use wgpu::BufferUsages as U;
+
+/// The per-level tile lists of a tree (`octree_levels.wgsl`): `info` (tile counts per level at
+/// 0..16, offsets into `level_tiles` at 16..32), `args` (one indirect dispatch per level) and the
+/// tiles' metadata (node coordinates and level).
+#[derive(Clone)]
+pub(crate) struct LevelLists {
+    pub layout: wgpu::Buffer,
+    pub meta: wgpu::Buffer,
+    pub info: wgpu::Buffer,
+    pub level_tiles: wgpu::Buffer,
+    pub args: wgpu::Buffer,
+}
+
+/// The three value bindings (8, 9, 10) a value stage reads: see `common/node_values.wgsl` and
+/// `common/radiance_values.wgsl`.
+pub(crate) type Values<'a> = [wgpu::BindingResource<'a>; 3];
+
+/// Records the MIP-map of levels `levels - 1` down to 0; `level(l)` is the uniform of level l.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn encode_mipmap<'a>(
+    ctx: &Context,
+    enc: &mut wgpu::CommandEncoder,
+    prof: &mut Profiler,
+    timing: &'static str,
+    pipe: &wgpu::ComputePipeline,
+    lists: &LevelLists,
+    levels: u32,
+    level: &dyn Fn(u32) -> &'a wgpu::Buffer,
+    values: &Values<'_>,
+    pages: &[(u32, wgpu::BindingResource<'_>)],
+) {
+    for l in (0..levels).rev() {
+        let mut entries = vec![
+            (0, lists.layout.as_entire_binding()),
+            (1, level(l).as_entire_binding()),
+            (4, lists.info.as_entire_binding()),
+            (5, lists.level_tiles.as_entire_binding()),
+        ];
+        entries.extend((8..).zip(values.iter().cloned()));
+        entries.extend(pages.iter().cloned());
+        let g = bind_numbered(ctx, pipe, "svo.octree_mipmap", entries);
+        compute_pass(
+            enc,
+            "svo.octree_mipmap",
+            prof.compute(timing),
+            pipe,
+            &[g],
+            Size::Indirect(&lists.args, l as u64 * 16),
+        );
+    }
+}
+
+/// Writes every brick of `texture` (texels of `texel_bytes`, 4 or 8) from the node values,
+/// submitting `enc` and reporting `progress` after each range of slabs but the last, which is
+/// left recorded in `enc`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn write_bricks(
+    ctx: &Context,
+    enc: &mut wgpu::CommandEncoder,
+    prof: &mut Profiler,
+    timing: &'static str,
+    pipe: &wgpu::ComputePipeline,
+    lists: &LevelLists,
+    layout: &BrickLayout,
+    texture: &wgpu::Texture,
+    texel_bytes: u32,
+    values: &Values<'_>,
+    pages: &[(u32, wgpu::BindingResource<'_>)],
+    progress: &mut dyn FnMut(&str, f64),
+) -> Result<()> {
+    let tiles = layout.count;
+    let [w, h, _] = layout.extent();
+    let row = w.next_multiple_of(256 / texel_bytes);
+    let slab_bytes = 3 * h as u64 * row as u64 * texel_bytes as u64;
+    let per_slab = layout.cols * layout.rows;
+    let slabs = tiles.div_ceil(per_slab);
+    // SVO_BRICK_STAGING_BYTES (tests) makes the ranges smaller.
+    let max_binding = std::env::var("SVO_BRICK_STAGING_BYTES")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .map_or(ctx.max_binding(), |e| e.min(ctx.max_binding()));
+    let step = ((max_binding / slab_bytes).max(1) as u32).min(slabs);
+    let staging = ctx.buffer(
+        "svo.octree.bricks.staging",
+        step as u64 * slab_bytes,
+        U::STORAGE | U::COPY_SRC,
+    )?;
+    for s0 in (0..slabs).step_by(step as usize) {
+        let n = step.min(slabs - s0);
+        let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
+        let range_buf = ctx.storage_with("svo.octree.bricks.range", bytemuck::cast_slice(&range), U::UNIFORM)?;
+        let mut entries = vec![
+            (0, lists.layout.as_entire_binding()),
+            (2, lists.meta.as_entire_binding()),
+            (6, range_buf.as_entire_binding()),
+            (7, staging.as_entire_binding()),
+        ];
+        entries.extend((8..).zip(values.iter().cloned()));
+        entries.extend(pages.iter().cloned());
+        let g = bind_numbered(ctx, pipe, "svo.bricks_write", entries);
+        compute_pass(
+            enc,
+            "svo.bricks_write",
+            prof.compute(timing),
+            pipe,
+            &[g],
+            Size::Invocations(range[1] - range[0]),
+        );
+        enc.copy_buffer_to_texture(
+            wgpu::TexelCopyBufferInfo {
+                buffer: &staging,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row * texel_bytes),
+                    rows_per_image: Some(h),
+                },
+            },
+            wgpu::TexelCopyTextureInfo {
+                texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d { x: 0, y: 0, z: 3 * s0 },
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 3 * n,
+            },
+        );
+        // One submission a range of slabs, so that progress can be reported.
+        if s0 + n < slabs {
+            let e = std::mem::replace(enc, ctx.device.create_command_encoder(&Default::default()));
+            ctx.queue.submit([e.finish()]);
+            ctx.check()?;
+            progress("bricks", (s0 + n) as f64 / slabs as f64);
+        }
+    }
+    Ok(())
+}
+
+/// A 3D texture of the brick pool's extent.
+pub(crate) fn brick_texture(ctx: &Context, layout: &BrickLayout, format: wgpu::TextureFormat) -> wgpu::Texture {
+    let [w, h, d] = layout.extent();
+    ctx.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("svo.octree.bricks"),
+        size: wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: d,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D3,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    })
+}

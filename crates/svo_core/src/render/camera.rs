@@ -1,0 +1,443 @@
+//! The camera pass: the scene rasterized into a G-buffer, then one compute invocation per pixel
+//! for direct light and the cones (`shaders/render_shade.wgsl`), read back as a packed frame.
+
+use super::light::{bounding_sphere, LightPass};
+use super::projection::{look_at, perspective};
+use super::scene::{Material, Scene};
+use super::RenderOptions;
+use crate::error::{Result, SvoError};
+use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
+use crate::octree::{Camera, Octree};
+use crate::shaders;
+use glam::Vec3;
+use wgpu::BufferUsages as U;
+
+/// The frame's outputs, in the order `Frame::output` takes them.
+pub const OUTPUTS: [&str; 7] = [
+    "color",
+    "direct",
+    "indirect_diffuse",
+    "indirect_specular",
+    "ao",
+    "albedo",
+    "normal",
+];
+
+const TARGETS: [wgpu::TextureFormat; 3] = [
+    wgpu::TextureFormat::Rgba32Float,
+    wgpu::TextureFormat::Rgba32Float,
+    wgpu::TextureFormat::Rgba16Float,
+];
+const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Mirrors `Material` in `shaders/render_gbuffer.wgsl` and `render_shade.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuMaterial {
+    base_color: [f32; 3],
+    metallic: f32,
+    emissive: [f32; 3],
+    roughness: f32,
+    specular: f32,
+    _pad: [f32; 3],
+}
+
+impl From<&Material> for GpuMaterial {
+    fn from(m: &Material) -> GpuMaterial {
+        GpuMaterial {
+            base_color: m.base_color,
+            metallic: m.metallic,
+            emissive: m.emissive,
+            roughness: m.roughness,
+            specular: m.specular,
+            _pad: [0.0; 3],
+        }
+    }
+}
+
+/// Mirrors `View` in `shaders/render_gbuffer.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuView {
+    view_proj: [f32; 16],
+    eye: [f32; 3],
+    _pad: f32,
+}
+
+/// Mirrors `Shade` in `shaders/render_shade.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct ShadeParams {
+    eye: [f32; 3],
+    width: u32,
+    origin: [f32; 3],
+    height: u32,
+    voxel: f32,
+    light_count: u32,
+    shadow_size: f32,
+    shadow_extent: f32,
+    diffuse_cones: u32,
+    diffuse_tan: f32,
+    ring_cos: f32,
+    centre_weight: f32,
+    step: f32,
+    max_distance: f32,
+    offset: f32,
+    ao_distance: f32,
+    specular_cone: u32,
+    min_specular_tan: f32,
+    _pad: [u32; 2],
+}
+
+/// The scene's triangles on the GPU, for the shadow and G-buffer passes (vertex pulling).
+pub(crate) struct Geometry {
+    pub positions: wgpu::Buffer,
+    pub indices: wgpu::Buffer,
+    pub colors: wgpu::Buffer,
+    pub tri_material: wgpu::Buffer,
+    pub materials: wgpu::Buffer,
+    pub vertices: u32,
+}
+
+impl Geometry {
+    pub fn new(ctx: &Context, scene: &Scene) -> Result<Geometry> {
+        let m = &scene.mesh;
+        let white = vec![[255u8; 4]; m.positions.len()];
+        let colors = m.colors.as_ref().unwrap_or(&white);
+        let mats: Vec<GpuMaterial> = scene.materials.iter().map(GpuMaterial::from).collect();
+        let vertices = m.triangles.len() as u64 * 3;
+        if vertices > u32::MAX as u64 {
+            return Err(SvoError::InvalidMesh(
+                "the scene has more than 1.4 billion triangles".into(),
+            ));
+        }
+        Ok(Geometry {
+            positions: ctx.storage_with("svo.render.positions", bytemuck::cast_slice(&m.positions), U::empty())?,
+            indices: ctx.storage_with("svo.render.indices", bytemuck::cast_slice(&m.triangles), U::empty())?,
+            colors: ctx.storage_with("svo.render.colors", bytemuck::cast_slice(colors), U::empty())?,
+            tri_material: ctx.storage_with(
+                "svo.render.tri_material",
+                bytemuck::cast_slice(&scene.tri_material),
+                U::empty(),
+            )?,
+            materials: ctx.storage_with("svo.render.materials", bytemuck::cast_slice(&mats), U::empty())?,
+            vertices: vertices as u32,
+        })
+    }
+}
+
+/// A rendered frame: per pixel, eight words (direct + AO, indirect diffuse, indirect specular as
+/// RGBA16 float pairs, then albedo RGBA8 and the octahedral normal), row 0 at the top.
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    pub words: Vec<[u32; 8]>,
+}
+
+fn half_pair(w: u32) -> [f32; 2] {
+    [
+        half::f16::from_bits(w as u16).to_f32(),
+        half::f16::from_bits((w >> 16) as u16).to_f32(),
+    ]
+}
+
+fn decode_normal(w: u32) -> [f32; 3] {
+    let (qx, qy) = (w & 0x7fff, (w >> 15) & 0x7fff);
+    if qx == 0 {
+        return [0.0; 3];
+    }
+    let p = [
+        (qx - 1) as f32 / 32766.0 * 2.0 - 1.0,
+        (qy - 1) as f32 / 32766.0 * 2.0 - 1.0,
+    ];
+    let mut n = Vec3::new(p[0], p[1], 1.0 - p[0].abs() - p[1].abs());
+    if n.z < 0.0 {
+        let (x, y) = (n.x, n.y);
+        n.x = (1.0 - y.abs()) * x.signum();
+        n.y = (1.0 - x.abs()) * y.signum();
+    }
+    n.normalize().into()
+}
+
+impl Frame {
+    /// One output (a name of [`OUTPUTS`]) as linear RGB per pixel; `ao` is grey, `normal` the
+    /// world-space normal (zero where nothing was hit).
+    pub fn output(&self, name: &str) -> Result<Vec<[f32; 3]>> {
+        let which = OUTPUTS.iter().position(|o| *o == name).ok_or_else(|| {
+            SvoError::InvalidArgument(format!("output must be one of {}, not {name:?}", OUTPUTS.join(", ")))
+        })?;
+        let rgb = |a: u32, b: u32| {
+            let (x, y) = (half_pair(a), half_pair(b));
+            [x[0], x[1], y[0]]
+        };
+        Ok(self
+            .words
+            .iter()
+            .map(|w| {
+                let direct = rgb(w[0], w[1]);
+                let diffuse = rgb(w[2], w[3]);
+                let specular = rgb(w[4], w[5]);
+                match which {
+                    0 => std::array::from_fn(|a| direct[a] + diffuse[a] + specular[a]),
+                    1 => direct,
+                    2 => diffuse,
+                    3 => specular,
+                    4 => [half_pair(w[1])[1]; 3],
+                    5 => {
+                        let c = w[6].to_le_bytes();
+                        [c[0], c[1], c[2]].map(|v| v as f32 / 255.0)
+                    }
+                    _ => decode_normal(w[7]),
+                }
+            })
+            .collect())
+    }
+}
+
+struct Targets {
+    size: (u32, u32),
+    views: Vec<wgpu::TextureView>,
+    depth: wgpu::TextureView,
+    frame: wgpu::Buffer,
+    staging: wgpu::Buffer,
+}
+
+pub(crate) struct CameraPass {
+    gbuffer: wgpu::RenderPipeline,
+    shade: wgpu::ComputePipeline,
+    targets: Option<Targets>,
+}
+
+fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::TextureView {
+    ctx.device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("svo.render.gbuffer"),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        })
+        .create_view(&Default::default())
+}
+
+impl CameraPass {
+    pub fn new(ctx: &Context) -> CameraPass {
+        let module = shaders::RENDER_GBUFFER.module(ctx);
+        let targets: Vec<Option<wgpu::ColorTargetState>> = TARGETS.iter().map(|&f| Some(f.into())).collect();
+        let gbuffer = ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(&shaders::RENDER_GBUFFER.label()),
+            layout: None,
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        CameraPass {
+            gbuffer,
+            shade: shaders::RENDER_SHADE.compute_pipeline(ctx, "shade"),
+            targets: None,
+        }
+    }
+
+    fn ensure_targets(&mut self, ctx: &Context, w: u32, h: u32) -> Result<()> {
+        if self.targets.as_ref().is_none_or(|t| t.size != (w, h)) {
+            self.targets = None;
+            let bytes = w as u64 * h as u64 * 32;
+            self.targets = Some(Targets {
+                size: (w, h),
+                views: TARGETS.iter().map(|&f| texture(ctx, w, h, f)).collect(),
+                depth: texture(ctx, w, h, DEPTH),
+                frame: ctx.buffer("svo.render.frame", bytes, U::STORAGE | U::COPY_SRC)?,
+                staging: ctx.buffer("svo.render.frame.readback", bytes, U::MAP_READ | U::COPY_DST)?,
+            });
+        }
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &mut self,
+        ctx: &Context,
+        octree: &Octree,
+        scene: &Scene,
+        geo: &Geometry,
+        light: &LightPass,
+        opts: &RenderOptions,
+        width: u32,
+        height: u32,
+        cam: &Camera,
+    ) -> Result<(Frame, Vec<(String, f64)>)> {
+        let max = ctx.limits.max_texture_dimension_2d;
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(SvoError::InvalidArgument(format!(
+                "image size must be between 1 and {max} pixels a side, not {width}x{height}"
+            )));
+        }
+        let pixels = width as u64 * height as u64;
+        if pixels * 32 > ctx.max_binding() {
+            return Err(SvoError::OutOfMemory(format!(
+                "a {width}x{height} frame needs {} MiB, more than this device binds at once: render smaller",
+                (pixels * 32) >> 20
+            )));
+        }
+        cam.validate()?;
+        let (centre, radius) = bounding_sphere(scene);
+        let eye = Vec3::from(cam.eye);
+        let reach = (eye - centre).length() + radius;
+        let proj = perspective(
+            cam.fov_y.to_radians(),
+            width as f32 / height as f32,
+            (reach * 1e-4).max(1e-6),
+            reach * 1.01,
+        );
+        let view = proj * look_at(eye, Vec3::from(cam.target), Vec3::from(cam.up));
+        let view = GpuView {
+            view_proj: view.to_cols_array(),
+            eye: cam.eye,
+            _pad: 0.0,
+        };
+        let view = ctx.storage_with("svo.render.view", bytemuck::bytes_of(&view), U::UNIFORM)?;
+        let h = octree.grid.size / octree.resolution() as f32;
+        let half = opts.diffuse_aperture.to_radians();
+        let params = ShadeParams {
+            eye: cam.eye,
+            width,
+            origin: octree.grid.origin,
+            height,
+            voxel: h,
+            light_count: scene.lights.len() as u32,
+            shadow_size: light.shadow.size as f32,
+            shadow_extent: light.shadow_extent,
+            diffuse_cones: opts.diffuse_cones,
+            diffuse_tan: half.tan(),
+            ring_cos: ((half + std::f32::consts::FRAC_PI_2) * 0.5).cos(),
+            centre_weight: if opts.diffuse_cones == 1 {
+                1.0
+            } else {
+                half.sin().powi(2)
+            },
+            step: opts.step,
+            max_distance: opts.max_distance.unwrap_or(octree.grid.size) / h,
+            offset: opts.offset,
+            ao_distance: opts.ao_distance.unwrap_or(octree.grid.size * 0.25) / h,
+            specular_cone: opts.specular as u32,
+            min_specular_tan: 0.02,
+            _pad: [0; 2],
+        };
+        let params = ctx.storage_with("svo.render.shade", bytemuck::bytes_of(&params), U::UNIFORM)?;
+        self.ensure_targets(ctx, width, height)?;
+        let (gbuffer, shade) = (&self.gbuffer, &self.shade);
+        let t = self.targets.as_ref().expect("just made");
+        let mut prof = Profiler::new(ctx)?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        {
+            let res = [
+                view.as_entire_binding(),
+                geo.positions.as_entire_binding(),
+                geo.indices.as_entire_binding(),
+                geo.colors.as_entire_binding(),
+                geo.tri_material.as_entire_binding(),
+                geo.materials.as_entire_binding(),
+            ];
+            let entries: Vec<wgpu::BindGroupEntry> = res
+                .into_iter()
+                .enumerate()
+                .map(|(i, resource)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource,
+                })
+                .collect();
+            let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("svo.render_gbuffer"),
+                layout: &gbuffer.get_bind_group_layout(0),
+                entries: &entries,
+            });
+            let color: Vec<Option<wgpu::RenderPassColorAttachment>> = t
+                .views
+                .iter()
+                .map(|v| {
+                    Some(wgpu::RenderPassColorAttachment {
+                        view: v,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })
+                })
+                .collect();
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("svo.render_gbuffer"),
+                color_attachments: &color,
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &t.depth,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: prof.render("gbuffer"),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(gbuffer);
+            pass.set_bind_group(0, &group, &[]);
+            pass.draw(0..geo.vertices, 0..1);
+        }
+        let radiance = light.radiance.create_view(&Default::default());
+        let own = [
+            params.as_entire_binding(),
+            wgpu::BindingResource::TextureView(&t.views[0]),
+            wgpu::BindingResource::TextureView(&t.views[1]),
+            wgpu::BindingResource::TextureView(&t.views[2]),
+            geo.materials.as_entire_binding(),
+            t.frame.as_entire_binding(),
+        ];
+        let mut entries = numbered(own, octree.lookup_entries(&radiance));
+        entries.extend(light.entries());
+        let g = bind_numbered(ctx, shade, "svo.render_shade", entries);
+        compute_pass(
+            &mut enc,
+            "svo.render_shade",
+            prof.compute("shade"),
+            shade,
+            &[g],
+            Size::Invocations(pixels as u32),
+        );
+        enc.copy_buffer_to_buffer(&t.frame, 0, &t.staging, 0, pixels * 32);
+        prof.resolve(&mut enc);
+        ctx.queue.submit([enc.finish()]);
+        let words = ctx.map_read_with(&t.staging, |b| bytemuck::pod_collect_to_vec(&b[..pixels as usize * 32]))?;
+        ctx.check()?;
+        prof.collect(ctx)?;
+        Ok((Frame { width, height, words }, prof.totals()))
+    }
+}

@@ -1,0 +1,132 @@
+//! Scenes from files: glTF 2.0 / GLB (meshes with their node transforms, metallic-roughness
+//! factors, emission with KHR_materials_emissive_strength, the first camera, KHR_lights_punctual
+//! lights) and OBJ + MTL (Kd and map_Kd as colours, Ks / Ns as specular and roughness, Ke as
+//! emission).
+
+use super::scene::{Light, LightKind, Material, Scene};
+use crate::error::{Result, SvoError};
+use crate::mesh::{gltf_load, obj_load};
+use crate::octree::Camera;
+use glam::Vec3;
+use std::path::Path;
+
+pub fn load_scene(path: impl AsRef<Path>) -> Result<Scene> {
+    let path = path.as_ref();
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let scene = match ext.as_str() {
+        "gltf" | "glb" => load_gltf_scene(path)?,
+        "obj" => load_obj_scene(path)?,
+        _ => {
+            return Err(SvoError::Format(format!(
+                "{}: scenes are glTF (.gltf, .glb) or OBJ (.obj) files",
+                path.display()
+            )))
+        }
+    };
+    scene.validate()?;
+    Ok(scene)
+}
+
+fn load_gltf_scene(path: &Path) -> Result<Scene> {
+    let (doc, buffers, images) = gltf_load::import(path)?;
+    let mut scene = Scene::default();
+    gltf_load::walk(&doc, &mut |node, world| {
+        if let Some(m) = node.mesh() {
+            for prim in m.primitives().filter(|p| p.mode() == gltf::mesh::Mode::Triangles) {
+                let mesh = gltf_load::primitive(&prim, &buffers, &images, world)?;
+                scene.add(&mesh, material(&prim.material()))?;
+            }
+        }
+        let origin = world.transform_point3(Vec3::ZERO);
+        let forward = world.transform_vector3(Vec3::NEG_Z).normalize_or(Vec3::NEG_Z);
+        if let Some(light) = node.light() {
+            let (kind, inner, outer) = match light.kind() {
+                gltf::khr_lights_punctual::Kind::Directional => (LightKind::Directional, 0.0, 0.0),
+                gltf::khr_lights_punctual::Kind::Point => (LightKind::Point, 0.0, 0.0),
+                gltf::khr_lights_punctual::Kind::Spot {
+                    inner_cone_angle,
+                    outer_cone_angle,
+                } => (LightKind::Spot, inner_cone_angle, outer_cone_angle),
+            };
+            let c = light.color();
+            scene.add_light(Light {
+                kind,
+                rgb: c.map(|v| v * light.intensity()),
+                position: origin.into(),
+                direction: forward.into(),
+                inner_cone: inner.min(outer),
+                outer_cone: outer.min(std::f32::consts::FRAC_PI_2),
+                range: light.range().unwrap_or(0.0),
+            })?;
+        }
+        if let (Some(cam), None) = (node.camera(), &scene.camera) {
+            if let gltf::camera::Projection::Perspective(p) = cam.projection() {
+                let up = world.transform_vector3(Vec3::Y).normalize_or(Vec3::Y);
+                scene.camera = Some(Camera {
+                    eye: origin.into(),
+                    target: (origin + forward).into(),
+                    up: up.into(),
+                    fov_y: p.yfov().to_degrees(),
+                });
+            }
+        }
+        Ok(())
+    })?;
+    if scene.mesh.triangles.is_empty() {
+        return Err(SvoError::Format(format!(
+            "{}: the glTF scene has no triangles",
+            path.display()
+        )));
+    }
+    Ok(scene)
+}
+
+fn material(m: &gltf::Material) -> Material {
+    let pbr = m.pbr_metallic_roughness();
+    let f = pbr.base_color_factor();
+    let strength = m.emissive_strength().unwrap_or(1.0);
+    Material {
+        base_color: [f[0], f[1], f[2]],
+        metallic: pbr.metallic_factor().clamp(0.0, 1.0),
+        roughness: pbr.roughness_factor().clamp(0.0, 1.0),
+        specular: 0.5,
+        emissive: m.emissive_factor().map(|e| e * strength),
+    }
+}
+
+fn load_obj_scene(path: &Path) -> Result<Scene> {
+    let (parts, _) = obj_load::load_obj_parts(path)?;
+    let mut scene = Scene::default();
+    for (mesh, mat) in parts {
+        scene.add(&mesh, obj_material(mat.as_ref()))?;
+    }
+    Ok(scene)
+}
+
+/// An MTL material: colours are already in the vertex colours; Ks gives a dielectric's specular
+/// (none where absent or black), Ns the roughness (Blinn-Phong exponent to GGX), Ke the emission.
+fn obj_material(m: Option<&tobj::Material>) -> Material {
+    let Some(m) = m else {
+        return Material {
+            base_color: [1.0; 3],
+            roughness: 1.0,
+            specular: 0.0,
+            ..Material::default()
+        };
+    };
+    let ks = m.specular.unwrap_or([0.0; 3]);
+    let ks = ks.iter().copied().fold(0.0f32, f32::max).clamp(0.0, 1.0);
+    let ns = m.shininess.unwrap_or(0.0).max(0.0);
+    let ke = m.emissive.unwrap_or([0.0; 3]).map(|v| v.max(0.0));
+    Material {
+        base_color: [1.0; 3],
+        metallic: 0.0,
+        roughness: (2.0 / (ns + 2.0)).sqrt().sqrt().clamp(0.0, 1.0),
+        specular: (ks / 0.08).min(1.0) * if ks > 0.0 { 1.0 } else { 0.0 },
+        emissive: ke,
+    }
+}

@@ -1,0 +1,208 @@
+//! Voxel cone tracing (Crassin et al. 2011) over the sparse voxel octree: per light change, the
+//! light pass (shadow maps, direct light injected into the leaves as radiance) and the filtering
+//! pass (radiance MIP-mapped up the tree into rgba16float bricks of the albedo bricks' layout);
+//! per frame, the camera pass (G-buffer, direct light with shadows, cones for ambient occlusion,
+//! indirect diffuse and indirect specular light). Output is linear radiance.
+
+mod camera;
+mod light;
+mod load;
+mod projection;
+mod scene;
+mod shadow;
+
+pub use camera::{Frame, OUTPUTS};
+pub use load::load_scene;
+pub use scene::{Light, LightKind, Material, Scene};
+
+use crate::error::{Result, SvoError};
+use crate::octree::{Builder, Camera, Octree, OctreeOptions};
+use crate::voxelize::{Mode, Voxelizer};
+use std::sync::Arc;
+
+/// The renderer's settings. Distances are in world units unless named otherwise.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    /// Octree levels: 2^levels voxels a side over the scene's bounding cube.
+    pub levels: u32,
+    /// Shadow map texels a side (per cube face).
+    pub shadow_size: u32,
+    /// Diffuse cones: one along the normal and the rest in a ring around it (1 or more).
+    pub diffuse_cones: u32,
+    /// Half-angle of each diffuse cone, degrees.
+    pub diffuse_aperture: f32,
+    /// Cone step as a fraction of the cone's diameter at that distance.
+    pub step: f32,
+    /// Longest cone, world units (None: the scene's bounding cube edge).
+    pub max_distance: Option<f32>,
+    /// Cones start this many finest voxels off the surface, against self-occlusion.
+    pub offset: f32,
+    /// Ambient occlusion counts what the diffuse cones meet within this distance (None: a
+    /// quarter of the bounding cube edge).
+    pub ao_distance: Option<f32>,
+    /// Trace the specular cone.
+    pub specular: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> RenderOptions {
+        RenderOptions {
+            levels: 8,
+            shadow_size: 1024,
+            diffuse_cones: 6,
+            diffuse_aperture: 30.0,
+            step: 0.5,
+            max_distance: None,
+            offset: 3.0,
+            ao_distance: None,
+            specular: true,
+        }
+    }
+}
+
+impl RenderOptions {
+    fn validate(&self) -> Result<()> {
+        let bad = |what: &str| Err(SvoError::InvalidArgument(what.to_string()));
+        if !(64..=8192).contains(&self.shadow_size) {
+            return bad("shadow_size must be between 64 and 8192 texels");
+        }
+        if !(1..=32).contains(&self.diffuse_cones) {
+            return bad("diffuse_cones must be between 1 and 32");
+        }
+        if !(self.diffuse_aperture > 1.0 && self.diffuse_aperture < 89.0) {
+            return bad("diffuse_aperture must be between 1 and 89 degrees");
+        }
+        if !(self.step >= 0.05 && self.step <= 4.0) {
+            return bad("step must be between 0.05 and 4 cone diameters");
+        }
+        if !(self.offset.is_finite() && self.offset >= 0.0 && self.offset <= 16.0) {
+            return bad("offset must be between 0 and 16 voxels");
+        }
+        for d in [self.max_distance, self.ao_distance].into_iter().flatten() {
+            if !(d.is_finite() && d > 0.0) {
+                return bad("max_distance and ao_distance must be positive");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A scene's octree kept on the GPU with its lights' radiance, rendering many frames.
+pub struct Renderer {
+    vox: Arc<Voxelizer>,
+    scene: Scene,
+    opts: RenderOptions,
+    octree: Octree,
+    geometry: camera::Geometry,
+    light: light::LightPass,
+    camera: camera::CameraPass,
+    /// GPU milliseconds of the last light pass and the last frame, by pass.
+    light_timings: Vec<(String, f64)>,
+    frame_timings: Vec<(String, f64)>,
+}
+
+impl Renderer {
+    /// Voxelizes `scene` into an octree (conservative), renders its shadow maps and injects and
+    /// filters its direct light. `progress(stage, fraction)` reports the build.
+    pub fn new(
+        builder: &Builder,
+        scene: Scene,
+        opts: RenderOptions,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Renderer> {
+        opts.validate()?;
+        scene.validate()?;
+        let octree = builder.build(
+            &scene.albedo_mesh(),
+            &OctreeOptions {
+                levels: opts.levels,
+                mode: Mode::Conservative,
+                origin: None,
+                size: None,
+                keep_leaves: true,
+            },
+            progress,
+        )?;
+        let vox = builder.voxelizer().clone();
+        let ctx = vox.context().clone();
+        let geometry = camera::Geometry::new(&ctx, &scene)?;
+        let light = light::LightPass::new(&ctx, &octree, &scene, &opts)?;
+        let camera = camera::CameraPass::new(&ctx);
+        let mut r = Renderer {
+            vox,
+            scene,
+            opts,
+            octree,
+            geometry,
+            light,
+            camera,
+            light_timings: Vec::new(),
+            frame_timings: Vec::new(),
+        };
+        r.relight()?;
+        Ok(r)
+    }
+
+    pub fn octree(&self) -> &Octree {
+        &self.octree
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    pub fn options(&self) -> &RenderOptions {
+        &self.opts
+    }
+
+    /// Replaces the lights and re-runs the light and filtering passes; the octree is kept.
+    pub fn set_lights(&mut self, lights: Vec<Light>) -> Result<()> {
+        let mut scene = Scene {
+            lights: Vec::new(),
+            ..self.scene.clone()
+        };
+        for l in lights {
+            scene.add_light(l)?;
+        }
+        self.light = light::LightPass::new(self.vox.context(), &self.octree, &scene, &self.opts)?;
+        self.scene = scene;
+        self.relight()
+    }
+
+    fn relight(&mut self) -> Result<()> {
+        self.light_timings = self.light.run(&self.vox, &self.octree, &self.scene, &self.geometry)?;
+        Ok(())
+    }
+
+    /// Renders a `width` x `height` frame from `camera` (default: the scene's, else a framing one).
+    pub fn render(&mut self, width: u32, height: u32, camera: Option<&Camera>) -> Result<Frame> {
+        let cam = match camera.or(self.scene.camera.as_ref()) {
+            Some(c) => *c,
+            None => Camera::framing(&self.octree)?,
+        };
+        let (frame, timings) = self.camera.render(
+            self.vox.context(),
+            &self.octree,
+            &self.scene,
+            &self.geometry,
+            &self.light,
+            &self.opts,
+            width,
+            height,
+            &cam,
+        )?;
+        self.frame_timings = timings;
+        Ok(frame)
+    }
+
+    /// GPU milliseconds by pass: the last light pass (`shadow`, `inject`, `filter`) and the last
+    /// frame (`gbuffer`, `shade`), then `light_total` and `frame_total`.
+    pub fn timings(&self) -> Vec<(String, f64)> {
+        let sum = |t: &[(String, f64)]| t.iter().map(|(_, v)| v).sum::<f64>();
+        let mut out: Vec<(String, f64)> = self.light_timings.clone();
+        out.extend(self.frame_timings.iter().cloned());
+        out.push(("light_total".into(), sum(&self.light_timings)));
+        out.push(("frame_total".into(), sum(&self.frame_timings)));
+        out
+    }
+}

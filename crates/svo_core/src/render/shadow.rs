@@ -1,0 +1,181 @@
+//! Shadow maps: per light 6 depth layers of one 2D array texture, a cube around point and spot
+//! lights (90-degree faces), one orthographic map over the scene for directional lights.
+
+use super::projection::{look_at, orthographic, perspective};
+use super::scene::{Light, LightKind};
+use crate::error::Result;
+use crate::gpu::{Context, Profiler};
+use crate::shaders;
+use glam::{Mat4, Vec3};
+use wgpu::BufferUsages as U;
+
+pub(crate) const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// View-projection matrices (depth 0..1) of the light's 6 layers. `centre` and `radius` bound the
+/// scene.
+pub(crate) fn light_matrices(light: &Light, centre: Vec3, radius: f32) -> [Mat4; 6] {
+    let pos = Vec3::from(light.position);
+    match light.kind {
+        LightKind::Directional => {
+            let d = Vec3::from(light.direction);
+            let up = if d.y.abs() > 0.9 { Vec3::Z } else { Vec3::Y };
+            let view = look_at(centre - d * 2.0 * radius, centre, up);
+            let proj = orthographic(-radius, radius, -radius, radius, 0.0, 4.0 * radius);
+            [proj * view; 6]
+        }
+        LightKind::Point | LightKind::Spot => {
+            let far = (pos - centre).length() + 2.0 * radius;
+            let proj = perspective(std::f32::consts::FRAC_PI_2, 1.0, far * 1e-4, far);
+            let faces = [
+                (Vec3::X, Vec3::Y),
+                (Vec3::NEG_X, Vec3::Y),
+                (Vec3::Y, Vec3::Z),
+                (Vec3::NEG_Y, Vec3::Z),
+                (Vec3::Z, Vec3::Y),
+                (Vec3::NEG_Z, Vec3::Y),
+            ];
+            faces.map(|(d, up)| proj * look_at(pos, pos + d, up))
+        }
+    }
+}
+
+pub(crate) struct ShadowMaps {
+    pub size: u32,
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+    pub matrices: wgpu::Buffer,
+    pub sampler: wgpu::Sampler,
+    pipeline: wgpu::RenderPipeline,
+}
+
+impl ShadowMaps {
+    pub fn new(ctx: &Context, lights: &[Light], centre: Vec3, radius: f32, size: u32) -> Result<ShadowMaps> {
+        let layers = 6 * lights.len().max(1) as u32;
+        let mats: Vec<[f32; 16]> = lights
+            .iter()
+            .flat_map(|l| light_matrices(l, centre, radius))
+            .chain(std::iter::repeat_n(Mat4::IDENTITY, 6))
+            .take(layers as usize)
+            .map(|m| m.to_cols_array())
+            .collect();
+        let matrices = ctx.storage_with("svo.render.shadow_matrices", bytemuck::cast_slice(&mats), U::empty())?;
+        let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("svo.render.shadow_maps"),
+            size: wgpu::Extent3d {
+                width: size,
+                height: size,
+                depth_or_array_layers: layers,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&wgpu::TextureViewDescriptor {
+            dimension: Some(wgpu::TextureViewDimension::D2Array),
+            ..Default::default()
+        });
+        let sampler = ctx.device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("svo.render.shadow_cmp"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            compare: Some(wgpu::CompareFunction::LessEqual),
+            ..Default::default()
+        });
+        let module = shaders::RENDER_SHADOW.module(ctx);
+        let pipeline = ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(&shaders::RENDER_SHADOW.label()),
+            layout: None,
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: wgpu::DepthBiasState::default(),
+            }),
+            multisample: Default::default(),
+            fragment: None,
+            multiview_mask: None,
+            cache: None,
+        });
+        Ok(ShadowMaps {
+            size,
+            texture,
+            view,
+            matrices,
+            sampler,
+            pipeline,
+        })
+    }
+
+    /// Records one depth pass per used layer.
+    #[allow(clippy::too_many_arguments)]
+    pub fn encode(
+        &self,
+        ctx: &Context,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        lights: &[Light],
+        positions: &wgpu::Buffer,
+        indices: &wgpu::Buffer,
+        vertices: u32,
+    ) {
+        let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("svo.render_shadow"),
+            layout: &self.pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: positions.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: indices.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: self.matrices.as_entire_binding(),
+                },
+            ],
+        });
+        for (i, light) in lights.iter().enumerate() {
+            let faces = if light.kind == LightKind::Directional { 1 } else { 6 };
+            for f in 0..faces {
+                let layer = 6 * i as u32 + f;
+                let view = self.texture.create_view(&wgpu::TextureViewDescriptor {
+                    dimension: Some(wgpu::TextureViewDimension::D2),
+                    base_array_layer: layer,
+                    array_layer_count: Some(1),
+                    ..Default::default()
+                });
+                let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("svo.render_shadow"),
+                    color_attachments: &[],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &view,
+                        depth_ops: Some(wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(1.0),
+                            store: wgpu::StoreOp::Store,
+                        }),
+                        stencil_ops: None,
+                    }),
+                    timestamp_writes: prof.render("shadow"),
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &group, &[]);
+                pass.draw(0..vertices, layer..layer + 1);
+            }
+        }
+    }
+}

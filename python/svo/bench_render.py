@@ -1,0 +1,119 @@
+"""``svo bench render``: per-pass GPU milliseconds of the renderer (light pass and frames) at
+512x512 and 1920x1080 for the Cornell box and Sponza, and, in the same run, the error of a frame
+against a path-traced Mitsuba 3 reference (HDR-FLIP, relative RMSE) with Mitsuba's time to reach
+the same FLIP (its samples per pixel doubled until it does)."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+SIZES = ((512, 512), (1920, 1080))
+
+
+def sponza(data: Path):
+    import svo
+
+    scene = svo.load_scene(data / "sponza-dabrovic" / "sponza.obj")
+    lo, hi = scene.bounds()
+    c = (lo + hi) / 2
+    scene.add_light(svo.Light("directional", intensity=4.0, direction=(0.25, -1.0, 0.15)))
+    scene.add_light(svo.Light("point", intensity=float(np.ptp(hi - lo)) ** 2 * 0.05, position=tuple(c)))
+    span = hi - lo
+    eye = (lo[0] + 0.1 * span[0], lo[1] + 0.25 * span[1], c[2])
+    scene.camera = svo.Camera(eye, (hi[0], lo[1] + 0.35 * span[1], c[2]), fov=60)
+    return scene
+
+
+def frame_stats(renderer, size, repeats):
+    walls, gpu = [], []
+    renderer.render_all(*size)  # warm-up: targets allocated
+    for _ in range(repeats):
+        t = time.perf_counter()
+        renderer.render_all(*size)
+        walls.append((time.perf_counter() - t) * 1e3)
+        gpu.append(dict(renderer.timings))
+    med = {k: statistics.median(g[k] for g in gpu) for k in ("gbuffer", "shade", "frame_total")}
+    return statistics.median(walls), med
+
+
+def mitsuba_to_match(scene, size, flip_target, reference, max_spp=256):
+    """Mitsuba's seconds and spp to reach ``flip_target`` against ``reference`` (spp doubling)."""
+    from .mitsuba_ref import compare, render_reference
+
+    spp = 1
+    while True:
+        t = time.perf_counter()
+        img = render_reference(scene, *size, spp=spp, max_depth=3, seed=7)
+        secs = time.perf_counter() - t
+        flip = compare(img, reference)["flip"]
+        if flip <= flip_target or spp >= max_spp:
+            return secs, spp, flip
+        spp *= 2
+
+
+def run(args) -> str:
+    import svo
+
+    from .bench import find_data, header, md_table
+
+    data = find_data(args.data)
+    scenes = {"cornell": svo.Scene.cornell_box}
+    if "sponza" in (args.meshes or ["cornell", "sponza"]):
+        scenes["sponza"] = lambda: sponza(data)
+    levels = 8 if args.levels == [9, 10] else args.levels[0]  # 9 10 is the octree table's default
+    rows, quality = [], []
+    for name, make in scenes.items():
+        scene = make()
+        t = time.perf_counter()
+        renderer = svo.Renderer(scene, levels=levels)
+        build_s = time.perf_counter() - t
+        light = dict(renderer.timings)
+        for size in SIZES:
+            wall, gpu = frame_stats(renderer, size, args.repeats)
+            rows.append(
+                [name, f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
+                + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
+                + [f"{gpu[k]:.1f}" for k in ("gbuffer", "shade", "frame_total")]
+                + [f"{wall:.0f}"]
+            )
+            print(" | ".join(rows[-1]), flush=True)
+        if name == "cornell" and not args.no_peers:
+            from .mitsuba_ref import compare, render_reference
+
+            size = (args.quality_size, args.quality_size)
+            frame = renderer.render_all(*size)
+            t = time.perf_counter()
+            ref_direct = render_reference(scene, *size, spp=args.reference_spp // 4, max_depth=2)
+            ref_full = render_reference(scene, *size, spp=args.reference_spp, max_depth=3)
+            ref_s = time.perf_counter() - t
+            ours = {
+                "direct": compare(frame["direct"], ref_direct),
+                "indirect": compare(
+                    frame["indirect_diffuse"] + frame["indirect_specular"], np.maximum(ref_full - ref_direct, 0)
+                ),
+                "full": compare(frame["color"], ref_full),
+            }
+            wall, _ = frame_stats(renderer, size, args.repeats)
+            secs, spp, flip = mitsuba_to_match(scene, size, ours["full"]["flip"], ref_full)
+            quality.append((name, size, ours, wall, secs, spp, flip, ref_s))
+    head = (
+        "| scene | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms | shade ms "
+        "| frame GPU ms | frame wall ms |"
+    )
+    out = header(svo.device_info()) + md_table(head, rows)
+    for _name, size, ours, wall, secs, spp, flip, ref_s in quality:
+        out += (
+            f"\nAgainst Mitsuba 3 ({size[0]}x{size[1]}, reference {args.reference_spp} spp max_depth 3, "
+            f"{ref_s:.0f} s):\n\n"
+        )
+        cells = [[k, f"{v['flip']:.3f}", f"{v['rel_rmse']:.3f}"] for k, v in ours.items()]
+        out += md_table("| image | mean HDR-FLIP | relative RMSE |", cells)
+        out += (
+            f"\nMitsuba reaches FLIP {flip:.3f} (ours {ours['full']['flip']:.3f}) at {spp} spp in {secs * 1e3:.0f} ms; "
+            f"our frame takes {wall:.0f} ms wall: {secs * 1e3 / wall:.2f}x.\n"
+        )
+    return out

@@ -1,0 +1,142 @@
+"""Voxel cone traced global illumination (Crassin et al. 2011): a :class:`Renderer` keeps a
+scene's octree and its lights' radiance on the GPU and renders frames as linear radiance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _svo
+from .errors import ArgumentError
+from .scene import LIGHT_KINDS, Camera, Light, Scene
+
+OUTPUTS = ("color", "direct", "indirect_diffuse", "indirect_specular", "ao", "albedo", "normal")
+
+
+@dataclass(frozen=True)
+class ConeOptions:
+    """Cone tracing settings (defaults follow the paper's practice):
+
+    - ``diffuse_cones``: cones for indirect diffuse light and AO, one along the normal and the
+      rest in a ring around it (6: the ring at 60 degrees, weights pi/4 and 3pi/20 of the
+      cosine-weighted hemisphere);
+    - ``diffuse_aperture``: each diffuse cone's half-angle, degrees (30);
+    - ``step``: the step along a cone as a fraction of its diameter there (0.5); samples read the
+      octree level as wide as the cone, so results do not depend on the resolution;
+    - ``max_distance``: the longest cone, world units (None: the octree's edge);
+    - ``offset``: cones start this many finest voxels off the surface, against self-occlusion
+      (3: a sample's trilinear filter reaches about two voxels of its level);
+    - ``ao_distance``: ambient occlusion counts what the diffuse cones meet within this distance
+      (None: a quarter of the octree's edge);
+    - ``specular``: trace the indirect specular cone (its aperture follows the roughness).
+    """
+
+    diffuse_cones: int = 6
+    diffuse_aperture: float = 30.0
+    step: float = 0.5
+    max_distance: float | None = None
+    offset: float = 3.0
+    ao_distance: float | None = None
+    specular: bool = True
+
+
+def _camera_tuple(camera: Camera | None):
+    if camera is None:
+        return None
+    if not isinstance(camera, Camera):
+        raise ArgumentError(f"camera must be an svo.Camera, not {type(camera).__name__}")
+    return (camera.eye, camera.target, camera.up, float(camera.fov))
+
+
+class Renderer:
+    """Builds ``scene``'s octree (``levels``: 2^levels voxels a side over its bounding cube,
+    conservative voxelization), renders its shadow maps and injects and filters its direct light;
+    then :meth:`render` renders frames from any camera. ``shadow_size`` is the shadow map
+    resolution per cube face; ``cones`` a :class:`ConeOptions`."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        levels: int = 8,
+        shadow_size: int = 1024,
+        cones: ConeOptions | None = None,
+        progress=None,
+    ):
+        if not isinstance(scene, Scene):
+            raise ArgumentError(f"Renderer needs an svo.Scene, not {type(scene).__name__}")
+        c = cones or ConeOptions()
+        flat = scene._flat()
+        self.scene = scene
+        self.levels = int(levels)
+        self.cones = c
+        self._inner = _svo.Renderer(
+            flat["parts"],
+            flat["lights"],
+            _camera_tuple(scene.camera),
+            self.levels,
+            int(shadow_size),
+            int(c.diffuse_cones),
+            float(c.diffuse_aperture),
+            float(c.step),
+            c.max_distance,
+            float(c.offset),
+            c.ao_distance,
+            bool(c.specular),
+            progress,
+        )
+
+    def render_all(self, width: int = 512, height: int = 512, camera: Camera | None = None) -> dict[str, np.ndarray]:
+        """One frame's every output (see :meth:`render`) by name."""
+        _check_size(width, height)
+        return dict(self._inner.render(int(width), int(height), _camera_tuple(camera)))
+
+    def render(
+        self, width: int = 512, height: int = 512, camera: Camera | None = None, output: str = "color"
+    ) -> np.ndarray:
+        """A (height, width, 3) float32 image of linear radiance, row 0 at the top. ``output``:
+        ``color`` (the sum of the next three), ``direct`` (emission and direct light with
+        shadows), ``indirect_diffuse``, ``indirect_specular`` (reflected cone-traced light),
+        ``ao`` (ambient occlusion, 1 = open), ``albedo`` or ``normal`` (world space)."""
+        if output not in OUTPUTS:
+            raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
+        return self.render_all(width, height, camera)[output]
+
+    def set_lights(self, lights: list[Light]) -> None:
+        """Replaces the lights and re-runs the light and filtering passes (the octree stays)."""
+        flat = self.scene.with_lights(lights)._flat()
+        self._inner.set_lights(flat["lights"])
+        self.scene = self.scene.with_lights(lights)
+
+    @property
+    def timings(self) -> dict[str, float]:
+        """GPU milliseconds by pass: ``shadow``, ``inject``, ``filter`` (the last light pass),
+        ``gbuffer``, ``shade`` (the last frame), ``light_total``, ``frame_total``."""
+        return dict(self._inner.timings)
+
+    @property
+    def octree(self) -> dict:
+        """The octree's ``levels``, ``origin``, ``size``, ``level_nodes``, ``memory_bytes`` and
+        build ``timings``."""
+        return dict(self._inner.octree_info)
+
+
+def _check_size(width, height) -> None:
+    if int(width) < 1 or int(height) < 1:
+        raise ArgumentError(f"image size must be positive, not {width}x{height}")
+
+
+def render(
+    scene: Scene,
+    width: int = 512,
+    height: int = 512,
+    camera: Camera | None = None,
+    output: str = "color",
+    levels: int = 8,
+    **kwargs,
+) -> np.ndarray:
+    """One-call form of :class:`Renderer`: builds and renders one frame."""
+    return Renderer(scene, levels=levels, **kwargs).render(width, height, camera, output)
+
+
+__all__ = ["ConeOptions", "LIGHT_KINDS", "OUTPUTS", "Renderer", "render"]

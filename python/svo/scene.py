@@ -1,0 +1,316 @@
+"""Scenes to render: meshes with transforms and materials, punctual lights and a camera, built in
+Python or loaded from glTF 2.0 / GLB or OBJ + MTL, and the built-in Cornell box.
+
+Units (see the README): linear radiance; a point or spot light's ``intensity`` is radiant
+intensity (W/sr), so a facing Lambertian surface of albedo rho at distance d has the radiance
+rho * I / (pi * d^2); a directional light's ``intensity`` is the irradiance (W/m^2) it gives a
+surface facing it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from . import _svo
+from .errors import ArgumentError, FileError
+from .mesh import Mesh, load_mesh
+
+Vec3 = tuple[float, float, float]
+LIGHT_KINDS = ("point", "spot", "directional")
+
+
+def _vec3(v, name: str) -> Vec3:
+    a = np.asarray(v, dtype=np.float64).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ArgumentError(f"{name} must be three finite numbers, not {v!r}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+@dataclass(frozen=True)
+class Material:
+    """glTF's metallic-roughness model: ``base_color`` (linear RGB, multiplies the mesh's vertex
+    colours), ``metallic`` and ``roughness`` in [0, 1], ``specular`` in [0, 1] (dielectric
+    reflectance F0 = 0.08 * specular; glTF's 0.04 is 0.5, 0 is a pure Lambertian surface) and
+    ``emissive`` radiance (linear RGB, W/(sr m^2))."""
+
+    base_color: Vec3 = (0.8, 0.8, 0.8)
+    metallic: float = 0.0
+    roughness: float = 0.5
+    specular: float = 0.5
+    emissive: Vec3 = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "base_color", _vec3(self.base_color, "base_color"))
+        object.__setattr__(self, "emissive", _vec3(self.emissive, "emissive"))
+        for name in ("metallic", "roughness", "specular"):
+            v = float(getattr(self, name))
+            if not 0.0 <= v <= 1.0:
+                raise ArgumentError(f"material {name} must lie in [0, 1], not {v}")
+            object.__setattr__(self, name, v)
+        if min(self.base_color) < 0.0 or min(self.emissive) < 0.0:
+            raise ArgumentError("material colours must not be negative")
+
+    @classmethod
+    def diffuse(cls, rgb: Vec3) -> Material:
+        """A pure Lambertian surface of albedo ``rgb``."""
+        return cls(base_color=rgb, roughness=1.0, specular=0.0)
+
+
+@dataclass(frozen=True)
+class Light:
+    """A punctual light (glTF KHR_lights_punctual): ``kind`` is ``point``, ``spot`` or
+    ``directional``; ``direction`` is where the light travels (spot, directional); spot cones are
+    half-angles in radians with glTF's smooth falloff between them; ``range`` > 0 fades the light
+    out before that distance as glTF recommends (0: no limit)."""
+
+    kind: str = "point"
+    intensity: float = 1.0
+    color: Vec3 = (1.0, 1.0, 1.0)
+    position: Vec3 = (0.0, 0.0, 0.0)
+    direction: Vec3 = (0.0, -1.0, 0.0)
+    inner_cone: float = 0.0
+    outer_cone: float = math.pi / 4
+    range: float = 0.0
+
+    def __post_init__(self):
+        if self.kind not in LIGHT_KINDS:
+            raise ArgumentError(f"light kind must be one of {', '.join(LIGHT_KINDS)}, not {self.kind!r}")
+        for name in ("color", "position", "direction"):
+            object.__setattr__(self, name, _vec3(getattr(self, name), name))
+        if np.linalg.norm(self.direction) == 0.0:
+            raise ArgumentError("light direction must not be zero")
+        if not (math.isfinite(self.intensity) and self.intensity >= 0.0):
+            raise ArgumentError(f"light intensity must be finite and not negative, not {self.intensity}")
+        if min(self.color) < 0.0:
+            raise ArgumentError("light colour must not be negative")
+        if not 0.0 <= self.inner_cone <= self.outer_cone <= math.pi / 2:
+            raise ArgumentError("spot cones need 0 <= inner_cone <= outer_cone <= pi/2 (radians)")
+        if not (math.isfinite(self.range) and self.range >= 0.0):
+            raise ArgumentError(f"light range must be finite and not negative, not {self.range}")
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera: ``eye`` looks at ``target``; ``fov`` is the vertical field of view in
+    degrees."""
+
+    eye: Vec3
+    target: Vec3
+    up: Vec3 = (0.0, 1.0, 0.0)
+    fov: float = 45.0
+
+    def __post_init__(self):
+        for name in ("eye", "target", "up"):
+            object.__setattr__(self, name, _vec3(getattr(self, name), name))
+        if not 1.0 <= float(self.fov) < 179.0:
+            raise ArgumentError(f"camera fov must be between 1 and 179 degrees, not {self.fov}")
+        d = np.subtract(self.target, self.eye)
+        if np.linalg.norm(d) == 0.0:
+            raise ArgumentError("camera eye and target must differ")
+        if np.linalg.norm(np.cross(d, self.up)) == 0.0:
+            raise ArgumentError("camera up must not be parallel to the view direction")
+
+
+@dataclass(frozen=True)
+class Part:
+    """One mesh of a scene, in world space once ``transform`` (4x4, column vectors) is applied."""
+
+    mesh: Mesh
+    transform: np.ndarray
+    material: Material
+
+    def world_vertices(self) -> np.ndarray:
+        v = self.mesh.vertices.astype(np.float64)
+        t = self.transform
+        return (v @ t[:3, :3].T + t[:3, 3]).astype(np.float32)
+
+
+def _transform(m) -> np.ndarray:
+    if m is None:
+        return np.eye(4)
+    t = np.asarray(m, dtype=np.float64)
+    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
+        raise ArgumentError(f"transform must be a finite 4x4 matrix, not shape {t.shape}")
+    return t
+
+
+@dataclass
+class Scene:
+    """Meshes with materials, lights and a camera. Build one with :meth:`add_mesh`,
+    :meth:`add_light` and :attr:`camera`, load one with :func:`load_scene`, or start from
+    :meth:`cornell_box`."""
+
+    parts: list[Part] = field(default_factory=list)
+    lights: list[Light] = field(default_factory=list)
+    camera: Camera | None = None
+
+    def add_mesh(self, mesh: Mesh, transform=None, material: Material | None = None) -> Scene:
+        """Adds ``mesh`` (a :class:`svo.Mesh`) placed by ``transform`` (4x4) with ``material``."""
+        if not isinstance(mesh, Mesh):
+            raise ArgumentError(f"add_mesh needs an svo.Mesh, not {type(mesh).__name__}")
+        self.parts.append(Part(mesh, _transform(transform), material or Material()))
+        return self
+
+    def add_light(self, light: Light) -> Scene:
+        if not isinstance(light, Light):
+            raise ArgumentError(f"add_light needs an svo.Light, not {type(light).__name__}")
+        self.lights.append(light)
+        return self
+
+    def bounds(self) -> np.ndarray:
+        """(2, 3) world-space box of every part."""
+        if not self.parts:
+            raise ArgumentError("the scene has no meshes: add one with Scene.add_mesh")
+        v = np.concatenate([p.world_vertices() for p in self.parts])
+        return np.stack([v.min(axis=0), v.max(axis=0)])
+
+    def default_camera(self) -> Camera:
+        """The scene's camera, or one looking at its centre from the front, above and right."""
+        if self.camera is not None:
+            return self.camera
+        lo, hi = self.bounds()
+        centre = (lo + hi) / 2
+        radius = float(np.linalg.norm(hi - lo)) / 2
+        d = np.array([0.55, 0.45, 0.75]) / np.linalg.norm([0.55, 0.45, 0.75])
+        fov = 40.0
+        eye = centre + d * radius / math.sin(math.radians(fov / 2))
+        return Camera(tuple(eye), tuple(centre), fov=fov)
+
+    def triangle_count(self) -> int:
+        return sum(len(p.mesh) for p in self.parts)
+
+    def _flat(self) -> dict:
+        """The scene as the Rust renderer takes it: world-space parts and plain values."""
+        if not self.parts:
+            raise ArgumentError("the scene has no meshes: add one with Scene.add_mesh")
+        parts = []
+        for p in self.parts:
+            m = p.material
+            parts.append(
+                (
+                    p.world_vertices(),
+                    np.ascontiguousarray(p.mesh.faces, dtype=np.uint32),
+                    p.mesh.colors,
+                    (*m.base_color, m.metallic, m.roughness, m.specular, *m.emissive),
+                )
+            )
+        kinds = {k: i for i, k in enumerate(LIGHT_KINDS)}
+        lights = [
+            (
+                kinds[li.kind],
+                tuple(li.intensity * c for c in li.color),
+                li.position,
+                tuple(np.asarray(li.direction) / np.linalg.norm(li.direction)),
+                li.inner_cone,
+                li.outer_cone,
+                li.range,
+            )
+            for li in self.lights
+        ]
+        return {"parts": parts, "lights": lights}
+
+    @classmethod
+    def cornell_box(cls, mesh: Mesh | str | os.PathLike | None = "bunny", light: str = "point") -> Scene:
+        """The classic box, 2 units a side, open at the front (+z): white floor, ceiling and back
+        wall, red left and green right wall (Mitsuba's cbox albedos), a glossy ``mesh`` standing
+        on the floor (``"bunny"``: the shared Stanford bunny; a path or :class:`svo.Mesh`; None:
+        none), and a ``light`` under the ceiling (``"point"``, or ``"spot"`` pointing down)."""
+        white, red, green = (0.725, 0.71, 0.68), (0.63, 0.065, 0.05), (0.14, 0.45, 0.091)
+        quads = {  # corners counter-clockwise seen from inside the box
+            "floor": ([(-1, 0, -1), (-1, 0, 1), (1, 0, 1), (1, 0, -1)], white),
+            "ceiling": ([(-1, 2, -1), (1, 2, -1), (1, 2, 1), (-1, 2, 1)], white),
+            "back": ([(-1, 0, -1), (1, 0, -1), (1, 2, -1), (-1, 2, -1)], white),
+            "left": ([(-1, 0, -1), (-1, 2, -1), (-1, 2, 1), (-1, 0, 1)], red),
+            "right": ([(1, 0, -1), (1, 0, 1), (1, 2, 1), (1, 2, -1)], green),
+        }
+        scene = cls()
+        for corners, rgb in quads.values():
+            scene.add_mesh(Mesh(np.array(corners, np.float32), [[0, 1, 2], [0, 2, 3]]), material=Material.diffuse(rgb))
+        if mesh is not None:
+            if isinstance(mesh, str) and mesh == "bunny":
+                mesh = _bunny()
+            elif not isinstance(mesh, Mesh):
+                mesh = load_mesh(mesh)
+            scene.add_mesh(mesh, _fit_on_floor(mesh, height=0.9), Material((0.8, 0.8, 0.8), roughness=0.35))
+        if light == "point":
+            scene.add_light(Light("point", intensity=6.0, position=(0.0, 1.75, 0.0)))
+        elif light == "spot":
+            scene.add_light(Light("spot", intensity=8.0, position=(0.0, 1.95, 0.0), inner_cone=0.6, outer_cone=1.1))
+        else:
+            raise ArgumentError(f"cornell_box light must be 'point' or 'spot', not {light!r}")
+        scene.camera = Camera((0.0, 1.0, 3.9), (0.0, 1.0, 0.0), fov=37.0)
+        return scene
+
+    def with_lights(self, lights: list[Light]) -> Scene:
+        """A copy of the scene with other lights (the meshes are shared)."""
+        return replace(self, parts=list(self.parts), lights=list(lights))
+
+
+def _fit_on_floor(mesh: Mesh, height: float) -> np.ndarray:
+    """A transform scaling ``mesh`` to ``height`` and standing it on y = 0, centred in x and z,
+    turned a little towards the camera."""
+    lo, hi = mesh.bounds
+    s = height / float(max(hi - lo))
+    c = (lo + hi) / 2
+    a = math.radians(-25.0)
+    rot = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    t = np.eye(4)
+    t[:3, :3] = rot * s
+    t[:3, 3] = -(rot @ np.array([c[0], lo[1], c[2]])) * s + np.array([0.15, 0.0, -0.1])
+    return t
+
+
+def _bunny() -> Mesh:
+    """The shared Stanford bunny, or (without the shared data) a sphere on a rounded box."""
+    try:
+        return load_mesh(shared_data() / "bunny" / "stanford-bunny.obj")
+    except FileError:
+        import trimesh
+
+        sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
+        sphere.apply_translation((0, 1.2, 0))
+        box = trimesh.creation.box((1.2, 0.7, 1.2))
+        box.apply_translation((0, 0.35, 0))
+        return Mesh.from_trimesh(trimesh.util.concatenate([sphere, box]))
+
+
+def shared_data() -> Path:
+    """The shared test data folder: ``SVO_DATA`` or ``../shared/data`` beside the checkout."""
+    env = os.environ.get("SVO_DATA")
+    candidates = [Path(env)] if env else []
+    here = Path(__file__).resolve()
+    candidates += [p / "shared" / "data" for p in here.parents]
+    for c in candidates:
+        if (c / "bunny").is_dir():
+            return c
+    raise FileError("the shared data folder (../shared/data) was not found: set SVO_DATA to it")
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """Loads a glTF 2.0 / GLB scene (meshes with their node transforms, metallic-roughness
+    materials, emission, cameras, KHR_lights_punctual lights) or an OBJ + MTL file (Kd, Ke)."""
+    p = Path(path)
+    raw = _svo.load_scene(str(p))
+    scene = Scene()
+    for positions, faces, colors, mat in raw["parts"]:
+        m = Material(
+            base_color=mat[0:3],
+            metallic=mat[3],
+            roughness=mat[4],
+            specular=mat[5],
+            emissive=mat[6:9],
+        )
+        scene.add_mesh(Mesh(positions, faces, colors), material=m)
+    for kind, rgb, position, direction, inner, outer, rng in raw["lights"]:
+        peak = max(rgb)
+        color = tuple(c / peak for c in rgb) if peak > 0 else (1.0, 1.0, 1.0)
+        scene.add_light(Light(LIGHT_KINDS[kind], peak, color, position, direction, inner, outer, rng))
+    if raw["camera"] is not None:
+        eye, target, up, fov = raw["camera"]
+        scene.camera = Camera(eye, target, up, fov)
+    return scene

@@ -1,0 +1,62 @@
+// Light pass: the direct light each leaf voxel reflects, injected into the leaves as radiance
+// (RGBA16 float per node word, opacity 1). One invocation per tile of leaves, 8 leaves each. A
+// voxel is a Lambertian scatterer of its mean albedo seen from both sides (|n.l|: a voxel holds
+// thin surfaces' both faces), shadowed through the shadow maps from just off its centre.
+
+struct Inject {
+    origin: vec3<f32>,   // the grid's corner
+    voxel: f32,          // leaf voxel edge, world units
+    light_count: u32,
+    shadow_size: f32,    // shadow map texels a side
+    shadow_extent: f32,  // world size of the directional maps
+    emission_scale: f32,
+}
+
+@group(0) @binding(0) var<uniform> pool: BrickLayout;
+@group(0) @binding(1) var<uniform> params: Inject;
+@group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
+@group(0) @binding(3) var<storage, read> info: array<u32, 48>;
+@group(0) @binding(4) var<storage, read> level_tiles: array<u32>;
+@group(0) @binding(5) var<storage, read> leaf_color: array<u32>;
+@group(0) @binding(6) var<storage, read_write> leaf_radiance: array<vec2<u32>>;
+
+const PI: f32 = 3.14159265358979;
+
+fn leaf_radiance_of(x: vec3<f32>, n: vec3<f32>, albedo: vec3<f32>) -> vec3<f32> {
+    var e = vec3<f32>(0.0);
+    for (var i = 0u; i < params.light_count; i++) {
+        let li = lights[i];
+        let inc = incident(li, x);
+        // No normal (fragments' normals cancelled): half of a facing surface's irradiance.
+        let cosine = select(abs(dot(n, inc.dir)), 0.5, dot(n, n) < 0.5);
+        if cosine <= 0.0 { continue; }
+        // Off the voxel towards the light by more than its half diagonal, and by shadow texels.
+        let texel = shadow_texel(li, x, params.shadow_size, params.shadow_extent);
+        let p = x + inc.dir * (params.voxel * 1.0 + 2.0 * texel);
+        e += inc.e * cosine * visibility(li, p);
+    }
+    return albedo / PI * e;
+}
+
+@compute @workgroup_size(256)
+fn inject(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+          @builtin(local_invocation_index) lid: u32) {
+    let l = pool.levels - 1u;
+    let i = linear_id(wid, nwg, lid);
+    if i >= info[l] { return; }
+    let t = level_tiles[info[16u + l] + i];
+    let p = tile_meta_coords(tile_meta[t]);
+    for (var o = 0u; o < 8u; o++) {
+        let m = t * 8u + o;
+        let w = node_get(m);
+        if (w & NODE_FLAG) == 0u {
+            leaf_radiance[m] = vec2<u32>(0u);
+            continue;
+        }
+        let c = 2u * p + vec3<u32>(o & 1u, (o >> 1u) & 1u, (o >> 2u) & 1u);
+        let x = params.origin + (vec3<f32>(c) + 0.5) * params.voxel;
+        let albedo = unpack4x8unorm(leaf_color[m]).rgb;
+        let rad = leaf_radiance_of(x, decode_normal(w), albedo);
+        leaf_radiance[m] = vec2<u32>(pack2x16float(rad.rg), pack2x16float(vec2<f32>(rad.b, 1.0)));
+    }
+}

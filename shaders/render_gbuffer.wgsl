@@ -1,0 +1,75 @@
+// Camera pass, first half: the G-buffer. Vertex pulling from the scene's buffers; each triangle's
+// face normal (turned towards the camera: surfaces are two-sided), world position, albedo (the
+// material's base colour times the vertex colour, linear) and material index.
+
+struct View {
+    view_proj: mat4x4<f32>,
+    eye: vec3<f32>,
+    _pad: f32,
+}
+
+struct Material {
+    base_color: vec3<f32>,
+    metallic: f32,
+    emissive: vec3<f32>,
+    roughness: f32,
+    specular: f32,
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
+}
+
+@group(0) @binding(0) var<uniform> view: View;
+@group(0) @binding(1) var<storage, read> positions: array<f32>;
+@group(0) @binding(2) var<storage, read> indices: array<u32>;
+@group(0) @binding(3) var<storage, read> colors: array<u32>;
+@group(0) @binding(4) var<storage, read> tri_material: array<u32>;
+@group(0) @binding(5) var<storage, read> materials: array<Material>;
+
+struct Varyings {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) color: vec3<f32>,
+    @location(2) @interpolate(flat) normal: vec3<f32>,
+    @location(3) @interpolate(flat) material: u32,
+}
+
+fn vertex(i: u32) -> vec3<f32> {
+    return vec3<f32>(positions[3u * i], positions[3u * i + 1u], positions[3u * i + 2u]);
+}
+
+@vertex
+fn vs(@builtin(vertex_index) vi: u32) -> Varyings {
+    let tri = vi / 3u;
+    let v = indices[vi];
+    let a = vertex(indices[3u * tri]);
+    let b = vertex(indices[3u * tri + 1u]);
+    let c = vertex(indices[3u * tri + 2u]);
+    let p = vertex(v);
+    let mat = tri_material[tri];
+    var out: Varyings;
+    out.clip = view.view_proj * vec4<f32>(p, 1.0);
+    out.world = p;
+    out.color = unpack4x8unorm(colors[v]).rgb * materials[mat].base_color;
+    let cr = cross(b - a, c - a);
+    out.normal = select(cr * inverseSqrt(dot(cr, cr)), vec3<f32>(0.0, 0.0, 1.0), dot(cr, cr) < 1e-30);
+    out.material = mat;
+    return out;
+}
+
+struct Targets {
+    @location(0) position: vec4<f32>,
+    @location(1) normal: vec4<f32>,
+    @location(2) albedo: vec4<f32>,
+}
+
+@fragment
+fn fs(in: Varyings) -> Targets {
+    var n = in.normal;
+    if dot(n, view.eye - in.world) < 0.0 { n = -n; }
+    var out: Targets;
+    out.position = vec4<f32>(in.world, 1.0);
+    out.normal = vec4<f32>(n, f32(in.material));
+    out.albedo = vec4<f32>(in.color, 1.0);
+    return out;
+}

@@ -1,0 +1,189 @@
+// Camera pass, second half: per pixel of the G-buffer, direct light with shadows (Lambert plus
+// GGX specular), then cones through the radiance octree (common/octree_lookup.wgsl, bound to the
+// rgba16float radiance bricks), accumulated front to back: a ring of wide cones over the
+// hemisphere for indirect diffuse light and ambient occlusion, one cone along the mirror
+// direction, its aperture from the roughness, for indirect specular light.
+//
+// Cone stepping is normalised by the cone's diameter: a sample at distance t reads the level
+// whose voxels are as wide as the cone there (quadrilinear between levels), the step is a fixed
+// fraction of that width and each sample's opacity is corrected for it, so the result does not
+// depend on the octree's resolution beyond the finest voxel.
+
+struct Shade {
+    eye: vec3<f32>,
+    width: u32,
+    origin: vec3<f32>,     // the grid's corner
+    height: u32,
+    voxel: f32,            // finest voxel edge, world units
+    light_count: u32,
+    shadow_size: f32,
+    shadow_extent: f32,
+    diffuse_cones: u32,
+    diffuse_tan: f32,      // tan of the diffuse cones' half-angle
+    ring_cos: f32,         // cos of the angle between the normal and the ring cones
+    centre_weight: f32,    // the centre cone's share of the cosine-weighted hemisphere
+    step: f32,             // step, as a fraction of the cone's diameter
+    max_distance: f32,     // in finest voxels
+    offset: f32,           // start of a cone along the normal, in finest voxels
+    ao_distance: f32,      // in finest voxels
+    specular_cone: u32,
+    min_specular_tan: f32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+struct Material {
+    base_color: vec3<f32>,
+    metallic: f32,
+    emissive: vec3<f32>,
+    roughness: f32,
+    specular: f32,
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
+}
+
+@group(0) @binding(0) var<uniform> params: Shade;
+@group(0) @binding(1) var g_position: texture_2d<f32>;
+@group(0) @binding(2) var g_normal: texture_2d<f32>;
+@group(0) @binding(3) var g_albedo: texture_2d<f32>;
+@group(0) @binding(4) var<storage, read> materials: array<Material>;
+@group(0) @binding(5) var<storage, read_write> frame: array<vec4<u32>>;
+
+const PI: f32 = 3.14159265358979;
+
+struct Cone {
+    radiance: vec3<f32>,
+    occlusion: f32,
+}
+
+// Front-to-back accumulation along the cone from u (finest-voxel units) in direction d.
+fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
+    var c = vec3<f32>(0.0);
+    var a = 0.0;
+    var occ = 0.0;
+    var t = 1.0;
+    let k = params.step;
+    loop {
+        if t > params.max_distance || a > 0.97 { break; }
+        let dia = max(1.0, 2.0 * tan_half * t);
+        let s = sample_lod(u + d * t, log2(dia));
+        if s.a > 1e-4 {
+            // The sample's opacity is that of a path one voxel of its level long; the step is k of them.
+            let sa = 1.0 - pow(1.0 - min(s.a, 0.9999), k);
+            let w = (1.0 - a) * sa;
+            c += w * s.rgb / s.a;
+            if t < params.ao_distance { occ += w; }
+            a += w;
+        }
+        t += k * dia;
+    }
+    return Cone(c, occ);
+}
+
+fn schlick(f0: vec3<f32>, cos_theta: f32) -> vec3<f32> {
+    return f0 + (vec3<f32>(1.0) - f0) * pow(1.0 - clamp(cos_theta, 0.0, 1.0), 5.0);
+}
+
+// GGX specular (height-correlated Smith visibility) for roughness alpha = r^2.
+fn ggx(n: vec3<f32>, v: vec3<f32>, l: vec3<f32>, alpha: f32, f0: vec3<f32>) -> vec3<f32> {
+    let h = normalize(v + l);
+    let nl = max(dot(n, l), 0.0);
+    let nv = max(dot(n, v), 1e-4);
+    let nh = max(dot(n, h), 0.0);
+    let a2 = max(alpha * alpha, 1e-6);
+    let q = nh * nh * (a2 - 1.0) + 1.0;
+    let dist = a2 / (PI * q * q);
+    let gv = nl * sqrt(nv * nv * (1.0 - a2) + a2);
+    let gl = nv * sqrt(nl * nl * (1.0 - a2) + a2);
+    let vis = 0.5 / max(gv + gl, 1e-6);
+    return dist * vis * schlick(f0, dot(v, h));
+}
+
+fn orthonormal(n: vec3<f32>) -> mat3x3<f32> {
+    let s = select(-1.0, 1.0, n.z >= 0.0);
+    let a = -1.0 / (s + n.z);
+    let b = n.x * n.y * a;
+    let t = vec3<f32>(1.0 + s * n.x * n.x * a, s * b, -s * n.x);
+    let bt = vec3<f32>(b, s + n.y * n.y * a, -n.y);
+    return mat3x3<f32>(t, bt, n);
+}
+
+fn pack3(v: vec3<f32>, w: f32) -> vec2<u32> {
+    return vec2<u32>(pack2x16float(v.xy), pack2x16float(vec2<f32>(v.z, w)));
+}
+
+@compute @workgroup_size(256)
+fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+         @builtin(local_invocation_index) lid: u32) {
+    let i = linear_id(wid, nwg, lid);
+    if i >= params.width * params.height { return; }
+    let px = vec2<i32>(i32(i % params.width), i32(i / params.width));
+    let gp = textureLoad(g_position, px, 0);
+    if gp.w == 0.0 {
+        frame[2u * i] = vec4<u32>(0u);
+        frame[2u * i + 1u] = vec4<u32>(0u);
+        return;
+    }
+    let x = gp.xyz;
+    let gn = textureLoad(g_normal, px, 0);
+    let n = gn.xyz;
+    let mat = materials[u32(gn.w)];
+    let albedo = textureLoad(g_albedo, px, 0).rgb;
+    let v = normalize(params.eye - x);
+    let diffuse = albedo * (1.0 - mat.metallic);
+    let f0 = mix(vec3<f32>(0.08 * mat.specular), albedo, mat.metallic);
+    let alpha = mat.roughness * mat.roughness;
+    // specular 0 and metallic 0: a pure Lambertian surface, no specular lobe at all.
+    let glossy = mat.specular > 0.0 || mat.metallic > 0.0;
+
+    var direct = mat.emissive;
+    for (var li_i = 0u; li_i < params.light_count; li_i++) {
+        let li = lights[li_i];
+        let inc = incident(li, x);
+        let nl = dot(n, inc.dir);
+        if nl <= 0.0 { continue; }
+        let texel = shadow_texel(li, x, params.shadow_size, params.shadow_extent);
+        let vis = visibility(li, x + n * (1.5 * texel) + inc.dir * texel);
+        if vis <= 0.0 { continue; }
+        let f = diffuse / PI + select(vec3<f32>(0.0), ggx(n, v, inc.dir, alpha, f0), glossy);
+        direct += f * inc.e * nl * vis;
+    }
+
+    // Cones start off the surface, in finest-voxel units.
+    let u = (x - params.origin) / params.voxel + n * params.offset;
+    let basis = orthonormal(n);
+    var irradiance = vec3<f32>(0.0);   // as a fraction of pi: the cosine-weighted mean radiance
+    var occlusion = 0.0;
+    let centre = trace_cone(u, n, params.diffuse_tan);
+    irradiance += params.centre_weight * centre.radiance;
+    occlusion += params.centre_weight * centre.occlusion;
+    let ring = params.diffuse_cones - 1u;
+    if ring > 0u {
+        let w = (1.0 - params.centre_weight) / f32(ring);
+        let sin_r = sqrt(max(0.0, 1.0 - params.ring_cos * params.ring_cos));
+        for (var k = 0u; k < ring; k++) {
+            let phi = 2.0 * PI * (f32(k) + 0.5) / f32(ring);
+            let d = basis * vec3<f32>(sin_r * cos(phi), sin_r * sin(phi), params.ring_cos);
+            let cone = trace_cone(u, d, params.diffuse_tan);
+            irradiance += w * cone.radiance;
+            occlusion += w * cone.occlusion;
+        }
+    }
+    let indirect_diffuse = diffuse * irradiance;
+
+    var indirect_specular = vec3<f32>(0.0);
+    let fs = schlick(f0, dot(n, v));
+    if glossy && params.specular_cone != 0u && max(fs.r, max(fs.g, fs.b)) > 1e-3 {
+        let r = reflect(-v, n);
+        let cone = trace_cone(u, r, max(params.min_specular_tan, alpha));
+        indirect_specular = fs * cone.radiance;
+    }
+
+    let ao = 1.0 - clamp(occlusion, 0.0, 1.0);
+    let d = pack3(direct, ao);
+    let id = pack3(indirect_diffuse, 0.0);
+    let is = pack3(indirect_specular, 0.0);
+    frame[2u * i] = vec4<u32>(d, id);
+    frame[2u * i + 1u] = vec4<u32>(is, pack4x8unorm(vec4<f32>(albedo, 1.0)), encode_normal(n));
+}

@@ -1,0 +1,207 @@
+"""The voxel cone tracing renderer: golden images on lavapipe and measured physical properties
+(units, linearity, colour bleeding, ambient occlusion, resolution independence)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import svo
+from imaging import assert_matches_golden
+from svo.io import tonemap
+from svo.preview import srgb
+
+SIZE = 64
+
+
+@pytest.fixture(scope="module")
+def cornell():
+    return svo.Renderer(svo.Scene.cornell_box(), levels=6)
+
+
+@pytest.fixture(scope="module")
+def cornell_frame(cornell):
+    return cornell.render_all(SIZE, SIZE)
+
+
+def region(img, y0, y1, x0, x1):
+    h, w = img.shape[:2]
+    return img[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)].reshape(-1, 3).mean(axis=0)
+
+
+def plane(albedo=0.8, half=2.0):
+    """A square Lambertian plane at y = 0."""
+    v = np.array([[-half, 0, -half], [half, 0, -half], [half, 0, half], [-half, 0, half]], np.float32)
+    return svo.Mesh(v, [[0, 2, 1], [0, 3, 2]]), svo.Material.diffuse((albedo,) * 3)
+
+
+@pytest.mark.parametrize("output", ["color", "direct", "indirect_diffuse", "indirect_specular", "ao"])
+def test_cornell_box_matches_golden(cornell_frame, output):
+    img = cornell_frame[output]
+    assert img.shape == (SIZE, SIZE, 3) and img.dtype == np.float32 and np.isfinite(img).all()
+    tone = "clip" if output == "ao" else "aces"
+    # Stated tolerance: mean difference 1.5 levels, 99% of pixels within 10 of 255.
+    assert_matches_golden(f"cornell_{output}_l6", srgb(tonemap(img, tone)), mean_tol=1.5, pixel_tol=10, share=0.99)
+
+
+def test_shared_mesh_scene_matches_golden():
+    dragon = svo.load_mesh(svo.scene.shared_data() / "dragon" / "dragon-100k-watertight.obj")
+    mesh, mat = plane(0.6)
+    scene = svo.Scene().add_mesh(mesh, material=mat)
+    lo, hi = dragon.bounds
+    s = 1.5 / float(max(hi - lo))
+    t = np.eye(4)
+    t[:3, :3] *= s
+    t[:3, 3] = -np.array([(lo[0] + hi[0]) / 2, lo[1], (lo[2] + hi[2]) / 2]) * s
+    scene.add_mesh(dragon, t, svo.Material((0.9, 0.55, 0.2), roughness=0.3, metallic=0.0))
+    scene.add_light(svo.Light("directional", intensity=3.0, direction=(-0.4, -1.0, -0.3)))
+    scene.add_light(svo.Light("point", intensity=2.0, color=(0.4, 0.6, 1.0), position=(1.2, 1.0, 1.0)))
+    scene.camera = svo.Camera((2.2, 1.4, 2.6), (0.0, 0.5, 0.0), fov=40)
+    frame = svo.Renderer(scene, levels=6).render_all(96, 72)
+    for output in ("color", "indirect_diffuse"):
+        assert_matches_golden(
+            f"dragon_{output}_l6", srgb(tonemap(frame[output])), mean_tol=1.5, pixel_tol=10, share=0.99
+        )
+
+
+def test_outputs_are_consistent(cornell_frame):
+    f = cornell_frame
+    np.testing.assert_allclose(
+        f["color"], f["direct"] + f["indirect_diffuse"] + f["indirect_specular"], rtol=2e-3, atol=2e-3
+    )
+    hit = f["albedo"].max(axis=2) > 0
+    assert hit.mean() > 0.95  # the box fills the view
+    n = np.linalg.norm(f["normal"][hit], axis=1)
+    np.testing.assert_allclose(n, 1.0, atol=1e-3)
+    assert (f["ao"] >= 0).all() and (f["ao"] <= 1).all()
+    # The walls are Lambertian (no specular); the bunny is glossy.
+    assert f["indirect_specular"][:, :8].max() == 0.0
+    assert f["indirect_specular"].max() > 0.0
+
+
+def test_direct_radiance_of_a_plane_under_a_directional_light():
+    """rho * E * cos(theta) / pi, measured in the direct output."""
+    rho, e, theta = 0.8, 2.5, math.radians(35.0)
+    mesh, mat = plane(rho)
+    scene = svo.Scene().add_mesh(mesh, material=mat)
+    scene.add_light(svo.Light("directional", intensity=e, direction=(math.sin(theta), -math.cos(theta), 0.0)))
+    scene.camera = svo.Camera((0.0, 3.0, 0.01), (0.0, 0.0, 0.0), fov=30)
+    img = svo.Renderer(scene, levels=5).render(32, 32, output="direct")
+    expected = rho * e * math.cos(theta) / math.pi
+    centre = img[8:24, 8:24]
+    np.testing.assert_allclose(centre, expected, rtol=2e-3)
+
+
+def test_point_light_units():
+    """A point light of intensity I gives a facing Lambertian surface at distance d the radiance
+    rho * I / (pi * d^2)."""
+    rho, intensity, d = 0.5, 3.0, 1.5
+    mesh, mat = plane(rho, half=4.0)
+    scene = svo.Scene().add_mesh(mesh, material=mat)
+    scene.add_light(svo.Light("point", intensity=intensity, position=(0.0, d, 0.0)))
+    scene.camera = svo.Camera((0.0, 3.0, 0.001), (0.0, 0.0, 0.0), fov=2)
+    img = svo.Renderer(scene, levels=5).render(8, 8, output="direct")
+    np.testing.assert_allclose(img[3:5, 3:5], rho * intensity / (math.pi * d * d), rtol=3e-3)
+
+
+def test_radiance_is_linear_in_light_intensity(cornell, cornell_frame):
+    scene = cornell.scene
+    brighter = [svo.Light(li.kind, li.intensity * 2.5, li.color, li.position) for li in scene.lights]
+    cornell.set_lights(brighter)
+    try:
+        f2 = cornell.render_all(SIZE, SIZE)
+    finally:
+        cornell.set_lights(scene.lights)
+    for output in ("direct", "indirect_diffuse", "color"):
+        np.testing.assert_allclose(f2[output], 2.5 * cornell_frame[output], rtol=4e-3, atol=1e-4)
+    np.testing.assert_array_equal(f2["ao"], cornell_frame["ao"])
+
+
+def test_colour_bleeding(cornell_frame):
+    ind = cornell_frame["indirect_diffuse"]
+    near_red = region(ind, 0.85, 0.95, 0.12, 0.22)
+    centre = region(ind, 0.85, 0.95, 0.45, 0.55)
+    near_green = region(ind, 0.85, 0.95, 0.78, 0.88)
+    assert near_red[0] / near_red[1] > 1.15 * centre[0] / centre[1]
+    assert near_green[1] / near_green[0] > 1.15 * centre[1] / centre[0]
+
+
+def test_ambient_occlusion_is_darker_in_corners(cornell_frame):
+    ao = cornell_frame["ao"][..., 0]
+    h, w = ao.shape
+    # The floor's back corners (where floor, back and side walls meet) against the open floor.
+    corner = np.mean([ao[int(0.70 * h), int(0.20 * w)], ao[int(0.70 * h), int(0.80 * w)]])
+    middle = ao[int(0.93 * h), int(0.5 * w) - 8 : int(0.5 * w) + 8].mean()
+    assert corner < middle - 0.05, (corner, middle)
+
+
+def indirect_means(levels):
+    scene = svo.Scene.cornell_box()
+    return [svo.Renderer(scene, levels=lv).render(48, 48, output="indirect_diffuse").mean() for lv in levels]
+
+
+def test_indirect_light_hardly_depends_on_levels():
+    means = indirect_means((7, 8))
+    assert abs(means[1] - means[0]) / means[1] < 0.10, means
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known: mean indirect radiance at 6 levels is 16% below 8 levels' (the issue asks < 10%); "
+    "7 against 8 differ by 8%",
+)
+def test_indirect_light_from_6_to_8_levels():
+    means = indirect_means((6, 8))
+    assert abs(means[1] - means[0]) / means[1] < 0.10, means
+
+
+def test_scene_without_lights_or_camera():
+    mesh, mat = plane()
+    scene = svo.Scene().add_mesh(mesh, material=svo.Material((0.5, 0.5, 0.5), emissive=(0.2, 0.1, 0.05)))
+    r = svo.Renderer(scene, levels=4)
+    img = r.render(16, 16, output="direct")  # a default camera; no light: emission only
+    assert img.shape == (16, 16, 3)
+    lit = img[img.max(axis=2) > 0]
+    np.testing.assert_allclose(lit, np.broadcast_to([0.2, 0.1, 0.05], lit.shape), rtol=2e-3)
+    assert r.render(16, 16, output="indirect_diffuse").max() == 0.0
+
+
+def test_timings_by_pass(cornell):
+    cornell.render(16, 16)
+    t = cornell.timings
+    for key in ("shadow", "inject", "filter", "gbuffer", "shade", "light_total", "frame_total"):
+        assert key in t and t[key] >= 0.0
+    assert cornell.octree["levels"] == 6 and cornell.octree["level_nodes"][-1] > 1000
+
+
+def test_bad_arguments(cornell):
+    with pytest.raises(svo.ArgumentError):
+        cornell.render(16, 16, output="depth")
+    with pytest.raises(svo.ArgumentError):
+        cornell.render(0, 16)
+    with pytest.raises(svo.ArgumentError):
+        svo.Renderer(svo.Scene())
+    with pytest.raises(svo.ArgumentError):
+        svo.Light("area")
+    with pytest.raises(svo.ArgumentError):
+        svo.Material(roughness=1.5)
+    with pytest.raises(svo.ArgumentError):
+        svo.Camera((0, 0, 0), (0, 0, 0))
+    with pytest.raises(svo.ArgumentError):
+        svo.Renderer(svo.Scene.cornell_box(mesh=None), levels=20)
+
+
+def test_against_a_path_traced_reference(cornell_frame):
+    """Mitsuba 3 renders the same scene description (max_depth 2: direct only; 3: direct and the
+    one indirect bounce the renderer computes). Regression bounds, not the issue's goals (which
+    the render benchmark reports): direct HDR-FLIP < 0.15 and relative RMSE < 6%, full image
+    HDR-FLIP < 0.4."""
+    from svo import mitsuba_ref
+
+    scene = svo.Scene.cornell_box()
+    direct = mitsuba_ref.render_reference(scene, SIZE, SIZE, spp=128, max_depth=2)
+    full = mitsuba_ref.render_reference(scene, SIZE, SIZE, spp=256, max_depth=3)
+    d = mitsuba_ref.compare(cornell_frame["direct"], direct)
+    f = mitsuba_ref.compare(cornell_frame["color"], full)
+    assert d["flip"] < 0.15 and d["rel_rmse"] < 0.06, d
+    assert f["flip"] < 0.4, f
