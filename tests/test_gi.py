@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import svo
+from conftest import shared
 from imaging import assert_matches_golden
 from svo.io import tonemap
 from svo.preview import srgb
@@ -45,7 +46,7 @@ def test_cornell_box_matches_golden(cornell_frame, output):
 
 
 def test_shared_mesh_scene_matches_golden():
-    dragon = svo.load_mesh(svo.scene.shared_data() / "dragon" / "dragon-100k-watertight.obj")
+    dragon = svo.load_mesh(shared("dragon/dragon-100k-watertight.obj"))
     mesh, mat = plane(0.6)
     scene = svo.Scene().add_mesh(mesh, material=mat)
     lo, hi = dragon.bounds

@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 
 import svo
-from svo.scene import shared_data
-
-DATA = shared_data()
+from conftest import DATA
 
 
 def write_gltf(path, extra):

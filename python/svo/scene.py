@@ -280,11 +280,12 @@ def _bunny() -> Mesh:
 
 
 def shared_data() -> Path:
-    """The shared test data folder: ``SVO_DATA`` or ``../shared/data`` beside the checkout."""
+    """The shared test data folder: ``SVO_DATA``, or ``shared/data`` beside the checkout (found
+    from this file, for an editable install, or from the working directory)."""
     env = os.environ.get("SVO_DATA")
     candidates = [Path(env)] if env else []
-    here = Path(__file__).resolve()
-    candidates += [p / "shared" / "data" for p in here.parents]
+    for start in (Path(__file__).resolve(), Path.cwd().resolve() / "_"):
+        candidates += [p / "shared" / "data" for p in start.parents]
     for c in candidates:
         if (c / "bunny").is_dir():
             return c
