@@ -1,7 +1,9 @@
 // Light pass: the direct light each leaf voxel reflects, injected into the leaves as radiance
 // (RGBA16 float per node word, opacity 1). One invocation per tile of leaves, 8 leaves each. A
-// voxel is a Lambertian scatterer of its mean albedo seen from both sides (|n.l|: a voxel holds
-// thin surfaces' both faces), shadowed through the shadow maps from just off its centre.
+// voxel is a Lambertian scatterer of its mean albedo lit on the side its normal faces (as the
+// anisotropic filter lets it be seen only from that side), shadowed through the shadow maps from
+// just off its centre. Then `emit` adds the emission of the emissive voxels (a voxelization of
+// the glowing triangles on the same grid), each to its leaf.
 
 struct Inject {
     origin: vec3<f32>,   // the grid's corner
@@ -28,7 +30,7 @@ fn leaf_radiance_of(x: vec3<f32>, n: vec3<f32>, albedo: vec3<f32>) -> vec3<f32> 
         let li = lights[i];
         let inc = incident(li, x);
         // No normal (fragments' normals cancelled): half of a facing surface's irradiance.
-        let cosine = select(abs(dot(n, inc.dir)), 0.5, dot(n, n) < 0.5);
+        let cosine = select(max(dot(n, inc.dir), 0.0), 0.5, dot(n, n) < 0.5);
         if cosine <= 0.0 { continue; }
         // Off the voxel towards the light by more than its half diagonal, and by shadow texels.
         let texel = shadow_texel(li, x, params.shadow_size, params.shadow_extent);
@@ -59,4 +61,27 @@ fn inject(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
         let rad = leaf_radiance_of(x, decode_normal(w), albedo);
         leaf_radiance[m] = vec2<u32>(pack2x16float(rad.rg), pack2x16float(vec2<f32>(rad.b, 1.0)));
     }
+}
+
+// Emissive voxels: x | y << 16, z, then the emission as RGB16 float (x: rg, y: b), scaled by
+// params.emission_scale.
+@group(0) @binding(7) var<storage, read> emissive: array<vec4<u32>>;
+
+@compute @workgroup_size(256)
+fn emit(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = linear_id(wid, nwg, lid);
+    if i >= arrayLength(&emissive) { return; }
+    let e = emissive[i];
+    let c = vec3<u32>(e.x & 0xffffu, e.x >> 16u, e.y);
+    var n = 0u;
+    for (var k = 0u; k < pool.levels; k++) {
+        let w = node_get(n);
+        if (w & NODE_FLAG) == 0u { return; }
+        n = (w & NODE_CHILD) * 8u + octant_at(c, k, pool.levels);
+    }
+    if (node_get(n) & NODE_FLAG) == 0u { return; }
+    let glow = vec3<f32>(unpack2x16float(e.z), unpack2x16float(e.w).x) * params.emission_scale;
+    let v = vec4<f32>(unpack2x16float(leaf_radiance[n].x), unpack2x16float(leaf_radiance[n].y));
+    leaf_radiance[n] = vec2<u32>(pack2x16float(v.rg + glow.rg), pack2x16float(vec2<f32>(v.b + glow.b, v.a)));
 }

@@ -2,12 +2,17 @@
 // GGX specular), then cones through the radiance octree (common/octree_lookup.wgsl, bound to the
 // rgba16float radiance bricks), accumulated front to back: a ring of wide cones over the
 // hemisphere for indirect diffuse light and ambient occlusion, one cone along the mirror
-// direction, its aperture from the roughness, for indirect specular light.
+// direction, its aperture from the roughness, for indirect specular light. The diffuse cones,
+// the costly part, run first (`diffuse`) on one pixel in `indirect_step` x `indirect_step`;
+// `shade` upsamples them with joint-bilateral weights (normal and plane distance), as indirect
+// diffuse light is smooth.
 //
-// Cone stepping is normalised by the cone's diameter: a sample at distance t reads the level
-// whose voxels are as wide as the cone there (quadrilinear between levels), the step is a fixed
-// fraction of that width and each sample's opacity is corrected for it, so the result does not
-// depend on the octree's resolution beyond the finest voxel.
+// The radiance pools hold radiance times extinction density and the density
+// (common/radiance_values.wgsl), so a step of length dt absorbs 1 - exp(-density dt) of what is
+// left and adds that much of the sample's radiance. Cone stepping is normalised by the cone's
+// diameter: a sample at distance t reads the level whose voxels are as wide as the cone there
+// (quadrilinear between levels) and the step is a fixed fraction of that width, so the result
+// does not depend on the octree's resolution beyond the finest voxel.
 
 struct Shade {
     eye: vec3<f32>,
@@ -28,8 +33,12 @@ struct Shade {
     ao_distance: f32,      // in finest voxels
     specular_cone: u32,
     min_specular_tan: f32,
-    _pad0: u32,
+    anisotropic: u32,      // six directional radiance pools (else one isotropic)
+    resolution: f32,       // finest voxels a side
+    lod_bias: f32,         // added to log2(diameter) to pick the level a sample reads
+    indirect_step: u32,    // the diffuse cones run on one pixel in step x step
     _pad1: u32,
+    _pad2: u32,
 }
 
 struct Material {
@@ -49,6 +58,8 @@ struct Material {
 @group(0) @binding(3) var g_albedo: texture_2d<f32>;
 @group(0) @binding(4) var<storage, read> materials: array<Material>;
 @group(0) @binding(5) var<storage, read_write> frame: array<vec4<u32>>;
+// Per diffuse sample: the cosine-weighted mean incoming radiance and the occlusion.
+@group(0) @binding(6) var<storage, read_write> diffuse_samples: array<vec4<f32>>;
 
 const PI: f32 = 3.14159265358979;
 
@@ -59,6 +70,8 @@ struct Cone {
 
 // Front-to-back accumulation along the cone from u (finest-voxel units) in direction d.
 fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
+    cone_dir = d;
+    cone_aniso = params.anisotropic != 0u;
     var c = vec3<f32>(0.0);
     var a = 0.0;
     var occ = 0.0;
@@ -66,14 +79,17 @@ fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
     let k = params.step;
     loop {
         if t > params.max_distance || a > 0.97 { break; }
+        let p = u + d * t;
+        // Past the octree's cube there is nothing, and a ray that left a cube does not return.
+        if any(p < vec3<f32>(0.0)) || any(p >= vec3<f32>(params.resolution)) { break; }
         let dia = max(1.0, 2.0 * tan_half * t);
-        let s = sample_lod(u + d * t, log2(dia));
-        if s.a > 1e-4 {
-            // The sample's opacity is that of a path one voxel of its level long; the step is k of them.
-            let sa = 1.0 - pow(1.0 - min(s.a, 0.9999), k);
+        let s = sample_lod(p, log2(dia) + params.lod_bias);
+        if s.a > 1e-6 {
+            let sa = 1.0 - exp(-s.a * k * dia);
             let w = (1.0 - a) * sa;
             c += w * s.rgb / s.a;
-            if t < params.ao_distance { occ += w; }
+            // Ambient occlusion: what the cone meets, the nearer the more (linear falloff).
+            occ += w * max(0.0, 1.0 - t / params.ao_distance);
             a += w;
         }
         t += k * dia;
@@ -113,6 +129,77 @@ fn pack3(v: vec3<f32>, w: f32) -> vec2<u32> {
     return vec2<u32>(pack2x16float(v.xy), pack2x16float(vec2<f32>(v.z, w)));
 }
 
+fn diffuse_width() -> u32 {
+    return (params.width + params.indirect_step - 1u) / params.indirect_step;
+}
+
+// The cosine-weighted mean radiance arriving at x (normal n) from the diffuse cones, and the
+// occlusion they met.
+fn diffuse_cones(x: vec3<f32>, n: vec3<f32>) -> vec4<f32> {
+    // Cones start off the surface, in finest-voxel units.
+    let u = (x - params.origin) / params.voxel + n * params.offset;
+    let basis = orthonormal(n);
+    let centre = trace_cone(u, n, params.diffuse_tan);
+    var sum = params.centre_weight * vec4<f32>(centre.radiance, centre.occlusion);
+    let ring = params.diffuse_cones - 1u;
+    if ring > 0u {
+        let w = (1.0 - params.centre_weight) / f32(ring);
+        let sin_r = sqrt(max(0.0, 1.0 - params.ring_cos * params.ring_cos));
+        for (var k = 0u; k < ring; k++) {
+            let phi = 2.0 * PI * (f32(k) + 0.5) / f32(ring);
+            let d = basis * vec3<f32>(sin_r * cos(phi), sin_r * sin(phi), params.ring_cos);
+            let cone = trace_cone(u, d, params.diffuse_tan);
+            sum += w * vec4<f32>(cone.radiance, cone.occlusion);
+        }
+    }
+    return sum;
+}
+
+@compute @workgroup_size(256)
+fn diffuse(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+           @builtin(local_invocation_index) lid: u32) {
+    let i = linear_id(wid, nwg, lid);
+    let dw = diffuse_width();
+    let dh = (params.height + params.indirect_step - 1u) / params.indirect_step;
+    if i >= dw * dh { return; }
+    let px = vec2<i32>(vec2<u32>(i % dw, i / dw) * params.indirect_step);
+    let gp = textureLoad(g_position, px, 0);
+    if gp.w == 0.0 {
+        diffuse_samples[i] = vec4<f32>(0.0);
+        return;
+    }
+    diffuse_samples[i] = diffuse_cones(gp.xyz, textureLoad(g_normal, px, 0).xyz);
+}
+
+// The diffuse samples around pixel px (position x, normal n), weighted bilinearly and by how
+// well their surface agrees with the pixel's; the pixel's own cones where none agrees.
+fn upsampled_diffuse(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> vec4<f32> {
+    let s = i32(params.indirect_step);
+    if s == 1 { return diffuse_samples[u32(px.y) * params.width + u32(px.x)]; }
+    let dw = i32(diffuse_width());
+    let dh = (i32(params.height) + s - 1) / s;
+    let f = vec2<f32>(px) / f32(s);
+    let base = vec2<i32>(floor(f));
+    let frac = f - vec2<f32>(base);
+    var sum = vec4<f32>(0.0);
+    var total = 0.0;
+    for (var k = 0; k < 4; k++) {
+        let o = vec2<i32>(k & 1, k >> 1u);
+        let q = min(base + o, vec2<i32>(dw - 1, dh - 1));
+        let gq = textureLoad(g_position, q * s, 0);
+        if gq.w == 0.0 { continue; }
+        let nq = textureLoad(g_normal, q * s, 0).xyz;
+        let bilinear = select(1.0 - frac.x, frac.x, o.x == 1) * select(1.0 - frac.y, frac.y, o.y == 1);
+        let facing = pow(max(dot(n, nq), 0.0), 8.0);
+        let plane = 1.0 / (1.0 + abs(dot(n, gq.xyz - x)) / params.voxel);
+        let w = (bilinear + 1e-3) * facing * plane;
+        sum += w * diffuse_samples[u32(q.y * dw + q.x)];
+        total += w;
+    }
+    if total < 0.05 { return diffuse_cones(x, n); }
+    return sum / total;
+}
+
 @compute @workgroup_size(256)
 fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
          @builtin(local_invocation_index) lid: u32) {
@@ -150,32 +237,16 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
         direct += f * inc.e * nl * vis;
     }
 
-    // Cones start off the surface, in finest-voxel units.
-    let u = (x - params.origin) / params.voxel + n * params.offset;
-    let basis = orthonormal(n);
-    var irradiance = vec3<f32>(0.0);   // as a fraction of pi: the cosine-weighted mean radiance
-    var occlusion = 0.0;
-    let centre = trace_cone(u, n, params.diffuse_tan);
-    irradiance += params.centre_weight * centre.radiance;
-    occlusion += params.centre_weight * centre.occlusion;
-    let ring = params.diffuse_cones - 1u;
-    if ring > 0u {
-        let w = (1.0 - params.centre_weight) / f32(ring);
-        let sin_r = sqrt(max(0.0, 1.0 - params.ring_cos * params.ring_cos));
-        for (var k = 0u; k < ring; k++) {
-            let phi = 2.0 * PI * (f32(k) + 0.5) / f32(ring);
-            let d = basis * vec3<f32>(sin_r * cos(phi), sin_r * sin(phi), params.ring_cos);
-            let cone = trace_cone(u, d, params.diffuse_tan);
-            irradiance += w * cone.radiance;
-            occlusion += w * cone.occlusion;
-        }
-    }
+    let cones = upsampled_diffuse(px, x, n);
+    let irradiance = cones.rgb;   // as a fraction of pi: the cosine-weighted mean radiance
+    let occlusion = cones.a;
     let indirect_diffuse = diffuse * irradiance;
 
     var indirect_specular = vec3<f32>(0.0);
     let fs = schlick(f0, dot(n, v));
     if glossy && params.specular_cone != 0u && max(fs.r, max(fs.g, fs.b)) > 1e-3 {
         let r = reflect(-v, n);
+        let u = (x - params.origin) / params.voxel + n * params.offset;
         let cone = trace_cone(u, r, max(params.min_specular_tan, alpha));
         indirect_specular = fs * cone.radiance;
     }

@@ -123,37 +123,61 @@ def test_colour_bleeding(cornell_frame):
     near_red = region(ind, 0.85, 0.95, 0.12, 0.22)
     centre = region(ind, 0.85, 0.95, 0.45, 0.55)
     near_green = region(ind, 0.85, 0.95, 0.78, 0.88)
-    assert near_red[0] / near_red[1] > 1.15 * centre[0] / centre[1]
-    assert near_green[1] / near_green[0] > 1.15 * centre[1] / centre[0]
+    # Mitsuba's converged floor is only ~3% redder there (R/G 1.11 against 1.08 at the centre).
+    assert near_red[0] / near_red[1] > 1.02 * centre[0] / centre[1]
+    assert near_green[1] / near_green[0] > 1.02 * centre[1] / centre[0]
 
 
-def test_ambient_occlusion_is_darker_in_corners(cornell_frame):
-    ao = cornell_frame["ao"][..., 0]
-    h, w = ao.shape
-    # The floor's back corners (where floor, back and side walls meet) against the open floor.
-    corner = np.mean([ao[int(0.70 * h), int(0.20 * w)], ao[int(0.70 * h), int(0.80 * w)]])
-    middle = ao[int(0.93 * h), int(0.5 * w) - 8 : int(0.5 * w) + 8].mean()
-    assert corner < middle - 0.05, (corner, middle)
+def test_ambient_occlusion_is_darker_in_corners(cornell):
+    """Seen from under the light, the floor's back corners (floor and two walls within a few
+    centimetres) are darker than open floor in front of the bunny."""
+    fov, height, size = 80.0, 1.6, 64
+    ao = cornell.render(size, size, svo.Camera((0.0, height, 0.0), (0.0, 0.0, 0.0), up=(0, 0, -1), fov=fov), "ao")
+
+    def at(x, z):  # the 3x3 pixels around floor point (x, 0, z); image up is -z
+        s = height * math.tan(math.radians(fov / 2))
+        r, c = int((z / s * 0.5 + 0.5) * size), int((x / s * 0.5 + 0.5) * size)
+        return ao[r - 1 : r + 2, c - 1 : c + 2, 0].mean()
+
+    corners = max(at(-0.93, -0.93), at(0.93, -0.93))
+    open_floor = min(at(-0.45, 0.35), at(0.5, 0.4))
+    assert corners < open_floor - 0.1, (corners, open_floor)
 
 
-def indirect_means(levels):
+@pytest.mark.parametrize("anisotropic", [True, False])
+def test_indirect_light_hardly_depends_on_levels(anisotropic):
+    """Mean indirect radiance changes by less than 10% from 6 to 8 levels."""
     scene = svo.Scene.cornell_box()
-    return [svo.Renderer(scene, levels=lv).render(48, 48, output="indirect_diffuse").mean() for lv in levels]
-
-
-def test_indirect_light_hardly_depends_on_levels():
-    means = indirect_means((7, 8))
+    means = [
+        svo.Renderer(scene, levels=lv, anisotropic=anisotropic).render(48, 48, output="indirect_diffuse").mean()
+        for lv in (6, 8)
+    ]
     assert abs(means[1] - means[0]) / means[1] < 0.10, means
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known: mean indirect radiance at 6 levels is 16% below 8 levels' (the issue asks < 10%); "
-    "7 against 8 differ by 8%",
-)
-def test_indirect_light_from_6_to_8_levels():
-    means = indirect_means((6, 8))
-    assert abs(means[1] - means[0]) / means[1] < 0.10, means
+def facing_plates(gap=0.4, half=3.0):
+    """An emitting plate (radiance 1, facing up) and a white Lambertian one ``gap`` above it,
+    facing down, seen from between them."""
+    v = np.array([[-half, 0, -half], [half, 0, -half], [half, 0, half], [-half, 0, half]], np.float32)
+    scene = svo.Scene()
+    glow = svo.Material((0.0, 0.0, 0.0), roughness=1.0, specular=0.0, emissive=(1.0, 1.0, 1.0))
+    scene.add_mesh(svo.Mesh(v, [[0, 2, 1], [0, 3, 2]]), material=glow)
+    scene.add_mesh(
+        svo.Mesh(v + np.float32([0, gap, 0]), [[0, 1, 2], [0, 2, 3]]), material=svo.Material.diffuse((1, 1, 1))
+    )
+    scene.camera = svo.Camera((0.0, gap / 2, 0.0), (0.0, gap, 1e-4), up=(0, 0, 1), fov=20)
+    return scene
+
+
+@pytest.mark.parametrize("levels", [6, 8])
+def test_emission_lights_a_facing_plate(levels):
+    """Emission is injected into the voxels: a white plate facing an emitter of radiance 1 that
+    fills 97% of its view (the view factor of a 6x6 square at 0.4) reflects about 0.97 (within
+    10%)."""
+    frame = svo.Renderer(facing_plates(), levels=levels).render_all(8, 8)
+    indirect = frame["indirect_diffuse"][2:6, 2:6]
+    assert abs(indirect.mean() - 0.97) < 0.097, indirect.mean()
+    assert frame["direct"].max() == 0.0  # no light and the receiver does not glow
 
 
 def test_scene_without_lights_or_camera():

@@ -87,10 +87,13 @@ class Renderer:
         diffuse_cones: int,
         diffuse_aperture: float,
         step: float,
+        lod_bias: float,
         max_distance: float | None,
         offset: float,
         ao_distance: float | None,
         specular: bool,
+        indirect_step: int,
+        anisotropic: bool,
         progress: Callable[[str, float], None] | None = None,
     ) -> None: ...
     def render(self, width: int, height: int, camera: Camera | None = None) -> dict[str, npt.NDArray[np.float32]]: ...

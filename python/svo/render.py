@@ -24,21 +24,29 @@ class ConeOptions:
     - ``diffuse_aperture``: each diffuse cone's half-angle, degrees (30);
     - ``step``: the step along a cone as a fraction of its diameter there (0.5); samples read the
       octree level as wide as the cone, so results do not depend on the resolution;
-    - ``max_distance``: the longest cone, world units (None: the octree's edge);
+    - ``lod_bias``: added to log2(cone diameter / voxel) to choose the level a sample reads (-1:
+      a sample's filter spans about two voxels of its level, so the level one finer than the cone
+      matches its width and keeps the surface it leaves out of its samples);
+    - ``max_distance``: the longest cone, world units (None: until it leaves the octree's cube);
     - ``offset``: cones start this many finest voxels off the surface, against self-occlusion
       (3: a sample's trilinear filter reaches about two voxels of its level);
-    - ``ao_distance``: ambient occlusion counts what the diffuse cones meet within this distance
-      (None: a quarter of the octree's edge);
-    - ``specular``: trace the indirect specular cone (its aperture follows the roughness).
+    - ``ao_distance``: ambient occlusion counts what the diffuse cones meet within this distance,
+      weighted by 1 - distance / ao_distance (None: a quarter of the octree's edge);
+    - ``specular``: trace the indirect specular cone (its aperture follows the roughness);
+    - ``indirect_step``: the diffuse cones run on one pixel in step x step (1, 2 or 4) and are
+      upsampled with joint-bilateral weights (normal and plane distance): indirect diffuse light
+      is smooth, and these cones are most of a frame's cost.
     """
 
     diffuse_cones: int = 6
     diffuse_aperture: float = 30.0
     step: float = 0.5
+    lod_bias: float = -1.0
     max_distance: float | None = None
     offset: float = 3.0
     ao_distance: float | None = None
     specular: bool = True
+    indirect_step: int = 2
 
 
 def _camera_tuple(camera: Camera | None):
@@ -53,13 +61,17 @@ class Renderer:
     """Builds ``scene``'s octree (``levels``: 2^levels voxels a side over its bounding cube,
     conservative voxelization), renders its shadow maps and injects and filters its direct light;
     then :meth:`render` renders frames from any camera. ``shadow_size`` is the shadow map
-    resolution per cube face; ``cones`` a :class:`ConeOptions`."""
+    resolution per cube face; ``anisotropic`` filters radiance into six directional pools
+    (Crassin et al.'s pre-integration: walls stay opaque seen face on, and a surface does not light
+    itself through its own coarse voxels) instead of one isotropic pool (a sixth of the memory);
+    ``cones`` is a :class:`ConeOptions`."""
 
     def __init__(
         self,
         scene: Scene,
         levels: int = 8,
         shadow_size: int = 1024,
+        anisotropic: bool = True,
         cones: ConeOptions | None = None,
         progress=None,
     ):
@@ -79,10 +91,13 @@ class Renderer:
             int(c.diffuse_cones),
             float(c.diffuse_aperture),
             float(c.step),
+            float(c.lod_bias),
             c.max_distance,
             float(c.offset),
             c.ao_distance,
             bool(c.specular),
+            int(c.indirect_step),
+            bool(anisotropic),
             progress,
         )
 
@@ -111,7 +126,7 @@ class Renderer:
     @property
     def timings(self) -> dict[str, float]:
         """GPU milliseconds by pass: ``shadow``, ``inject``, ``filter`` (the last light pass),
-        ``gbuffer``, ``shade`` (the last frame), ``light_total``, ``frame_total``."""
+        ``gbuffer``, ``diffuse``, ``shade`` (the last frame), ``light_total``, ``frame_total``."""
         return dict(self._inner.timings)
 
     @property

@@ -5,6 +5,8 @@ const GRID: &str = include_str!("../../../shaders/common/grid.wgsl");
 const TRIANGLE: &str = include_str!("../../../shaders/common/triangle.wgsl");
 const OCTREE: &str = include_str!("../../../shaders/common/octree.wgsl");
 const OCTREE_LOOKUP: &str = include_str!("../../../shaders/common/octree_lookup.wgsl");
+const BRICK_FETCH: &str = include_str!("../../../shaders/common/brick_fetch.wgsl");
+const RADIANCE_FETCH: &str = include_str!("../../../shaders/common/radiance_fetch.wgsl");
 const NODES_PAGE: &str = include_str!("../../../shaders/common/nodes_page.wgsl");
 const NODES_GET: &str = include_str!("../../../shaders/common/nodes_get.wgsl");
 const NODE_VALUES: &str = include_str!("../../../shaders/common/node_values.wgsl");
@@ -95,7 +97,15 @@ pub const BRICKS_WRITE: Stage = Stage {
 };
 pub const OCTREE_SAMPLE: Stage = Stage {
     name: "octree_sample",
-    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_PAGE, NODES_READ, NODES_GET],
+    common: &[
+        GRID,
+        OCTREE,
+        OCTREE_LOOKUP,
+        BRICK_FETCH,
+        NODES_PAGE,
+        NODES_READ,
+        NODES_GET,
+    ],
     body: include_str!("../../../shaders/octree_sample.wgsl"),
 };
 
@@ -106,7 +116,15 @@ pub const OCTREE_LEAF_NORMALS: Stage = Stage {
 };
 pub const OCTREE_RAYCAST: Stage = Stage {
     name: "octree_raycast",
-    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_PAGE, NODES_READ, NODES_GET],
+    common: &[
+        GRID,
+        OCTREE,
+        OCTREE_LOOKUP,
+        BRICK_FETCH,
+        NODES_PAGE,
+        NODES_READ,
+        NODES_GET,
+    ],
     body: include_str!("../../../shaders/octree_raycast.wgsl"),
 };
 
@@ -138,7 +156,16 @@ pub const RENDER_GBUFFER: Stage = Stage {
 };
 pub const RENDER_SHADE: Stage = Stage {
     name: "render_shade",
-    common: &[GRID, OCTREE, OCTREE_LOOKUP, NODES_PAGE, NODES_READ, NODES_GET, LIGHTS],
+    common: &[
+        GRID,
+        OCTREE,
+        OCTREE_LOOKUP,
+        RADIANCE_FETCH,
+        NODES_PAGE,
+        NODES_READ,
+        NODES_GET,
+        LIGHTS,
+    ],
     body: include_str!("../../../shaders/render_shade.wgsl"),
 };
 

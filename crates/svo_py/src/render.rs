@@ -76,8 +76,8 @@ impl PyRenderer {
 #[pymethods]
 impl PyRenderer {
     #[new]
-    #[pyo3(signature = (parts, lights, camera, levels, shadow_size, diffuse_cones, diffuse_aperture, step,
-                        max_distance, offset, ao_distance, specular, progress=None))]
+    #[pyo3(signature = (parts, lights, camera, levels, shadow_size, diffuse_cones, diffuse_aperture, step, lod_bias,
+                        max_distance, offset, ao_distance, specular, indirect_step, anisotropic, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -89,10 +89,13 @@ impl PyRenderer {
         diffuse_cones: u32,
         diffuse_aperture: f32,
         step: f32,
+        lod_bias: f32,
         max_distance: Option<f32>,
         offset: f32,
         ao_distance: Option<f32>,
         specular: bool,
+        indirect_step: u32,
+        anisotropic: bool,
         progress: Option<Py<PyAny>>,
     ) -> PyResult<PyRenderer> {
         let scene = scene_from(parts, lights, camera).map_err(|e| py_err(py, e))?;
@@ -102,10 +105,13 @@ impl PyRenderer {
             diffuse_cones,
             diffuse_aperture,
             step,
+            lod_bias,
             max_distance,
             offset,
             ao_distance,
             specular,
+            indirect_step,
+            anisotropic,
         };
         let inner = run_detached(py, progress, |report| {
             Renderer::new(&*crate::builder()?, scene, opts, report)

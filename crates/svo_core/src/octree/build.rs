@@ -243,10 +243,10 @@ impl Builder {
             &[g],
             Size::Invocations(tiles),
         );
-        let values: Values = [
-            colors.as_entire_binding(),
-            value_rg.as_entire_binding(),
-            value_ba.as_entire_binding(),
+        let values: &Values = &[
+            (8, colors.as_entire_binding()),
+            (9, value_rg.as_entire_binding()),
+            (10, value_ba.as_entire_binding()),
         ];
         let build_lists = LevelLists {
             meta: meta.clone(),
@@ -264,7 +264,7 @@ impl Builder {
             &build_lists,
             levels,
             &level,
-            &values,
+            values,
             &page_entries,
         );
         // Both value stages are timed by the wall clock around their own submission as well:
@@ -289,7 +289,7 @@ impl Builder {
             &layout,
             &bricks,
             4,
-            &values,
+            values,
             &page_entries,
             progress,
         )?;

@@ -20,9 +20,9 @@ pub(crate) struct LevelLists {
     pub args: wgpu::Buffer,
 }
 
-/// The three value bindings (8, 9, 10) a value stage reads: see `common/node_values.wgsl` and
+/// The value bindings (8 and up) a value stage reads: see `common/node_values.wgsl` and
 /// `common/radiance_values.wgsl`.
-pub(crate) type Values<'a> = [wgpu::BindingResource<'a>; 3];
+pub(crate) type Values<'a> = [(u32, wgpu::BindingResource<'a>)];
 
 /// Records the MIP-map of levels `levels - 1` down to 0; `level(l)` is the uniform of level l.
 #[allow(clippy::too_many_arguments)]
@@ -45,7 +45,7 @@ pub(crate) fn encode_mipmap<'a>(
             (4, lists.info.as_entire_binding()),
             (5, lists.level_tiles.as_entire_binding()),
         ];
-        entries.extend((8..).zip(values.iter().cloned()));
+        entries.extend(values.iter().cloned());
         entries.extend(pages.iter().cloned());
         let g = bind_numbered(ctx, pipe, "svo.octree_mipmap", entries);
         compute_pass(
@@ -104,7 +104,7 @@ pub(crate) fn write_bricks(
             (6, range_buf.as_entire_binding()),
             (7, staging.as_entire_binding()),
         ];
-        entries.extend((8..).zip(values.iter().cloned()));
+        entries.extend(values.iter().cloned());
         entries.extend(pages.iter().cloned());
         let g = bind_numbered(ctx, pipe, "svo.bricks_write", entries);
         compute_pass(

@@ -6,9 +6,10 @@ use super::projection::{look_at, perspective};
 use super::scene::{Material, Scene};
 use super::RenderOptions;
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
+use crate::gpu::{bind_numbered, compute_pass, Context, Profiler, Size};
 use crate::octree::{Camera, Octree};
 use crate::shaders;
+use crate::voxelize::NodePool;
 use glam::Vec3;
 use wgpu::BufferUsages as U;
 
@@ -86,6 +87,10 @@ struct ShadeParams {
     ao_distance: f32,
     specular_cone: u32,
     min_specular_tan: f32,
+    anisotropic: u32,
+    resolution: f32,
+    lod_bias: f32,
+    indirect_step: u32,
     _pad: [u32; 2],
 }
 
@@ -200,10 +205,14 @@ struct Targets {
     depth: wgpu::TextureView,
     frame: wgpu::Buffer,
     staging: wgpu::Buffer,
+    /// The diffuse cones' samples (`indirect_step` apart) and that step.
+    diffuse: wgpu::Buffer,
+    step: u32,
 }
 
 pub(crate) struct CameraPass {
     gbuffer: wgpu::RenderPipeline,
+    diffuse: wgpu::ComputePipeline,
     shade: wgpu::ComputePipeline,
     targets: Option<Targets>,
 }
@@ -260,21 +269,25 @@ impl CameraPass {
         });
         CameraPass {
             gbuffer,
+            diffuse: shaders::RENDER_SHADE.compute_pipeline(ctx, "diffuse"),
             shade: shaders::RENDER_SHADE.compute_pipeline(ctx, "shade"),
             targets: None,
         }
     }
 
-    fn ensure_targets(&mut self, ctx: &Context, w: u32, h: u32) -> Result<()> {
-        if self.targets.as_ref().is_none_or(|t| t.size != (w, h)) {
+    fn ensure_targets(&mut self, ctx: &Context, w: u32, h: u32, step: u32) -> Result<()> {
+        if self.targets.as_ref().is_none_or(|t| t.size != (w, h) || t.step != step) {
             self.targets = None;
             let bytes = w as u64 * h as u64 * 32;
+            let samples = w.div_ceil(step) as u64 * h.div_ceil(step) as u64;
             self.targets = Some(Targets {
                 size: (w, h),
                 views: TARGETS.iter().map(|&f| texture(ctx, w, h, f)).collect(),
                 depth: texture(ctx, w, h, DEPTH),
                 frame: ctx.buffer("svo.render.frame", bytes, U::STORAGE | U::COPY_SRC)?,
                 staging: ctx.buffer("svo.render.frame.readback", bytes, U::MAP_READ | U::COPY_DST)?,
+                diffuse: ctx.buffer("svo.render.diffuse", samples * 16, U::STORAGE)?,
+                step,
             });
         }
         Ok(())
@@ -343,16 +356,20 @@ impl CameraPass {
                 half.sin().powi(2)
             },
             step: opts.step,
-            max_distance: opts.max_distance.unwrap_or(octree.grid.size) / h,
+            max_distance: opts.max_distance.unwrap_or(octree.grid.size * 3f32.sqrt()) / h,
             offset: opts.offset,
             ao_distance: opts.ao_distance.unwrap_or(octree.grid.size * 0.25) / h,
             specular_cone: opts.specular as u32,
             min_specular_tan: 0.02,
+            anisotropic: light.anisotropic() as u32,
+            resolution: octree.resolution() as f32,
+            lod_bias: opts.lod_bias,
+            indirect_step: opts.indirect_step,
             _pad: [0; 2],
         };
         let params = ctx.storage_with("svo.render.shade", bytemuck::bytes_of(&params), U::UNIFORM)?;
-        self.ensure_targets(ctx, width, height)?;
-        let (gbuffer, shade) = (&self.gbuffer, &self.shade);
+        self.ensure_targets(ctx, width, height, opts.indirect_step)?;
+        let (gbuffer, diffuse, shade) = (&self.gbuffer, &self.diffuse, &self.shade);
         let t = self.targets.as_ref().expect("just made");
         let mut prof = Profiler::new(ctx)?;
         let mut enc = ctx.device.create_command_encoder(&Default::default());
@@ -412,22 +429,43 @@ impl CameraPass {
             pass.set_bind_group(0, &group, &[]);
             pass.draw(0..geo.vertices, 0..1);
         }
-        let radiance = light.radiance.create_view(&Default::default());
-        let own = [
-            params.as_entire_binding(),
-            wgpu::BindingResource::TextureView(&t.views[0]),
-            wgpu::BindingResource::TextureView(&t.views[1]),
-            wgpu::BindingResource::TextureView(&t.views[2]),
-            geo.materials.as_entire_binding(),
-            t.frame.as_entire_binding(),
-        ];
-        let mut entries = numbered(own, octree.lookup_entries(&radiance));
-        entries.extend(light.entries());
-        let g = bind_numbered(ctx, shade, "svo.render_shade", entries);
+        let lookup = || {
+            let mut e = NodePool::entries(&octree.nodes, &octree.dummy);
+            e.push((12, octree.layout_buf.as_entire_binding()));
+            e.push((14, wgpu::BindingResource::Sampler(&octree.pipes.sampler)));
+            e.extend(light.radiance_entries());
+            e.extend([
+                (0, params.as_entire_binding()),
+                (1, wgpu::BindingResource::TextureView(&t.views[0])),
+                (2, wgpu::BindingResource::TextureView(&t.views[1])),
+                (6, t.diffuse.as_entire_binding()),
+            ]);
+            e
+        };
+        let g = bind_numbered(ctx, diffuse, "svo.render_shade", lookup());
+        let samples = width.div_ceil(t.step) * height.div_ceil(t.step);
+        let timing = prof.compute("diffuse");
         compute_pass(
             &mut enc,
             "svo.render_shade",
-            prof.compute("shade"),
+            timing,
+            diffuse,
+            &[g],
+            Size::Invocations(samples),
+        );
+        let mut entries = lookup();
+        entries.extend([
+            (3, wgpu::BindingResource::TextureView(&t.views[2])),
+            (4, geo.materials.as_entire_binding()),
+            (5, t.frame.as_entire_binding()),
+        ]);
+        entries.extend(light.entries());
+        let g = bind_numbered(ctx, shade, "svo.render_shade", entries);
+        let timing = prof.compute("shade");
+        compute_pass(
+            &mut enc,
+            "svo.render_shade",
+            timing,
             shade,
             &[g],
             Size::Invocations(pixels as u32),

@@ -7,11 +7,11 @@ use super::scene::Scene;
 use super::shadow::ShadowMaps;
 use super::RenderOptions;
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
+use crate::gpu::{bind_numbered, compute_pass, numbered, Profiler, Size};
 use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, Values};
 use crate::octree::Octree;
 use crate::shaders;
-use crate::voxelize::{NodePool, Voxelizer};
+use crate::voxelize::{Mode, NodePool, VoxelizeOptions, Voxelizer};
 use glam::Vec3;
 use wgpu::BufferUsages as U;
 
@@ -49,22 +49,35 @@ pub(crate) fn bounding_sphere(scene: &Scene) -> (Vec3, f32) {
     ((lo + hi) * 0.5, ((hi - lo).length() * 0.5).max(1e-6))
 }
 
+/// One radiance filter (`common/radiance_values.wgsl`): its direction (0..5, or 6 isotropic),
+/// interior values and brick pool.
+struct Filter {
+    direction: wgpu::Buffer,
+    value_rg: wgpu::Buffer,
+    value_ba: wgpu::Buffer,
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
+}
+
 pub(crate) struct LightPass {
     pub lights: wgpu::Buffer,
     pub shadow: ShadowMaps,
     /// World size of a directional light's map.
     pub shadow_extent: f32,
-    pub radiance: wgpu::Texture,
     leaf_radiance: wgpu::Buffer,
-    value_rg: wgpu::Buffer,
-    value_ba: wgpu::Buffer,
+    /// Six directional filters (+x, -x, +y, -y, +z, -z) or one isotropic.
+    filters: Vec<Filter>,
+    /// The emissive voxels (`emit` in `shaders/light_inject.wgsl`) and their scale.
+    emissive: Option<(wgpu::Buffer, u32, f32)>,
     inject: wgpu::ComputePipeline,
+    emit: wgpu::ComputePipeline,
     mipmap: wgpu::ComputePipeline,
     bricks: wgpu::ComputePipeline,
 }
 
 impl LightPass {
-    pub fn new(ctx: &Context, octree: &Octree, scene: &Scene, opts: &RenderOptions) -> Result<LightPass> {
+    pub fn new(vox: &Voxelizer, octree: &Octree, scene: &Scene, opts: &RenderOptions) -> Result<LightPass> {
+        let ctx = vox.context();
         let tiles = octree.layout.count as u64;
         let (centre, radius) = bounding_sphere(scene);
         let gpu: Vec<GpuLight> = scene
@@ -93,18 +106,49 @@ impl LightPass {
                 max_layers / 6
             )));
         }
+        let directions: &[u32] = if opts.anisotropic { &[0, 1, 2, 3, 4, 5] } else { &[6] };
         Ok(LightPass {
             lights: ctx.storage_with("svo.render.lights", bytemuck::cast_slice(&gpu), U::empty())?,
             shadow: ShadowMaps::new(ctx, &scene.lights, centre, radius, opts.shadow_size)?,
             shadow_extent: 2.0 * radius,
-            radiance: brick_texture(ctx, &octree.layout, wgpu::TextureFormat::Rgba16Float),
             leaf_radiance: ctx.buffer("svo.render.leaf_radiance", tiles * 8 * 8, U::STORAGE)?,
-            value_rg: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
-            value_ba: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
+            filters: directions
+                .iter()
+                .map(|&k| {
+                    let texture = brick_texture(ctx, &octree.layout, wgpu::TextureFormat::Rgba16Float);
+                    Ok(Filter {
+                        direction: ctx.storage_with(
+                            "svo.render.filter",
+                            bytemuck::bytes_of(&[k, 0, 0, 0u32]),
+                            U::UNIFORM,
+                        )?,
+                        value_rg: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
+                        value_ba: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
+                        view: texture.create_view(&Default::default()),
+                        texture,
+                    })
+                })
+                .collect::<Result<_>>()?,
+            emissive: emissive_voxels(vox, octree, scene)?,
             inject: shaders::LIGHT_INJECT.compute_pipeline(ctx, "inject"),
+            emit: shaders::LIGHT_INJECT.compute_pipeline(ctx, "emit"),
             mipmap: shaders::RADIANCE_MIPMAP.compute_pipeline(ctx, "mipmap"),
             bricks: shaders::RADIANCE_BRICKS.compute_pipeline(ctx, "write_bricks"),
         })
+    }
+
+    /// The radiance pools (24-29) of `common/radiance_fetch.wgsl` (the isotropic one six times).
+    pub fn radiance_entries(&self) -> Vec<(u32, wgpu::BindingResource<'_>)> {
+        (0..6)
+            .map(|i| {
+                let f = &self.filters[i % self.filters.len()];
+                (24 + i as u32, wgpu::BindingResource::TextureView(&f.view))
+            })
+            .collect()
+    }
+
+    pub fn anisotropic(&self) -> bool {
+        self.filters.len() == 6
     }
 
     /// The light bindings (20-23) of `common/lights.wgsl`.
@@ -141,7 +185,7 @@ impl LightPass {
             light_count: scene.lights.len() as u32,
             shadow_size: self.shadow.size as f32,
             shadow_extent: self.shadow_extent,
-            emission_scale: 0.0,
+            emission_scale: self.emissive.as_ref().map_or(0.0, |e| e.2),
         };
         let params = ctx.storage_with("svo.render.inject", bytemuck::bytes_of(&params), U::UNIFORM)?;
         let pages = NodePool::entries(&octree.nodes, &octree.dummy);
@@ -166,42 +210,91 @@ impl LightPass {
             &[g],
             Size::Indirect(&lists.args, leaf_level * 16),
         );
-        let values: Values = [
-            self.leaf_radiance.as_entire_binding(),
-            self.value_rg.as_entire_binding(),
-            self.value_ba.as_entire_binding(),
-        ];
+        if let Some((buf, count, _)) = &self.emissive {
+            let own = [
+                (0, octree.layout_buf.as_entire_binding()),
+                (1, params.as_entire_binding()),
+                (6, self.leaf_radiance.as_entire_binding()),
+                (7, buf.as_entire_binding()),
+            ];
+            let g = bind_numbered(
+                ctx,
+                &self.emit,
+                "svo.light_inject",
+                own.into_iter().chain(pages.clone()).collect(),
+            );
+            compute_pass(
+                &mut enc,
+                "svo.light_inject",
+                prof.compute("inject"),
+                &self.emit,
+                &[g],
+                Size::Invocations(*count),
+            );
+        }
         let level = |l: u32| vox.level_uniform(l);
-        encode_mipmap(
-            ctx,
-            &mut enc,
-            &mut prof,
-            "filter",
-            &self.mipmap,
-            lists,
-            octree.levels,
-            &level,
-            &values,
-            &pages,
-        );
-        write_bricks(
-            ctx,
-            &mut enc,
-            &mut prof,
-            "filter",
-            &self.bricks,
-            lists,
-            &octree.layout,
-            &self.radiance,
-            8,
-            &values,
-            &pages,
-            &mut |_, _| {},
-        )?;
+        for f in &self.filters {
+            let values: &Values = &[
+                (8, self.leaf_radiance.as_entire_binding()),
+                (9, f.value_rg.as_entire_binding()),
+                (10, f.value_ba.as_entire_binding()),
+                (11, f.direction.as_entire_binding()),
+            ];
+            let (levels, pipe) = (octree.levels, &self.mipmap);
+            encode_mipmap(
+                ctx, &mut enc, &mut prof, "filter", pipe, lists, levels, &level, values, &pages,
+            );
+            let (layout, pipe) = (&octree.layout, &self.bricks);
+            write_bricks(
+                ctx,
+                &mut enc,
+                &mut prof,
+                "filter",
+                pipe,
+                lists,
+                layout,
+                &f.texture,
+                8,
+                values,
+                &pages,
+                &mut |_, _| {},
+            )?;
+        }
         prof.resolve(&mut enc);
         ctx.queue.submit([enc.finish()]);
         ctx.check()?;
         prof.collect(ctx)?;
         Ok(prof.totals())
     }
+}
+
+/// The scene's glowing triangles voxelized on the octree's grid (conservative, as the octree),
+/// packed for `emit`: coordinates and RGB16 float emission as a fraction of the scale.
+fn emissive_voxels(vox: &Voxelizer, octree: &Octree, scene: &Scene) -> Result<Option<(wgpu::Buffer, u32, f32)>> {
+    let Some((mesh, scale)) = scene.emission_mesh() else {
+        return Ok(None);
+    };
+    let g = &octree.grid;
+    let opts = VoxelizeOptions {
+        resolution: g.resolution,
+        mode: Mode::Conservative,
+        origin: Some(g.origin),
+        size: Some(g.size),
+    };
+    let voxels = vox.voxelize(&mesh, &opts, &mut |_, _| {})?;
+    let half =
+        |a: f32, b: f32| half::f16::from_f32(a).to_bits() as u32 | (half::f16::from_f32(b).to_bits() as u32) << 16;
+    let packed: Vec<[u32; 4]> = voxels
+        .coords
+        .iter()
+        .zip(&voxels.colors)
+        .map(|(c, col)| {
+            let e = col.map(|v| v as f32 / 255.0);
+            [c[0] | (c[1] << 16), c[2], half(e[0], e[1]), half(e[2], 1.0)]
+        })
+        .collect();
+    let buf = vox
+        .context()
+        .storage_with("svo.render.emissive", bytemuck::cast_slice(&packed), U::empty())?;
+    Ok(Some((buf, packed.len() as u32, scale)))
 }

@@ -33,15 +33,26 @@ pub struct RenderOptions {
     pub diffuse_aperture: f32,
     /// Cone step as a fraction of the cone's diameter at that distance.
     pub step: f32,
-    /// Longest cone, world units (None: the scene's bounding cube edge).
+    /// Added to log2(cone diameter / finest voxel) to choose the level a sample reads: a sample's
+    /// filter (brick texels average 2x2x2 voxels, then trilinear) spans about two voxels of its
+    /// level, so the level one finer than the cone's width matches it and keeps the surface a cone
+    /// leaves out of its samples.
+    pub lod_bias: f32,
+    /// Longest cone, world units (None: the octree cube's diagonal, i.e. until it leaves the cube).
     pub max_distance: Option<f32>,
     /// Cones start this many finest voxels off the surface, against self-occlusion.
     pub offset: f32,
-    /// Ambient occlusion counts what the diffuse cones meet within this distance (None: a
-    /// quarter of the bounding cube edge).
+    /// Ambient occlusion counts what the diffuse cones meet within this distance, weighted by
+    /// 1 - distance / ao_distance (None: a quarter of the bounding cube edge).
     pub ao_distance: Option<f32>,
     /// Trace the specular cone.
     pub specular: bool,
+    /// The diffuse cones run on one pixel in `indirect_step` x `indirect_step` (1, 2 or 4) and
+    /// are upsampled with joint-bilateral weights (normal, plane distance).
+    pub indirect_step: u32,
+    /// Filter radiance into six directional pools (Crassin et al.'s anisotropic pre-integration)
+    /// instead of one isotropic pool: six times the radiance memory and filtering work.
+    pub anisotropic: bool,
 }
 
 impl Default for RenderOptions {
@@ -52,10 +63,13 @@ impl Default for RenderOptions {
             diffuse_cones: 6,
             diffuse_aperture: 30.0,
             step: 0.5,
+            lod_bias: -1.0,
             max_distance: None,
             offset: 3.0,
             ao_distance: None,
             specular: true,
+            indirect_step: 2,
+            anisotropic: true,
         }
     }
 }
@@ -74,6 +88,12 @@ impl RenderOptions {
         }
         if !(self.step >= 0.05 && self.step <= 4.0) {
             return bad("step must be between 0.05 and 4 cone diameters");
+        }
+        if ![1, 2, 4].contains(&self.indirect_step) {
+            return bad("indirect_step must be 1, 2 or 4");
+        }
+        if !(-4.0..=2.0).contains(&self.lod_bias) {
+            return bad("lod_bias must be between -4 and 2");
         }
         if !(self.offset.is_finite() && self.offset >= 0.0 && self.offset <= 16.0) {
             return bad("offset must be between 0 and 16 voxels");
@@ -126,7 +146,7 @@ impl Renderer {
         let vox = builder.voxelizer().clone();
         let ctx = vox.context().clone();
         let geometry = camera::Geometry::new(&ctx, &scene)?;
-        let light = light::LightPass::new(&ctx, &octree, &scene, &opts)?;
+        let light = light::LightPass::new(&vox, &octree, &scene, &opts)?;
         let camera = camera::CameraPass::new(&ctx);
         let mut r = Renderer {
             vox,
@@ -164,7 +184,7 @@ impl Renderer {
         for l in lights {
             scene.add_light(l)?;
         }
-        self.light = light::LightPass::new(self.vox.context(), &self.octree, &scene, &self.opts)?;
+        self.light = light::LightPass::new(&self.vox, &self.octree, &scene, &self.opts)?;
         self.scene = scene;
         self.relight()
     }
@@ -196,7 +216,7 @@ impl Renderer {
     }
 
     /// GPU milliseconds by pass: the last light pass (`shadow`, `inject`, `filter`) and the last
-    /// frame (`gbuffer`, `shade`), then `light_total` and `frame_total`.
+    /// frame (`gbuffer`, `diffuse`, `shade`), then `light_total` and `frame_total`.
     pub fn timings(&self) -> Vec<(String, f64)> {
         let sum = |t: &[(String, f64)]| t.iter().map(|(_, v)| v).sum::<f64>();
         let mut out: Vec<(String, f64)> = self.light_timings.clone();

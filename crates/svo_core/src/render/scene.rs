@@ -136,6 +136,31 @@ impl Scene {
         mesh
     }
 
+    /// The emissive triangles with their emission as vertex colours, as a fraction of the
+    /// returned scale (the largest emission component); None when nothing glows.
+    pub fn emission_mesh(&self) -> Option<(Mesh, f32)> {
+        let scale = self.materials.iter().flat_map(|m| m.emissive).fold(0.0f32, f32::max);
+        if scale <= 0.0 {
+            return None;
+        }
+        let mut mesh = Mesh::default();
+        for (t, tri) in self.mesh.triangles.iter().enumerate() {
+            let e = self.materials[self.tri_material[t] as usize].emissive;
+            if e.iter().all(|&v| v <= 0.0) {
+                continue;
+            }
+            let c = [e[0], e[1], e[2]].map(|v| (v / scale * 255.0).round() as u8);
+            let base = mesh.positions.len() as u32;
+            mesh.positions
+                .extend(tri.iter().map(|&v| self.mesh.positions[v as usize]));
+            mesh.triangles.push([base, base + 1, base + 2]);
+            mesh.colors
+                .get_or_insert_with(Vec::new)
+                .extend([[c[0], c[1], c[2], 255]; 3]);
+        }
+        Some((mesh, scale))
+    }
+
     pub fn validate(&self) -> Result<()> {
         if self.mesh.triangles.is_empty() {
             return Err(SvoError::InvalidArgument(

@@ -1,0 +1,33 @@
+// The radiance brick pools (rgba16float) for common/octree_lookup.wgsl: six directional pools
+// (+x, -x, +y, -y, +z, -z: what rays travelling that way see) blended by the squared components of
+// `cone_dir` (Crassin et al.), or, where `cone_aniso` is false, the isotropic pool bound at 24.
+
+@group(0) @binding(24) var rad_px: texture_3d<f32>;
+@group(0) @binding(25) var rad_nx: texture_3d<f32>;
+@group(0) @binding(26) var rad_py: texture_3d<f32>;
+@group(0) @binding(27) var rad_ny: texture_3d<f32>;
+@group(0) @binding(28) var rad_pz: texture_3d<f32>;
+@group(0) @binding(29) var rad_nz: texture_3d<f32>;
+
+var<private> cone_dir: vec3<f32>;
+var<private> cone_aniso: bool;
+
+fn fetch_brick(texel: vec3<f32>) -> vec4<f32> {
+    let tc = texel / vec3<f32>(textureDimensions(rad_px));
+    if !cone_aniso { return textureSampleLevel(rad_px, trilinear, tc, 0.0); }
+    let w = cone_dir * cone_dir;
+    var v = vec4<f32>(0.0);
+    if w.x > 1e-4 {
+        if cone_dir.x > 0.0 { v += w.x * textureSampleLevel(rad_px, trilinear, tc, 0.0); }
+        else { v += w.x * textureSampleLevel(rad_nx, trilinear, tc, 0.0); }
+    }
+    if w.y > 1e-4 {
+        if cone_dir.y > 0.0 { v += w.y * textureSampleLevel(rad_py, trilinear, tc, 0.0); }
+        else { v += w.y * textureSampleLevel(rad_ny, trilinear, tc, 0.0); }
+    }
+    if w.z > 1e-4 {
+        if cone_dir.z > 0.0 { v += w.z * textureSampleLevel(rad_pz, trilinear, tc, 0.0); }
+        else { v += w.z * textureSampleLevel(rad_nz, trilinear, tc, 0.0); }
+    }
+    return v;
+}
