@@ -1,7 +1,8 @@
 """``svo bench render``: per-pass GPU milliseconds of the renderer (light pass and frames) at
-512x512 and 1920x1080 for the Cornell box and Sponza, and, in the same run, the error of a frame
-against a path-traced Mitsuba 3 reference (HDR-FLIP, relative RMSE) with Mitsuba's time to reach
-the same FLIP (its samples per pixel doubled until it does)."""
+512x512 and 1920x1080 for the Cornell box and Sponza, with the anisotropic and the isotropic
+radiance filter, and, in the same run, the error of a Cornell box frame against a path-traced
+Mitsuba 3 reference (HDR-FLIP, relative RMSE) for both filters, with Mitsuba's time to reach the
+same FLIP (its samples per pixel doubled until it does)."""
 
 from __future__ import annotations
 
@@ -36,7 +37,7 @@ def frame_stats(renderer, size, repeats):
         renderer.render_all(*size)
         walls.append((time.perf_counter() - t) * 1e3)
         gpu.append(dict(renderer.timings))
-    med = {k: statistics.median(g[k] for g in gpu) for k in ("gbuffer", "shade", "frame_total")}
+    med = {k: statistics.median(g[k] for g in gpu) for k in ("gbuffer", "diffuse", "shade", "frame_total")}
     return statistics.median(walls), med
 
 
@@ -66,49 +67,56 @@ def run(args) -> str:
         scenes["sponza"] = lambda: sponza(data)
     levels = 8 if args.levels == [9, 10] else args.levels[0]  # 9 10 is the octree table's default
     rows, quality = [], []
+    reference = None
     for name, make in scenes.items():
         scene = make()
-        t = time.perf_counter()
-        renderer = svo.Renderer(scene, levels=levels)
-        build_s = time.perf_counter() - t
-        light = dict(renderer.timings)
-        for size in SIZES:
-            wall, gpu = frame_stats(renderer, size, args.repeats)
-            rows.append(
-                [name, f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
-                + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
-                + [f"{gpu[k]:.1f}" for k in ("gbuffer", "shade", "frame_total")]
-                + [f"{wall:.0f}"]
-            )
-            print(" | ".join(rows[-1]), flush=True)
-        if name == "cornell" and not args.no_peers:
+        for aniso in (True, False):
+            filt = "anisotropic" if aniso else "isotropic"
+            t = time.perf_counter()
+            renderer = svo.Renderer(scene, levels=levels, anisotropic=aniso)
+            build_s = time.perf_counter() - t
+            light = dict(renderer.timings)
+            for size in SIZES:
+                wall, gpu = frame_stats(renderer, size, args.repeats)
+                rows.append(
+                    [name, filt, f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
+                    + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
+                    + [f"{gpu[k]:.1f}" for k in ("gbuffer", "diffuse", "shade", "frame_total")]
+                    + [f"{wall:.0f}"]
+                )
+                print(" | ".join(rows[-1]), flush=True)
+            if name != "cornell" or args.no_peers:
+                continue
             from .mitsuba_ref import compare, render_reference
 
             size = (args.quality_size, args.quality_size)
+            if reference is None:
+                t = time.perf_counter()
+                reference = (
+                    render_reference(scene, *size, spp=args.reference_spp // 4, max_depth=2),
+                    render_reference(scene, *size, spp=args.reference_spp, max_depth=3),
+                    time.perf_counter() - t,
+                )
+            ref_direct, ref_full, ref_s = reference
             frame = renderer.render_all(*size)
-            t = time.perf_counter()
-            ref_direct = render_reference(scene, *size, spp=args.reference_spp // 4, max_depth=2)
-            ref_full = render_reference(scene, *size, spp=args.reference_spp, max_depth=3)
-            ref_s = time.perf_counter() - t
+            indirect = frame["indirect_diffuse"] + frame["indirect_specular"]
             ours = {
                 "direct": compare(frame["direct"], ref_direct),
-                "indirect": compare(
-                    frame["indirect_diffuse"] + frame["indirect_specular"], np.maximum(ref_full - ref_direct, 0)
-                ),
+                "indirect": compare(indirect, np.maximum(ref_full - ref_direct, 0)),
                 "full": compare(frame["color"], ref_full),
             }
             wall, _ = frame_stats(renderer, size, args.repeats)
             secs, spp, flip = mitsuba_to_match(scene, size, ours["full"]["flip"], ref_full)
-            quality.append((name, size, ours, wall, secs, spp, flip, ref_s))
+            quality.append((filt, size, ours, wall, secs, spp, flip, ref_s))
     head = (
-        "| scene | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms | shade ms "
-        "| frame GPU ms | frame wall ms |"
+        "| scene | filter | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms | diffuse ms "
+        "| shade ms | frame GPU ms | frame wall ms |"
     )
     out = header(svo.device_info()) + md_table(head, rows)
-    for _name, size, ours, wall, secs, spp, flip, ref_s in quality:
+    for filt, size, ours, wall, secs, spp, flip, ref_s in quality:
         out += (
-            f"\nAgainst Mitsuba 3 ({size[0]}x{size[1]}, reference {args.reference_spp} spp max_depth 3, "
-            f"{ref_s:.0f} s):\n\n"
+            f"\nCornell box, {filt} filter, against Mitsuba 3 ({size[0]}x{size[1]}, reference "
+            f"{args.reference_spp} spp max_depth 3, {ref_s:.0f} s):\n\n"
         )
         cells = [[k, f"{v['flip']:.3f}", f"{v['rel_rmse']:.3f}"] for k, v in ours.items()]
         out += md_table("| image | mean HDR-FLIP | relative RMSE |", cells)
