@@ -22,8 +22,6 @@ struct Inject {
 @group(0) @binding(5) var<storage, read> leaf_color: array<u32>;
 @group(0) @binding(6) var<storage, read_write> leaf_radiance: array<vec2<u32>>;
 
-const PI: f32 = 3.14159265358979;
-
 fn leaf_radiance_of(x: vec3<f32>, n: vec3<f32>, albedo: vec3<f32>) -> vec3<f32> {
     var e = vec3<f32>(0.0);
     for (var i = 0u; i < params.light_count; i++) {

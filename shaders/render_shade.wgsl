@@ -7,13 +7,6 @@
 // `shade` upsamples them with joint-bilateral weights (normal and plane distance), as indirect
 // diffuse light is smooth.
 //
-// The radiance pools hold radiance times extinction density and the density
-// (common/radiance_values.wgsl), so a step of length dt absorbs 1 - exp(-density dt) of what is
-// left and adds that much of the sample's radiance. Cone stepping is normalised by the cone's
-// diameter: a sample at distance t reads the level whose voxels are as wide as the cone there
-// (quadrilinear between levels) and the step is a fixed fraction of that width, so the result
-// does not depend on the octree's resolution beyond the finest voxel.
-
 struct Shade {
     eye: vec3<f32>,
     width: u32,
@@ -23,22 +16,10 @@ struct Shade {
     light_count: u32,
     shadow_size: f32,
     shadow_extent: f32,
-    diffuse_cones: u32,
-    diffuse_tan: f32,      // tan of the diffuse cones' half-angle
-    ring_cos: f32,         // cos of the angle between the normal and the ring cones
-    centre_weight: f32,    // the centre cone's share of the cosine-weighted hemisphere
-    step: f32,             // step, as a fraction of the cone's diameter
-    max_distance: f32,     // in finest voxels
-    offset: f32,           // start of a cone along the normal, in finest voxels
-    ao_distance: f32,      // in finest voxels
     specular_cone: u32,
     min_specular_tan: f32,
-    anisotropic: u32,      // six directional radiance pools (else one isotropic)
-    resolution: f32,       // finest voxels a side
-    lod_bias: f32,         // added to log2(diameter) to pick the level a sample reads
     indirect_step: u32,    // the diffuse cones run on one pixel in step x step
     _pad1: u32,
-    _pad2: u32,
 }
 
 struct Material {
@@ -61,42 +42,6 @@ struct Material {
 // Per diffuse sample: the cosine-weighted mean incoming radiance and the occlusion.
 @group(0) @binding(6) var<storage, read_write> diffuse_samples: array<vec4<f32>>;
 
-const PI: f32 = 3.14159265358979;
-
-struct Cone {
-    radiance: vec3<f32>,
-    occlusion: f32,
-}
-
-// Front-to-back accumulation along the cone from u (finest-voxel units) in direction d.
-fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
-    cone_dir = d;
-    cone_aniso = params.anisotropic != 0u;
-    var c = vec3<f32>(0.0);
-    var a = 0.0;
-    var occ = 0.0;
-    var t = 1.0;
-    let k = params.step;
-    loop {
-        if t > params.max_distance || a > 0.97 { break; }
-        let p = u + d * t;
-        // Past the octree's cube there is nothing, and a ray that left a cube does not return.
-        if any(p < vec3<f32>(0.0)) || any(p >= vec3<f32>(params.resolution)) { break; }
-        let dia = max(1.0, 2.0 * tan_half * t);
-        let s = sample_lod(p, log2(dia) + params.lod_bias);
-        if s.a > 1e-6 {
-            let sa = 1.0 - exp(-s.a * k * dia);
-            let w = (1.0 - a) * sa;
-            c += w * s.rgb / s.a;
-            // Ambient occlusion: what the cone meets, the nearer the more (linear falloff).
-            occ += w * max(0.0, 1.0 - t / params.ao_distance);
-            a += w;
-        }
-        t += k * dia;
-    }
-    return Cone(c, occ);
-}
-
 fn schlick(f0: vec3<f32>, cos_theta: f32) -> vec3<f32> {
     return f0 + (vec3<f32>(1.0) - f0) * pow(1.0 - clamp(cos_theta, 0.0, 1.0), 5.0);
 }
@@ -116,43 +61,12 @@ fn ggx(n: vec3<f32>, v: vec3<f32>, l: vec3<f32>, alpha: f32, f0: vec3<f32>) -> v
     return dist * vis * schlick(f0, dot(v, h));
 }
 
-fn orthonormal(n: vec3<f32>) -> mat3x3<f32> {
-    let s = select(-1.0, 1.0, n.z >= 0.0);
-    let a = -1.0 / (s + n.z);
-    let b = n.x * n.y * a;
-    let t = vec3<f32>(1.0 + s * n.x * n.x * a, s * b, -s * n.x);
-    let bt = vec3<f32>(b, s + n.y * n.y * a, -n.y);
-    return mat3x3<f32>(t, bt, n);
-}
-
 fn pack3(v: vec3<f32>, w: f32) -> vec2<u32> {
     return vec2<u32>(pack2x16float(v.xy), pack2x16float(vec2<f32>(v.z, w)));
 }
 
 fn diffuse_width() -> u32 {
     return (params.width + params.indirect_step - 1u) / params.indirect_step;
-}
-
-// The cosine-weighted mean radiance arriving at x (normal n) from the diffuse cones, and the
-// occlusion they met.
-fn diffuse_cones(x: vec3<f32>, n: vec3<f32>) -> vec4<f32> {
-    // Cones start off the surface, in finest-voxel units.
-    let u = (x - params.origin) / params.voxel + n * params.offset;
-    let basis = orthonormal(n);
-    let centre = trace_cone(u, n, params.diffuse_tan);
-    var sum = params.centre_weight * vec4<f32>(centre.radiance, centre.occlusion);
-    let ring = params.diffuse_cones - 1u;
-    if ring > 0u {
-        let w = (1.0 - params.centre_weight) / f32(ring);
-        let sin_r = sqrt(max(0.0, 1.0 - params.ring_cos * params.ring_cos));
-        for (var k = 0u; k < ring; k++) {
-            let phi = 2.0 * PI * (f32(k) + 0.5) / f32(ring);
-            let d = basis * vec3<f32>(sin_r * cos(phi), sin_r * sin(phi), params.ring_cos);
-            let cone = trace_cone(u, d, params.diffuse_tan);
-            sum += w * vec4<f32>(cone.radiance, cone.occlusion);
-        }
-    }
-    return sum;
 }
 
 @compute @workgroup_size(256)
@@ -237,17 +151,16 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
         direct += f * inc.e * nl * vis;
     }
 
-    let cones = upsampled_diffuse(px, x, n);
-    let irradiance = cones.rgb;   // as a fraction of pi: the cosine-weighted mean radiance
-    let occlusion = cones.a;
+    let gathered = upsampled_diffuse(px, x, n);
+    let irradiance = gathered.rgb;   // as a fraction of pi: the cosine-weighted mean radiance
+    let occlusion = gathered.a;
     let indirect_diffuse = diffuse * irradiance;
 
     var indirect_specular = vec3<f32>(0.0);
     let fs = schlick(f0, dot(n, v));
     if glossy && params.specular_cone != 0u && max(fs.r, max(fs.g, fs.b)) > 1e-3 {
         let r = reflect(-v, n);
-        let u = (x - params.origin) / params.voxel + n * params.offset;
-        let cone = trace_cone(u, r, max(params.min_specular_tan, alpha));
+        let cone = trace_cone(cone_origin(x, n), r, max(params.min_specular_tan, alpha));
         indirect_specular = fs * cone.radiance;
     }
 

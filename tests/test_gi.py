@@ -230,3 +230,18 @@ def test_against_a_path_traced_reference(cornell_frame):
     f = mitsuba_ref.compare(cornell_frame["color"], full)
     assert d["flip"] < 0.15 and d["rel_rmse"] < 0.06, d
     assert f["flip"] < 0.4, f
+
+
+def test_second_bounce_adds_light():
+    """With two bounces the light pass also gathers the first bounce into the leaves: more
+    indirect light everywhere it arrives, less than the first bounce added (albedos < 1)."""
+    scene = svo.Scene.cornell_box(mesh=None)
+    one = svo.Renderer(scene, levels=6).render_all(32, 32)
+    two_r = svo.Renderer(scene, levels=6, bounces=2)
+    two = two_r.render_all(32, 32)
+    assert two_r.timings["bounce"] > 0.0
+    np.testing.assert_allclose(two["direct"], one["direct"], rtol=1e-3, atol=1e-4)
+    gain = two["indirect_diffuse"].mean() - one["indirect_diffuse"].mean()
+    assert 0.05 * one["indirect_diffuse"].mean() < gain < one["indirect_diffuse"].mean()
+    with pytest.raises(svo.ArgumentError):
+        svo.Renderer(scene, levels=5, bounces=3)

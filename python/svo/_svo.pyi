@@ -93,6 +93,7 @@ class Renderer:
         ao_distance: float | None,
         specular: bool,
         indirect_step: int,
+        bounces: int,
         anisotropic: bool,
         progress: Callable[[str, float], None] | None = None,
     ) -> None: ...

@@ -64,7 +64,9 @@ class Renderer:
     resolution per cube face; ``anisotropic`` filters radiance into six directional pools
     (Crassin et al.'s pre-integration: walls stay opaque seen face on, and a surface does not light
     itself through its own coarse voxels) instead of one isotropic pool (a sixth of the memory);
-    ``cones`` is a :class:`ConeOptions`."""
+    ``bounces`` is 1 (direct light, and what the cones gather of it) or 2 (the light pass also
+    gathers, per leaf voxel, what cones see of the first bounce: the paper's two bounces, at the
+    cost of the leaves' cones at each light change); ``cones`` is a :class:`ConeOptions`."""
 
     def __init__(
         self,
@@ -72,6 +74,7 @@ class Renderer:
         levels: int = 8,
         shadow_size: int = 1024,
         anisotropic: bool = True,
+        bounces: int = 1,
         cones: ConeOptions | None = None,
         progress=None,
     ):
@@ -97,6 +100,7 @@ class Renderer:
             c.ao_distance,
             bool(c.specular),
             int(c.indirect_step),
+            int(bounces),
             bool(anisotropic),
             progress,
         )
@@ -125,7 +129,7 @@ class Renderer:
 
     @property
     def timings(self) -> dict[str, float]:
-        """GPU milliseconds by pass: ``shadow``, ``inject``, ``filter`` (the last light pass),
+        """GPU milliseconds by pass: ``shadow``, ``inject``, ``filter``, ``bounce`` (the last light pass),
         ``gbuffer``, ``diffuse``, ``shade`` (the last frame), ``light_total``, ``frame_total``."""
         return dict(self._inner.timings)
 

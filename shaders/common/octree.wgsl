@@ -9,6 +9,7 @@
 // (MIP-mapped) value. Values are RGBA with colour premultiplied by opacity (a voxel has opacity 1).
 
 const NONE: u32 = 0xffffffffu;
+const PI: f32 = 3.14159265358979;
 
 struct BrickLayout {
     cols: u32,       // bricks per texture row

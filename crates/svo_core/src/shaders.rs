@@ -15,6 +15,7 @@ const NODES_RW: &str = include_str!("../../../shaders/common/nodes_rw.wgsl");
 const NODES_ATOMIC: &str = include_str!("../../../shaders/common/nodes_atomic.wgsl");
 const RADIANCE_VALUES: &str = include_str!("../../../shaders/common/radiance_values.wgsl");
 const LIGHTS: &str = include_str!("../../../shaders/common/lights.wgsl");
+const CONES: &str = include_str!("../../../shaders/common/cones.wgsl");
 
 /// A pipeline stage: its label (`svo.<stage>`) and its full WGSL source.
 pub struct Stage {
@@ -144,6 +145,20 @@ pub const LIGHT_INJECT: Stage = Stage {
     common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, LIGHTS],
     body: include_str!("../../../shaders/light_inject.wgsl"),
 };
+pub const LIGHT_BOUNCE: Stage = Stage {
+    name: "light_bounce",
+    common: &[
+        GRID,
+        OCTREE,
+        OCTREE_LOOKUP,
+        RADIANCE_FETCH,
+        NODES_PAGE,
+        NODES_READ,
+        NODES_GET,
+        CONES,
+    ],
+    body: include_str!("../../../shaders/light_bounce.wgsl"),
+};
 pub const RENDER_SHADOW: Stage = Stage {
     name: "render_shadow",
     common: &[],
@@ -165,6 +180,7 @@ pub const RENDER_SHADE: Stage = Stage {
         NODES_READ,
         NODES_GET,
         LIGHTS,
+        CONES,
     ],
     body: include_str!("../../../shaders/render_shade.wgsl"),
 };
@@ -216,6 +232,7 @@ pub const ALL: &[&Stage] = &[
     &RADIANCE_MIPMAP,
     &RADIANCE_BRICKS,
     &LIGHT_INJECT,
+    &LIGHT_BOUNCE,
     &RENDER_SHADOW,
     &RENDER_GBUFFER,
     &RENDER_SHADE,

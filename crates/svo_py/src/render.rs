@@ -77,7 +77,7 @@ impl PyRenderer {
 impl PyRenderer {
     #[new]
     #[pyo3(signature = (parts, lights, camera, levels, shadow_size, diffuse_cones, diffuse_aperture, step, lod_bias,
-                        max_distance, offset, ao_distance, specular, indirect_step, anisotropic, progress=None))]
+                        max_distance, offset, ao_distance, specular, indirect_step, bounces, anisotropic, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -95,6 +95,7 @@ impl PyRenderer {
         ao_distance: Option<f32>,
         specular: bool,
         indirect_step: u32,
+        bounces: u32,
         anisotropic: bool,
         progress: Option<Py<PyAny>>,
     ) -> PyResult<PyRenderer> {
@@ -111,6 +112,7 @@ impl PyRenderer {
             ao_distance,
             specular,
             indirect_step,
+            bounces,
             anisotropic,
         };
         let inner = run_detached(py, progress, |report| {

@@ -77,21 +77,10 @@ struct ShadeParams {
     light_count: u32,
     shadow_size: f32,
     shadow_extent: f32,
-    diffuse_cones: u32,
-    diffuse_tan: f32,
-    ring_cos: f32,
-    centre_weight: f32,
-    step: f32,
-    max_distance: f32,
-    offset: f32,
-    ao_distance: f32,
     specular_cone: u32,
     min_specular_tan: f32,
-    anisotropic: u32,
-    resolution: f32,
-    lod_bias: f32,
     indirect_step: u32,
-    _pad: [u32; 2],
+    _pad: u32,
 }
 
 /// The scene's triangles on the GPU, for the shadow and G-buffer passes (vertex pulling).
@@ -337,7 +326,6 @@ impl CameraPass {
         };
         let view = ctx.storage_with("svo.render.view", bytemuck::bytes_of(&view), U::UNIFORM)?;
         let h = octree.grid.size / octree.resolution() as f32;
-        let half = opts.diffuse_aperture.to_radians();
         let params = ShadeParams {
             eye: cam.eye,
             width,
@@ -347,25 +335,10 @@ impl CameraPass {
             light_count: scene.lights.len() as u32,
             shadow_size: light.shadow.size as f32,
             shadow_extent: light.shadow_extent,
-            diffuse_cones: opts.diffuse_cones,
-            diffuse_tan: half.tan(),
-            ring_cos: ((half + std::f32::consts::FRAC_PI_2) * 0.5).cos(),
-            centre_weight: if opts.diffuse_cones == 1 {
-                1.0
-            } else {
-                half.sin().powi(2)
-            },
-            step: opts.step,
-            max_distance: opts.max_distance.unwrap_or(octree.grid.size * 3f32.sqrt()) / h,
-            offset: opts.offset,
-            ao_distance: opts.ao_distance.unwrap_or(octree.grid.size * 0.25) / h,
             specular_cone: opts.specular as u32,
             min_specular_tan: 0.02,
-            anisotropic: light.anisotropic() as u32,
-            resolution: octree.resolution() as f32,
-            lod_bias: opts.lod_bias,
             indirect_step: opts.indirect_step,
-            _pad: [0; 2],
+            _pad: 0,
         };
         let params = ctx.storage_with("svo.render.shade", bytemuck::bytes_of(&params), U::UNIFORM)?;
         self.ensure_targets(ctx, width, height, opts.indirect_step)?;
@@ -434,6 +407,7 @@ impl CameraPass {
             e.push((12, octree.layout_buf.as_entire_binding()));
             e.push((14, wgpu::BindingResource::Sampler(&octree.pipes.sampler)));
             e.extend(light.radiance_entries());
+            e.push((30, light.cones.as_entire_binding()));
             e.extend([
                 (0, params.as_entire_binding()),
                 (1, wgpu::BindingResource::TextureView(&t.views[0])),

@@ -7,7 +7,7 @@ use super::scene::Scene;
 use super::shadow::ShadowMaps;
 use super::RenderOptions;
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, numbered, Profiler, Size};
+use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
 use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, Values};
 use crate::octree::Octree;
 use crate::shaders;
@@ -42,6 +42,56 @@ struct InjectParams {
     emission_scale: f32,
 }
 
+/// Mirrors `Cones` in `shaders/common/cones.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuCones {
+    origin: [f32; 3],
+    voxel: f32,
+    diffuse_cones: u32,
+    diffuse_tan: f32,
+    ring_cos: f32,
+    centre_weight: f32,
+    step: f32,
+    max_distance: f32,
+    offset: f32,
+    ao_distance: f32,
+    anisotropic: u32,
+    resolution: f32,
+    lod_bias: f32,
+    _pad: u32,
+}
+
+impl GpuCones {
+    /// Distances in finest voxels; the ring of diffuse cones halfway between their aperture and
+    /// the horizon, the centre cone weighted by its share (sin^2) of the cosine-weighted hemisphere.
+    fn new(octree: &Octree, opts: &RenderOptions) -> GpuCones {
+        let size = octree.grid.size;
+        let h = size / octree.resolution() as f32;
+        let half = opts.diffuse_aperture.to_radians();
+        GpuCones {
+            origin: octree.grid.origin,
+            voxel: h,
+            diffuse_cones: opts.diffuse_cones,
+            diffuse_tan: half.tan(),
+            ring_cos: ((half + std::f32::consts::FRAC_PI_2) * 0.5).cos(),
+            centre_weight: if opts.diffuse_cones == 1 {
+                1.0
+            } else {
+                half.sin().powi(2)
+            },
+            step: opts.step,
+            max_distance: opts.max_distance.unwrap_or(size * 3f32.sqrt()) / h,
+            offset: opts.offset,
+            ao_distance: opts.ao_distance.unwrap_or(size * 0.25) / h,
+            anisotropic: opts.anisotropic as u32,
+            resolution: octree.resolution() as f32,
+            lod_bias: opts.lod_bias,
+            _pad: 0,
+        }
+    }
+}
+
 /// The scene's bounding sphere.
 pub(crate) fn bounding_sphere(scene: &Scene) -> (Vec3, f32) {
     let (lo, hi) = scene.mesh.bounds();
@@ -65,12 +115,17 @@ pub(crate) struct LightPass {
     /// World size of a directional light's map.
     pub shadow_extent: f32,
     leaf_radiance: wgpu::Buffer,
+    /// The second bounce's leaf radiance, where `RenderOptions::bounces` is 2.
+    leaf_bounced: Option<wgpu::Buffer>,
+    /// `common/cones.wgsl`'s settings, for the camera pass and the second bounce.
+    pub cones: wgpu::Buffer,
     /// Six directional filters (+x, -x, +y, -y, +z, -z) or one isotropic.
     filters: Vec<Filter>,
     /// The emissive voxels (`emit` in `shaders/light_inject.wgsl`) and their scale.
     emissive: Option<(wgpu::Buffer, u32, f32)>,
     inject: wgpu::ComputePipeline,
     emit: wgpu::ComputePipeline,
+    bounce: wgpu::ComputePipeline,
     mipmap: wgpu::ComputePipeline,
     bricks: wgpu::ComputePipeline,
 }
@@ -112,6 +167,15 @@ impl LightPass {
             shadow: ShadowMaps::new(ctx, &scene.lights, centre, radius, opts.shadow_size)?,
             shadow_extent: 2.0 * radius,
             leaf_radiance: ctx.buffer("svo.render.leaf_radiance", tiles * 8 * 8, U::STORAGE)?,
+            leaf_bounced: match opts.bounces {
+                2 => Some(ctx.buffer("svo.render.leaf_radiance", tiles * 8 * 8, U::STORAGE)?),
+                _ => None,
+            },
+            cones: ctx.storage_with(
+                "svo.render.cones",
+                bytemuck::bytes_of(&GpuCones::new(octree, opts)),
+                U::UNIFORM,
+            )?,
             filters: directions
                 .iter()
                 .map(|&k| {
@@ -132,9 +196,52 @@ impl LightPass {
             emissive: emissive_voxels(vox, octree, scene)?,
             inject: shaders::LIGHT_INJECT.compute_pipeline(ctx, "inject"),
             emit: shaders::LIGHT_INJECT.compute_pipeline(ctx, "emit"),
+            bounce: shaders::LIGHT_BOUNCE.compute_pipeline(ctx, "bounce"),
             mipmap: shaders::RADIANCE_MIPMAP.compute_pipeline(ctx, "mipmap"),
             bricks: shaders::RADIANCE_BRICKS.compute_pipeline(ctx, "write_bricks"),
         })
+    }
+
+    /// The filtering pass: `leaves`' radiance MIP-mapped into every pool.
+    #[allow(clippy::too_many_arguments)]
+    fn filter(
+        &self,
+        ctx: &Context,
+        vox: &Voxelizer,
+        octree: &Octree,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        leaves: &wgpu::Buffer,
+        pages: &[(u32, wgpu::BindingResource<'_>)],
+    ) -> Result<()> {
+        let lists = &octree.leaves.as_ref().expect("checked by run").lists;
+        let level = |l: u32| vox.level_uniform(l);
+        for f in &self.filters {
+            let values: &Values = &[
+                (8, leaves.as_entire_binding()),
+                (9, f.value_rg.as_entire_binding()),
+                (10, f.value_ba.as_entire_binding()),
+                (11, f.direction.as_entire_binding()),
+            ];
+            let (levels, pipe) = (octree.levels, &self.mipmap);
+            encode_mipmap(ctx, enc, prof, "filter", pipe, lists, levels, &level, values, pages);
+            let (layout, pipe) = (&octree.layout, &self.bricks);
+            write_bricks(
+                ctx,
+                enc,
+                prof,
+                "filter",
+                pipe,
+                lists,
+                layout,
+                &f.texture,
+                8,
+                values,
+                pages,
+                &mut |_, _| {},
+            )?;
+        }
+        Ok(())
     }
 
     /// The radiance pools (24-29) of `common/radiance_fetch.wgsl` (the isotropic one six times).
@@ -145,10 +252,6 @@ impl LightPass {
                 (24 + i as u32, wgpu::BindingResource::TextureView(&f.view))
             })
             .collect()
-    }
-
-    pub fn anisotropic(&self) -> bool {
-        self.filters.len() == 6
     }
 
     /// The light bindings (20-23) of `common/lights.wgsl`.
@@ -232,33 +335,32 @@ impl LightPass {
                 Size::Invocations(*count),
             );
         }
-        let level = |l: u32| vox.level_uniform(l);
-        for f in &self.filters {
-            let values: &Values = &[
-                (8, self.leaf_radiance.as_entire_binding()),
-                (9, f.value_rg.as_entire_binding()),
-                (10, f.value_ba.as_entire_binding()),
-                (11, f.direction.as_entire_binding()),
-            ];
-            let (levels, pipe) = (octree.levels, &self.mipmap);
-            encode_mipmap(
-                ctx, &mut enc, &mut prof, "filter", pipe, lists, levels, &level, values, &pages,
-            );
-            let (layout, pipe) = (&octree.layout, &self.bricks);
-            write_bricks(
-                ctx,
+        self.filter(ctx, vox, octree, &mut enc, &mut prof, &self.leaf_radiance, &pages)?;
+        if let Some(bounced) = &self.leaf_bounced {
+            let mut entries = pages.clone();
+            entries.extend(self.radiance_entries());
+            entries.extend([
+                (12, octree.layout_buf.as_entire_binding()),
+                (14, wgpu::BindingResource::Sampler(&octree.pipes.sampler)),
+                (30, self.cones.as_entire_binding()),
+                (2, lists.meta.as_entire_binding()),
+                (3, lists.info.as_entire_binding()),
+                (4, lists.level_tiles.as_entire_binding()),
+                (5, leaves.colors.as_entire_binding()),
+                (6, self.leaf_radiance.as_entire_binding()),
+                (7, bounced.as_entire_binding()),
+            ]);
+            let g = bind_numbered(ctx, &self.bounce, "svo.light_bounce", entries);
+            let args = Size::Indirect(&lists.args, leaf_level * 16);
+            compute_pass(
                 &mut enc,
-                &mut prof,
-                "filter",
-                pipe,
-                lists,
-                layout,
-                &f.texture,
-                8,
-                values,
-                &pages,
-                &mut |_, _| {},
-            )?;
+                "svo.light_bounce",
+                prof.compute("bounce"),
+                &self.bounce,
+                &[g],
+                args,
+            );
+            self.filter(ctx, vox, octree, &mut enc, &mut prof, bounced, &pages)?;
         }
         prof.resolve(&mut enc);
         ctx.queue.submit([enc.finish()]);

@@ -50,6 +50,10 @@ pub struct RenderOptions {
     /// The diffuse cones run on one pixel in `indirect_step` x `indirect_step` (1, 2 or 4) and
     /// are upsampled with joint-bilateral weights (normal, plane distance).
     pub indirect_step: u32,
+    /// Light bounces: 1 (direct light and what the cones gather of it) or 2 (the light pass
+    /// also gathers, for every leaf, what the cones see of the first bounce: the paper's two
+    /// bounces; costs the leaves' cones at each light change).
+    pub bounces: u32,
     /// Filter radiance into six directional pools (Crassin et al.'s anisotropic pre-integration)
     /// instead of one isotropic pool: six times the radiance memory and filtering work.
     pub anisotropic: bool,
@@ -69,6 +73,7 @@ impl Default for RenderOptions {
             ao_distance: None,
             specular: true,
             indirect_step: 2,
+            bounces: 1,
             anisotropic: true,
         }
     }
@@ -88,6 +93,9 @@ impl RenderOptions {
         }
         if !(self.step >= 0.05 && self.step <= 4.0) {
             return bad("step must be between 0.05 and 4 cone diameters");
+        }
+        if ![1, 2].contains(&self.bounces) {
+            return bad("bounces must be 1 or 2");
         }
         if ![1, 2, 4].contains(&self.indirect_step) {
             return bad("indirect_step must be 1, 2 or 4");
@@ -215,7 +223,7 @@ impl Renderer {
         Ok(frame)
     }
 
-    /// GPU milliseconds by pass: the last light pass (`shadow`, `inject`, `filter`) and the last
+    /// GPU milliseconds by pass: the last light pass (`shadow`, `inject`, `filter`, `bounce`) and the last
     /// frame (`gbuffer`, `diffuse`, `shade`), then `light_total` and `frame_total`.
     pub fn timings(&self) -> Vec<(String, f64)> {
         let sum = |t: &[(String, f64)]| t.iter().map(|(_, v)| v).sum::<f64>();
