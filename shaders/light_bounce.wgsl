@@ -3,9 +3,6 @@
 // reflects (albedo times the cosine-weighted mean radiance) to its direct radiance, into a second
 // leaf buffer that the filtering pass then MIP-maps again. One invocation per tile of leaves.
 
-@group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
-@group(0) @binding(3) var<storage, read> info: array<u32, 48>;
-@group(0) @binding(4) var<storage, read> level_tiles: array<u32>;
 @group(0) @binding(5) var<storage, read> leaf_color: array<u32>;
 @group(0) @binding(6) var<storage, read> leaf_radiance: array<vec2<u32>>;
 @group(0) @binding(7) var<storage, read_write> leaf_bounced: array<vec2<u32>>;
@@ -13,11 +10,8 @@
 @compute @workgroup_size(256)
 fn bounce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
           @builtin(local_invocation_index) lid: u32) {
-    let l = pool.levels - 1u;
-    let i = linear_id(wid, nwg, lid);
-    if i >= info[l] { return; }
-    let t = level_tiles[info[16u + l] + i];
-    let p = tile_meta_coords(tile_meta[t]);
+    let t = leaf_tile(linear_id(wid, nwg, lid), pool.levels);
+    if t == NONE { return; }
     for (var o = 0u; o < 8u; o++) {
         let m = t * 8u + o;
         let w = node_get(m);
@@ -27,8 +21,7 @@ fn bounce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
             leaf_bounced[m] = own;
             continue;
         }
-        let c = 2u * p + vec3<u32>(o & 1u, (o >> 1u) & 1u, (o >> 2u) & 1u);
-        let x = cones.origin + (vec3<f32>(c) + 0.5) * cones.voxel;
+        let x = cones.origin + (vec3<f32>(leaf_coords(t, o)) + 0.5) * cones.voxel;
         let gathered = unpack4x8unorm(leaf_color[m]).rgb * diffuse_cones(x, n).rgb;
         let v = vec4<f32>(unpack2x16float(own.x), unpack2x16float(own.y));
         leaf_bounced[m] = vec2<u32>(pack2x16float(v.rg + gathered.rg), pack2x16float(vec2<f32>(v.b + gathered.b, v.a)));

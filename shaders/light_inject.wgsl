@@ -16,9 +16,6 @@ struct Inject {
 
 @group(0) @binding(0) var<uniform> pool: BrickLayout;
 @group(0) @binding(1) var<uniform> params: Inject;
-@group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
-@group(0) @binding(3) var<storage, read> info: array<u32, 48>;
-@group(0) @binding(4) var<storage, read> level_tiles: array<u32>;
 @group(0) @binding(5) var<storage, read> leaf_color: array<u32>;
 @group(0) @binding(6) var<storage, read_write> leaf_radiance: array<vec2<u32>>;
 
@@ -41,11 +38,8 @@ fn leaf_radiance_of(x: vec3<f32>, n: vec3<f32>, albedo: vec3<f32>) -> vec3<f32> 
 @compute @workgroup_size(256)
 fn inject(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
           @builtin(local_invocation_index) lid: u32) {
-    let l = pool.levels - 1u;
-    let i = linear_id(wid, nwg, lid);
-    if i >= info[l] { return; }
-    let t = level_tiles[info[16u + l] + i];
-    let p = tile_meta_coords(tile_meta[t]);
+    let t = leaf_tile(linear_id(wid, nwg, lid), pool.levels);
+    if t == NONE { return; }
     for (var o = 0u; o < 8u; o++) {
         let m = t * 8u + o;
         let w = node_get(m);
@@ -53,8 +47,7 @@ fn inject(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
             leaf_radiance[m] = vec2<u32>(0u);
             continue;
         }
-        let c = 2u * p + vec3<u32>(o & 1u, (o >> 1u) & 1u, (o >> 2u) & 1u);
-        let x = params.origin + (vec3<f32>(c) + 0.5) * params.voxel;
+        let x = params.origin + (vec3<f32>(leaf_coords(t, o)) + 0.5) * params.voxel;
         let albedo = unpack4x8unorm(leaf_color[m]).rgb;
         let rad = leaf_radiance_of(x, decode_normal(w), albedo);
         leaf_radiance[m] = vec2<u32>(pack2x16float(rad.rg), pack2x16float(vec2<f32>(rad.b, 1.0)));

@@ -8,17 +8,6 @@ struct View {
     _pad: f32,
 }
 
-struct Material {
-    base_color: vec3<f32>,
-    metallic: f32,
-    emissive: vec3<f32>,
-    roughness: f32,
-    specular: f32,
-    _pad0: f32,
-    _pad1: f32,
-    _pad2: f32,
-}
-
 @group(0) @binding(0) var<uniform> view: View;
 @group(0) @binding(1) var<storage, read> positions: array<f32>;
 @group(0) @binding(2) var<storage, read> indices: array<u32>;

@@ -22,17 +22,6 @@ struct Shade {
     _pad1: u32,
 }
 
-struct Material {
-    base_color: vec3<f32>,
-    metallic: f32,
-    emissive: vec3<f32>,
-    roughness: f32,
-    specular: f32,
-    _pad0: f32,
-    _pad1: f32,
-    _pad2: f32,
-}
-
 @group(0) @binding(0) var<uniform> params: Shade;
 @group(0) @binding(1) var g_position: texture_2d<f32>;
 @group(0) @binding(2) var g_normal: texture_2d<f32>;

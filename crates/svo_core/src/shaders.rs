@@ -16,6 +16,8 @@ const NODES_ATOMIC: &str = include_str!("../../../shaders/common/nodes_atomic.wg
 const RADIANCE_VALUES: &str = include_str!("../../../shaders/common/radiance_values.wgsl");
 const LIGHTS: &str = include_str!("../../../shaders/common/lights.wgsl");
 const CONES: &str = include_str!("../../../shaders/common/cones.wgsl");
+const LEAF_TILES: &str = include_str!("../../../shaders/common/leaf_tiles.wgsl");
+const MATERIALS: &str = include_str!("../../../shaders/common/materials.wgsl");
 
 /// A pipeline stage: its label (`svo.<stage>`) and its full WGSL source.
 pub struct Stage {
@@ -142,7 +144,7 @@ pub const RADIANCE_BRICKS: Stage = Stage {
 };
 pub const LIGHT_INJECT: Stage = Stage {
     name: "light_inject",
-    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, LIGHTS],
+    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, LIGHTS, LEAF_TILES],
     body: include_str!("../../../shaders/light_inject.wgsl"),
 };
 pub const LIGHT_BOUNCE: Stage = Stage {
@@ -156,6 +158,7 @@ pub const LIGHT_BOUNCE: Stage = Stage {
         NODES_READ,
         NODES_GET,
         CONES,
+        LEAF_TILES,
     ],
     body: include_str!("../../../shaders/light_bounce.wgsl"),
 };
@@ -166,7 +169,7 @@ pub const RENDER_SHADOW: Stage = Stage {
 };
 pub const RENDER_GBUFFER: Stage = Stage {
     name: "render_gbuffer",
-    common: &[],
+    common: &[MATERIALS],
     body: include_str!("../../../shaders/render_gbuffer.wgsl"),
 };
 pub const RENDER_SHADE: Stage = Stage {
@@ -181,6 +184,7 @@ pub const RENDER_SHADE: Stage = Stage {
         NODES_GET,
         LIGHTS,
         CONES,
+        MATERIALS,
     ],
     body: include_str!("../../../shaders/render_shade.wgsl"),
 };

@@ -35,6 +35,11 @@ fn dot(a: V3, b: V3) -> f64 {
 
 /// Separating-axis test of a triangle (relative to a unit box's centre) with the closed box.
 fn overlaps(t: [V3; 3]) -> bool {
+    overlaps_within(t, 0.0)
+}
+
+/// As [`overlaps`], for the box grown by `eps` on every side.
+fn overlaps_within(t: [V3; 3], eps: f64) -> bool {
     let e = [sub(t[1], t[0]), sub(t[2], t[1]), sub(t[0], t[2])];
     let mut axes = vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], cross(e[0], e[1])];
     for f in e {
@@ -44,7 +49,7 @@ fn overlaps(t: [V3; 3]) -> bool {
     }
     axes.iter().all(|a| {
         let p = t.map(|v| dot(*a, v));
-        let r = 0.5 * (a[0].abs() + a[1].abs() + a[2].abs());
+        let r = (0.5 + eps) * (a[0].abs() + a[1].abs() + a[2].abs());
         p.iter().cloned().fold(f64::INFINITY, f64::min) <= r
             && p.iter().cloned().fold(f64::NEG_INFINITY, f64::max) >= -r
     })
@@ -78,11 +83,64 @@ fn reference(mesh: &Mesh, origin: [f32; 3], size: f32, r: u32) -> BTreeSet<[u32;
     out
 }
 
+/// Whether voxel c, grown by `eps` voxels, meets a triangle of `mesh`.
+fn near(mesh: &Mesh, origin: [f32; 3], size: f32, r: u32, c: [u32; 3], eps: f64) -> bool {
+    let scale = r as f64 / size as f64;
+    let centre = c.map(|v| v as f64 + 0.5);
+    mesh.triangles.iter().any(|tri| {
+        let t = tri.map(|i| {
+            let p = mesh.positions[i as usize];
+            let q: V3 = std::array::from_fn(|a| (p[a] as f64 - origin[a] as f64) * scale);
+            sub(q, centre)
+        });
+        overlaps_within(t, eps)
+    })
+}
+
 fn gpu(mesh: &Mesh, r: u32, mode: Mode) -> (BTreeSet<[u32; 3]>, [f32; 3], f32) {
     let v = voxelizer()
         .voxelize(mesh, &VoxelizeOptions::new(r, mode), &mut |_, _| {})
         .expect("voxelize");
     (v.coords.iter().copied().collect(), v.grid.origin, v.grid.size)
+}
+
+/// Conservative voxelization of `mesh` at r^3: every reference voxel, and extra ones only within
+/// float32 rounding of a triangle (the README's tolerance).
+fn check_conservative(mesh: &Mesh, r: u32) -> Result<(), String> {
+    let (got, origin, size) = gpu(mesh, r, Mode::Conservative);
+    let want = reference(mesh, origin, size, r);
+    let missed: Vec<_> = want.difference(&got).collect();
+    if !missed.is_empty() {
+        return Err(format!("missed {missed:?}"));
+    }
+    let eps = 2.0 * (1e-5 + 1e-6 * r as f64);
+    let far: Vec<_> = got
+        .difference(&want)
+        .filter(|c| !near(mesh, origin, size, r, **c, eps))
+        .collect();
+    if !far.is_empty() {
+        return Err(format!(
+            "{} extra voxels farther than {eps} voxels from a triangle: {far:?}",
+            far.len()
+        ));
+    }
+    Ok(())
+}
+
+/// A thin triangle proptest once found with 3 extra voxels of 30 (all within rounding).
+#[test]
+fn conservative_sliver_regression() {
+    let mesh = Mesh::new(
+        vec![
+            [-0.9403104, 0.0, 0.39616683],
+            [0.0, 0.29850972, 0.5054889],
+            [-0.5800542, 0.18852712, 0.4450384],
+        ],
+        vec![[0, 1, 2]],
+        None,
+    )
+    .expect("valid");
+    check_conservative(&mesh, 18).unwrap();
 }
 
 fn triangles() -> impl Strategy<Value = Mesh> {
@@ -99,12 +157,9 @@ proptest! {
 
     #[test]
     fn conservative_contains_every_reference_voxel(mesh in triangles(), r in 1u32..48) {
-        let (got, origin, size) = gpu(&mesh, r, Mode::Conservative);
-        let want = reference(&mesh, origin, size, r);
-        let missed: Vec<_> = want.difference(&got).collect();
-        prop_assert!(missed.is_empty(), "missed {:?}", missed);
-        let extra = got.difference(&want).count();
-        prop_assert!(extra <= 2 + want.len() / 50, "{} extra of {}", extra, want.len());
+        if let Err(e) = check_conservative(&mesh, r) {
+            prop_assert!(false, "{}", e);
+        }
     }
 
     #[test]

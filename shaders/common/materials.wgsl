@@ -1,0 +1,13 @@
+// A scene material (mirrors `GpuMaterial` in crate::render::camera): glTF metallic-roughness
+// factors, F0 = 0.08 * specular for dielectrics, emission as radiance.
+
+struct Material {
+    base_color: vec3<f32>,
+    metallic: f32,
+    emissive: vec3<f32>,
+    roughness: f32,
+    specular: f32,
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
+}
