@@ -11,6 +11,7 @@ from conftest import shared
 from imaging import assert_matches_golden
 from svo.io import tonemap
 from svo.preview import srgb
+from svo.render import OUTPUTS
 
 SIZE = 64
 
@@ -36,16 +37,16 @@ def plane(albedo=0.8, half=2.0):
     return svo.Mesh(v, [[0, 2, 1], [0, 3, 2]]), svo.Material.diffuse((albedo,) * 3)
 
 
-@pytest.mark.parametrize("output", ["color", "direct", "indirect_diffuse", "indirect_specular", "ao"])
-def test_cornell_box_matches_golden(cornell_frame, output):
-    img = cornell_frame[output]
-    assert img.shape == (SIZE, SIZE, 3) and img.dtype == np.float32 and np.isfinite(img).all()
-    tone = "clip" if output == "ao" else "aces"
-    # Stated tolerance: mean difference 1.5 levels, 99% of pixels within 10 of 255.
-    assert_matches_golden(f"cornell_{output}_l6", srgb(tonemap(img, tone)), mean_tol=1.5, pixel_tol=10, share=0.99)
+def golden_image(img, output):
+    """An output as a person would look at it: radiance through the ACES curve, AO and albedo
+    as they are, normals mapped to [0, 1]."""
+    if output == "normal":
+        return srgb(np.clip(img * 0.5 + 0.5, 0.0, 1.0))
+    return srgb(tonemap(img, "clip" if output in ("ao", "albedo") else "aces"))
 
 
-def test_shared_mesh_scene_matches_golden():
+@pytest.fixture(scope="module")
+def dragon_frame():
     dragon = svo.load_mesh(shared("dragon/dragon-100k-watertight.obj"))
     mesh, mat = plane(0.6)
     scene = svo.Scene().add_mesh(mesh, material=mat)
@@ -58,11 +59,22 @@ def test_shared_mesh_scene_matches_golden():
     scene.add_light(svo.Light("directional", intensity=3.0, direction=(-0.4, -1.0, -0.3)))
     scene.add_light(svo.Light("point", intensity=2.0, color=(0.4, 0.6, 1.0), position=(1.2, 1.0, 1.0)))
     scene.camera = svo.Camera((2.2, 1.4, 2.6), (0.0, 0.5, 0.0), fov=40)
-    frame = svo.Renderer(scene, levels=6).render_all(96, 72)
-    for output in ("color", "indirect_diffuse"):
-        assert_matches_golden(
-            f"dragon_{output}_l6", srgb(tonemap(frame[output])), mean_tol=1.5, pixel_tol=10, share=0.99
-        )
+    return svo.Renderer(scene, levels=6).render_all(96, 72)
+
+
+@pytest.mark.parametrize("output", OUTPUTS)
+def test_cornell_box_matches_golden(cornell_frame, output):
+    img = cornell_frame[output]
+    assert img.shape == (SIZE, SIZE, 3) and img.dtype == np.float32 and np.isfinite(img).all()
+    # Stated tolerance: mean difference 1.5 levels, 99% of pixels within 10 of 255.
+    assert_matches_golden(f"cornell_{output}_l6", golden_image(img, output), mean_tol=1.5, pixel_tol=10, share=0.99)
+
+
+@pytest.mark.parametrize("output", OUTPUTS)
+def test_shared_mesh_scene_matches_golden(dragon_frame, output):
+    img = dragon_frame[output]
+    assert img.shape == (72, 96, 3) and np.isfinite(img).all()
+    assert_matches_golden(f"dragon_{output}_l6", golden_image(img, output), mean_tol=1.5, pixel_tol=10, share=0.99)
 
 
 def test_outputs_are_consistent(cornell_frame):
