@@ -46,7 +46,7 @@ class ConeOptions:
     offset: float = 3.0
     ao_distance: float | None = None
     specular: bool = True
-    indirect_step: int = 2
+    indirect_step: int = 4
 
 
 def _camera_tuple(camera: Camera | None):

@@ -72,7 +72,7 @@ impl Default for RenderOptions {
             offset: 3.0,
             ao_distance: None,
             specular: true,
-            indirect_step: 2,
+            indirect_step: 4,
             bounces: 1,
             anisotropic: true,
         }
