@@ -198,6 +198,45 @@ impl Stage {
         })
     }
 
+    /// A render pipeline of this stage's `vs` (and `fs` writing `targets`, where given) with a
+    /// less-than depth test and depth writes in `depth`; vertex pulling (no vertex buffers),
+    /// both faces drawn.
+    pub fn depth_pipeline(
+        &self,
+        ctx: &crate::gpu::Context,
+        depth: wgpu::TextureFormat,
+        targets: Option<&[Option<wgpu::ColorTargetState>]>,
+    ) -> wgpu::RenderPipeline {
+        let module = self.module(ctx);
+        ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(&self.label()),
+            layout: None,
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState::default(),
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: depth,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: targets.map(|targets| wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets,
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+    }
+
     /// The compute pipeline of entry point `entry`, with the device's node-pool page size.
     pub fn compute_pipeline(&self, ctx: &crate::gpu::Context, entry: &str) -> wgpu::ComputePipeline {
         let module = self.module(ctx);

@@ -227,35 +227,8 @@ fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::
 
 impl CameraPass {
     pub fn new(ctx: &Context) -> CameraPass {
-        let module = shaders::RENDER_GBUFFER.module(ctx);
         let targets: Vec<Option<wgpu::ColorTargetState>> = TARGETS.iter().map(|&f| Some(f.into())).collect();
-        let gbuffer = ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(&shaders::RENDER_GBUFFER.label()),
-            layout: None,
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &targets,
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let gbuffer = shaders::RENDER_GBUFFER.depth_pipeline(ctx, DEPTH, Some(&targets));
         CameraPass {
             gbuffer,
             diffuse: shaders::RENDER_SHADE.compute_pipeline(ctx, "diffuse"),
