@@ -28,8 +28,24 @@ struct Shade {
 @group(0) @binding(3) var g_albedo: texture_2d<f32>;
 @group(0) @binding(4) var<storage, read> materials: array<Material>;
 @group(0) @binding(5) var<storage, read_write> frame: array<vec4<u32>>;
-// Per diffuse sample: the cosine-weighted mean incoming radiance and the occlusion.
+// Per diffuse sample: the cosine-weighted mean incoming radiance and the occlusion; and, for
+// rough glossy surfaces (whose reflections are blurred anyway), the specular cone's radiance
+// with w = 1 (0: not traced there).
 @group(0) @binding(6) var<storage, read_write> diffuse_samples: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read_write> specular_samples: array<vec4<f32>>;
+
+// Roughness from which the specular cone is traced with the diffuse cones and upsampled.
+const ROUGH_UPSAMPLED: f32 = 0.3;
+
+// The specular cone's half-angle tangent for a material, and whether it has a lobe at all
+// (specular 0 and metallic 0: a pure Lambertian surface).
+fn specular_tan(mat: Material) -> f32 {
+    return max(params.min_specular_tan, mat.roughness * mat.roughness);
+}
+
+fn glossy(mat: Material) -> bool {
+    return params.specular_cone != 0u && (mat.specular > 0.0 || mat.metallic > 0.0);
+}
 
 fn schlick(f0: vec3<f32>, cos_theta: f32) -> vec3<f32> {
     return f0 + (vec3<f32>(1.0) - f0) * pow(1.0 - clamp(cos_theta, 0.0, 1.0), 5.0);
@@ -69,22 +85,40 @@ fn diffuse(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
     let gp = textureLoad(g_position, px, 0);
     if gp.w == 0.0 {
         diffuse_samples[i] = vec4<f32>(0.0);
+        specular_samples[i] = vec4<f32>(0.0);
         return;
     }
-    diffuse_samples[i] = diffuse_cones(gp.xyz, textureLoad(g_normal, px, 0).xyz);
+    let gn = textureLoad(g_normal, px, 0);
+    diffuse_samples[i] = diffuse_cones(gp.xyz, gn.xyz);
+    let mat = materials[u32(gn.w)];
+    var spec = vec4<f32>(0.0);
+    if glossy(mat) && mat.roughness >= ROUGH_UPSAMPLED {
+        let r = reflect(-normalize(params.eye - gp.xyz), gn.xyz);
+        spec = vec4<f32>(trace_cone(cone_origin(gp.xyz, gn.xyz), r, specular_tan(mat)).radiance, 1.0);
+    }
+    specular_samples[i] = spec;
 }
 
-// The diffuse samples around pixel px (position x, normal n), weighted bilinearly and by how
-// well their surface agrees with the pixel's; the pixel's own cones where none agrees.
-fn upsampled_diffuse(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> vec4<f32> {
+struct Upsampled {
+    diffuse: vec4<f32>,
+    specular: vec4<f32>,   // w: the weight of samples that traced it (1: all)
+}
+
+// The samples around pixel px (position x, normal n), weighted bilinearly and by how well their
+// surface agrees with the pixel's; the pixel's own diffuse cones where none agrees.
+fn upsampled(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> Upsampled {
     let s = i32(params.indirect_step);
-    if s == 1 { return diffuse_samples[u32(px.y) * params.width + u32(px.x)]; }
+    if s == 1 {
+        let j = u32(px.y) * params.width + u32(px.x);
+        return Upsampled(diffuse_samples[j], specular_samples[j]);
+    }
     let dw = i32(diffuse_width());
     let dh = (i32(params.height) + s - 1) / s;
     let f = vec2<f32>(px) / f32(s);
     let base = vec2<i32>(floor(f));
     let frac = f - vec2<f32>(base);
     var sum = vec4<f32>(0.0);
+    var spec = vec4<f32>(0.0);
     var total = 0.0;
     for (var k = 0; k < 4; k++) {
         let o = vec2<i32>(k & 1, k >> 1u);
@@ -97,10 +131,11 @@ fn upsampled_diffuse(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> vec4<f32> {
         let plane = 1.0 / (1.0 + abs(dot(n, gq.xyz - x)) / params.voxel);
         let w = (bilinear + 1e-3) * facing * plane;
         sum += w * diffuse_samples[u32(q.y * dw + q.x)];
+        spec += w * specular_samples[u32(q.y * dw + q.x)];
         total += w;
     }
-    if total < 0.05 { return diffuse_cones(x, n); }
-    return sum / total;
+    if total < 0.05 { return Upsampled(diffuse_cones(x, n), vec4<f32>(0.0)); }
+    return Upsampled(sum / total, spec / total);
 }
 
 @compute @workgroup_size(256)
@@ -124,8 +159,7 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     let diffuse = albedo * (1.0 - mat.metallic);
     let f0 = mix(vec3<f32>(0.08 * mat.specular), albedo, mat.metallic);
     let alpha = mat.roughness * mat.roughness;
-    // specular 0 and metallic 0: a pure Lambertian surface, no specular lobe at all.
-    let glossy = mat.specular > 0.0 || mat.metallic > 0.0;
+    let has_lobe = mat.specular > 0.0 || mat.metallic > 0.0;
 
     var direct = mat.emissive;
     for (var li_i = 0u; li_i < params.light_count; li_i++) {
@@ -136,21 +170,26 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
         let texel = shadow_texel(li, x, params.shadow_size, params.shadow_extent);
         let vis = visibility(li, x + n * (1.5 * texel) + inc.dir * texel);
         if vis <= 0.0 { continue; }
-        let f = diffuse / PI + select(vec3<f32>(0.0), ggx(n, v, inc.dir, alpha, f0), glossy);
+        let f = diffuse / PI + select(vec3<f32>(0.0), ggx(n, v, inc.dir, alpha, f0), has_lobe);
         direct += f * inc.e * nl * vis;
     }
 
-    let gathered = upsampled_diffuse(px, x, n);
+    let gathered_all = upsampled(px, x, n);
+    let gathered = gathered_all.diffuse;
     let irradiance = gathered.rgb;   // as a fraction of pi: the cosine-weighted mean radiance
     let occlusion = gathered.a;
     let indirect_diffuse = diffuse * irradiance;
 
     var indirect_specular = vec3<f32>(0.0);
     let fs = schlick(f0, dot(n, v));
-    if glossy && params.specular_cone != 0u && max(fs.r, max(fs.g, fs.b)) > 1e-3 {
-        let r = reflect(-v, n);
-        let cone = trace_cone(cone_origin(x, n), r, max(params.min_specular_tan, alpha));
-        indirect_specular = fs * cone.radiance;
+    if glossy(mat) && max(fs.r, max(fs.g, fs.b)) > 1e-3 {
+        let up = gathered_all.specular;
+        if mat.roughness >= ROUGH_UPSAMPLED && up.w > 0.99 {
+            indirect_specular = fs * up.rgb / up.w;
+        } else {
+            let r = reflect(-v, n);
+            indirect_specular = fs * trace_cone(cone_origin(x, n), r, specular_tan(mat)).radiance;
+        }
     }
 
     let ao = 1.0 - clamp(occlusion, 0.0, 1.0);

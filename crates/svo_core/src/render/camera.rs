@@ -194,8 +194,9 @@ struct Targets {
     depth: wgpu::TextureView,
     frame: wgpu::Buffer,
     staging: wgpu::Buffer,
-    /// The diffuse cones' samples (`indirect_step` apart) and that step.
+    /// The diffuse (and rough specular) cones' samples, `indirect_step` apart, and that step.
     diffuse: wgpu::Buffer,
+    specular: wgpu::Buffer,
     step: u32,
 }
 
@@ -249,6 +250,7 @@ impl CameraPass {
                 frame: ctx.buffer("svo.render.frame", bytes, U::STORAGE | U::COPY_SRC)?,
                 staging: ctx.buffer("svo.render.frame.readback", bytes, U::MAP_READ | U::COPY_DST)?,
                 diffuse: ctx.buffer("svo.render.diffuse", samples * 16, U::STORAGE)?,
+                specular: ctx.buffer("svo.render.specular", samples * 16, U::STORAGE)?,
                 step,
             });
         }
@@ -385,7 +387,9 @@ impl CameraPass {
                 (0, params.as_entire_binding()),
                 (1, wgpu::BindingResource::TextureView(&t.views[0])),
                 (2, wgpu::BindingResource::TextureView(&t.views[1])),
+                (4, geo.materials.as_entire_binding()),
                 (6, t.diffuse.as_entire_binding()),
+                (7, t.specular.as_entire_binding()),
             ]);
             e
         };
@@ -403,7 +407,6 @@ impl CameraPass {
         let mut entries = lookup();
         entries.extend([
             (3, wgpu::BindingResource::TextureView(&t.views[2])),
-            (4, geo.materials.as_entire_binding()),
             (5, t.frame.as_entire_binding()),
         ]);
         entries.extend(light.entries());
