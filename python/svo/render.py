@@ -33,9 +33,10 @@ class ConeOptions:
     - ``ao_distance``: ambient occlusion counts what the diffuse cones meet within this distance,
       weighted by 1 - distance / ao_distance (None: a quarter of the octree's edge);
     - ``specular``: trace the indirect specular cone (its aperture follows the roughness);
-    - ``indirect_step``: the diffuse cones run on one pixel in step x step (1, 2 or 4) and are
-      upsampled with joint-bilateral weights (normal and plane distance): indirect diffuse light
-      is smooth, and these cones are most of a frame's cost.
+    - ``indirect_step``: the diffuse cones, and the specular cone of rough (>= 0.3) surfaces, run
+      on one pixel in step x step (1, 2 or 4) and are upsampled with joint-bilateral weights
+      (normal and plane distance): that light is smooth, and these cones are most of a frame's
+      cost.
     """
 
     diffuse_cones: int = 6

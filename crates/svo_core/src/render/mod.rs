@@ -47,8 +47,9 @@ pub struct RenderOptions {
     pub ao_distance: Option<f32>,
     /// Trace the specular cone.
     pub specular: bool,
-    /// The diffuse cones run on one pixel in `indirect_step` x `indirect_step` (1, 2 or 4) and
-    /// are upsampled with joint-bilateral weights (normal, plane distance).
+    /// The diffuse cones, and the specular cone of rough (>= 0.3) surfaces, run on one pixel in
+    /// `indirect_step` x `indirect_step` (1, 2 or 4) and are upsampled with joint-bilateral
+    /// weights (normal, plane distance).
     pub indirect_step: u32,
     /// Light bounces: 1 (direct light and what the cones gather of it) or 2 (the light pass
     /// also gathers, for every leaf, what the cones see of the first bounce: the paper's two
