@@ -3,8 +3,12 @@
 # WGPU_ADAPTER_NAME picks another adapter.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp/svo-runtime}"
-mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
+# Only a runtime folder of our own is created and made private: a folder the caller names (even
+# /tmp) is left as it is.
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+    export XDG_RUNTIME_DIR=/tmp/svo-runtime
+    mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
+fi
 export WGPU_BACKEND="${WGPU_BACKEND:-vulkan}"
 if [ -z "${WGPU_ADAPTER_NAME:-}" ]; then
     export WGPU_ADAPTER_NAME=llvmpipe SVO_EXPECT_ADAPTER=llvmpipe

@@ -82,13 +82,12 @@ class Renderer:
         if not isinstance(scene, Scene):
             raise ArgumentError(f"Renderer needs an svo.Scene, not {type(scene).__name__}")
         c = cones or ConeOptions()
-        flat = scene._flat()
         self.scene = scene
         self.levels = int(levels)
         self.cones = c
         self._inner = _svo.Renderer(
-            flat["parts"],
-            flat["lights"],
+            scene._flat_parts(),
+            scene._flat_lights(),
             _camera_tuple(scene.camera),
             self.levels,
             int(shadow_size),
@@ -124,9 +123,9 @@ class Renderer:
 
     def set_lights(self, lights: list[Light]) -> None:
         """Replaces the lights and re-runs the light and filtering passes (the octree stays)."""
-        flat = self.scene.with_lights(lights)._flat()
-        self._inner.set_lights(flat["lights"])
-        self.scene = self.scene.with_lights(lights)
+        scene = self.scene.with_lights(lights)
+        self._inner.set_lights(scene._flat_lights())
+        self.scene = scene
 
     @property
     def timings(self) -> dict[str, float]:

@@ -184,8 +184,8 @@ class Scene:
     def triangle_count(self) -> int:
         return sum(len(p.mesh) for p in self.parts)
 
-    def _flat(self) -> dict:
-        """The scene as the Rust renderer takes it: world-space parts and plain values."""
+    def _flat_parts(self) -> list:
+        """The meshes as the Rust renderer takes them: world-space parts and plain values."""
         if not self.parts:
             raise ArgumentError("the scene has no meshes: add one with Scene.add_mesh")
         parts = []
@@ -199,8 +199,12 @@ class Scene:
                     (*m.base_color, m.metallic, m.roughness, m.specular, *m.emissive),
                 )
             )
+        return parts
+
+    def _flat_lights(self) -> list:
+        """The lights as the Rust renderer takes them."""
         kinds = {k: i for i, k in enumerate(LIGHT_KINDS)}
-        lights = [
+        return [
             (
                 kinds[li.kind],
                 tuple(li.intensity * c for c in li.color),
@@ -212,7 +216,6 @@ class Scene:
             )
             for li in self.lights
         ]
-        return {"parts": parts, "lights": lights}
 
     @classmethod
     def cornell_box(cls, mesh: Mesh | str | os.PathLike | None = "bunny", light: str = "point") -> Scene:

@@ -134,38 +134,12 @@ impl LightPass {
     pub fn new(vox: &Voxelizer, octree: &Octree, scene: &Scene, opts: &RenderOptions) -> Result<LightPass> {
         let ctx = vox.context();
         let tiles = octree.layout.count as u64;
-        let (centre, radius) = bounding_sphere(scene);
-        let gpu: Vec<GpuLight> = scene
-            .lights
-            .iter()
-            .enumerate()
-            .map(|(i, l)| GpuLight {
-                position: l.position,
-                kind: l.kind as u32,
-                direction: l.direction,
-                range: l.range,
-                rgb: l.rgb,
-                cos_outer: l.outer_cone.cos(),
-                cos_inner: l.inner_cone.cos(),
-                layer: 6 * i as u32,
-                _pad: [0; 2],
-            })
-            .chain(std::iter::once(GpuLight::default()))
-            .collect();
-        let max_layers = ctx.limits.max_texture_array_layers;
-        if 6 * scene.lights.len() as u32 > max_layers {
-            return Err(SvoError::InvalidArgument(format!(
-                "{} lights need {} shadow map layers; this device has {max_layers}: use at most {} lights",
-                scene.lights.len(),
-                6 * scene.lights.len(),
-                max_layers / 6
-            )));
-        }
         let directions: &[u32] = if opts.anisotropic { &[0, 1, 2, 3, 4, 5] } else { &[6] };
+        let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts)?;
         Ok(LightPass {
-            lights: ctx.storage_with("svo.render.lights", bytemuck::cast_slice(&gpu), U::empty())?,
-            shadow: ShadowMaps::new(ctx, &scene.lights, centre, radius, opts.shadow_size)?,
-            shadow_extent: 2.0 * radius,
+            lights,
+            shadow,
+            shadow_extent,
             leaf_radiance: ctx.buffer("svo.render.leaf_radiance", tiles * 8 * 8, U::STORAGE)?,
             leaf_bounced: match opts.bounces {
                 2 => Some(ctx.buffer("svo.render.leaf_radiance", tiles * 8 * 8, U::STORAGE)?),
@@ -200,6 +174,13 @@ impl LightPass {
             mipmap: shaders::RADIANCE_MIPMAP.compute_pipeline(ctx, "mipmap"),
             bricks: shaders::RADIANCE_BRICKS.compute_pipeline(ctx, "write_bricks"),
         })
+    }
+
+    /// New lights (and their shadow maps) for the next [`LightPass::run`]; the pools, pipelines and
+    /// emissive voxels stay.
+    pub fn set_lights(&mut self, ctx: &Context, scene: &Scene, opts: &RenderOptions) -> Result<()> {
+        (self.lights, self.shadow, self.shadow_extent) = light_buffers(ctx, scene, opts)?;
+        Ok(())
     }
 
     /// The filtering pass: `leaves`' radiance MIP-mapped into every pool.
@@ -368,6 +349,43 @@ impl LightPass {
         prof.collect(ctx)?;
         Ok(prof.totals())
     }
+}
+
+/// The scene's lights on the GPU, their shadow maps (6 layers a light) and the world size of a
+/// directional light's map.
+fn light_buffers(ctx: &Context, scene: &Scene, opts: &RenderOptions) -> Result<(wgpu::Buffer, ShadowMaps, f32)> {
+    let max_layers = ctx.limits.max_texture_array_layers;
+    if 6 * scene.lights.len() as u32 > max_layers {
+        return Err(SvoError::InvalidArgument(format!(
+            "{} lights need {} shadow map layers; this device has {max_layers}: use at most {} lights",
+            scene.lights.len(),
+            6 * scene.lights.len(),
+            max_layers / 6
+        )));
+    }
+    let gpu: Vec<GpuLight> = scene
+        .lights
+        .iter()
+        .enumerate()
+        .map(|(i, l)| GpuLight {
+            position: l.position,
+            kind: l.kind as u32,
+            direction: l.direction,
+            range: l.range,
+            rgb: l.rgb,
+            cos_outer: l.outer_cone.cos(),
+            cos_inner: l.inner_cone.cos(),
+            layer: 6 * i as u32,
+            _pad: [0; 2],
+        })
+        .chain(std::iter::once(GpuLight::default()))
+        .collect();
+    let (centre, radius) = bounding_sphere(scene);
+    Ok((
+        ctx.storage_with("svo.render.lights", bytemuck::cast_slice(&gpu), U::empty())?,
+        ShadowMaps::new(ctx, &scene.lights, centre, radius, opts.shadow_size)?,
+        2.0 * radius,
+    ))
 }
 
 /// The scene's glowing triangles voxelized on the octree's grid (conservative, as the octree),

@@ -186,15 +186,12 @@ impl Renderer {
 
     /// Replaces the lights and re-runs the light and filtering passes; the octree is kept.
     pub fn set_lights(&mut self, lights: Vec<Light>) -> Result<()> {
-        let mut scene = Scene {
-            lights: Vec::new(),
-            ..self.scene.clone()
-        };
-        for l in lights {
-            scene.add_light(l)?;
+        let lights = lights.into_iter().map(Light::validated).collect::<Result<Vec<_>>>()?;
+        let old = std::mem::replace(&mut self.scene.lights, lights);
+        if let Err(e) = self.light.set_lights(self.vox.context(), &self.scene, &self.opts) {
+            self.scene.lights = old;
+            return Err(e);
         }
-        self.light = light::LightPass::new(&self.vox, &self.octree, &scene, &self.opts)?;
-        self.scene = scene;
         self.relight()
     }
 

@@ -50,6 +50,36 @@ pub struct Light {
     pub range: f32,
 }
 
+impl Light {
+    /// The light checked (finite values, colour not negative, direction not zero, spot cones in
+    /// order) with its direction normalised.
+    pub fn validated(self) -> Result<Light> {
+        let light = self;
+        let values = light.rgb.iter().chain(&light.position).chain(&light.direction);
+        let finite = values
+            .chain([&light.inner_cone, &light.outer_cone, &light.range])
+            .all(|v| v.is_finite());
+        let dir = glam::Vec3::from(light.direction);
+        if !finite || light.rgb.iter().any(|&c| c < 0.0) || dir.length() < 1e-12 || light.range < 0.0 {
+            return Err(SvoError::InvalidArgument(format!(
+                "light {light:?}: values must be finite, colour not negative, direction not zero"
+            )));
+        }
+        if !(0.0 <= light.inner_cone
+            && light.inner_cone <= light.outer_cone
+            && light.outer_cone <= std::f32::consts::FRAC_PI_2 + 1e-6)
+        {
+            return Err(SvoError::InvalidArgument(
+                "spot cones need 0 <= inner_cone <= outer_cone <= pi/2 (radians)".into(),
+            ));
+        }
+        Ok(Light {
+            direction: dir.normalize().into(),
+            ..light
+        })
+    }
+}
+
 /// Triangles in world space; `mesh.colors` are the vertex colours (white where a part has none),
 /// which multiply the material's base colour.
 #[derive(Clone, Debug, Default)]
@@ -92,28 +122,7 @@ impl Scene {
     }
 
     pub fn add_light(&mut self, light: Light) -> Result<()> {
-        let values = light.rgb.iter().chain(&light.position).chain(&light.direction);
-        let finite = values
-            .chain([&light.inner_cone, &light.outer_cone, &light.range])
-            .all(|v| v.is_finite());
-        let dir = glam::Vec3::from(light.direction);
-        if !finite || light.rgb.iter().any(|&c| c < 0.0) || dir.length() < 1e-12 || light.range < 0.0 {
-            return Err(SvoError::InvalidArgument(format!(
-                "light {light:?}: values must be finite, colour not negative, direction not zero"
-            )));
-        }
-        if !(0.0 <= light.inner_cone
-            && light.inner_cone <= light.outer_cone
-            && light.outer_cone <= std::f32::consts::FRAC_PI_2 + 1e-6)
-        {
-            return Err(SvoError::InvalidArgument(
-                "spot cones need 0 <= inner_cone <= outer_cone <= pi/2 (radians)".into(),
-            ));
-        }
-        self.lights.push(Light {
-            direction: dir.normalize().into(),
-            ..light
-        });
+        self.lights.push(light.validated()?);
         Ok(())
     }
 
