@@ -1,7 +1,7 @@
 // Light pass: the direct light each leaf voxel reflects, injected into the leaves as radiance
 // (RGBA16 float per node word, opacity 1). One invocation per tile of leaves, 8 leaves each. A
 // voxel is a Lambertian scatterer of its mean albedo lit on the side its normal faces (as the
-// anisotropic filter lets it be seen only from that side), shadowed through the shadow maps from
+// directional filters let it be seen only from that side), shadowed through the shadow maps from
 // just off its centre. Then `emit` adds the emission of the emissive voxels (a voxelization of
 // the glowing triangles on the same grid), each to its leaf.
 

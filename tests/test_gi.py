@@ -2,9 +2,12 @@
 (units, linearity, colour bleeding, ambient occlusion, resolution independence)."""
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
+from PIL import Image
 
 import svo
 from conftest import shared
@@ -156,12 +159,12 @@ def test_ambient_occlusion_is_darker_in_corners(cornell):
     assert corners < open_floor - 0.1, (corners, open_floor)
 
 
-@pytest.mark.parametrize("anisotropic", [True, False])
-def test_indirect_light_hardly_depends_on_levels(anisotropic):
+@pytest.mark.parametrize("radiance_filter", svo.RADIANCE_FILTERS)
+def test_indirect_light_hardly_depends_on_levels(radiance_filter):
     """Mean indirect radiance changes by less than 10% from 6 to 8 levels."""
     scene = svo.Scene.cornell_box()
     means = [
-        svo.Renderer(scene, levels=lv, anisotropic=anisotropic).render(48, 48, output="indirect_diffuse").mean()
+        svo.Renderer(scene, levels=lv, radiance_filter=radiance_filter).render(48, 48, output="indirect_diffuse").mean()
         for lv in (6, 8)
     ]
     assert abs(means[1] - means[0]) / means[1] < 0.10, means
@@ -228,20 +231,50 @@ def test_bad_arguments(cornell):
         svo.Renderer(svo.Scene.cornell_box(mesh=None), levels=20)
 
 
-def test_against_a_path_traced_reference(cornell_frame):
-    """Mitsuba 3 renders the same scene description (max_depth 2: direct only; 3: direct and the
-    one indirect bounce the renderer computes). Regression bounds, not the issue's goals (which
-    the render benchmark reports): direct HDR-FLIP < 0.15 and relative RMSE < 6%, full image
-    HDR-FLIP < 0.4."""
+@pytest.fixture(scope="module")
+def mitsuba_cornell():
+    """Mitsuba 3's path-traced Cornell box at SIZE: direct light only (max_depth 2) and direct light
+    with the one indirect bounce the renderer computes (max_depth 3)."""
     from svo import mitsuba_ref
 
     scene = svo.Scene.cornell_box()
     direct = mitsuba_ref.render_reference(scene, SIZE, SIZE, spp=128, max_depth=2)
     full = mitsuba_ref.render_reference(scene, SIZE, SIZE, spp=256, max_depth=3)
+    return direct, full
+
+
+def test_against_a_path_traced_reference(cornell_frame, mitsuba_cornell):
+    """Regression bounds against Mitsuba, not the issue's goals (which the render benchmark
+    reports): direct HDR-FLIP < 0.15 and relative RMSE < 6%, full image HDR-FLIP < 0.3."""
+    from svo import mitsuba_ref
+
+    direct, full = mitsuba_cornell
     d = mitsuba_ref.compare(cornell_frame["direct"], direct)
     f = mitsuba_ref.compare(cornell_frame["color"], full)
     assert d["flip"] < 0.15 and d["rel_rmse"] < 0.06, d
-    assert f["flip"] < 0.4, f
+    assert f["flip"] < 0.3, f
+
+
+UPPER_WALLS = {"back": (0.2, 0.35, 0.3, 0.7), "left": (0.2, 0.45, 0.03, 0.15)}
+
+
+def test_wide_cones_see_surfaces_edge_on(cornell_frame, mitsuba_cornell):
+    """The upper walls' indirect light comes mostly from the bright ceiling patch over the point
+    light, which their cones meet nearly edge on. The lobe filter sees it there: within 25% of
+    Mitsuba's indirect light (measured 1.14 and 1.05 of it), closer than the six axis pools,
+    which show a surface not at all edge on (0.43 and 0.55)."""
+    direct, full = mitsuba_cornell
+    scene = svo.Scene.cornell_box()
+    axes = svo.Renderer(scene, levels=6, radiance_filter="axes").render_all(SIZE, SIZE)
+    ratios = {}
+    for filt, f in (("lobe", cornell_frame), ("axes", axes)):
+        ours = f["indirect_diffuse"] + f["indirect_specular"]
+        ratios[filt] = {k: region(ours, *r).mean() / region(full - direct, *r).mean() for k, r in UPPER_WALLS.items()}
+    for wall in UPPER_WALLS:
+        assert 0.75 < ratios["lobe"][wall] < 1.25, ratios
+        assert abs(ratios["lobe"][wall] - 1) < abs(ratios["axes"][wall] - 1), ratios
+    with pytest.raises(svo.ArgumentError, match="radiance_filter"):
+        svo.Renderer(scene, levels=5, radiance_filter="sh")
 
 
 def test_second_bounce_adds_light():
@@ -257,3 +290,19 @@ def test_second_bounce_adds_light():
     assert 0.05 * one["indirect_diffuse"].mean() < gain < one["indirect_diffuse"].mean()
     with pytest.raises(svo.ArgumentError):
         svo.Renderer(scene, levels=5, bounces=3)
+
+
+def test_cli_renders_the_default_scene(tmp_path):
+    """`svo render` with no scene renders the Cornell box with the chosen filter and prints each
+    pass's time; an unknown filter is refused by name."""
+    out = tmp_path / "box.png"
+    cmd = [sys.executable, "-m", "svo", "render", "--levels", "5", "--size", "40x30", "--filter", "axes"]
+    cmd += ["-o", str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    said = done.stdout + done.stderr
+    assert "filter" in said and "frame_total" in said, said
+    img = np.asarray(Image.open(out))
+    assert img.shape == (30, 40, 3) and img.std() > 10
+    bad = subprocess.run([*cmd[:-4], "--filter", "sh"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "lobe" in bad.stderr

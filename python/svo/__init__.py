@@ -37,7 +37,7 @@ from .errors import (
 from .io import save_image
 from .mesh import Mesh, demo_scene, load_mesh
 from .octree import Octree, build_octree, load_octree
-from .render import ConeOptions, Renderer, render
+from .render import RADIANCE_FILTERS, ConeOptions, Renderer, render
 from .scene import Camera, Light, Material, Scene, load_scene
 from .voxels import Voxels, voxelize
 
@@ -60,6 +60,7 @@ __all__ = [
     "ArgumentError",
     "Camera",
     "ConeOptions",
+    "RADIANCE_FILTERS",
     "Light",
     "Material",
     "Renderer",

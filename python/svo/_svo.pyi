@@ -94,7 +94,7 @@ class Renderer:
         specular: bool,
         indirect_step: int,
         bounces: int,
-        anisotropic: bool,
+        radiance_filter: str,
         progress: Callable[[str, float], None] | None = None,
     ) -> None: ...
     def render(self, width: int, height: int, camera: Camera | None = None) -> dict[str, npt.NDArray[np.float32]]: ...

@@ -1,7 +1,7 @@
 """``svo bench render``: per-pass GPU milliseconds of the renderer (light pass and frames) at
-512x512 and 1920x1080 for the Cornell box and Sponza, with the anisotropic and the isotropic
-radiance filter, and, in the same run, the error of a Cornell box frame against a path-traced
-Mitsuba 3 reference (HDR-FLIP, relative RMSE) for both filters, with Mitsuba's time to reach the
+512x512 and 1920x1080 for the Cornell box and Sponza, with each radiance filter (lobe, axes,
+isotropic), and, in the same run, the error of a Cornell box frame against a path-traced
+Mitsuba 3 reference (HDR-FLIP, relative RMSE) for each filter, with Mitsuba's time to reach the
 same FLIP (its samples per pixel doubled until it does)."""
 
 from __future__ import annotations
@@ -70,10 +70,9 @@ def run(args) -> str:
     reference = None
     for name, make in scenes.items():
         scene = make()
-        for aniso in (True, False):
-            filt = "anisotropic" if aniso else "isotropic"
+        for filt in svo.RADIANCE_FILTERS:
             t = time.perf_counter()
-            renderer = svo.Renderer(scene, levels=levels, anisotropic=aniso)
+            renderer = svo.Renderer(scene, levels=levels, radiance_filter=filt)
             build_s = time.perf_counter() - t
             light = dict(renderer.timings)
             for size in SIZES:

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .errors import SvoError
+from .render import RADIANCE_FILTERS
 
 EPILOG = """examples:
   svo info                                   the GPU adapter svo uses
@@ -96,7 +97,8 @@ def _render(args) -> int:
 
     scene, name = _scene(args.mesh)
     bar = Progress(f"octree of {name} ({scene.triangle_count()} triangles), {args.levels} levels")
-    renderer = Renderer(scene, levels=args.levels, cones=ConeOptions(diffuse_cones=args.cones), progress=bar)
+    cones = ConeOptions(diffuse_cones=args.cones)
+    renderer = Renderer(scene, levels=args.levels, radiance_filter=args.filter, cones=cones, progress=bar)
     info = renderer.octree
     bar.finish(f"{info['level_nodes'][-1]} leaves, {info['memory_bytes'] / 2**20:.1f} MiB")
     width, height = args.size
@@ -219,6 +221,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--levels", type=int, default=8, help="octree levels: 2^levels voxels a side (default 8)")
     r.add_argument("--cones", type=int, default=6, help="diffuse cones per pixel (default 6)")
+    r.add_argument(
+        "--filter",
+        choices=RADIANCE_FILTERS,
+        default=RADIANCE_FILTERS[0],
+        help="how radiance is pre-integrated for the cones: lobe (default; a linear lobe per voxel), "
+        "axes (six directional pools, Crassin et al.) or isotropic (one pool)",
+    )
     r.add_argument("--exposure", type=float, default=1.0, help="exposure before the PNG tone map (default 1)")
     r.add_argument("--size", type=_size, default=(512, 512), help="image WIDTHxHEIGHT (default 512x512)")
     r.add_argument(

@@ -12,6 +12,7 @@ from .errors import ArgumentError
 from .scene import LIGHT_KINDS, Camera, Light, Scene
 
 OUTPUTS = ("color", "direct", "indirect_diffuse", "indirect_specular", "ao", "albedo", "normal")
+RADIANCE_FILTERS = ("lobe", "axes", "isotropic")  # how radiance is pre-integrated for the cones
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,12 @@ class Renderer:
     """Builds ``scene``'s octree (``levels``: 2^levels voxels a side over its bounding cube,
     conservative voxelization), renders its shadow maps and injects and filters its direct light;
     then :meth:`render` renders frames from any camera. ``shadow_size`` is the shadow map
-    resolution per cube face; ``anisotropic`` filters radiance into six directional pools
-    (Crassin et al.'s pre-integration: walls stay opaque seen face on, and a surface does not light
-    itself through its own coarse voxels) instead of one isotropic pool (a sixth of the memory);
+    resolution per cube face; ``radiance_filter`` is how radiance is pre-integrated for the cones
+    (:data:`RADIANCE_FILTERS`): ``"lobe"`` (default; four pools: a linear lobe per voxel, a surface
+    seen face on, a quarter of that edge on, not at all from behind, so walls stay opaque, a wide
+    cone grazing a surface still sees it, and a surface does not light itself through its own
+    coarse voxels), ``"axes"`` (six directional pools, Crassin et al.'s anisotropic
+    pre-integration: nothing edge on) or ``"isotropic"`` (one pool, a quarter of the lobe's memory);
     ``bounces`` is 1 (direct light, and what the cones gather of it) or 2 (the light pass also
     gathers, per leaf voxel, what cones see of the first bounce: the paper's two bounces, at the
     cost of the leaves' cones at each light change); ``cones`` is a :class:`ConeOptions`."""
@@ -74,13 +78,16 @@ class Renderer:
         scene: Scene,
         levels: int = 8,
         shadow_size: int = 1024,
-        anisotropic: bool = True,
+        radiance_filter: str = "lobe",
         bounces: int = 1,
         cones: ConeOptions | None = None,
         progress=None,
     ):
         if not isinstance(scene, Scene):
             raise ArgumentError(f"Renderer needs an svo.Scene, not {type(scene).__name__}")
+        if radiance_filter not in RADIANCE_FILTERS:
+            names = ", ".join(RADIANCE_FILTERS)
+            raise ArgumentError(f"radiance_filter must be one of {names}, not {radiance_filter!r}")
         c = cones or ConeOptions()
         self.scene = scene
         self.levels = int(levels)
@@ -101,7 +108,7 @@ class Renderer:
             bool(c.specular),
             int(c.indirect_step),
             int(bounces),
-            bool(anisotropic),
+            radiance_filter,
             progress,
         )
 
@@ -158,4 +165,4 @@ def render(
     return Renderer(scene, levels=levels, **kwargs).render(width, height, camera, output)
 
 
-__all__ = ["ConeOptions", "LIGHT_KINDS", "OUTPUTS", "Renderer", "render"]
+__all__ = ["ConeOptions", "LIGHT_KINDS", "OUTPUTS", "RADIANCE_FILTERS", "Renderer", "render"]

@@ -19,7 +19,7 @@ struct Cones {
     max_distance: f32,     // in finest voxels
     offset: f32,           // start of a cone along the normal, in finest voxels
     ao_distance: f32,      // in finest voxels
-    anisotropic: u32,      // six directional radiance pools (else one isotropic)
+    radiance_filter: u32,  // how the radiance pools are read (common/radiance_fetch.wgsl)
     resolution: f32,       // finest voxels a side
     lod_bias: f32,         // added to log2(diameter) to pick the level a sample reads
     _pad: u32,
@@ -40,7 +40,7 @@ struct Cone {
 // Front-to-back accumulation along the cone from u (finest-voxel units) in direction d.
 fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
     cone_dir = d;
-    cone_aniso = cones.anisotropic != 0u;
+    cone_filter = cones.radiance_filter;
     var c = vec3<f32>(0.0);
     var a = 0.0;
     var occ = 0.0;

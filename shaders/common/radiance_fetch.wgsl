@@ -1,6 +1,8 @@
-// The radiance brick pools (rgba16float) for common/octree_lookup.wgsl: six directional pools
-// (+x, -x, +y, -y, +z, -z: what rays travelling that way see) blended by the squared components of
-// `cone_dir` (Crassin et al.), or, where `cone_aniso` is false, the isotropic pool bound at 24.
+// The radiance brick pools (rgba16float) for common/octree_lookup.wgsl, read as `cone_filter`
+// says (common/radiance_values.wgsl fills them): FILTER_ISOTROPIC, the pool bound at 24;
+// FILTER_AXES, six directional pools (+x, -x, +y, -y, +z, -z: what rays travelling that way see)
+// blended by the squared components of `cone_dir` (Crassin et al.); FILTER_LOBE, a linear lobe
+// (24: constant, 25-27: the x, y, z terms) evaluated at `cone_dir`.
 
 @group(0) @binding(24) var rad_px: texture_3d<f32>;
 @group(0) @binding(25) var rad_nx: texture_3d<f32>;
@@ -10,11 +12,23 @@
 @group(0) @binding(29) var rad_nz: texture_3d<f32>;
 
 var<private> cone_dir: vec3<f32>;
-var<private> cone_aniso: bool;
+var<private> cone_filter: u32;
+
+const FILTER_ISOTROPIC: u32 = 0u;
+const FILTER_AXES: u32 = 1u;
+const FILTER_LOBE: u32 = 2u;
 
 fn fetch_brick(texel: vec3<f32>) -> vec4<f32> {
     let tc = texel / vec3<f32>(textureDimensions(rad_px));
-    if !cone_aniso { return textureSampleLevel(rad_px, trilinear, tc, 0.0); }
+    if cone_filter == FILTER_ISOTROPIC { return textureSampleLevel(rad_px, trilinear, tc, 0.0); }
+    if cone_filter == FILTER_LOBE {
+        let d = cone_dir;
+        let v = textureSampleLevel(rad_px, trilinear, tc, 0.0)
+            + d.x * textureSampleLevel(rad_nx, trilinear, tc, 0.0)
+            + d.y * textureSampleLevel(rad_py, trilinear, tc, 0.0)
+            + d.z * textureSampleLevel(rad_ny, trilinear, tc, 0.0);
+        return max(v, vec4<f32>(0.0));
+    }
     let w = cone_dir * cone_dir;
     var v = vec4<f32>(0.0);
     if w.x > 1e-4 {

@@ -6,11 +6,17 @@
 // cone crossing it at any level (it only thickens), where averaging opacity would let a coarse
 // level leak the light behind it.
 //
-// `value_filter.x` picks the pool. 6: isotropic. 0..5: anisotropic (Crassin et al.'s directional
-// pre-integration), what rays travelling along +x, -x, +y, -y, +z, -z see: a leaf's density is
-// scaled by its surface's projected area seen from that side, so a surface is empty seen edge on
-// or from behind and a cone leaving it neither lights nor occludes itself through the coarse
-// nodes that still hold that surface.
+// `value_filter.x` picks the pool (the filter's codes are in common/radiance_fetch.wgsl):
+// - 6: isotropic, one pool.
+// - 0..5: six directional pools (Crassin et al.'s anisotropic pre-integration), what rays
+//   travelling along +x, -x, +y, -y, +z, -z see: a leaf's density is scaled by its surface's
+//   projected area seen from that side, so a surface is empty seen edge on or from behind and a
+//   cone leaving it neither lights nor occludes itself through the coarse nodes that still hold it.
+// - 7..10: a linear lobe, four pools holding the coefficients (a, b) of a density a + b.d seen
+//   along direction d (and radiance times it). A leaf's lobe is LEAF_DENSITY face on, falls
+//   linearly with -n.d and is 0 at -n.d = -LOBE_ZERO: a surface still shows edge on (what a wide
+//   cone whose axis grazes it sees of it) but not to the cones leaving it (60 degrees and more
+//   from behind). Being linear, it filters exactly; the fetch clamps the sum at 0.
 
 @group(0) @binding(7) var<storage, read_write> texels: array<vec2<u32>>;
 @group(0) @binding(8) var<storage, read> leaf_radiance: array<vec2<u32>>;
@@ -19,7 +25,9 @@
 @group(0) @binding(11) var<uniform> value_filter: vec4<u32>;
 
 const ISOTROPIC: u32 = 6u;
+const LOBE: u32 = 7u;
 const LEAF_DENSITY: f32 = 4.0;
+const LOBE_ZERO: f32 = 0.3;
 
 fn unpack_rgba16f(v: vec2<u32>) -> vec4<f32> {
     return vec4<f32>(unpack2x16float(v.x), unpack2x16float(v.y));
@@ -44,9 +52,19 @@ fn node_value(m: u32, d: u32) -> vec4<f32> {
         let radiance = unpack_rgba16f(leaf_radiance[m]).rgb;
         var density = LEAF_DENSITY;
         let n = decode_normal(w);
-        if value_filter.x != ISOTROPIC && dot(n, n) > 0.5 {
+        let oriented = dot(n, n) > 0.5;  // no normal: the same from everywhere
+        if value_filter.x >= LOBE {
+            // Coefficient k of the lobe: the constant (k = 0) or the d.xyz terms.
+            let k = value_filter.x - LOBE;
+            let slope = LEAF_DENSITY / (1.0 + LOBE_ZERO);
+            if k == 0u {
+                density = select(LEAF_DENSITY, LOBE_ZERO * slope, oriented);
+            } else {
+                density = select(0.0, -slope * n[k - 1u], oriented);
+            }
+        } else if value_filter.x != ISOTROPIC && oriented {
             // A thin surface as rays along this axis see it: its projected area from the front,
-            // nothing edge on or from behind (no normal: the same from everywhere).
+            // nothing edge on or from behind.
             density *= max(0.0, -dot(filter_direction(value_filter.x), n));
         }
         return vec4<f32>(radiance * density, density);

@@ -25,5 +25,5 @@ pub use error::{Result, SvoError};
 pub use gpu::{Context, DeviceInfo};
 pub use mesh::{load_gltf, load_obj, Mesh};
 pub use octree::{Builder, Camera, Octree, OctreeOptions};
-pub use render::{load_scene, Frame, Light, LightKind, Material, RenderOptions, Renderer, Scene};
+pub use render::{load_scene, Frame, Light, LightKind, Material, RadianceFilter, RenderOptions, Renderer, Scene};
 pub use voxelize::{Grid, Mode, VoxelizeOptions, Voxelizer, Voxels};

@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Mutex;
 use svo_core::render::{LightKind, OUTPUTS};
-use svo_core::{Camera, Light, Material, Mesh, RenderOptions, Renderer, Scene, SvoError};
+use svo_core::{Camera, Light, Material, Mesh, RadianceFilter, RenderOptions, Renderer, Scene, SvoError};
 
 /// (positions (n, 3) float32, faces (m, 3) uint32, colours (n, 4) uint8 or None, material:
 /// base colour rgb, metallic, roughness, specular, emissive rgb).
@@ -77,7 +77,7 @@ impl PyRenderer {
 impl PyRenderer {
     #[new]
     #[pyo3(signature = (parts, lights, camera, levels, shadow_size, diffuse_cones, diffuse_aperture, step, lod_bias,
-                        max_distance, offset, ao_distance, specular, indirect_step, bounces, anisotropic, progress=None))]
+                        max_distance, offset, ao_distance, specular, indirect_step, bounces, radiance_filter, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -96,7 +96,7 @@ impl PyRenderer {
         specular: bool,
         indirect_step: u32,
         bounces: u32,
-        anisotropic: bool,
+        radiance_filter: &str,
         progress: Option<Py<PyAny>>,
     ) -> PyResult<PyRenderer> {
         let scene = scene_from(parts, lights, camera).map_err(|e| py_err(py, e))?;
@@ -113,7 +113,7 @@ impl PyRenderer {
             specular,
             indirect_step,
             bounces,
-            anisotropic,
+            filter: RadianceFilter::from_name(radiance_filter).map_err(|e| py_err(py, e))?,
         };
         let inner = run_detached(py, progress, |report| {
             Renderer::new(&*crate::builder()?, scene, opts, report)

@@ -56,7 +56,7 @@ struct GpuCones {
     max_distance: f32,
     offset: f32,
     ao_distance: f32,
-    anisotropic: u32,
+    radiance_filter: u32,
     resolution: f32,
     lod_bias: f32,
     _pad: u32,
@@ -84,7 +84,7 @@ impl GpuCones {
             max_distance: opts.max_distance.unwrap_or(size * 3f32.sqrt()) / h,
             offset: opts.offset,
             ao_distance: opts.ao_distance.unwrap_or(size * 0.25) / h,
-            anisotropic: opts.anisotropic as u32,
+            radiance_filter: opts.filter.fetch_code(),
             resolution: octree.resolution() as f32,
             lod_bias: opts.lod_bias,
             _pad: 0,
@@ -99,10 +99,10 @@ pub(crate) fn bounding_sphere(scene: &Scene) -> (Vec3, f32) {
     ((lo + hi) * 0.5, ((hi - lo).length() * 0.5).max(1e-6))
 }
 
-/// One radiance filter (`common/radiance_values.wgsl`): its direction (0..5, or 6 isotropic),
-/// interior values and brick pool.
+/// One radiance pool (`common/radiance_values.wgsl`): its code (`value_filter`), interior values
+/// and bricks.
 struct Filter {
-    direction: wgpu::Buffer,
+    code: wgpu::Buffer,
     value_rg: wgpu::Buffer,
     value_ba: wgpu::Buffer,
     texture: wgpu::Texture,
@@ -119,7 +119,7 @@ pub(crate) struct LightPass {
     leaf_bounced: Option<wgpu::Buffer>,
     /// `common/cones.wgsl`'s settings, for the camera pass and the second bounce.
     pub cones: wgpu::Buffer,
-    /// Six directional filters (+x, -x, +y, -y, +z, -z) or one isotropic.
+    /// The pools of `RenderOptions::filter`.
     filters: Vec<Filter>,
     /// The emissive voxels (`emit` in `shaders/light_inject.wgsl`) and their scale.
     emissive: Option<(wgpu::Buffer, u32, f32)>,
@@ -134,7 +134,6 @@ impl LightPass {
     pub fn new(vox: &Voxelizer, octree: &Octree, scene: &Scene, opts: &RenderOptions) -> Result<LightPass> {
         let ctx = vox.context();
         let tiles = octree.layout.count as u64;
-        let directions: &[u32] = if opts.anisotropic { &[0, 1, 2, 3, 4, 5] } else { &[6] };
         let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts)?;
         Ok(LightPass {
             lights,
@@ -150,12 +149,14 @@ impl LightPass {
                 bytemuck::bytes_of(&GpuCones::new(octree, opts)),
                 U::UNIFORM,
             )?,
-            filters: directions
+            filters: opts
+                .filter
+                .pools()
                 .iter()
                 .map(|&k| {
                     let texture = brick_texture(ctx, &octree.layout, wgpu::TextureFormat::Rgba16Float);
                     Ok(Filter {
-                        direction: ctx.storage_with(
+                        code: ctx.storage_with(
                             "svo.render.filter",
                             bytemuck::bytes_of(&[k, 0, 0, 0u32]),
                             U::UNIFORM,
@@ -202,7 +203,7 @@ impl LightPass {
                 (8, leaves.as_entire_binding()),
                 (9, f.value_rg.as_entire_binding()),
                 (10, f.value_ba.as_entire_binding()),
-                (11, f.direction.as_entire_binding()),
+                (11, f.code.as_entire_binding()),
             ];
             let (levels, pipe) = (octree.levels, &self.mipmap);
             encode_mipmap(ctx, enc, prof, "filter", pipe, lists, levels, &level, values, pages);
@@ -225,7 +226,7 @@ impl LightPass {
         Ok(())
     }
 
-    /// The radiance pools (24-29) of `common/radiance_fetch.wgsl` (the isotropic one six times).
+    /// The radiance pools (24-29) of `common/radiance_fetch.wgsl` (repeated where there are fewer).
     pub fn radiance_entries(&self) -> Vec<(u32, wgpu::BindingResource<'_>)> {
         (0..6)
             .map(|i| {

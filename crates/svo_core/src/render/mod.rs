@@ -55,9 +55,67 @@ pub struct RenderOptions {
     /// also gathers, for every leaf, what the cones see of the first bounce: the paper's two
     /// bounces; costs the leaves' cones at each light change).
     pub bounces: u32,
-    /// Filter radiance into six directional pools (Crassin et al.'s anisotropic pre-integration)
-    /// instead of one isotropic pool: six times the radiance memory and filtering work.
-    pub anisotropic: bool,
+    /// How the filtering pass pre-integrates radiance for the cones.
+    pub filter: RadianceFilter,
+}
+
+/// How radiance is pre-integrated into the octree for cones (`shaders/common/radiance_values.wgsl`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RadianceFilter {
+    /// One pool: a voxel looks the same from every direction, so a cone leaving a surface also
+    /// meets that surface in the coarse voxels around its start (self-occlusion and -lighting).
+    Isotropic,
+    /// Six directional pools (+x, -x, +y, -y, +z, -z) blended by the cone direction (Crassin et
+    /// al.'s anisotropic pre-integration): a surface is seen by its projected area from the front,
+    /// not at all edge on or from behind. Six times the isotropic memory and filtering work.
+    Axes,
+    /// A linear lobe per voxel (four pools): density a + b.d along direction d, which for a
+    /// surface is largest face on, still a quarter of that edge on (a wide cone whose axis grazes a
+    /// surface sees it) and zero from well behind, so a cone leaving a surface does not meet it.
+    /// Four times the isotropic memory and work.
+    Lobe,
+}
+
+impl RadianceFilter {
+    /// Every filter by its name.
+    pub const NAMES: [(&'static str, RadianceFilter); 3] = [
+        ("lobe", RadianceFilter::Lobe),
+        ("axes", RadianceFilter::Axes),
+        ("isotropic", RadianceFilter::Isotropic),
+    ];
+
+    /// The filter named `name` (see [`RadianceFilter::NAMES`]).
+    pub fn from_name(name: &str) -> Result<RadianceFilter> {
+        Self::NAMES
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, f)| *f)
+            .ok_or_else(|| {
+                let names: Vec<_> = Self::NAMES.iter().map(|(n, _)| *n).collect();
+                SvoError::InvalidArgument(format!(
+                    "radiance filter must be one of {}, not {name:?}",
+                    names.join(", ")
+                ))
+            })
+    }
+
+    /// The pools `common/radiance_values.wgsl` fills (its `value_filter` codes).
+    pub(crate) fn pools(self) -> &'static [u32] {
+        match self {
+            RadianceFilter::Isotropic => &[6],
+            RadianceFilter::Axes => &[0, 1, 2, 3, 4, 5],
+            RadianceFilter::Lobe => &[7, 8, 9, 10],
+        }
+    }
+
+    /// How `common/radiance_fetch.wgsl` reads the pools (its `FILTER_*` codes).
+    pub(crate) fn fetch_code(self) -> u32 {
+        match self {
+            RadianceFilter::Isotropic => 0,
+            RadianceFilter::Axes => 1,
+            RadianceFilter::Lobe => 2,
+        }
+    }
 }
 
 impl Default for RenderOptions {
@@ -75,7 +133,7 @@ impl Default for RenderOptions {
             specular: true,
             indirect_step: 4,
             bounces: 1,
-            anisotropic: true,
+            filter: RadianceFilter::Lobe,
         }
     }
 }
