@@ -261,8 +261,8 @@ UPPER_WALLS = {"back": (0.2, 0.35, 0.3, 0.7), "left": (0.2, 0.45, 0.03, 0.15)}
 def test_wide_cones_see_surfaces_edge_on(cornell_frame, mitsuba_cornell):
     """The upper walls' indirect light comes mostly from the bright ceiling patch over the point
     light, which their cones meet nearly edge on. The lobe filter sees it there: within 25% of
-    Mitsuba's indirect light (measured 1.14 and 1.05 of it), closer than the six axis pools,
-    which show a surface not at all edge on (0.43 and 0.55)."""
+    Mitsuba's indirect light (measured 1.03 and 0.93 of it), closer than the six axis pools,
+    which show a surface not at all edge on (0.38 and 0.49)."""
     direct, full = mitsuba_cornell
     scene = svo.Scene.cornell_box()
     axes = svo.Renderer(scene, levels=6, radiance_filter="axes").render_all(SIZE, SIZE)
@@ -275,6 +275,23 @@ def test_wide_cones_see_surfaces_edge_on(cornell_frame, mitsuba_cornell):
         assert abs(ratios["lobe"][wall] - 1) < abs(ratios["axes"][wall] - 1), ratios
     with pytest.raises(svo.ArgumentError, match="radiance_filter"):
         svo.Renderer(scene, levels=5, radiance_filter="sh")
+
+
+def test_more_diffuse_cones_come_closer_to_the_path_tracer(cornell_frame, mitsuba_cornell):
+    """16 diffuse cones (rings of 6 and 9 around the centre, 18 degrees) score a lower HDR-FLIP
+    against Mitsuba than the default 6 (measured 0.148 against 0.167); counts outside 1..32 and
+    apertures outside 1..89 degrees are refused."""
+    from svo import mitsuba_ref
+
+    _, full = mitsuba_cornell
+    many = svo.Renderer(svo.Scene.cornell_box(), levels=6, cones=svo.ConeOptions(diffuse_cones=16))
+    six = mitsuba_ref.compare(cornell_frame["color"], full)["flip"]
+    sixteen = mitsuba_ref.compare(many.render(SIZE, SIZE), full)["flip"]
+    assert sixteen < six - 0.01, (sixteen, six)
+    scene = svo.Scene.cornell_box(mesh=None)
+    for bad in (dict(diffuse_cones=0), dict(diffuse_cones=33), dict(diffuse_aperture=90.0)):
+        with pytest.raises(svo.ArgumentError):
+            svo.Renderer(scene, levels=5, cones=svo.ConeOptions(**bad))
 
 
 def test_second_bounce_adds_light():

@@ -85,7 +85,7 @@ class Renderer:
         levels: int,
         shadow_size: int,
         diffuse_cones: int,
-        diffuse_aperture: float,
+        diffuse_aperture: float | None,
         step: float,
         lod_bias: float,
         max_distance: float | None,

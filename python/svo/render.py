@@ -19,10 +19,11 @@ RADIANCE_FILTERS = ("lobe", "axes", "isotropic")  # how radiance is pre-integrat
 class ConeOptions:
     """Cone tracing settings (defaults follow the paper's practice):
 
-    - ``diffuse_cones``: cones for indirect diffuse light and AO, one along the normal and the
-      rest in a ring around it (6: the ring at 60 degrees, weights pi/4 and 3pi/20 of the
-      cosine-weighted hemisphere);
-    - ``diffuse_aperture``: each diffuse cone's half-angle, degrees (30);
+    - ``diffuse_cones``: cones for indirect diffuse light and AO (1 to 32), one along the normal
+      and the rest on rings around it, each weighted by its share of the cosine-weighted
+      hemisphere (6: a ring of 5 at 60 degrees, weights 1/4 and 3/20; 16: rings of 6 and 9);
+    - ``diffuse_aperture``: each diffuse cone's half-angle, degrees (None: as much of the
+      hemisphere covered as 6 cones of 30 degrees cover, 18 degrees for 16 cones);
     - ``step``: the step along a cone as a fraction of its diameter there (0.5); samples read the
       octree level as wide as the cone, so results do not depend on the resolution;
     - ``lod_bias``: added to log2(cone diameter / voxel) to choose the level a sample reads (-1:
@@ -41,7 +42,7 @@ class ConeOptions:
     """
 
     diffuse_cones: int = 6
-    diffuse_aperture: float = 30.0
+    diffuse_aperture: float | None = None
     step: float = 0.5
     lod_bias: float = -1.0
     max_distance: float | None = None
@@ -99,7 +100,7 @@ class Renderer:
             self.levels,
             int(shadow_size),
             int(c.diffuse_cones),
-            float(c.diffuse_aperture),
+            None if c.diffuse_aperture is None else float(c.diffuse_aperture),
             float(c.step),
             float(c.lod_bias),
             c.max_distance,

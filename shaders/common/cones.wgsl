@@ -13,8 +13,6 @@ struct Cones {
     voxel: f32,            // finest voxel edge, world units
     diffuse_cones: u32,
     diffuse_tan: f32,      // tan of the diffuse cones' half-angle
-    ring_cos: f32,         // cos of the angle between the normal and the ring cones
-    centre_weight: f32,    // the centre cone's share of the cosine-weighted hemisphere
     step: f32,             // step, as a fraction of the cone's diameter
     max_distance: f32,     // in finest voxels
     offset: f32,           // start of a cone along the normal, in finest voxels
@@ -22,7 +20,9 @@ struct Cones {
     radiance_filter: u32,  // how the radiance pools are read (common/radiance_fetch.wgsl)
     resolution: f32,       // finest voxels a side
     lod_bias: f32,         // added to log2(diameter) to pick the level a sample reads
-    _pad: u32,
+    // The diffuse cones: direction in the normal's frame (z along the normal) and weight, their
+    // share of the cosine-weighted hemisphere (render/cone_set.rs).
+    diffuse: array<vec4<f32>, 32>,
 }
 
 @group(0) @binding(30) var<uniform> cones: Cones;
@@ -80,19 +80,11 @@ fn orthonormal(n: vec3<f32>) -> mat3x3<f32> {
 fn diffuse_cones(x: vec3<f32>, n: vec3<f32>) -> vec4<f32> {
     let u = cone_origin(x, n);
     let basis = orthonormal(n);
-    let centre = trace_cone(u, n, cones.diffuse_tan);
-    var sum = cones.centre_weight * vec4<f32>(centre.radiance, centre.occlusion);
-    let ring = cones.diffuse_cones - 1u;
-    if ring > 0u {
-        let w = (1.0 - cones.centre_weight) / f32(ring);
-        let sin_r = sqrt(max(0.0, 1.0 - cones.ring_cos * cones.ring_cos));
-        for (var k = 0u; k < ring; k++) {
-            let phi = 2.0 * PI * (f32(k) + 0.5) / f32(ring);
-            let d = basis * vec3<f32>(sin_r * cos(phi), sin_r * sin(phi), cones.ring_cos);
-            let cone = trace_cone(u, d, cones.diffuse_tan);
-            sum += w * vec4<f32>(cone.radiance, cone.occlusion);
-        }
+    var sum = vec4<f32>(0.0);
+    for (var k = 0u; k < cones.diffuse_cones; k++) {
+        let c = cones.diffuse[k];
+        let cone = trace_cone(u, basis * c.xyz, cones.diffuse_tan);
+        sum += c.w * vec4<f32>(cone.radiance, cone.occlusion);
     }
     return sum;
 }
-

@@ -15,9 +15,17 @@ fn brick_sample(child: u32, u: vec3<f32>, k: u32) -> vec4<f32> {
     return fetch_brick(vec3<f32>(brick_origin(child, pool)) + 0.5 + 2.0 * p);
 }
 
+// The node a lookup passed LOOKUP_CACHE_UP levels above the level it sampled, its level and its
+// cell at that level: consecutive samples along a cone mostly fall in the same cell, so their
+// descents start there instead of at the root. Level 0 (nothing cached) is the root.
+var<private> cached_node: u32;
+var<private> cached_level: u32;
+var<private> cached_cell: vec3<u32>;
+const LOOKUP_CACHE_UP: u32 = 3u;
+
 // Premultiplied RGBA at u (finest-voxel units) at a level of detail: 0 = level L, blending
-// linearly between levels for fractional values; clamped to 0 ..= L - 1. One descent from the
-// root serves both levels: the coarser level's brick hangs one node above the finer one's.
+// linearly between levels for fractional values; clamped to 0 ..= L - 1. One descent serves both
+// levels: the coarser level's brick hangs one node above the finer one's.
 fn sample_lod(u: vec3<f32>, lod_in: f32) -> vec4<f32> {
     let r = f32(1u << pool.levels);
     if any(u < vec3<f32>(0.0)) || any(u >= vec3<f32>(r)) { return vec4<f32>(0.0); }
@@ -27,13 +35,27 @@ fn sample_lod(u: vec3<f32>, lod_in: f32) -> vec4<f32> {
     let c = vec3<u32>(u);
     var coarse = vec4<f32>(0.0);
     var n = 0u;
-    for (var k = 0u; k < d; k++) {
+    var k = 0u;
+    // The descent may start below the root where the cached node holds u and lies above the
+    // levels sampled (both bricks when blending).
+    let deepest = select(d - 1u, d - min(d, 2u), f > 0.0);
+    if cached_level > 0u && cached_level <= deepest
+        && all((c >> vec3<u32>(pool.levels - cached_level)) == cached_cell) {
+        n = cached_node;
+        k = cached_level;
+    }
+    for (; k < d; k++) {
         let w = node_get(n);
         let child = w & NODE_CHILD;
         if (w & NODE_FLAG) == 0u || child == 0u { return coarse * f; }
         if k + 2u == d && f > 0.0 { coarse = brick_sample(child, u, k); }
         if k + 1u == d { return mix(brick_sample(child, u, k), coarse, f); }
         n = child * 8u + octant_at(c, k, pool.levels);
+        if k + 1u + LOOKUP_CACHE_UP == d {
+            cached_node = n;
+            cached_level = k + 1u;
+            cached_cell = c >> vec3<u32>(pool.levels - cached_level);
+        }
     }
     return vec4<f32>(0.0);
 }

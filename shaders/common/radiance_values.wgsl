@@ -26,7 +26,7 @@
 
 const ISOTROPIC: u32 = 6u;
 const LOBE: u32 = 7u;
-const LEAF_DENSITY: f32 = 4.0;
+const LEAF_DENSITY: f32 = 3.0;
 const LOBE_ZERO: f32 = 0.3;
 
 fn unpack_rgba16f(v: vec2<u32>) -> vec4<f32> {

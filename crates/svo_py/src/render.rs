@@ -87,7 +87,7 @@ impl PyRenderer {
         levels: u32,
         shadow_size: u32,
         diffuse_cones: u32,
-        diffuse_aperture: f32,
+        diffuse_aperture: Option<f32>,
         step: f32,
         lod_bias: f32,
         max_distance: Option<f32>,

@@ -3,6 +3,7 @@
 //! re-run when the lights change.
 
 use super::camera::Geometry;
+use super::cone_set::{self, MAX_DIFFUSE_CONES};
 use super::scene::Scene;
 use super::shadow::ShadowMaps;
 use super::RenderOptions;
@@ -44,14 +45,12 @@ struct InjectParams {
 
 /// Mirrors `Cones` in `shaders/common/cones.wgsl`.
 #[repr(C)]
-#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuCones {
     origin: [f32; 3],
     voxel: f32,
     diffuse_cones: u32,
     diffuse_tan: f32,
-    ring_cos: f32,
-    centre_weight: f32,
     step: f32,
     max_distance: f32,
     offset: f32,
@@ -59,27 +58,30 @@ struct GpuCones {
     radiance_filter: u32,
     resolution: f32,
     lod_bias: f32,
-    _pad: u32,
+    _pad: [u32; 3],
+    diffuse: [[f32; 4]; MAX_DIFFUSE_CONES],
 }
 
 impl GpuCones {
-    /// Distances in finest voxels; the ring of diffuse cones halfway between their aperture and
-    /// the horizon, the centre cone weighted by its share (sin^2) of the cosine-weighted hemisphere.
+    /// Distances in finest voxels; the diffuse cones' layout from [`cone_set::diffuse_cones`].
     fn new(octree: &Octree, opts: &RenderOptions) -> GpuCones {
         let size = octree.grid.size;
         let h = size / octree.resolution() as f32;
-        let half = opts.diffuse_aperture.to_radians();
+        let aperture = opts
+            .diffuse_aperture
+            .unwrap_or_else(|| cone_set::default_aperture(opts.diffuse_cones));
+        let mut diffuse = [[0.0; 4]; MAX_DIFFUSE_CONES];
+        for (slot, cone) in diffuse
+            .iter_mut()
+            .zip(cone_set::diffuse_cones(opts.diffuse_cones, aperture))
+        {
+            *slot = cone;
+        }
         GpuCones {
             origin: octree.grid.origin,
             voxel: h,
             diffuse_cones: opts.diffuse_cones,
-            diffuse_tan: half.tan(),
-            ring_cos: ((half + std::f32::consts::FRAC_PI_2) * 0.5).cos(),
-            centre_weight: if opts.diffuse_cones == 1 {
-                1.0
-            } else {
-                half.sin().powi(2)
-            },
+            diffuse_tan: aperture.to_radians().tan(),
             step: opts.step,
             max_distance: opts.max_distance.unwrap_or(size * 3f32.sqrt()) / h,
             offset: opts.offset,
@@ -87,7 +89,8 @@ impl GpuCones {
             radiance_filter: opts.filter.fetch_code(),
             resolution: octree.resolution() as f32,
             lod_bias: opts.lod_bias,
-            _pad: 0,
+            _pad: [0; 3],
+            diffuse,
         }
     }
 }

@@ -5,6 +5,7 @@
 //! indirect diffuse and indirect specular light). Output is linear radiance.
 
 mod camera;
+pub mod cone_set;
 mod light;
 mod load;
 mod projection;
@@ -27,10 +28,12 @@ pub struct RenderOptions {
     pub levels: u32,
     /// Shadow map texels a side (per cube face).
     pub shadow_size: u32,
-    /// Diffuse cones: one along the normal and the rest in a ring around it (1 or more).
+    /// Diffuse cones: one along the normal and the rest on rings around it (1 to 32; see
+    /// [`cone_set::diffuse_cones`]).
     pub diffuse_cones: u32,
-    /// Half-angle of each diffuse cone, degrees.
-    pub diffuse_aperture: f32,
+    /// Half-angle of each diffuse cone, degrees (None: [`cone_set::default_aperture`], 30 for 6
+    /// cones, 18 for 16).
+    pub diffuse_aperture: Option<f32>,
     /// Cone step as a fraction of the cone's diameter at that distance.
     pub step: f32,
     /// Added to log2(cone diameter / finest voxel) to choose the level a sample reads: a sample's
@@ -124,7 +127,7 @@ impl Default for RenderOptions {
             levels: 8,
             shadow_size: 1024,
             diffuse_cones: 6,
-            diffuse_aperture: 30.0,
+            diffuse_aperture: None,
             step: 0.5,
             lod_bias: -1.0,
             max_distance: None,
@@ -144,11 +147,13 @@ impl RenderOptions {
         if !(64..=8192).contains(&self.shadow_size) {
             return bad("shadow_size must be between 64 and 8192 texels");
         }
-        if !(1..=32).contains(&self.diffuse_cones) {
+        if !(1..=cone_set::MAX_DIFFUSE_CONES as u32).contains(&self.diffuse_cones) {
             return bad("diffuse_cones must be between 1 and 32");
         }
-        if !(self.diffuse_aperture > 1.0 && self.diffuse_aperture < 89.0) {
-            return bad("diffuse_aperture must be between 1 and 89 degrees");
+        if let Some(a) = self.diffuse_aperture {
+            if !(a > 1.0 && a < 89.0) {
+                return bad("diffuse_aperture must be between 1 and 89 degrees");
+            }
         }
         if !(self.step >= 0.05 && self.step <= 4.0) {
             return bad("step must be between 0.05 and 4 cone diameters");

@@ -1,0 +1,126 @@
+//! The diffuse cones' layout over the hemisphere: one cone along the normal and the rest on rings
+//! around it, each weighted by its share of the cosine-weighted hemisphere, so that their weighted
+//! mean radiance estimates the irradiance / pi.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// The most diffuse cones a layout holds (`Cones.diffuse` in `shaders/common/cones.wgsl`).
+pub const MAX_DIFFUSE_CONES: usize = 32;
+
+/// What share of the hemisphere's solid angle `count` cones of the default aperture cover
+/// together: 6 cones of 30 degrees, the paper's practice, cover this much (80%).
+fn coverage() -> f64 {
+    6.0 * (1.0 - 30f64.to_radians().cos())
+}
+
+/// The default half-angle, degrees, of `count` diffuse cones: together they cover as much of the
+/// hemisphere as 6 cones of 30 degrees do (16 cones: 18 degrees).
+pub fn default_aperture(count: u32) -> f32 {
+    (1.0 - coverage() / count.max(1) as f64)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+        .min(80.0) as f32
+}
+
+/// `count` cones of half-angle `aperture` (degrees) as (x, y, z, weight) in the normal's frame
+/// (z along the normal); the weights sum to 1. The centre cone covers the cap up to the aperture;
+/// the band from there to the horizon is split into rings about two apertures wide, each at its
+/// middle angle, holding cones in proportion to its circumference (at least 3; alternate rings
+/// turned half a step) and weighted by its share sin^2(outer) - sin^2(inner) of the cosine-weighted hemisphere.
+/// 6 cones of 30 degrees: the centre (weight 1/4) and a ring of 5 at 60 degrees.
+pub fn diffuse_cones(count: u32, aperture: f32) -> Vec<[f32; 4]> {
+    let count = count.clamp(1, MAX_DIFFUSE_CONES as u32) as usize;
+    if count == 1 {
+        return vec![[0.0, 0.0, 1.0, 1.0]];
+    }
+    let cap = (aperture as f64).to_radians().clamp(1e-3, FRAC_PI_2 - 1e-3);
+    let ring_cones = count - 1;
+    // At least 3 cones a ring, so that each ring is symmetric about the normal.
+    let rings = (((FRAC_PI_2 - cap) / (2.0 * cap)).round() as usize).clamp(1, (ring_cones / 3).max(1));
+    let width = (FRAC_PI_2 - cap) / rings as f64;
+    let middle = |r: usize| cap + width * (r as f64 + 0.5);
+    let per_ring = apportion(ring_cones, &(0..rings).map(|r| middle(r).sin()).collect::<Vec<_>>());
+    let mut cones = vec![[0.0, 0.0, 1.0, cap.sin().powi(2) as f32]];
+    for (r, &m) in per_ring.iter().enumerate() {
+        let (inner, outer) = (cap + width * r as f64, cap + width * (r + 1) as f64);
+        let weight = (outer.sin().powi(2) - inner.sin().powi(2)) / m as f64;
+        let theta = middle(r);
+        for k in 0..m {
+            let phi = 2.0 * PI * (k as f64 + if r % 2 == 0 { 0.5 } else { 0.0 }) / m as f64;
+            let d = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()];
+            cones.push([d[0] as f32, d[1] as f32, d[2] as f32, weight as f32]);
+        }
+    }
+    cones
+}
+
+/// `total` split in proportion to `shares` (largest remainders), at least 1 each.
+fn apportion(total: usize, shares: &[f64]) -> Vec<usize> {
+    let sum: f64 = shares.iter().sum();
+    let spare = total - shares.len();
+    let exact: Vec<f64> = shares.iter().map(|s| s / sum * spare as f64).collect();
+    let mut counts: Vec<usize> = exact.iter().map(|e| 1 + e.floor() as usize).collect();
+    let mut order: Vec<usize> = (0..shares.len()).collect();
+    order.sort_by(|&a, &b| (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor())));
+    for &i in order.iter().take(total - counts.iter().sum::<usize>()) {
+        counts[i] += 1;
+    }
+    counts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn six_cones_of_30_degrees_are_the_centre_and_a_ring_at_60() {
+        let c = diffuse_cones(6, 30.0);
+        assert_eq!(c.len(), 6);
+        assert!((c[0][3] - 0.25).abs() < 1e-6 && c[0][2] == 1.0);
+        for d in &c[1..] {
+            assert!((d[2] - 0.5).abs() < 1e-6, "{d:?}");
+            assert!((d[3] - 0.15).abs() < 1e-6, "{d:?}");
+        }
+        assert!((default_aperture(6) - 30.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn sixteen_cones_fill_two_rings() {
+        let c = diffuse_cones(16, 20.0);
+        let rings: Vec<usize> = [37.5f32, 72.5]
+            .iter()
+            .map(|t| c.iter().filter(|d| (d[2] - t.to_radians().cos()).abs() < 1e-4).count())
+            .collect();
+        assert_eq!(rings, vec![6, 9]);
+    }
+
+    proptest! {
+        /// Any count and aperture: that many unit directions in the hemisphere and positive weights
+        /// summing to 1; from 4 cones on, a weighted mean direction along the normal; from 6 cones
+        /// of at most 35 degrees, a cosine-weighted mean of cos(theta) within 12% of the exact 2/3.
+        #[test]
+        fn layouts_estimate_the_cosine_weighted_hemisphere(count in 1u32..=32, aperture in 8f32..60.0) {
+            let c = diffuse_cones(count, aperture);
+            prop_assert_eq!(c.len(), count as usize);
+            let (mut sum, mut mean, mut cos) = (0.0f64, [0.0f64; 3], 0.0f64);
+            for d in &c {
+                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                prop_assert!((len - 1.0).abs() < 1e-5 && d[2] > 0.0 && d[3] > 0.0, "{:?}", d);
+                sum += d[3] as f64;
+                for i in 0..3 {
+                    mean[i] += (d[i] * d[3]) as f64;
+                }
+                cos += (d[2] * d[3]) as f64;
+            }
+            prop_assert!((sum - 1.0).abs() < 1e-5);
+            if count == 1 || count >= 4 {
+                prop_assert!(mean[0].abs() < 1e-5 && mean[1].abs() < 1e-5, "{:?}", mean);
+            }
+            if count >= 6 && aperture <= 35.0 {
+                prop_assert!((cos / (2.0 / 3.0) - 1.0).abs() < 0.12, "{}", cos);
+            }
+        }
+    }
+}
