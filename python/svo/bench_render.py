@@ -1,8 +1,9 @@
 """``svo bench render``: per-pass GPU milliseconds of the renderer (light pass and frames) at
 512x512 and 1920x1080 for the Cornell box and Sponza, with each radiance filter (lobe, axes,
-isotropic), and, in the same run, the error of a Cornell box frame against a path-traced
-Mitsuba 3 reference (HDR-FLIP, relative RMSE) for each filter, with Mitsuba's time to reach the
-same FLIP (its samples per pixel doubled until it does)."""
+isotropic) and 6 diffuse cones, and for the Cornell box also 16; in the same run, the error of
+Cornell box frames (128x128 and 512x512 by default) against a path-traced Mitsuba 3 reference
+(HDR-FLIP, relative RMSE) for each of those, with Mitsuba's time to reach the same FLIP (its
+samples per pixel doubled until it does)."""
 
 from __future__ import annotations
 
@@ -56,6 +57,26 @@ def mitsuba_to_match(scene, size, flip_target, reference, max_spp=256):
         spp *= 2
 
 
+CONFIGS = [(f, 6) for f in ("lobe", "axes", "isotropic")] + [("lobe", 16)]  # (radiance filter, diffuse cones)
+
+
+def quality_row(renderer, scene, size, reference, repeats):
+    """Our frame's error against Mitsuba's (direct, indirect, full) and Mitsuba's time at equal FLIP."""
+    from .mitsuba_ref import compare
+
+    ref_direct, ref_full = reference
+    frame = renderer.render_all(*size)
+    indirect = frame["indirect_diffuse"] + frame["indirect_specular"]
+    ours = {
+        "direct": compare(frame["direct"], ref_direct),
+        "indirect": compare(indirect, np.maximum(ref_full - ref_direct, 0)),
+        "full": compare(frame["color"], ref_full),
+    }
+    wall, _ = frame_stats(renderer, size, repeats)
+    secs, spp, flip = mitsuba_to_match(scene, size, ours["full"]["flip"], ref_full, max_spp=1024)
+    return ours, wall, secs, spp, flip
+
+
 def run(args) -> str:
     import svo
 
@@ -66,61 +87,63 @@ def run(args) -> str:
     if "sponza" in (args.meshes or ["cornell", "sponza"]):
         scenes["sponza"] = lambda: sponza(data)
     levels = 8 if args.levels == [9, 10] else args.levels[0]  # 9 10 is the octree table's default
-    rows, quality = [], []
-    reference = None
+    quality_sizes = [] if args.no_peers else [(q, q) for q in args.quality_size]
+    rows, quality, references = [], [], {}
     for name, make in scenes.items():
         scene = make()
-        for filt in svo.RADIANCE_FILTERS:
+        for filt, cones in CONFIGS:
+            if cones != 6 and name != "cornell":
+                continue
             t = time.perf_counter()
-            renderer = svo.Renderer(scene, levels=levels, radiance_filter=filt)
+            opts = svo.ConeOptions(diffuse_cones=cones)
+            renderer = svo.Renderer(scene, levels=levels, radiance_filter=filt, cones=opts)
             build_s = time.perf_counter() - t
             light = dict(renderer.timings)
             for size in SIZES:
                 wall, gpu = frame_stats(renderer, size, args.repeats)
                 rows.append(
-                    [name, filt, f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
+                    [name, filt, str(cones), f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
                     + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
                     + [f"{gpu[k]:.1f}" for k in ("gbuffer", "diffuse", "shade", "frame_total")]
                     + [f"{wall:.0f}"]
                 )
                 print(" | ".join(rows[-1]), flush=True)
-            if name != "cornell" or args.no_peers:
+            if name != "cornell":
                 continue
-            from .mitsuba_ref import compare, render_reference
+            from .mitsuba_ref import render_reference
 
-            size = (args.quality_size, args.quality_size)
-            if reference is None:
-                t = time.perf_counter()
-                reference = (
-                    render_reference(scene, *size, spp=args.reference_spp // 4, max_depth=2),
-                    render_reference(scene, *size, spp=args.reference_spp, max_depth=3),
-                    time.perf_counter() - t,
-                )
-            ref_direct, ref_full, ref_s = reference
-            frame = renderer.render_all(*size)
-            indirect = frame["indirect_diffuse"] + frame["indirect_specular"]
-            ours = {
-                "direct": compare(frame["direct"], ref_direct),
-                "indirect": compare(indirect, np.maximum(ref_full - ref_direct, 0)),
-                "full": compare(frame["color"], ref_full),
-            }
-            wall, _ = frame_stats(renderer, size, args.repeats)
-            secs, spp, flip = mitsuba_to_match(scene, size, ours["full"]["flip"], ref_full)
-            quality.append((filt, size, ours, wall, secs, spp, flip, ref_s))
+            for size in quality_sizes:
+                if size not in references:
+                    t = time.perf_counter()
+                    references[size] = (
+                        render_reference(scene, *size, spp=args.reference_spp // 4, max_depth=2),
+                        render_reference(scene, *size, spp=args.reference_spp, max_depth=3),
+                    )
+                    print(f"Mitsuba reference {size[0]}x{size[1]}: {time.perf_counter() - t:.0f} s", flush=True)
+                ours, wall, secs, spp, flip = quality_row(renderer, scene, size, references[size], args.repeats)
+                quality.append((filt, cones, size, ours, wall, secs, spp, flip))
+                print(filt, cones, size, {k: round(v["flip"], 3) for k, v in ours.items()}, f"{secs / wall * 1e3:.2f}x")
     head = (
-        "| scene | filter | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms | diffuse ms "
-        "| shade ms | frame GPU ms | frame wall ms |"
+        "| scene | filter | cones | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms "
+        "| diffuse ms | shade ms | frame GPU ms | frame wall ms |"
     )
     out = header(svo.device_info()) + md_table(head, rows)
-    for filt, size, ours, wall, secs, spp, flip, ref_s in quality:
+    if quality:
         out += (
-            f"\nCornell box, {filt} filter, against Mitsuba 3 ({size[0]}x{size[1]}, reference "
-            f"{args.reference_spp} spp max_depth 3, {ref_s:.0f} s):\n\n"
+            f"\nCornell box against Mitsuba 3 (reference {args.reference_spp} spp, max_depth 3; direct: "
+            f"{args.reference_spp // 4} spp, max_depth 2). Mitsuba's time: the spp (doubled from 1) at which it "
+            "first reaches our full-image FLIP.\n\n"
         )
-        cells = [[k, f"{v['flip']:.3f}", f"{v['rel_rmse']:.3f}"] for k, v in ours.items()]
-        out += md_table("| image | mean HDR-FLIP | relative RMSE |", cells)
-        out += (
-            f"\nMitsuba reaches FLIP {flip:.3f} (ours {ours['full']['flip']:.3f}) at {spp} spp in {secs * 1e3:.0f} ms; "
-            f"our frame takes {wall:.0f} ms wall: {secs * 1e3 / wall:.2f}x.\n"
+        head = (
+            "| filter | cones | size | direct FLIP / RMSE | indirect FLIP / RMSE | full FLIP / RMSE | our frame ms "
+            "| Mitsuba spp, FLIP, ms | Mitsuba / ours |"
         )
+        cells = []
+        for filt, cones, size, ours, wall, secs, spp, flip in quality:
+            errs = [f"{ours[k]['flip']:.3f} / {ours[k]['rel_rmse']:.3f}" for k in ("direct", "indirect", "full")]
+            cells.append(
+                [filt, str(cones), f"{size[0]}x{size[1]}", *errs, f"{wall:.0f}"]
+                + [f"{spp}, {flip:.3f}, {secs * 1e3:.0f}", f"{secs * 1e3 / wall:.2f}x"]
+            )
+        out += md_table(head, cells)
     return out

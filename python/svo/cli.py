@@ -256,7 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--reference-max", type=int, default=512, help="largest resolution checked against the reference")
     b.add_argument("--trimesh-max", type=int, default=512, help="largest resolution run with trimesh (it is slow)")
     b.add_argument("--markdown", help="also write the table as Markdown to this file")
-    b.add_argument("--quality-size", type=int, default=128, help="render: image size of the Mitsuba comparison")
+    b.add_argument(
+        "--quality-size", type=int, nargs="*", default=[128, 512], help="render: image sizes of the Mitsuba comparison"
+    )
     b.add_argument("--reference-spp", type=int, default=1024, help="render: Mitsuba reference samples per pixel")
     b.set_defaults(run=_bench)
     return p
