@@ -3,7 +3,7 @@
 isotropic) and 6 diffuse cones, and for the Cornell box also 16; in the same run, the error of
 Cornell box frames (128x128 and 512x512 by default) against a path-traced Mitsuba 3 reference
 (HDR-FLIP, relative RMSE) for each of those, with Mitsuba's time to reach the same FLIP (its
-samples per pixel doubled until it does)."""
+samples per pixel doubled until it does, then bisected)."""
 
 from __future__ import annotations
 
@@ -42,19 +42,29 @@ def frame_stats(renderer, size, repeats):
     return statistics.median(walls), med
 
 
-def mitsuba_to_match(scene, size, flip_target, reference, max_spp=256):
-    """Mitsuba's seconds and spp to reach ``flip_target`` against ``reference`` (spp doubling)."""
+def mitsuba_to_match(scene, size, flip_target, reference, max_spp=1024):
+    """Mitsuba's seconds, spp and FLIP at the fewest samples per pixel that reach ``flip_target``
+    against ``reference``: spp doubled from 1 until it does, then bisected between the last two."""
     from .mitsuba_ref import compare, render_reference
 
-    spp = 1
-    while True:
+    def attempt(spp):
         t = time.perf_counter()
         img = render_reference(scene, *size, spp=spp, max_depth=3, seed=7)
         secs = time.perf_counter() - t
-        flip = compare(img, reference)["flip"]
-        if flip <= flip_target or spp >= max_spp:
-            return secs, spp, flip
-        spp *= 2
+        return secs, spp, compare(img, reference)["flip"]
+
+    below, best = 0, attempt(1)
+    while best[2] > flip_target and best[1] < max_spp:
+        below, best = best[1], attempt(best[1] * 2)
+    lo, hi = below, best[1]
+    while hi - lo > max(1, hi // 8):  # down to 1/8 of the count
+        mid = (lo + hi) // 2
+        trial = attempt(mid)
+        if trial[2] <= flip_target:
+            hi, best = mid, trial
+        else:
+            lo = mid
+    return best
 
 
 CONFIGS = [(f, 6) for f in ("lobe", "axes", "isotropic")] + [("lobe", 16)]  # (radiance filter, diffuse cones)
@@ -131,8 +141,8 @@ def run(args) -> str:
     if quality:
         out += (
             f"\nCornell box against Mitsuba 3 (reference {args.reference_spp} spp, max_depth 3; direct: "
-            f"{args.reference_spp // 4} spp, max_depth 2). Mitsuba's time: the spp (doubled from 1) at which it "
-            "first reaches our full-image FLIP.\n\n"
+            f"{args.reference_spp // 4} spp, max_depth 2). Mitsuba's time: at the fewest spp (doubled from 1, "
+            "then bisected to 1/8) that reach our full-image FLIP.\n\n"
         )
         head = (
             "| filter | cones | size | direct FLIP / RMSE | indirect FLIP / RMSE | full FLIP / RMSE | our frame ms "
