@@ -323,3 +323,22 @@ def test_cli_renders_the_default_scene(tmp_path):
     assert img.shape == (30, 40, 3) and img.std() > 10
     bad = subprocess.run([*cmd[:-4], "--filter", "sh"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "lobe" in bad.stderr
+
+
+def test_metal_voxels_reflect_no_diffuse_light():
+    """Voxels keep the diffuse albedo, base colour x (1 - metallic): a wall lit only by the floor's
+    bounce (the light grazes it) receives that bounce from a white dielectric floor and none from
+    a metal one of the same colour."""
+    floor_mesh, _ = plane()
+    wall = svo.Mesh(np.array([[-2, 0, -1], [2, 0, -1], [2, 2, -1], [-2, 2, -1]], np.float32), [[0, 1, 2], [0, 2, 3]])
+    received = {}
+    for metallic in (0.0, 1.0):
+        scene = svo.Scene()
+        scene.add_mesh(floor_mesh, material=svo.Material((0.8, 0.8, 0.8), metallic=metallic, roughness=0.5))
+        scene.add_mesh(wall, material=svo.Material.diffuse((0.8, 0.8, 0.8)))
+        scene.add_light(svo.Light("directional", intensity=3.0, direction=(0.0, -1.0, 0.0)))
+        scene.camera = svo.Camera((0.0, 1.0, 2.0), (0.0, 1.0, -1.0), fov=30)
+        img = svo.Renderer(scene, levels=6).render(32, 32, output="indirect_diffuse")
+        received[metallic] = region(img, 0.1, 0.6, 0.3, 0.7).mean()
+    assert received[0.0] > 0.05, received
+    assert received[1.0] < 0.05 * received[0.0], received

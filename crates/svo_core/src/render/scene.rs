@@ -126,19 +126,22 @@ impl Scene {
         Ok(())
     }
 
-    /// The mesh the octree voxelizes: vertex colours times base colour (linear RGBA8).
+    /// The mesh the octree voxelizes: vertex colours times the diffuse albedo, base colour x
+    /// (1 - metallic) (linear RGBA8): the light its voxels reflect into the cones is the diffuse
+    /// part (a metal's reflection is all specular, which voxels do not keep).
     pub fn albedo_mesh(&self) -> Mesh {
         let mut mesh = self.mesh.clone();
         let colors = mesh
             .colors
             .get_or_insert_with(|| vec![[255; 4]; self.mesh.positions.len()]);
         for (t, tri) in self.mesh.triangles.iter().enumerate() {
-            let base = self.materials[self.tri_material[t] as usize].base_color;
+            let m = &self.materials[self.tri_material[t] as usize];
+            let diffuse = 1.0 - m.metallic.clamp(0.0, 1.0);
             for &v in tri {
                 let c = &mut colors[v as usize];
                 let src = self.mesh.colors.as_ref().map_or([255; 4], |s| s[v as usize]);
                 for a in 0..3 {
-                    c[a] = (src[a] as f32 * base[a].min(1.0)).round() as u8;
+                    c[a] = (src[a] as f32 * m.base_color[a].min(1.0) * diffuse).round() as u8;
                 }
             }
         }
