@@ -1,9 +1,9 @@
 """``svo bench render``: per-pass GPU milliseconds of the renderer (light pass and frames) at
 512x512 and 1920x1080 for the Cornell box and Sponza, with each radiance filter (lobe, axes,
 isotropic) and 6 diffuse cones, and for the Cornell box also 16; in the same run, the error of
-Cornell box frames (128x128 and 512x512 by default) against a path-traced Mitsuba 3 reference
-(HDR-FLIP, relative RMSE) for each of those, with Mitsuba's time to reach the same FLIP (its
-samples per pixel doubled until it does, then bisected)."""
+Cornell box frames (128x128 and 512x512 by default; Sponza at the first size) against a
+path-traced Mitsuba 3 reference (HDR-FLIP, relative RMSE) for each of those, with Mitsuba's
+time to reach the same FLIP (its samples per pixel doubled until it does, then bisected)."""
 
 from __future__ import annotations
 
@@ -118,21 +118,21 @@ def run(args) -> str:
                     + [f"{wall:.0f}"]
                 )
                 print(" | ".join(rows[-1]), flush=True)
-            if name != "cornell":
-                continue
             from .mitsuba_ref import render_reference
 
-            for size in quality_sizes:
-                if size not in references:
+            # Sponza's comparison at the first size only: its reference costs as much as Cornell's.
+            for size in quality_sizes if name == "cornell" else quality_sizes[:1]:
+                if (name, size) not in references:
                     t = time.perf_counter()
-                    references[size] = (
+                    references[name, size] = (
                         render_reference(scene, *size, spp=args.reference_spp // 4, max_depth=2),
                         render_reference(scene, *size, spp=args.reference_spp, max_depth=3),
                     )
-                    print(f"Mitsuba reference {size[0]}x{size[1]}: {time.perf_counter() - t:.0f} s", flush=True)
-                ours, wall, secs, spp, flip = quality_row(renderer, scene, size, references[size], args.repeats)
-                quality.append((filt, cones, size, ours, wall, secs, spp, flip))
-                print(filt, cones, size, {k: round(v["flip"], 3) for k, v in ours.items()}, f"{secs / wall * 1e3:.2f}x")
+                    print(f"Mitsuba reference {name} {size[0]}x{size[1]}: {time.perf_counter() - t:.0f} s", flush=True)
+                ours, wall, secs, spp, flip = quality_row(renderer, scene, size, references[name, size], args.repeats)
+                quality.append((name, filt, cones, size, ours, wall, secs, spp, flip))
+                flips = {k: round(v["flip"], 3) for k, v in ours.items()}
+                print(name, filt, cones, size, flips, f"{secs / wall * 1e3:.2f}x", flush=True)
     head = (
         "| scene | filter | cones | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms "
         "| diffuse ms | shade ms | frame GPU ms | frame wall ms |"
@@ -140,19 +140,19 @@ def run(args) -> str:
     out = header(svo.device_info()) + md_table(head, rows)
     if quality:
         out += (
-            f"\nCornell box against Mitsuba 3 (reference {args.reference_spp} spp, max_depth 3; direct: "
+            f"\nAgainst Mitsuba 3 (reference {args.reference_spp} spp, max_depth 3; direct: "
             f"{args.reference_spp // 4} spp, max_depth 2). Mitsuba's time: at the fewest spp (doubled from 1, "
             "then bisected to 1/8) that reach our full-image FLIP.\n\n"
         )
         head = (
-            "| filter | cones | size | direct FLIP / RMSE | indirect FLIP / RMSE | full FLIP / RMSE | our frame ms "
-            "| Mitsuba spp, FLIP, ms | Mitsuba / ours |"
+            "| scene | filter | cones | size | direct FLIP / RMSE | indirect FLIP / RMSE | full FLIP / RMSE "
+            "| our frame ms | Mitsuba spp, FLIP, ms | Mitsuba / ours |"
         )
         cells = []
-        for filt, cones, size, ours, wall, secs, spp, flip in quality:
+        for name, filt, cones, size, ours, wall, secs, spp, flip in quality:
             errs = [f"{ours[k]['flip']:.3f} / {ours[k]['rel_rmse']:.3f}" for k in ("direct", "indirect", "full")]
             cells.append(
-                [filt, str(cones), f"{size[0]}x{size[1]}", *errs, f"{wall:.0f}"]
+                [name, filt, str(cones), f"{size[0]}x{size[1]}", *errs, f"{wall:.0f}"]
                 + [f"{spp}, {flip:.3f}, {secs * 1e3:.0f}", f"{secs * 1e3 / wall:.2f}x"]
             )
         out += md_table(head, cells)
