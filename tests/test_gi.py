@@ -310,11 +310,11 @@ def test_second_bounce_adds_light():
 
 
 def test_cli_renders_the_default_scene(tmp_path):
-    """`svo render` with no scene renders the Cornell box with the chosen filter and prints each
-    pass's time; an unknown filter is refused by name."""
+    """`svo render` with no scene renders the Cornell box with the chosen filter (supersampled)
+    and prints each pass's time; an unknown filter is refused by name."""
     out = tmp_path / "box.png"
     cmd = [sys.executable, "-m", "svo", "render", "--levels", "5", "--size", "40x30", "--filter", "axes"]
-    cmd += ["-o", str(out)]
+    cmd += ["--supersample", "2", "-o", str(out)]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     said = done.stdout + done.stderr
@@ -342,3 +342,22 @@ def test_metal_voxels_reflect_no_diffuse_light():
         received[metallic] = region(img, 0.1, 0.6, 0.3, 0.7).mean()
     assert received[0.0] > 0.05, received
     assert received[1.0] < 0.05 * received[0.0], received
+
+
+def test_supersampling_averages_the_finer_frame(cornell):
+    """supersample=k is the k x k box filter of the frame k times larger (normals renormalized),
+    so silhouettes get intermediate values; bad factors are refused."""
+    fine = cornell.render_all(2 * 24, 2 * 20)
+    frame = cornell.render_all(24, 20, supersample=2)
+    for name, img in frame.items():
+        assert img.shape == (20, 24, 3) and img.dtype == np.float32
+        block = fine[name].reshape(20, 2, 24, 2, 3).mean(axis=(1, 3))
+        if name == "normal":
+            block /= np.maximum(np.linalg.norm(block, axis=-1, keepdims=True), 1e-6)
+        np.testing.assert_allclose(img, block, rtol=1e-5, atol=1e-6, err_msg=name)
+    one = cornell.render(24, 20, output="albedo")
+    # Edges between materials blend: values neither the single-sample frame nor any material has.
+    assert len(np.unique(frame["albedo"].reshape(-1, 3), axis=0)) > len(np.unique(one.reshape(-1, 3), axis=0))
+    for bad in (0, 5, 1.5, True):
+        with pytest.raises(svo.ArgumentError, match="supersample"):
+            cornell.render(8, 8, supersample=bad)

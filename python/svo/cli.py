@@ -108,7 +108,7 @@ def _render(args) -> int:
 
         changes = {k: v for k, v in (("eye", args.eye), ("target", args.target), ("fov", args.fov)) if v is not None}
         camera = replace(camera, **changes)
-    image = renderer.render(width, height, camera, output=args.output)
+    image = renderer.render(width, height, camera, output=args.output, supersample=args.supersample)
     stages = ", ".join(f"{k} {v:.1f}" for k, v in renderer.timings.items())
     print(f"render ms (GPU): {stages}", file=sys.stderr)
     if args.output == "normal":
@@ -229,6 +229,14 @@ def build_parser() -> argparse.ArgumentParser:
         "axes (six directional pools, Crassin et al.) or isotropic (one pool)",
     )
     r.add_argument("--exposure", type=float, default=1.0, help="exposure before the PNG tone map (default 1)")
+    r.add_argument(
+        "--supersample",
+        type=int,
+        default=1,
+        choices=range(1, 5),
+        metavar="K",
+        help="K x K samples per pixel, averaged: anti-aliased edges for K^2 the frame's time (1-4, default 1)",
+    )
     r.add_argument("--size", type=_size, default=(512, 512), help="image WIDTHxHEIGHT (default 512x512)")
     r.add_argument(
         "--voxelization",

@@ -113,21 +113,33 @@ class Renderer:
             progress,
         )
 
-    def render_all(self, width: int = 512, height: int = 512, camera: Camera | None = None) -> dict[str, np.ndarray]:
+    def render_all(
+        self, width: int = 512, height: int = 512, camera: Camera | None = None, *, supersample: int = 1
+    ) -> dict[str, np.ndarray]:
         """One frame's every output (see :meth:`render`) by name."""
         _check_size(width, height)
-        return dict(self._inner.render(int(width), int(height), _camera_tuple(camera)))
+        k = _check_supersample(supersample)
+        frame = dict(self._inner.render(int(width) * k, int(height) * k, _camera_tuple(camera)))
+        return frame if k == 1 else {name: _downsample(img, k, name) for name, img in frame.items()}
 
     def render(
-        self, width: int = 512, height: int = 512, camera: Camera | None = None, output: str = "color"
+        self,
+        width: int = 512,
+        height: int = 512,
+        camera: Camera | None = None,
+        output: str = "color",
+        *,
+        supersample: int = 1,
     ) -> np.ndarray:
         """A (height, width, 3) float32 image of linear radiance, row 0 at the top. ``output``:
         ``color`` (the sum of the next three), ``direct`` (emission and direct light with
         shadows), ``indirect_diffuse``, ``indirect_specular`` (reflected cone-traced light),
-        ``ao`` (ambient occlusion, 1 = open), ``albedo`` or ``normal`` (world space)."""
+        ``ao`` (ambient occlusion, 1 = open), ``albedo`` or ``normal`` (world space).
+        ``supersample`` k (1 to 4) renders k x k samples per pixel and averages them (box filter,
+        as a path tracer's pixels are): anti-aliased edges for k^2 the frame's cost."""
         if output not in OUTPUTS:
             raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
-        return self.render_all(width, height, camera)[output]
+        return self.render_all(width, height, camera, supersample=supersample)[output]
 
     def set_lights(self, lights: list[Light]) -> None:
         """Replaces the lights and re-runs the light and filtering passes (the octree stays)."""
@@ -153,6 +165,25 @@ def _check_size(width, height) -> None:
         raise ArgumentError(f"image size must be positive, not {width}x{height}")
 
 
+MAX_SUPERSAMPLE = 4
+
+
+def _check_supersample(k) -> int:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= MAX_SUPERSAMPLE:
+        raise ArgumentError(f"supersample must be an integer from 1 to {MAX_SUPERSAMPLE}, not {k!r}")
+    return int(k)
+
+
+def _downsample(img: np.ndarray, k: int, name: str) -> np.ndarray:
+    """The mean of each k x k block; normals renormalized (where any sample hit a surface)."""
+    h, w = img.shape[0] // k, img.shape[1] // k
+    out = img.reshape(h, k, w, k, -1).mean(axis=(1, 3), dtype=np.float64)
+    if name == "normal":
+        length = np.linalg.norm(out, axis=-1, keepdims=True)
+        out = np.divide(out, length, out=np.zeros_like(out), where=length > 1e-6)
+    return out.astype(np.float32)
+
+
 def render(
     scene: Scene,
     width: int = 512,
@@ -160,10 +191,12 @@ def render(
     camera: Camera | None = None,
     output: str = "color",
     levels: int = 8,
+    supersample: int = 1,
     **kwargs,
 ) -> np.ndarray:
-    """One-call form of :class:`Renderer`: builds and renders one frame."""
-    return Renderer(scene, levels=levels, **kwargs).render(width, height, camera, output)
+    """One-call form of :class:`Renderer`: builds and renders one frame (``supersample`` as in
+    :meth:`Renderer.render`; other keywords go to :class:`Renderer`)."""
+    return Renderer(scene, levels=levels, **kwargs).render(width, height, camera, output, supersample=supersample)
 
 
 __all__ = ["ConeOptions", "LIGHT_KINDS", "OUTPUTS", "RADIANCE_FILTERS", "Renderer", "render"]
