@@ -198,6 +198,9 @@ struct Targets {
     diffuse: wgpu::Buffer,
     specular: wgpu::Buffer,
     step: u32,
+    /// The frame's uniforms (`GpuView`, `ShadeParams`), rewritten each frame.
+    view: wgpu::Buffer,
+    params: wgpu::Buffer,
 }
 
 pub(crate) struct CameraPass {
@@ -252,6 +255,12 @@ impl CameraPass {
                 diffuse: ctx.buffer("svo.render.diffuse", samples * 16, U::STORAGE)?,
                 specular: ctx.buffer("svo.render.specular", samples * 16, U::STORAGE)?,
                 step,
+                view: ctx.buffer("svo.render.view", size_of::<GpuView>() as u64, U::UNIFORM | U::COPY_DST)?,
+                params: ctx.buffer(
+                    "svo.render.shade",
+                    size_of::<ShadeParams>() as u64,
+                    U::UNIFORM | U::COPY_DST,
+                )?,
             });
         }
         Ok(())
@@ -299,7 +308,6 @@ impl CameraPass {
             eye: cam.eye,
             _pad: 0.0,
         };
-        let view = ctx.storage_with("svo.render.view", bytemuck::bytes_of(&view), U::UNIFORM)?;
         let h = octree.grid.size / octree.resolution() as f32;
         let params = ShadeParams {
             eye: cam.eye,
@@ -315,10 +323,12 @@ impl CameraPass {
             indirect_step: opts.indirect_step,
             _pad: 0,
         };
-        let params = ctx.storage_with("svo.render.shade", bytemuck::bytes_of(&params), U::UNIFORM)?;
         self.ensure_targets(ctx, width, height, opts.indirect_step)?;
         let (gbuffer, diffuse, shade) = (&self.gbuffer, &self.diffuse, &self.shade);
         let t = self.targets.as_ref().expect("just made");
+        ctx.queue.write_buffer(&t.view, 0, bytemuck::bytes_of(&view));
+        ctx.queue.write_buffer(&t.params, 0, bytemuck::bytes_of(&params));
+        let (view, params) = (&t.view, &t.params);
         let mut prof = Profiler::new(ctx)?;
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         {
