@@ -289,6 +289,7 @@ impl Builder {
             &layout,
             &bricks,
             4,
+            None,
             values,
             &page_entries,
             progress,

@@ -59,9 +59,50 @@ pub(crate) fn encode_mipmap<'a>(
     }
 }
 
+/// How `write_bricks` stages a brick pool with texels of `texel_bytes`: texels a staging row,
+/// bytes a slab (one layer of bricks), slabs in all and slabs a range (what the staging buffer,
+/// at most one binding, holds).
+struct StagingPlan {
+    row: u32,
+    slab_bytes: u64,
+    slabs: u32,
+    step: u32,
+}
+
+fn staging_plan(ctx: &Context, layout: &BrickLayout, texel_bytes: u32) -> StagingPlan {
+    let [w, h, _] = layout.extent();
+    let row = w.next_multiple_of(256 / texel_bytes);
+    let slab_bytes = 3 * h as u64 * row as u64 * texel_bytes as u64;
+    let slabs = layout.count.div_ceil(layout.cols * layout.rows);
+    // SVO_BRICK_STAGING_BYTES (tests) makes the ranges smaller.
+    let max_binding = std::env::var("SVO_BRICK_STAGING_BYTES")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .map_or(ctx.max_binding(), |e| e.min(ctx.max_binding()));
+    let step = ((max_binding / slab_bytes).max(1) as u32).min(slabs);
+    StagingPlan {
+        row,
+        slab_bytes,
+        slabs,
+        step,
+    }
+}
+
+/// A staging buffer for `write_bricks` of `layout` with texels of `texel_bytes`, for callers that
+/// write the same pool layout many times.
+pub(crate) fn brick_staging(ctx: &Context, layout: &BrickLayout, texel_bytes: u32) -> Result<wgpu::Buffer> {
+    let plan = staging_plan(ctx, layout, texel_bytes);
+    ctx.buffer(
+        "svo.octree.bricks.staging",
+        plan.step as u64 * plan.slab_bytes,
+        U::STORAGE | U::COPY_SRC,
+    )
+}
+
 /// Writes every brick of `texture` (texels of `texel_bytes`, 4 or 8) from the node values,
 /// submitting `enc` and reporting `progress` after each range of slabs but the last, which is
-/// left recorded in `enc`.
+/// left recorded in `enc`. `staging` (from [`brick_staging`]; None: made here) is reused
+/// between ranges, and may be between calls: the commands run in order.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn write_bricks(
     ctx: &Context,
@@ -73,27 +114,23 @@ pub(crate) fn write_bricks(
     layout: &BrickLayout,
     texture: &wgpu::Texture,
     texel_bytes: u32,
+    staging: Option<&wgpu::Buffer>,
     values: &Values<'_>,
     pages: &[(u32, wgpu::BindingResource<'_>)],
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<()> {
     let tiles = layout.count;
     let [w, h, _] = layout.extent();
-    let row = w.next_multiple_of(256 / texel_bytes);
-    let slab_bytes = 3 * h as u64 * row as u64 * texel_bytes as u64;
     let per_slab = layout.cols * layout.rows;
-    let slabs = tiles.div_ceil(per_slab);
-    // SVO_BRICK_STAGING_BYTES (tests) makes the ranges smaller.
-    let max_binding = std::env::var("SVO_BRICK_STAGING_BYTES")
-        .ok()
-        .and_then(|v| v.parse::<u64>().ok())
-        .map_or(ctx.max_binding(), |e| e.min(ctx.max_binding()));
-    let step = ((max_binding / slab_bytes).max(1) as u32).min(slabs);
-    let staging = ctx.buffer(
-        "svo.octree.bricks.staging",
-        step as u64 * slab_bytes,
-        U::STORAGE | U::COPY_SRC,
-    )?;
+    let StagingPlan { row, slabs, step, .. } = staging_plan(ctx, layout, texel_bytes);
+    let owned;
+    let staging = match staging {
+        Some(b) => b,
+        None => {
+            owned = brick_staging(ctx, layout, texel_bytes)?;
+            &owned
+        }
+    };
     for s0 in (0..slabs).step_by(step as usize) {
         let n = step.min(slabs - s0);
         let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
@@ -117,7 +154,7 @@ pub(crate) fn write_bricks(
         );
         enc.copy_buffer_to_texture(
             wgpu::TexelCopyBufferInfo {
-                buffer: &staging,
+                buffer: staging,
                 layout: wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(row * texel_bytes),

@@ -9,7 +9,7 @@ use super::shadow::ShadowMaps;
 use super::RenderOptions;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
-use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, Values};
+use crate::octree::values::{brick_staging, brick_texture, encode_mipmap, write_bricks, Values};
 use crate::octree::Octree;
 use crate::shaders;
 use crate::voxelize::{Mode, NodePool, VoxelizeOptions, Voxelizer};
@@ -201,6 +201,8 @@ impl LightPass {
     ) -> Result<()> {
         let lists = &octree.leaves.as_ref().expect("checked by run").lists;
         let level = |l: u32| vox.level_uniform(l);
+        // One staging buffer for every pool's bricks (their writes run in order).
+        let staging = brick_staging(ctx, &octree.layout, 8)?;
         for f in &self.filters {
             let values: &Values = &[
                 (8, leaves.as_entire_binding()),
@@ -221,6 +223,7 @@ impl LightPass {
                 layout,
                 &f.texture,
                 8,
+                Some(&staging),
                 values,
                 pages,
                 &mut |_, _| {},
