@@ -7,6 +7,8 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+OUTPUTS: list[str]
+RADIANCE_FILTERS: list[str]
 
 def device_info() -> dict[str, object]: ...
 def voxelize(

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .errors import SvoError
-from .render import RADIANCE_FILTERS
+from .render import OUTPUTS, RADIANCE_FILTERS
 
 EPILOG = """examples:
   svo info                                   the GPU adapter svo uses
@@ -209,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument(
         "--output",
-        choices=("color", "direct", "indirect_diffuse", "indirect_specular", "ao", "albedo", "normal"),
+        choices=OUTPUTS,
         default="color",
         help="which image of the frame (default color: direct + indirect diffuse + indirect specular)",
     )

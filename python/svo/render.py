@@ -11,8 +11,8 @@ from . import _svo
 from .errors import ArgumentError
 from .scene import LIGHT_KINDS, Camera, Light, Scene
 
-OUTPUTS = ("color", "direct", "indirect_diffuse", "indirect_specular", "ao", "albedo", "normal")
-RADIANCE_FILTERS = ("lobe", "axes", "isotropic")  # how radiance is pre-integrated for the cones
+OUTPUTS = tuple(_svo.OUTPUTS)  # a frame's images, by name
+RADIANCE_FILTERS = tuple(_svo.RADIANCE_FILTERS)  # how radiance is pre-integrated for the cones
 
 
 @dataclass(frozen=True)
@@ -86,9 +86,6 @@ class Renderer:
     ):
         if not isinstance(scene, Scene):
             raise ArgumentError(f"Renderer needs an svo.Scene, not {type(scene).__name__}")
-        if radiance_filter not in RADIANCE_FILTERS:
-            names = ", ".join(RADIANCE_FILTERS)
-            raise ArgumentError(f"radiance_filter must be one of {names}, not {radiance_filter!r}")
         c = cones or ConeOptions()
         self.scene = scene
         self.levels = int(levels)
@@ -109,7 +106,7 @@ class Renderer:
             bool(c.specular),
             int(c.indirect_step),
             int(bounces),
-            radiance_filter,
+            str(radiance_filter),
             progress,
         )
 

@@ -454,5 +454,9 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyOctree>()?;
     m.add_class::<render::PyRenderer>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The names the renderer takes, from the core, so that Python validates against the same list.
+    m.add("OUTPUTS", svo_core::render::OUTPUTS.to_vec())?;
+    let filters: Vec<&str> = svo_core::RadianceFilter::NAMES.iter().map(|(n, _)| *n).collect();
+    m.add("RADIANCE_FILTERS", filters)?;
     Ok(())
 }

@@ -96,7 +96,7 @@ impl RadianceFilter {
             .ok_or_else(|| {
                 let names: Vec<_> = Self::NAMES.iter().map(|(n, _)| *n).collect();
                 SvoError::InvalidArgument(format!(
-                    "radiance filter must be one of {}, not {name:?}",
+                    "radiance_filter must be one of {}, not {name:?}",
                     names.join(", ")
                 ))
             })
