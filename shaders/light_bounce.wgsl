@@ -22,8 +22,6 @@ fn bounce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
             continue;
         }
         let x = cones.origin + (vec3<f32>(leaf_coords(t, o)) + 0.5) * cones.voxel;
-        let gathered = unpack4x8unorm(leaf_color[m]).rgb * diffuse_cones(x, n).rgb;
-        let v = vec4<f32>(unpack2x16float(own.x), unpack2x16float(own.y));
-        leaf_bounced[m] = vec2<u32>(pack2x16float(v.rg + gathered.rg), pack2x16float(vec2<f32>(v.b + gathered.b, v.a)));
+        leaf_bounced[m] = add_radiance(own, unpack4x8unorm(leaf_color[m]).rgb * diffuse_cones(x, n).rgb);
     }
 }

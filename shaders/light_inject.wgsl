@@ -73,6 +73,5 @@ fn emit(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     if (node_get(n) & NODE_FLAG) == 0u { return; }
     let glow = vec3<f32>(unpack2x16float(e.z), unpack2x16float(e.w).x) * params.emission_scale;
-    let v = vec4<f32>(unpack2x16float(leaf_radiance[n].x), unpack2x16float(leaf_radiance[n].y));
-    leaf_radiance[n] = vec2<u32>(pack2x16float(v.rg + glow.rg), pack2x16float(vec2<f32>(v.b + glow.b, v.a)));
+    leaf_radiance[n] = add_radiance(leaf_radiance[n], glow);
 }

@@ -37,14 +37,19 @@ struct Shade {
 // Roughness from which the specular cone is traced with the diffuse cones and upsampled.
 const ROUGH_UPSAMPLED: f32 = 0.3;
 
-// The specular cone's half-angle tangent for a material, and whether it has a lobe at all
-// (specular 0 and metallic 0: a pure Lambertian surface).
+// The specular cone's half-angle tangent for a material.
 fn specular_tan(mat: Material) -> f32 {
     return max(params.min_specular_tan, mat.roughness * mat.roughness);
 }
 
+// Whether a material has a specular lobe at all (specular 0 and metallic 0: pure Lambertian).
+fn has_lobe(mat: Material) -> bool {
+    return mat.specular > 0.0 || mat.metallic > 0.0;
+}
+
+// Whether its specular cone is traced.
 fn glossy(mat: Material) -> bool {
-    return params.specular_cone != 0u && (mat.specular > 0.0 || mat.metallic > 0.0);
+    return params.specular_cone != 0u && has_lobe(mat);
 }
 
 fn schlick(f0: vec3<f32>, cos_theta: f32) -> vec3<f32> {
@@ -159,7 +164,6 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     let diffuse = albedo * (1.0 - mat.metallic);
     let f0 = mix(vec3<f32>(0.08 * mat.specular), albedo, mat.metallic);
     let alpha = mat.roughness * mat.roughness;
-    let has_lobe = mat.specular > 0.0 || mat.metallic > 0.0;
 
     var direct = mat.emissive;
     for (var li_i = 0u; li_i < params.light_count; li_i++) {
@@ -170,7 +174,7 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
         let texel = shadow_texel(li, x, params.shadow_size, params.shadow_extent);
         let vis = visibility(li, x + n * (1.5 * texel) + inc.dir * texel);
         if vis <= 0.0 { continue; }
-        let f = diffuse / PI + select(vec3<f32>(0.0), ggx(n, v, inc.dir, alpha, f0), has_lobe);
+        let f = diffuse / PI + select(vec3<f32>(0.0), ggx(n, v, inc.dir, alpha, f0), has_lobe(mat));
         direct += f * inc.e * nl * vis;
     }
 

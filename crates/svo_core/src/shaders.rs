@@ -19,6 +19,17 @@ const CONES: &str = include_str!("../../../shaders/common/cones.wgsl");
 const LEAF_TILES: &str = include_str!("../../../shaders/common/leaf_tiles.wgsl");
 const MATERIALS: &str = include_str!("../../../shaders/common/materials.wgsl");
 
+/// What a stage that samples a built octree's albedo bricks includes.
+const ALBEDO_LOOKUP: &[&str] = &[
+    GRID,
+    OCTREE,
+    OCTREE_LOOKUP,
+    BRICK_FETCH,
+    NODES_PAGE,
+    NODES_READ,
+    NODES_GET,
+];
+
 /// A pipeline stage: its label (`svo.<stage>`) and its full WGSL source.
 pub struct Stage {
     pub name: &'static str,
@@ -100,15 +111,7 @@ pub const BRICKS_WRITE: Stage = Stage {
 };
 pub const OCTREE_SAMPLE: Stage = Stage {
     name: "octree_sample",
-    common: &[
-        GRID,
-        OCTREE,
-        OCTREE_LOOKUP,
-        BRICK_FETCH,
-        NODES_PAGE,
-        NODES_READ,
-        NODES_GET,
-    ],
+    common: ALBEDO_LOOKUP,
     body: include_str!("../../../shaders/octree_sample.wgsl"),
 };
 
@@ -119,15 +122,7 @@ pub const OCTREE_LEAF_NORMALS: Stage = Stage {
 };
 pub const OCTREE_RAYCAST: Stage = Stage {
     name: "octree_raycast",
-    common: &[
-        GRID,
-        OCTREE,
-        OCTREE_LOOKUP,
-        BRICK_FETCH,
-        NODES_PAGE,
-        NODES_READ,
-        NODES_GET,
-    ],
+    common: ALBEDO_LOOKUP,
     body: include_str!("../../../shaders/octree_raycast.wgsl"),
 };
 

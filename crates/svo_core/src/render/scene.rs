@@ -136,7 +136,7 @@ impl Scene {
             .get_or_insert_with(|| vec![[255; 4]; self.mesh.positions.len()]);
         for (t, tri) in self.mesh.triangles.iter().enumerate() {
             let m = &self.materials[self.tri_material[t] as usize];
-            let diffuse = 1.0 - m.metallic.clamp(0.0, 1.0);
+            let diffuse = 1.0 - m.metallic; // validated to 0..=1
             for &v in tri {
                 let c = &mut colors[v as usize];
                 let src = self.mesh.colors.as_ref().map_or([255; 4], |s| s[v as usize]);
