@@ -3,6 +3,9 @@ radiance, HDR-FLIP comparison, and the Cornell box. Small images: a few seconds 
 
 import math
 
+# Test dependencies (pyproject's `test` extra): a missing one fails this module, never skips it.
+import flip_evaluator  # noqa: F401
+import mitsuba  # noqa: F401
 import numpy as np
 import pytest
 
@@ -11,9 +14,6 @@ from svo.errors import ArgumentError
 from svo.mesh import Mesh
 from svo.mitsuba_ref import compare, mitsuba_variant, render_reference, to_mitsuba
 from svo.scene import Camera, Light, Material, Scene
-
-pytest.importorskip("mitsuba")
-pytest.importorskip("flip_evaluator")
 
 WHITE = Material.diffuse((0.5, 0.5, 0.5))
 
