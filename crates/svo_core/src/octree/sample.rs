@@ -75,15 +75,23 @@ impl Octree {
 }
 
 impl Octree {
-    /// Bind group entries of the octree for the stages that read it (bindings 12-14 and the node
-    /// pages 16-19: `shaders/common/octree_lookup.wgsl`).
-    pub(crate) fn lookup_entries<'a>(&'a self, view: &'a wgpu::TextureView) -> Vec<(u32, wgpu::BindingResource<'a>)> {
+    /// Bind group entries of the octree for the stages that sample it through
+    /// `shaders/common/octree_lookup.wgsl` (bindings 12, 14 and the node pages 16-19), whatever
+    /// brick pool they fetch from.
+    pub(crate) fn octree_entries(&self) -> Vec<(u32, wgpu::BindingResource<'_>)> {
         let mut e = vec![
             (12, self.layout_buf.as_entire_binding()),
-            (13, wgpu::BindingResource::TextureView(view)),
             (14, wgpu::BindingResource::Sampler(&self.pipes.sampler)),
         ];
         e.extend(NodePool::entries(&self.nodes, &self.dummy));
+        e
+    }
+
+    /// [`Octree::octree_entries`] with the albedo bricks' `view` at 13
+    /// (`shaders/common/brick_fetch.wgsl`).
+    pub(crate) fn lookup_entries<'a>(&'a self, view: &'a wgpu::TextureView) -> Vec<(u32, wgpu::BindingResource<'a>)> {
+        let mut e = self.octree_entries();
+        e.push((13, wgpu::BindingResource::TextureView(view)));
         e
     }
 }

@@ -9,7 +9,6 @@ use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, Context, Profiler, Size};
 use crate::octree::{Camera, Octree};
 use crate::shaders;
-use crate::voxelize::NodePool;
 use glam::Vec3;
 use wgpu::BufferUsages as U;
 
@@ -388,11 +387,7 @@ impl CameraPass {
             pass.draw(0..geo.vertices, 0..1);
         }
         let lookup = || {
-            let mut e = NodePool::entries(&octree.nodes, &octree.dummy);
-            e.push((12, octree.layout_buf.as_entire_binding()));
-            e.push((14, wgpu::BindingResource::Sampler(&octree.pipes.sampler)));
-            e.extend(light.radiance_entries());
-            e.push((30, light.cones.as_entire_binding()));
+            let mut e = light.cone_entries(octree);
             e.extend([
                 (0, params.as_entire_binding()),
                 (1, wgpu::BindingResource::TextureView(&t.views[0])),

@@ -232,14 +232,17 @@ impl LightPass {
         Ok(())
     }
 
-    /// The radiance pools (24-29) of `common/radiance_fetch.wgsl` (repeated where there are fewer).
-    pub fn radiance_entries(&self) -> Vec<(u32, wgpu::BindingResource<'_>)> {
-        (0..6)
-            .map(|i| {
-                let f = &self.filters[i % self.filters.len()];
-                (24 + i as u32, wgpu::BindingResource::TextureView(&f.view))
-            })
-            .collect()
+    /// What a stage tracing cones binds (`common/cones.wgsl`): the octree's lookup entries, the
+    /// radiance pools (24-29 of `common/radiance_fetch.wgsl`, repeated where there are fewer)
+    /// and the cone settings (30).
+    pub fn cone_entries<'a>(&'a self, octree: &'a Octree) -> Vec<(u32, wgpu::BindingResource<'a>)> {
+        let mut e = octree.octree_entries();
+        e.extend((0..6).map(|i| {
+            let f = &self.filters[i % self.filters.len()];
+            (24 + i as u32, wgpu::BindingResource::TextureView(&f.view))
+        }));
+        e.push((30, self.cones.as_entire_binding()));
+        e
     }
 
     /// The light bindings (20-23) of `common/lights.wgsl`.
@@ -325,12 +328,8 @@ impl LightPass {
         }
         self.filter(ctx, vox, octree, &mut enc, &mut prof, &self.leaf_radiance, &pages)?;
         if let Some(bounced) = &self.leaf_bounced {
-            let mut entries = pages.clone();
-            entries.extend(self.radiance_entries());
+            let mut entries = self.cone_entries(octree);
             entries.extend([
-                (12, octree.layout_buf.as_entire_binding()),
-                (14, wgpu::BindingResource::Sampler(&octree.pipes.sampler)),
-                (30, self.cones.as_entire_binding()),
                 (2, lists.meta.as_entire_binding()),
                 (3, lists.info.as_entire_binding()),
                 (4, lists.level_tiles.as_entire_binding()),
