@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .render import RADIANCE_FILTERS
+
 SIZES = ((512, 512), (1920, 1080))
 
 
@@ -67,7 +69,8 @@ def mitsuba_to_match(scene, size, flip_target, reference, max_spp=1024):
     return best
 
 
-CONFIGS = [(f, 6) for f in ("lobe", "axes", "isotropic")] + [("lobe", 16)]  # (radiance filter, diffuse cones)
+# (radiance filter, diffuse cones): every filter with the default cones, and the default filter with 16.
+CONFIGS = [(f, 6) for f in RADIANCE_FILTERS] + [(RADIANCE_FILTERS[0], 16)]
 
 
 def quality_row(renderer, scene, size, reference, repeats):
@@ -83,7 +86,7 @@ def quality_row(renderer, scene, size, reference, repeats):
         "full": compare(frame["color"], ref_full),
     }
     wall, _ = frame_stats(renderer, size, repeats)
-    secs, spp, flip = mitsuba_to_match(scene, size, ours["full"]["flip"], ref_full, max_spp=1024)
+    secs, spp, flip = mitsuba_to_match(scene, size, ours["full"]["flip"], ref_full)
     return ours, wall, secs, spp, flip
 
 
