@@ -65,13 +65,9 @@ fn emit(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if i >= arrayLength(&emissive) { return; }
     let e = emissive[i];
     let c = vec3<u32>(e.x & 0xffffu, e.x >> 16u, e.y);
-    var n = 0u;
-    for (var k = 0u; k < pool.levels; k++) {
-        let w = node_get(n);
-        if (w & NODE_FLAG) == 0u { return; }
-        n = (w & NODE_CHILD) * 8u + octant_at(c, k, pool.levels);
-    }
-    if (node_get(n) & NODE_FLAG) == 0u { return; }
+    let stop = descend(c, pool.levels);
+    if stop.y != pool.levels || (stop.z & NODE_FLAG) == 0u { return; }
+    let n = stop.x;
     let glow = vec3<f32>(unpack2x16float(e.z), unpack2x16float(e.w).x) * params.emission_scale;
     leaf_radiance[n] = add_radiance(leaf_radiance[n], glow);
 }

@@ -48,15 +48,9 @@ fn trace_leaf(o: vec3<f32>, d: vec3<f32>) -> Hit {
         if t > t1 { break; }
         let p = clamp(o + d * t, vec3<f32>(0.0), vec3<f32>(r - 1e-3));
         let c = vec3<u32>(p);
-        var n = 0u;
-        var k = 0u;
-        loop {
-            let w = node_get(n);
-            if (w & NODE_FLAG) == 0u { break; }
-            if k == levels { return Hit(vec3<f32>(c), t, w); }
-            n = (w & NODE_CHILD) * 8u + octant_at(c, k, levels);
-            k += 1u;
-        }
+        let stop = descend(c, levels);
+        let k = stop.y;
+        if k == levels && (stop.z & NODE_FLAG) != 0u { return Hit(vec3<f32>(c), t, stop.z); }
         // Empty node of level k: jump to where the ray leaves its cube.
         let s = f32(1u << (levels - k));
         let lo = floor(p / s) * s;

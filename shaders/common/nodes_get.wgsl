@@ -8,3 +8,18 @@ fn node_get(i: u32) -> u32 {
         default: { return nodes3[j]; }
     }
 }
+
+// Where a descent from the root towards finest voxel c (a tree of `levels` levels) stops: at the
+// first empty (unflagged) node, or at the leaf. Its word index, level (`levels`: the leaf's) and
+// node word; the voxel is filled iff the level is `levels` and the word is flagged.
+fn descend(c: vec3<u32>, levels: u32) -> vec3<u32> {
+    var n = 0u;
+    var k = 0u;
+    var w = node_get(0u);
+    while (w & NODE_FLAG) != 0u && k < levels {
+        n = (w & NODE_CHILD) * 8u + octant_at(c, k, levels);
+        k += 1u;
+        w = node_get(n);
+    }
+    return vec3<u32>(n, k, w);
+}
