@@ -21,7 +21,10 @@ fn bounce(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
             leaf_bounced[m] = own;
             continue;
         }
-        let x = cones.origin + (vec3<f32>(leaf_coords(t, o)) + 0.5) * cones.voxel;
-        leaf_bounced[m] = add_radiance(own, unpack4x8unorm(leaf_color[m]).rgb * diffuse_cones(x, n).rgb);
+        let c = leaf_coords(t, o);
+        let x = cones.origin + (vec3<f32>(c) + 0.5) * cones.voxel;
+        // Neighbouring leaves trace different layouts; the MIP-map averages them.
+        let gathered = diffuse_cones(x, n, interleaved_layout(c.xy + vec2<u32>(c.z)));
+        leaf_bounced[m] = add_radiance(own, unpack4x8unorm(leaf_color[m]).rgb * gathered.rgb);
     }
 }

@@ -5,7 +5,8 @@
 // direction, its aperture from the roughness, for indirect specular light. The diffuse cones,
 // the costly part, run first (`diffuse`) on one pixel in `indirect_step` x `indirect_step`;
 // `shade` upsamples them with joint-bilateral weights (normal and plane distance), as indirect
-// diffuse light is smooth.
+// diffuse light is smooth; neighbouring samples trace different interleaved cone layouts
+// (common/cones.wgsl), which the upsampling averages.
 //
 struct Shade {
     eye: vec3<f32>,
@@ -94,7 +95,7 @@ fn diffuse(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
         return;
     }
     let gn = textureLoad(g_normal, px, 0);
-    diffuse_samples[i] = diffuse_cones(gp.xyz, gn.xyz);
+    diffuse_samples[i] = diffuse_cones(gp.xyz, gn.xyz, interleaved_layout(vec2<u32>(i % dw, i / dw)));
     let mat = materials[u32(gn.w)];
     var spec = vec4<f32>(0.0);
     if glossy(mat) && mat.roughness >= ROUGH_UPSAMPLED {
@@ -109,37 +110,39 @@ struct Upsampled {
     specular: vec4<f32>,   // w: the weight of samples that traced it (1: all)
 }
 
-// The samples around pixel px (position x, normal n), weighted bilinearly and by how well their
-// surface agrees with the pixel's; the pixel's own diffuse cones where none agrees.
+// The samples around pixel px (position x, normal n), weighted by a tent two samples wide and by
+// how well their surface agrees with the pixel's; the pixel's own diffuse cones where none
+// agrees. The tent gives each 2x2 parity class, i.e. each interleaved cone layout, the same
+// total weight wherever the pixel lies.
 fn upsampled(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> Upsampled {
     let s = i32(params.indirect_step);
-    if s == 1 {
-        let j = u32(px.y) * params.width + u32(px.x);
-        return Upsampled(diffuse_samples[j], specular_samples[j]);
-    }
     let dw = i32(diffuse_width());
     let dh = (i32(params.height) + s - 1) / s;
     let f = vec2<f32>(px) / f32(s);
-    let base = vec2<i32>(floor(f));
-    let frac = f - vec2<f32>(base);
+    let base = vec2<i32>(floor(f)) - vec2<i32>(1);
     var sum = vec4<f32>(0.0);
     var spec = vec4<f32>(0.0);
     var total = 0.0;
-    for (var k = 0; k < 4; k++) {
-        let o = vec2<i32>(k & 1, k >> 1u);
-        let q = min(base + o, vec2<i32>(dw - 1, dh - 1));
-        let gq = textureLoad(g_position, q * s, 0);
+    for (var k = 0; k < 16; k++) {
+        let c = base + vec2<i32>(k & 3, k >> 2u);
+        if any(c < vec2<i32>(0)) || c.x >= dw || c.y >= dh { continue; }
+        let tent = max(vec2<f32>(0.0), 1.0 - 0.5 * abs(vec2<f32>(c) - f));
+        if tent.x * tent.y <= 0.0 { continue; }
+        let gq = textureLoad(g_position, c * s, 0);
         if gq.w == 0.0 { continue; }
-        let nq = textureLoad(g_normal, q * s, 0).xyz;
-        let bilinear = select(1.0 - frac.x, frac.x, o.x == 1) * select(1.0 - frac.y, frac.y, o.y == 1);
+        let nq = textureLoad(g_normal, c * s, 0).xyz;
         let facing = pow(max(dot(n, nq), 0.0), 8.0);
         let plane = 1.0 / (1.0 + abs(dot(n, gq.xyz - x)) / params.voxel);
-        let w = (bilinear + 1e-3) * facing * plane;
-        sum += w * diffuse_samples[u32(q.y * dw + q.x)];
-        spec += w * specular_samples[u32(q.y * dw + q.x)];
+        let w = tent.x * tent.y * facing * plane;
+        let j = u32(c.y * dw + c.x);
+        sum += w * diffuse_samples[j];
+        spec += w * specular_samples[j];
         total += w;
     }
-    if total < 0.05 { return Upsampled(diffuse_cones(x, n), vec4<f32>(0.0)); }
+    if total < 0.05 {
+        let own = interleaved_layout(vec2<u32>(px / s));
+        return Upsampled(diffuse_cones(x, n, own), vec4<f32>(0.0));
+    }
     return Upsampled(sum / total, spec / total);
 }
 

@@ -37,8 +37,9 @@ class ConeOptions:
     - ``specular``: trace the indirect specular cone (its aperture follows the roughness);
     - ``indirect_step``: the diffuse cones, and the specular cone of rough (>= 0.3) surfaces, run
       on one pixel in step x step (1, 2 or 4) and are upsampled with joint-bilateral weights
-      (normal and plane distance): that light is smooth, and these cones are most of a frame's
-      cost.
+      (normal and plane distance) under a tent two samples wide: that light is smooth, and these
+      cones are most of a frame's cost. Each 2x2 block of samples traces four turns of the cone
+      layout (rings turned and shifted in elevation), which the tent weighs equally.
     """
 
     diffuse_cones: int = 6

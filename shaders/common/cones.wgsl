@@ -1,9 +1,12 @@
 // Cone tracing through the radiance octree (common/octree_lookup.wgsl with
 // common/radiance_fetch.wgsl), shared by the camera pass and the light pass's second bounce.
 //
-// The radiance pools hold radiance times extinction density and the density
-// (common/radiance_values.wgsl), so a step of length dt absorbs 1 - exp(-density dt) of what is
-// left and adds that much of the sample's radiance. Cone stepping is normalised by the cone's
+// The radiance pools hold radiance times density and the density (common/radiance_values.wgsl).
+// Density times the cone's diameter reads as the share of the cone's cross-section that surfaces
+// cover (OPAQUE_DEPTH), and a step of length dt blocks that share to the power dt / diameter of
+// what is left, adding as much of the sample's radiance. Reading optical depth as fog instead
+// (1 - exp(-depth)) would let a coarse voxel a surface crosses in part block far more of the cone
+// than the surface covers (2x at a third covered). Cone stepping is normalised by the cone's
 // diameter: a sample at distance t reads the level whose voxels are as wide as the cone there
 // (quadrilinear between levels) and the step is a fixed fraction of that width, so the result
 // does not depend on the octree's resolution beyond the finest voxel.
@@ -21,8 +24,9 @@ struct Cones {
     resolution: f32,       // finest voxels a side
     lod_bias: f32,         // added to log2(diameter) to pick the level a sample reads
     // The diffuse cones: direction in the normal's frame (z along the normal) and weight, their
-    // share of the cosine-weighted hemisphere (render/cone_set.rs).
-    diffuse: array<vec4<f32>, 32>,
+    // share of the cosine-weighted hemisphere; LAYOUTS interleaved variants of 32 slots each
+    // (render/cone_set.rs).
+    diffuse: array<vec4<f32>, 128>,
 }
 
 @group(0) @binding(30) var<uniform> cones: Cones;
@@ -31,6 +35,11 @@ struct Cones {
 fn cone_origin(x: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
     return (x - cones.origin) / cones.voxel + n * cones.offset;
 }
+
+// The depth across a cone's diameter that covers its whole cross-section: 3/4 of a leaf's
+// LEAF_DENSITY, as a surface's trilinear tent (peak LEAF_DENSITY, one voxel each side) then
+// makes one of the samples half a diameter apart opaque, however they fall about it.
+const OPAQUE_DEPTH: f32 = 2.25;
 
 struct Cone {
     radiance: vec3<f32>,
@@ -54,7 +63,8 @@ fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
         let dia = max(1.0, 2.0 * tan_half * t);
         let s = sample_lod(p, log2(dia) + cones.lod_bias);
         if s.a > 1e-6 {
-            let sa = 1.0 - exp(-s.a * k * dia);
+            let covered = min(s.a * dia / OPAQUE_DEPTH, 0.999);
+            let sa = 1.0 - pow(1.0 - covered, k);
             let w = (1.0 - a) * sa;
             c += w * s.rgb / s.a;
             // Ambient occlusion: what the cone meets, the nearer the more (linear falloff).
@@ -75,14 +85,22 @@ fn orthonormal(n: vec3<f32>) -> mat3x3<f32> {
     return mat3x3<f32>(t, bt, n);
 }
 
-// The cosine-weighted mean radiance arriving at x (normal n) from the diffuse cones, and the
-// occlusion they met.
-fn diffuse_cones(x: vec3<f32>, n: vec3<f32>) -> vec4<f32> {
+const LAYOUTS: u32 = 4u;
+
+// Which layout the sample at 2D cell c traces: the four variants over each 2x2 block, diagonal
+// neighbours farthest apart in turn.
+fn interleaved_layout(c: vec2<u32>) -> u32 {
+    return array<u32, 4>(0u, 2u, 3u, 1u)[(c.x & 1u) + 2u * (c.y & 1u)];
+}
+
+// The cosine-weighted mean radiance arriving at x (normal n) from the diffuse cones of layout
+// `variant` (below LAYOUTS), and the occlusion they met.
+fn diffuse_cones(x: vec3<f32>, n: vec3<f32>, variant: u32) -> vec4<f32> {
     let u = cone_origin(x, n);
     let basis = orthonormal(n);
     var sum = vec4<f32>(0.0);
     for (var k = 0u; k < cones.diffuse_cones; k++) {
-        let c = cones.diffuse[k];
+        let c = cones.diffuse[variant * 32u + k];
         let cone = trace_cone(u, basis * c.xyz, cones.diffuse_tan);
         sum += c.w * vec4<f32>(cone.radiance, cone.occlusion);
     }

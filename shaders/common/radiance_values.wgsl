@@ -1,10 +1,11 @@
 // Node values during the renderer's filtering pass (octree_mipmap, bricks_write built with this
-// file instead of node_values.wgsl), RGBA16 float: radiance times extinction density, and the
-// density (per finest-voxel length). A leaf is a slab of density LEAF_DENSITY (nearly opaque
-// across one voxel); interior nodes and brick texels are box filters of their children. Because
-// optical depth is linear, filtering preserves it: a wall one leaf thick stays as opaque to a
-// cone crossing it at any level (it only thickens), where averaging opacity would let a coarse
-// level leak the light behind it.
+// file instead of node_values.wgsl), RGBA16 float: radiance times density, and the density (per
+// finest-voxel length). A leaf is a slab of density LEAF_DENSITY (opaque to a cone one voxel
+// wide; common/cones.wgsl reads depth across a cone as covered share); interior nodes and brick
+// texels are box filters of their children. Because depth is linear, filtering preserves it: a
+// wall one leaf thick stays as opaque to a cone crossing it at any level (it only thickens),
+// and a coarse voxel a surface crosses in part holds that part's share, where averaging opacity
+// would let a coarse level leak the light behind it.
 //
 // `value_filter.x` picks the pool (the filter's codes are in common/radiance_fetch.wgsl):
 // - 6: isotropic, one pool.

@@ -23,13 +23,30 @@ pub fn default_aperture(count: u32) -> f32 {
         .min(80.0) as f32
 }
 
+/// Interleaved layouts: neighbouring cone samples (2x2 pixels of the diffuse grid, or leaves)
+/// trace different turns of the layout, and the upsampling filter averages them, so a small
+/// bright source between one layout's cones is still seen by another's.
+pub const LAYOUTS: usize = 4;
+
+/// Layout `variant`'s turn of every ring, as a fraction of its cones' spacing, and its rings'
+/// shift in elevation, as a fraction of their width: stratified in both (a rook pattern).
+const VARIANTS: [(f64, f64); LAYOUTS] = [(0.0, -0.375), (0.5, -0.125), (0.25, 0.125), (0.75, 0.375)];
+
 /// `count` cones of half-angle `aperture` (degrees) as (x, y, z, weight) in the normal's frame
 /// (z along the normal); the weights sum to 1. The centre cone covers the cap up to the aperture;
 /// the band from there to the horizon is split into rings about two apertures wide, each at its
 /// middle angle, holding cones in proportion to its circumference (at least 3; alternate rings
-/// turned half a step) and weighted by its share sin^2(outer) - sin^2(inner) of the cosine-weighted hemisphere.
-/// 6 cones of 30 degrees: the centre (weight 1/4) and a ring of 5 at 60 degrees.
-pub fn diffuse_cones(count: u32, aperture: f32) -> Vec<[f32; 4]> {
+/// turned half a step) and weighted by its share sin^2(outer) - sin^2(inner) of the
+/// cosine-weighted hemisphere. `variant` (below [`LAYOUTS`]) turns the rings and shifts the
+/// boundaries between them (the horizon stays), so that the variants together sample the
+/// directions that fall between one layout's cones.
+/// 6 cones of 30 degrees, unshifted: the centre (weight 1/4) and a ring of 5 at 60 degrees.
+pub fn diffuse_cones(count: u32, aperture: f32, variant: usize) -> Vec<[f32; 4]> {
+    let (turn, shift) = VARIANTS[variant % LAYOUTS];
+    ring_layout(count, aperture, turn, shift)
+}
+
+fn ring_layout(count: u32, aperture: f32, turn: f64, shift: f64) -> Vec<[f32; 4]> {
     let count = count.clamp(1, MAX_DIFFUSE_CONES as u32) as usize;
     if count == 1 {
         return vec![[0.0, 0.0, 1.0, 1.0]];
@@ -39,15 +56,22 @@ pub fn diffuse_cones(count: u32, aperture: f32) -> Vec<[f32; 4]> {
     // At least 3 cones a ring, so that each ring is symmetric about the normal.
     let rings = (((FRAC_PI_2 - cap) / (2.0 * cap)).round() as usize).clamp(1, (ring_cones / 3).max(1));
     let width = (FRAC_PI_2 - cap) / rings as f64;
-    let middle = |r: usize| cap + width * (r as f64 + 0.5);
+    // Boundary r between the centre (r = 0) or ring r - 1 and ring r; the horizon stays put.
+    let boundary = |r: usize| {
+        if r == rings {
+            FRAC_PI_2
+        } else {
+            cap + width * (r as f64 + shift)
+        }
+    };
+    let middle = |r: usize| 0.5 * (boundary(r) + boundary(r + 1));
     let per_ring = apportion(ring_cones, &(0..rings).map(|r| middle(r).sin()).collect::<Vec<_>>());
-    let mut cones = vec![[0.0, 0.0, 1.0, cap.sin().powi(2) as f32]];
+    let mut cones = vec![[0.0, 0.0, 1.0, boundary(0).sin().powi(2) as f32]];
     for (r, &m) in per_ring.iter().enumerate() {
-        let (inner, outer) = (cap + width * r as f64, cap + width * (r + 1) as f64);
-        let weight = (outer.sin().powi(2) - inner.sin().powi(2)) / m as f64;
+        let weight = (boundary(r + 1).sin().powi(2) - boundary(r).sin().powi(2)) / m as f64;
         let theta = middle(r);
         for k in 0..m {
-            let phi = 2.0 * PI * (k as f64 + if r % 2 == 0 { 0.5 } else { 0.0 }) / m as f64;
+            let phi = 2.0 * PI * (k as f64 + turn + if r % 2 == 0 { 0.5 } else { 0.0 }) / m as f64;
             let d = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()];
             cones.push([d[0] as f32, d[1] as f32, d[2] as f32, weight as f32]);
         }
@@ -76,7 +100,7 @@ mod tests {
 
     #[test]
     fn six_cones_of_30_degrees_are_the_centre_and_a_ring_at_60() {
-        let c = diffuse_cones(6, 30.0);
+        let c = ring_layout(6, 30.0, 0.0, 0.0);
         assert_eq!(c.len(), 6);
         assert!((c[0][3] - 0.25).abs() < 1e-6 && c[0][2] == 1.0);
         for d in &c[1..] {
@@ -88,7 +112,7 @@ mod tests {
 
     #[test]
     fn sixteen_cones_fill_two_rings() {
-        let c = diffuse_cones(16, 20.0);
+        let c = ring_layout(16, 20.0, 0.0, 0.0);
         let rings: Vec<usize> = [37.5f32, 72.5]
             .iter()
             .map(|t| c.iter().filter(|d| (d[2] - t.to_radians().cos()).abs() < 1e-4).count())
@@ -96,30 +120,70 @@ mod tests {
         assert_eq!(rings, vec![6, 9]);
     }
 
+    /// The largest angle, degrees, from a direction of the hemisphere (up to 85 degrees from the
+    /// normal) to the nearest of `cones`' axes.
+    fn widest_gap(cones: &[[f32; 4]]) -> f64 {
+        let mut widest = 0.0f64;
+        for i in 0..=85 {
+            for j in 0..360 {
+                let (t, p) = ((i as f64).to_radians(), (j as f64).to_radians());
+                let v = [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
+                let nearest = cones
+                    .iter()
+                    .map(|c| {
+                        (v[0] * c[0] as f64 + v[1] * c[1] as f64 + v[2] * c[2] as f64)
+                            .min(1.0)
+                            .acos()
+                    })
+                    .fold(f64::MAX, f64::min);
+                widest = widest.max(nearest.to_degrees());
+            }
+        }
+        widest
+    }
+
+    #[test]
+    fn interleaved_layouts_fill_each_others_gaps() {
+        for (count, aperture) in [(6, 30.0), (16, 18.0)] {
+            let one = widest_gap(&diffuse_cones(count, aperture, 0));
+            let all: Vec<_> = (0..LAYOUTS).flat_map(|v| diffuse_cones(count, aperture, v)).collect();
+            let together = widest_gap(&all);
+            assert!(together < 0.8 * one, "{count} cones: {together} vs {one} degrees");
+        }
+    }
+
     proptest! {
-        /// Any count and aperture: that many unit directions in the hemisphere and positive weights
-        /// summing to 1; from 4 cones on, a weighted mean direction along the normal; from 6 cones
-        /// of at most 35 degrees, a cosine-weighted mean of cos(theta) within 12% of the exact 2/3.
+        /// Any count, aperture and variant: that many unit directions in the hemisphere and
+        /// positive weights summing to 1; from 4 cones on, a weighted mean direction along the
+        /// normal; from 6 cones of at most 35 degrees, a cosine-weighted mean of cos(theta) within
+        /// 20% of the exact 2/3 for each variant and within 12% over the variants together.
         #[test]
         fn layouts_estimate_the_cosine_weighted_hemisphere(count in 1u32..=32, aperture in 8f32..60.0) {
-            let c = diffuse_cones(count, aperture);
-            prop_assert_eq!(c.len(), count as usize);
-            let (mut sum, mut mean, mut cos) = (0.0f64, [0.0f64; 3], 0.0f64);
-            for d in &c {
-                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                prop_assert!((len - 1.0).abs() < 1e-5 && d[2] > 0.0 && d[3] > 0.0, "{:?}", d);
-                sum += d[3] as f64;
-                for i in 0..3 {
-                    mean[i] += (d[i] * d[3]) as f64;
+            let mut cos_all = 0.0f64;
+            for variant in 0..LAYOUTS {
+                let c = diffuse_cones(count, aperture, variant);
+                prop_assert_eq!(c.len(), count as usize);
+                let (mut sum, mut mean, mut cos) = (0.0f64, [0.0f64; 3], 0.0f64);
+                for d in &c {
+                    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                    prop_assert!((len - 1.0).abs() < 1e-5 && d[2] > 0.0 && d[3] > 0.0, "{:?}", d);
+                    sum += d[3] as f64;
+                    for i in 0..3 {
+                        mean[i] += (d[i] * d[3]) as f64;
+                    }
+                    cos += (d[2] * d[3]) as f64;
                 }
-                cos += (d[2] * d[3]) as f64;
-            }
-            prop_assert!((sum - 1.0).abs() < 1e-5);
-            if count == 1 || count >= 4 {
-                prop_assert!(mean[0].abs() < 1e-5 && mean[1].abs() < 1e-5, "{:?}", mean);
+                prop_assert!((sum - 1.0).abs() < 1e-5);
+                if count == 1 || count >= 4 {
+                    prop_assert!(mean[0].abs() < 1e-5 && mean[1].abs() < 1e-5, "{:?}", mean);
+                }
+                if count >= 6 && aperture <= 35.0 {
+                    prop_assert!((cos / (2.0 / 3.0) - 1.0).abs() < 0.2, "variant {}: {}", variant, cos);
+                }
+                cos_all += cos / LAYOUTS as f64;
             }
             if count >= 6 && aperture <= 35.0 {
-                prop_assert!((cos / (2.0 / 3.0) - 1.0).abs() < 0.12, "{}", cos);
+                prop_assert!((cos_all / (2.0 / 3.0) - 1.0).abs() < 0.12, "{}", cos_all);
             }
         }
     }

@@ -3,7 +3,7 @@
 //! re-run when the lights change.
 
 use super::camera::Geometry;
-use super::cone_set::{self, MAX_DIFFUSE_CONES};
+use super::cone_set::{self, LAYOUTS, MAX_DIFFUSE_CONES};
 use super::scene::Scene;
 use super::shadow::ShadowMaps;
 use super::RenderOptions;
@@ -59,7 +59,7 @@ struct GpuCones {
     resolution: f32,
     lod_bias: f32,
     _pad: [u32; 3],
-    diffuse: [[f32; 4]; MAX_DIFFUSE_CONES],
+    diffuse: [[f32; 4]; MAX_DIFFUSE_CONES * LAYOUTS],
 }
 
 impl GpuCones {
@@ -70,12 +70,14 @@ impl GpuCones {
         let aperture = opts
             .diffuse_aperture
             .unwrap_or_else(|| cone_set::default_aperture(opts.diffuse_cones));
-        let mut diffuse = [[0.0; 4]; MAX_DIFFUSE_CONES];
-        for (slot, cone) in diffuse
-            .iter_mut()
-            .zip(cone_set::diffuse_cones(opts.diffuse_cones, aperture))
-        {
-            *slot = cone;
+        let mut diffuse = [[0.0; 4]; MAX_DIFFUSE_CONES * LAYOUTS];
+        for (variant, slots) in diffuse.chunks_mut(MAX_DIFFUSE_CONES).enumerate() {
+            for (slot, cone) in slots
+                .iter_mut()
+                .zip(cone_set::diffuse_cones(opts.diffuse_cones, aperture, variant))
+            {
+                *slot = cone;
+            }
         }
         GpuCones {
             origin: octree.grid.origin,
