@@ -277,18 +277,22 @@ def test_wide_cones_see_surfaces_edge_on(cornell_frame, mitsuba_cornell):
         svo.Renderer(scene, levels=5, radiance_filter="sh")
 
 
-def test_more_diffuse_cones_come_closer_to_the_path_tracer(cornell_frame, mitsuba_cornell):
+def test_more_diffuse_cones_come_closer_to_the_path_tracer(mitsuba_cornell):
     """16 diffuse cones (rings of 6 and 9 around the centre, 18 degrees) score a lower HDR-FLIP
-    against Mitsuba than the default 6 (measured 0.138 against 0.146: the interleaved layouts
-    narrowed the gap from 0.148 against 0.167); counts outside 1..32 and apertures outside
-    1..89 degrees are refused."""
+    against Mitsuba than the default 6 at 7 levels (measured 0.133 against 0.149; at 6 levels,
+    whose coarse voxels limit both, 0.136 against 0.142); counts outside 1..32 and apertures
+    outside 1..89 degrees are refused."""
     from svo import mitsuba_ref
 
     _, full = mitsuba_cornell
-    many = svo.Renderer(svo.Scene.cornell_box(), levels=6, cones=svo.ConeOptions(diffuse_cones=16))
-    six = mitsuba_ref.compare(cornell_frame["color"], full)["flip"]
-    sixteen = mitsuba_ref.compare(many.render(SIZE, SIZE), full)["flip"]
-    assert sixteen < six - 0.005, (sixteen, six)
+    scene = svo.Scene.cornell_box()
+    six, sixteen = (
+        mitsuba_ref.compare(
+            svo.Renderer(scene, levels=7, cones=svo.ConeOptions(diffuse_cones=n)).render(SIZE, SIZE), full
+        )["flip"]
+        for n in (6, 16)
+    )
+    assert sixteen < six - 0.01, (sixteen, six)
     scene = svo.Scene.cornell_box(mesh=None)
     for bad in (dict(diffuse_cones=0), dict(diffuse_cones=33), dict(diffuse_aperture=90.0)):
         with pytest.raises(svo.ArgumentError):

@@ -24,14 +24,17 @@ class ConeOptions:
       hemisphere (6: a ring of 5 at 60 degrees, weights 1/4 and 3/20; 16: rings of 6 and 9);
     - ``diffuse_aperture``: each diffuse cone's half-angle, degrees (None: as much of the
       hemisphere covered as 6 cones of 30 degrees cover, 18 degrees for 16 cones);
-    - ``step``: the step along a cone as a fraction of its diameter there (0.5); samples read the
+    - ``step``: the step along a cone as a fraction of its diameter there (0.7; the interleaved
+      layouts start a quarter step apart, so the samples do not alias with walls); samples read the
       octree level as wide as the cone, so results do not depend on the resolution;
     - ``lod_bias``: added to log2(cone diameter / voxel) to choose the level a sample reads (-1:
       a sample's filter spans about two voxels of its level, so the level one finer than the cone
       matches its width and keeps the surface it leaves out of its samples);
     - ``max_distance``: the longest cone, world units (None: until it leaves the octree's cube);
     - ``offset``: cones start this many finest voxels off the surface, against self-occlusion
-      (3: a sample's trilinear filter reaches about two voxels of its level);
+      (2: past the finest level's trilinear reach of the surface's own leaf; the start is
+      farther in world units at fewer levels, so less helps indirect light depend less on the
+      level count: 8% from 6 to 8 levels, against 11% at 3);
     - ``ao_distance``: ambient occlusion counts what the diffuse cones meet within this distance,
       weighted by 1 - distance / ao_distance (None: a quarter of the octree's edge);
     - ``specular``: trace the indirect specular cone (its aperture follows the roughness);
@@ -44,10 +47,10 @@ class ConeOptions:
 
     diffuse_cones: int = 6
     diffuse_aperture: float | None = None
-    step: float = 0.5
+    step: float = 0.7
     lod_bias: float = -1.0
     max_distance: float | None = None
-    offset: float = 3.0
+    offset: float = 2.0
     ao_distance: float | None = None
     specular: bool = True
     indirect_step: int = 4

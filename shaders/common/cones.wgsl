@@ -38,7 +38,8 @@ fn cone_origin(x: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
 
 // The depth across a cone's diameter that covers its whole cross-section: 3/4 of a leaf's
 // LEAF_DENSITY, as a surface's trilinear tent (peak LEAF_DENSITY, one voxel each side) then
-// makes one of the samples half a diameter apart opaque, however they fall about it.
+// makes one of the samples half a diameter apart opaque, however they fall about it (measured
+// best also with the default 0.7: 2.0 and 2.5 each lose on one of four box variants).
 const OPAQUE_DEPTH: f32 = 2.25;
 
 struct Cone {
@@ -46,14 +47,15 @@ struct Cone {
     occlusion: f32,
 }
 
-// Front-to-back accumulation along the cone from u (finest-voxel units) in direction d.
-fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
+// Front-to-back accumulation along the cone from u (finest-voxel units) in direction d, the
+// first sample `start` finest voxels out.
+fn trace_cone_from(u: vec3<f32>, d: vec3<f32>, tan_half: f32, start: f32) -> Cone {
     cone_dir = d;
     cone_filter = cones.radiance_filter;
     var c = vec3<f32>(0.0);
     var a = 0.0;
     var occ = 0.0;
-    var t = 1.0;
+    var t = start;
     let k = cones.step;
     loop {
         if t > cones.max_distance || a > 0.97 { break; }
@@ -74,6 +76,11 @@ fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
         t += k * dia;
     }
     return Cone(c, occ);
+}
+
+// The same from one finest voxel out.
+fn trace_cone(u: vec3<f32>, d: vec3<f32>, tan_half: f32) -> Cone {
+    return trace_cone_from(u, d, tan_half, 1.0);
 }
 
 fn orthonormal(n: vec3<f32>) -> mat3x3<f32> {
@@ -98,10 +105,14 @@ fn interleaved_layout(c: vec2<u32>) -> u32 {
 fn diffuse_cones(x: vec3<f32>, n: vec3<f32>, variant: u32) -> vec4<f32> {
     let u = cone_origin(x, n);
     let basis = orthonormal(n);
+    // Steps grow with the cone by a factor 1 + 2 step tan: each variant starts another
+    // 1/LAYOUTS of a step out, so the variants' samples also interleave along the cones and a
+    // long step does not alias with the walls.
+    let start = pow(1.0 + 2.0 * cones.step * cones.diffuse_tan, f32(variant) / f32(LAYOUTS));
     var sum = vec4<f32>(0.0);
     for (var k = 0u; k < cones.diffuse_cones; k++) {
         let c = cones.diffuse[variant * 32u + k];
-        let cone = trace_cone(u, basis * c.xyz, cones.diffuse_tan);
+        let cone = trace_cone_from(u, basis * c.xyz, cones.diffuse_tan, start);
         sum += c.w * vec4<f32>(cone.radiance, cone.occlusion);
     }
     return sum;

@@ -29,7 +29,8 @@ pub fn default_aperture(count: u32) -> f32 {
 pub const LAYOUTS: usize = 4;
 
 /// Layout `variant`'s turn of every ring, as a fraction of its cones' spacing, and its rings'
-/// shift in elevation, as a fraction of their width: stratified in both (a rook pattern).
+/// shift in elevation, as a fraction of their width (at most two apertures, as a few narrow cones
+/// may leave one wide ring): stratified in both (a rook pattern).
 const VARIANTS: [(f64, f64); LAYOUTS] = [(0.0, -0.375), (0.5, -0.125), (0.25, 0.125), (0.75, 0.375)];
 
 /// `count` cones of half-angle `aperture` (degrees) as (x, y, z, weight) in the normal's frame
@@ -56,12 +57,13 @@ fn ring_layout(count: u32, aperture: f32, turn: f64, shift: f64) -> Vec<[f32; 4]
     // At least 3 cones a ring, so that each ring is symmetric about the normal.
     let rings = (((FRAC_PI_2 - cap) / (2.0 * cap)).round() as usize).clamp(1, (ring_cones / 3).max(1));
     let width = (FRAC_PI_2 - cap) / rings as f64;
+    let shift = shift * width.min(2.0 * cap);
     // Boundary r between the centre (r = 0) or ring r - 1 and ring r; the horizon stays put.
     let boundary = |r: usize| {
         if r == rings {
             FRAC_PI_2
         } else {
-            cap + width * (r as f64 + shift)
+            cap + width * r as f64 + shift
         }
     };
     let middle = |r: usize| 0.5 * (boundary(r) + boundary(r + 1));
