@@ -94,7 +94,7 @@ class Renderer:
         offset: float,
         ao_distance: float | None,
         specular: bool,
-        indirect_step: int,
+        indirect_step: int | None,
         bounces: int,
         radiance_filter: str,
         progress: Callable[[str, float], None] | None = None,

@@ -1,6 +1,6 @@
 """``svo bench render``: per-pass GPU milliseconds of the renderer (light pass and frames) at
 512x512 and 1920x1080 for the Cornell box and Sponza, with each radiance filter (lobe, axes,
-isotropic) and 6 diffuse cones, and for the Cornell box also 16; in the same run, the error of
+isotropic) and the default 12 diffuse cones, and the lobe with 6 and 16; in the same run, the error of
 Cornell box frames (128x128 and 512x512 by default; Sponza at the first size) against a
 path-traced Mitsuba 3 reference (HDR-FLIP, relative RMSE) for each of those, with Mitsuba's
 time to reach the same FLIP (its samples per pixel doubled until it does, then bisected)."""
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .render import RADIANCE_FILTERS
+from .render import RADIANCE_FILTERS, ConeOptions
 
 SIZES = ((512, 512), (1920, 1080))
 
@@ -69,8 +69,9 @@ def mitsuba_to_match(scene, size, flip_target, reference, max_spp=1024):
     return best
 
 
-# (radiance filter, diffuse cones): every filter with the default cones, and the default filter with 16.
-CONFIGS = [(f, 6) for f in RADIANCE_FILTERS] + [(RADIANCE_FILTERS[0], 16)]
+# (radiance filter, diffuse cones): every filter with the default cones, and the default filter with
+# the paper's 6 and with 16.
+CONFIGS = [(f, ConeOptions.diffuse_cones) for f in RADIANCE_FILTERS] + [(RADIANCE_FILTERS[0], n) for n in (6, 16)]
 
 
 def quality_row(renderer, scene, size, reference, repeats):
@@ -105,7 +106,7 @@ def run(args) -> str:
     for name, make in scenes.items():
         scene = make()
         for filt, cones in CONFIGS:
-            if cones != 6 and name != "cornell":
+            if cones != ConeOptions.diffuse_cones and name != "cornell":
                 continue
             t = time.perf_counter()
             opts = svo.ConeOptions(diffuse_cones=cones)

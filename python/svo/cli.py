@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .errors import SvoError
-from .render import OUTPUTS, RADIANCE_FILTERS
+from .render import OUTPUTS, RADIANCE_FILTERS, ConeOptions
 
 EPILOG = """examples:
   svo info                                   the GPU adapter svo uses
@@ -93,7 +93,7 @@ def _render(args) -> int:
         return _render_voxels(args)
     from .io import save_image
     from .progress import Progress
-    from .render import ConeOptions, Renderer
+    from .render import Renderer
 
     scene, name = _scene(args.mesh)
     bar = Progress(f"octree of {name} ({scene.triangle_count()} triangles), {args.levels} levels")
@@ -220,7 +220,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="gi: voxel cone traced global illumination (default); voxels: ray-cast the octree's leaves",
     )
     r.add_argument("--levels", type=int, default=8, help="octree levels: 2^levels voxels a side (default 8)")
-    r.add_argument("--cones", type=int, default=6, help="diffuse cones per pixel (default 6)")
+    r.add_argument(
+        "--cones",
+        type=int,
+        default=ConeOptions.diffuse_cones,
+        help=f"diffuse cones per indirect sample, 1 to 32 (default {ConeOptions.diffuse_cones})",
+    )
     r.add_argument(
         "--filter",
         choices=RADIANCE_FILTERS,

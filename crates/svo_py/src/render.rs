@@ -94,7 +94,7 @@ impl PyRenderer {
         offset: f32,
         ao_distance: Option<f32>,
         specular: bool,
-        indirect_step: u32,
+        indirect_step: Option<u32>,
         bounces: u32,
         radiance_filter: &str,
         progress: Option<Py<PyAny>>,

@@ -308,6 +308,7 @@ impl CameraPass {
             _pad: 0.0,
         };
         let h = octree.grid.size / octree.resolution() as f32;
+        let indirect_step = opts.indirect_step_for(width, height);
         let params = ShadeParams {
             eye: cam.eye,
             width,
@@ -319,10 +320,10 @@ impl CameraPass {
             shadow_extent: light.shadow_extent,
             specular_cone: opts.specular as u32,
             min_specular_tan: 0.02,
-            indirect_step: opts.indirect_step,
+            indirect_step,
             _pad: 0,
         };
-        self.ensure_targets(ctx, width, height, opts.indirect_step)?;
+        self.ensure_targets(ctx, width, height, indirect_step)?;
         let (gbuffer, diffuse, shade) = (&self.gbuffer, &self.diffuse, &self.shade);
         let t = self.targets.as_ref().expect("just made");
         ctx.queue.write_buffer(&t.view, 0, bytemuck::bytes_of(&view));

@@ -23,6 +23,11 @@ pub fn default_aperture(count: u32) -> f32 {
         .min(80.0) as f32
 }
 
+/// The most a cone's axis leans from the normal, degrees: a surface's radiance lobe is zero for
+/// directions leaving it at 72.5 degrees and more (`LOBE_ZERO` 0.3 in
+/// `shaders/common/radiance_values.wgsl`), so such a cone never meets the surface it leaves.
+const MAX_TILT: f64 = 72.0;
+
 /// Interleaved layouts: neighbouring cone samples (2x2 pixels of the diffuse grid, or leaves)
 /// trace different turns of the layout, and the upsampling filter averages them, so a small
 /// bright source between one layout's cones is still seen by another's.
@@ -35,10 +40,10 @@ const VARIANTS: [(f64, f64); LAYOUTS] = [(0.0, -0.375), (0.5, -0.125), (0.25, 0.
 
 /// `count` cones of half-angle `aperture` (degrees) as (x, y, z, weight) in the normal's frame
 /// (z along the normal); the weights sum to 1. The centre cone covers the cap up to the aperture;
-/// the band from there to the horizon is split into rings about two apertures wide, each at its
-/// middle angle, holding cones in proportion to its circumference (at least 3; alternate rings
-/// turned half a step) and weighted by its share sin^2(outer) - sin^2(inner) of the
-/// cosine-weighted hemisphere. `variant` (below [`LAYOUTS`]) turns the rings and shifts the
+/// the band from there to the horizon is split into rings about two apertures wide (two from 8
+/// cones on), each at its middle angle (at most [`MAX_TILT`]), holding cones in proportion to
+/// its circumference (at least 3; alternate rings turned half a step) and weighted by its share
+/// sin^2(outer) - sin^2(inner) of the cosine-weighted hemisphere. `variant` (below [`LAYOUTS`]) turns the rings and shifts the
 /// boundaries between them (the horizon stays), so that the variants together sample the
 /// directions that fall between one layout's cones.
 /// 6 cones of 30 degrees, unshifted: the centre (weight 1/4) and a ring of 5 at 60 degrees.
@@ -54,8 +59,13 @@ fn ring_layout(count: u32, aperture: f32, turn: f64, shift: f64) -> Vec<[f32; 4]
     }
     let cap = (aperture as f64).to_radians().clamp(1e-3, FRAC_PI_2 - 1e-3);
     let ring_cones = count - 1;
-    // At least 3 cones a ring, so that each ring is symmetric about the normal.
-    let rings = (((FRAC_PI_2 - cap) / (2.0 * cap)).round() as usize).clamp(1, (ring_cones / 3).max(1));
+    // At least 3 cones a ring, so that each ring is symmetric about the normal, and two rings
+    // from 8 cones on (one ring of 7 or more narrow cones leaves wide gaps in elevation: 8 and 10
+    // cones scored worse than 6 against Mitsuba before).
+    let least = if ring_cones >= 7 { 2 } else { 1 };
+    let rings = (((FRAC_PI_2 - cap) / (2.0 * cap)).round() as usize)
+        .max(least)
+        .clamp(1, (ring_cones / 3).max(1));
     let width = (FRAC_PI_2 - cap) / rings as f64;
     let shift = shift * width.min(2.0 * cap);
     // Boundary r between the centre (r = 0) or ring r - 1 and ring r; the horizon stays put.
@@ -71,7 +81,7 @@ fn ring_layout(count: u32, aperture: f32, turn: f64, shift: f64) -> Vec<[f32; 4]
     let mut cones = vec![[0.0, 0.0, 1.0, boundary(0).sin().powi(2) as f32]];
     for (r, &m) in per_ring.iter().enumerate() {
         let weight = (boundary(r + 1).sin().powi(2) - boundary(r).sin().powi(2)) / m as f64;
-        let theta = middle(r);
+        let theta = middle(r).min(MAX_TILT.to_radians());
         for k in 0..m {
             let phi = 2.0 * PI * (k as f64 + turn + if r % 2 == 0 { 0.5 } else { 0.0 }) / m as f64;
             let d = [theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()];
@@ -115,7 +125,8 @@ mod tests {
     #[test]
     fn sixteen_cones_fill_two_rings() {
         let c = ring_layout(16, 20.0, 0.0, 0.0);
-        let rings: Vec<usize> = [37.5f32, 72.5]
+        // The outer ring's middle, 72.5 degrees, leans MAX_TILT at most.
+        let rings: Vec<usize> = [37.5f32, 72.0]
             .iter()
             .map(|t| c.iter().filter(|d| (d[2] - t.to_radians().cos()).abs() < 1e-4).count())
             .collect();

@@ -51,9 +51,9 @@ pub struct RenderOptions {
     /// Trace the specular cone.
     pub specular: bool,
     /// The diffuse cones, and the specular cone of rough (>= 0.3) surfaces, run on one pixel in
-    /// `indirect_step` x `indirect_step` (1, 2 or 4) and are upsampled with joint-bilateral
-    /// weights (normal, plane distance).
-    pub indirect_step: u32,
+    /// `indirect_step` x `indirect_step` (1 to 8) and are upsampled with joint-bilateral weights
+    /// (normal, plane distance); None: [`RenderOptions::indirect_step_for`] the frame's size.
+    pub indirect_step: Option<u32>,
     /// Light bounces: 1 (direct light and what the cones gather of it) or 2 (the light pass
     /// also gathers, for every leaf, what the cones see of the first bounce: the paper's two
     /// bounces; costs the leaves' cones at each light change).
@@ -126,7 +126,7 @@ impl Default for RenderOptions {
         RenderOptions {
             levels: 8,
             shadow_size: 1024,
-            diffuse_cones: 6,
+            diffuse_cones: 12,
             diffuse_aperture: None,
             step: 0.7,
             lod_bias: -1.0,
@@ -134,14 +134,27 @@ impl Default for RenderOptions {
             offset: 2.0,
             ao_distance: None,
             specular: true,
-            indirect_step: 4,
+            indirect_step: None,
             bounces: 1,
             filter: RadianceFilter::Lobe,
         }
     }
 }
 
+/// The indirect samples an automatic `indirect_step` puts across the frame's shorter side.
+pub const INDIRECT_SAMPLES_ACROSS: u32 = 64;
+
 impl RenderOptions {
+    /// The indirect step for a `width` x `height` frame: as set, or about
+    /// [`INDIRECT_SAMPLES_ACROSS`] samples across the shorter side (1 to 8 pixels apart: 2 at
+    /// 128x128, 8 from 512x512), as indirect diffuse light varies over the scene, not the pixels.
+    pub fn indirect_step_for(&self, width: u32, height: u32) -> u32 {
+        self.indirect_step.unwrap_or_else(|| {
+            let across = width.min(height) as f32 / INDIRECT_SAMPLES_ACROSS as f32;
+            (across.round() as u32).clamp(1, 8)
+        })
+    }
+
     fn validate(&self) -> Result<()> {
         let bad = |what: &str| Err(SvoError::InvalidArgument(what.to_string()));
         if !(64..=8192).contains(&self.shadow_size) {
@@ -161,8 +174,8 @@ impl RenderOptions {
         if ![1, 2].contains(&self.bounces) {
             return bad("bounces must be 1 or 2");
         }
-        if ![1, 2, 4].contains(&self.indirect_step) {
-            return bad("indirect_step must be 1, 2 or 4");
+        if self.indirect_step.is_some_and(|s| !(1..=8).contains(&s)) {
+            return bad("indirect_step must be between 1 and 8 pixels (or None: from the frame's size)");
         }
         if !(-4.0..=2.0).contains(&self.lod_bias) {
             return bad("lod_bias must be between -4 and 2");
