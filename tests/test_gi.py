@@ -299,6 +299,24 @@ def test_more_diffuse_cones_come_closer_to_the_path_tracer(mitsuba_cornell):
             svo.Renderer(scene, levels=5, cones=svo.ConeOptions(**bad))
 
 
+def test_automatic_indirect_step_follows_the_frame_size():
+    """indirect_step None spaces the indirect samples about 64 across the frame's shorter side: at
+    128x96 two pixels apart (96 / 64 rounds to 2), the image indirect_step=2 gives and not the one 4
+    gives; steps outside 1..8 are refused."""
+    scene = svo.Scene.cornell_box(mesh=None)
+
+    def indirect(step):
+        r = svo.Renderer(scene, levels=5, cones=svo.ConeOptions(indirect_step=step))
+        return r.render(128, 96, output="indirect_diffuse")
+
+    auto, two, four = indirect(None), indirect(2), indirect(4)
+    np.testing.assert_allclose(auto, two, atol=1e-3)
+    assert np.abs(auto - four).max() > 1e-2
+    for bad in (0, 9):
+        with pytest.raises(svo.ArgumentError):
+            svo.Renderer(scene, levels=4, cones=svo.ConeOptions(indirect_step=bad))
+
+
 def test_second_bounce_adds_light():
     """With two bounces the light pass also gathers the first bounce into the leaves: more
     indirect light everywhere it arrives, less than the first bounce added (albedos < 1)."""

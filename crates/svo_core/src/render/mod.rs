@@ -308,3 +308,30 @@ impl Renderer {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn automatic_indirect_step_puts_about_64_samples_across_the_shorter_side() {
+        let auto = RenderOptions::default();
+        let steps: Vec<u32> = [(32, 32), (64, 64), (128, 128), (256, 200), (512, 512), (1920, 1080)]
+            .iter()
+            .map(|&(w, h)| auto.indirect_step_for(w, h))
+            .collect();
+        assert_eq!(steps, vec![1, 1, 2, 3, 8, 8]);
+        let fixed = RenderOptions {
+            indirect_step: Some(3),
+            ..RenderOptions::default()
+        };
+        assert_eq!(fixed.indirect_step_for(1920, 1080), 3);
+        for bad in [0, 9] {
+            let opts = RenderOptions {
+                indirect_step: Some(bad),
+                ..RenderOptions::default()
+            };
+            assert!(matches!(opts.validate(), Err(SvoError::InvalidArgument(_))), "{bad}");
+        }
+    }
+}
