@@ -1,7 +1,7 @@
 // Camera pass, second half: per pixel of the G-buffer, direct light with shadows (Lambert plus
 // GGX specular), then cones through the radiance octree (common/octree_lookup.wgsl, bound to the
-// rgba16float radiance bricks), accumulated front to back: a ring of wide cones over the
-// hemisphere for indirect diffuse light and ambient occlusion, one cone along the mirror
+// rgba16float radiance bricks), accumulated front to back: wide cones on one or two rings over
+// the hemisphere for indirect diffuse light and ambient occlusion, one cone along the mirror
 // direction, its aperture from the roughness, for indirect specular light. The diffuse cones,
 // the costly part, run first (`diffuse`) on one pixel in `indirect_step` x `indirect_step`;
 // `shade` upsamples them with joint-bilateral weights (normal and plane distance), as indirect
@@ -139,7 +139,8 @@ fn upsampled(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> Upsampled {
         spec += w * specular_samples[j];
         total += w;
     }
-    if total < 0.05 {
+    // The tent's weights sum to about 4 over a surface: below 0.2, no sample agrees.
+    if total < 0.2 {
         let own = interleaved_layout(vec2<u32>(px / s));
         return Upsampled(diffuse_cones(x, n, own), vec4<f32>(0.0));
     }

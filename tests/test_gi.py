@@ -279,7 +279,7 @@ def test_wide_cones_see_surfaces_edge_on(cornell_frame, mitsuba_cornell):
 
 def test_more_diffuse_cones_come_closer_to_the_path_tracer(mitsuba_cornell):
     """16 diffuse cones (rings of 6 and 9 around the centre, 18 degrees) score a lower HDR-FLIP
-    against Mitsuba than the default 6 at 7 levels (measured 0.133 against 0.149; at 6 levels,
+    against Mitsuba than the paper's 6 at 7 levels (measured 0.133 against 0.149; at 6 levels,
     whose coarse voxels limit both, 0.136 against 0.142); counts outside 1..32 and apertures
     outside 1..89 degrees are refused."""
     from svo import mitsuba_ref

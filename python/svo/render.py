@@ -21,10 +21,11 @@ class ConeOptions:
 
     - ``diffuse_cones``: cones for indirect diffuse light and AO (1 to 32), one along the normal
       and the rest on rings around it, each weighted by its share of the cosine-weighted
-      hemisphere (12, the default: rings of 5 and 6 at 38 and 73 degrees, the centre weighing
-      0.13; 6, the paper's practice: a ring of 5 at 60 degrees, weights 1/4 and 3/20; 16: rings
-      of 6 and 9). 12 score HDR-FLIP 0.092 against Mitsuba at 512x512 where 6 score 0.126, at
-      1.7x the frame time (0.86 s against 0.52 s on lavapipe);
+      hemisphere (12, the default: rings of 5 and 6 at 38 and 72 degrees, unshifted, the centre
+      weighing 0.13; 6, the paper's practice: a ring of 5 at 60 degrees, weights 1/4 and 3/20;
+      16: rings of 6 and 9; four interleaved variants turn the rings and shift their boundaries).
+      12 score HDR-FLIP 0.090 against Mitsuba at 512x512 where 6 score 0.125, at 1.6x the frame
+      time (0.73 s against 0.46 s on lavapipe, BENCHMARKS.md);
     - ``diffuse_aperture``: each diffuse cone's half-angle, degrees (None: as much of the
       hemisphere covered as 6 cones of 30 degrees cover: 21 degrees for 12 cones, 18 for 16);
     - ``step``: the step along a cone as a fraction of its diameter there (0.7; the interleaved
@@ -47,7 +48,8 @@ class ConeOptions:
       cones are most of a frame's cost (None: about 64 samples across the frame's shorter side,
       2 at 128x128, 8 from 512x512, as that light varies over the scene, not the pixels). Each
       2x2 block of samples traces four turns of the cone layout (rings turned and shifted in
-      elevation), which the tent weighs equally.
+      elevation), which the tent weighs equally; so even at step 1 a pixel's indirect light is
+      the tent-weighted mean of its 3x3 neighbourhood.
     """
 
     diffuse_cones: int = 12

@@ -3,8 +3,8 @@
 //
 // The radiance pools hold radiance times density and the density (common/radiance_values.wgsl).
 // Density times the cone's diameter reads as the share of the cone's cross-section that surfaces
-// cover (OPAQUE_DEPTH), and a step of length dt blocks that share to the power dt / diameter of
-// what is left, adding as much of the sample's radiance. Reading optical depth as fog instead
+// cover (OPAQUE_DEPTH): a step of length dt lets (1 - share)^(dt / diameter) of what is left
+// through and adds the sample's radiance times what it blocks. Reading optical depth as fog instead
 // (1 - exp(-depth)) would let a coarse voxel a surface crosses in part block far more of the cone
 // than the surface covers (2x at a third covered). Cone stepping is normalised by the cone's
 // diameter: a sample at distance t reads the level whose voxels are as wide as the cone there
@@ -105,9 +105,10 @@ fn interleaved_layout(c: vec2<u32>) -> u32 {
 fn diffuse_cones(x: vec3<f32>, n: vec3<f32>, variant: u32) -> vec4<f32> {
     let u = cone_origin(x, n);
     let basis = orthonormal(n);
-    // Steps grow with the cone by a factor 1 + 2 step tan: each variant starts another
-    // 1/LAYOUTS of a step out, so the variants' samples also interleave along the cones and a
-    // long step does not alias with the walls.
+    // Where the cone is wider than a voxel its steps grow by a factor 1 + 2 step tan: each
+    // variant starts another 1/LAYOUTS of that growth out, so the variants' samples also
+    // interleave along the cones (evenly once the steps grow) and a long step does not alias with
+    // the walls.
     let start = pow(1.0 + 2.0 * cones.step * cones.diffuse_tan, f32(variant) / f32(LAYOUTS));
     var sum = vec4<f32>(0.0);
     for (var k = 0u; k < cones.diffuse_cones; k++) {

@@ -43,9 +43,9 @@ const VARIANTS: [(f64, f64); LAYOUTS] = [(0.0, -0.375), (0.5, -0.125), (0.25, 0.
 /// the band from there to the horizon is split into rings about two apertures wide (two from 8
 /// cones on), each at its middle angle (at most [`MAX_TILT`]), holding cones in proportion to
 /// its circumference (at least 3; alternate rings turned half a step) and weighted by its share
-/// sin^2(outer) - sin^2(inner) of the cosine-weighted hemisphere. `variant` (below [`LAYOUTS`]) turns the rings and shifts the
-/// boundaries between them (the horizon stays), so that the variants together sample the
-/// directions that fall between one layout's cones.
+/// sin^2(outer) - sin^2(inner) of the cosine-weighted hemisphere. `variant` (below
+/// [`LAYOUTS`]) turns the rings and shifts the boundaries between them (the horizon stays), so
+/// that the variants together sample the directions that fall between one layout's cones.
 /// 6 cones of 30 degrees, unshifted: the centre (weight 1/4) and a ring of 5 at 60 degrees.
 pub fn diffuse_cones(count: u32, aperture: f32, variant: usize) -> Vec<[f32; 4]> {
     let (turn, shift) = VARIANTS[variant % LAYOUTS];
@@ -131,6 +131,21 @@ mod tests {
             .map(|t| c.iter().filter(|d| (d[2] - t.to_radians().cos()).abs() < 1e-4).count())
             .collect();
         assert_eq!(rings, vec![6, 9]);
+    }
+
+    #[test]
+    fn the_default_twelve_cones_keep_two_rings_in_every_variant() {
+        for v in 0..LAYOUTS {
+            let c = diffuse_cones(12, default_aperture(12), v);
+            assert!(c[0][3] > 0.01 && c[0][2] == 1.0, "variant {v}: centre {:?}", c[0]);
+            let mut tilts: Vec<i32> = c[1..].iter().map(|d| d[2].acos().to_degrees().round() as i32).collect();
+            tilts.dedup();
+            assert_eq!(tilts.len(), 2, "variant {v}: {tilts:?}");
+            assert!(
+                tilts.iter().all(|&t| t > 20 && t <= MAX_TILT as i32),
+                "variant {v}: {tilts:?}"
+            );
+        }
     }
 
     /// The largest angle, degrees, from a direction of the hemisphere (up to 85 degrees from the

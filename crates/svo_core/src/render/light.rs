@@ -43,7 +43,8 @@ struct InjectParams {
     emission_scale: f32,
 }
 
-/// Mirrors `Cones` in `shaders/common/cones.wgsl`.
+/// Mirrors `Cones` in `shaders/common/cones.wgsl` (its `diffuse` array: LAYOUTS x
+/// MAX_DIFFUSE_CONES, `LAYOUTS` and the 32-cone stride written there as literals).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuCones {
@@ -61,6 +62,9 @@ struct GpuCones {
     _pad: [u32; 3],
     diffuse: [[f32; 4]; MAX_DIFFUSE_CONES * LAYOUTS],
 }
+
+// 64 bytes of settings, then the WGSL `array<vec4<f32>, 128>`.
+const _: () = assert!(std::mem::size_of::<GpuCones>() == 64 + 16 * 128 && LAYOUTS * MAX_DIFFUSE_CONES == 128);
 
 impl GpuCones {
     /// Distances in finest voxels; the diffuse cones' layout from [`cone_set::diffuse_cones`].

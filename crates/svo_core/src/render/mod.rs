@@ -52,7 +52,8 @@ pub struct RenderOptions {
     pub specular: bool,
     /// The diffuse cones, and the specular cone of rough (>= 0.3) surfaces, run on one pixel in
     /// `indirect_step` x `indirect_step` (1 to 8) and are upsampled with joint-bilateral weights
-    /// (normal, plane distance); None: [`RenderOptions::indirect_step_for`] the frame's size.
+    /// (normal, plane distance) under a tent two samples wide, which averages the interleaved
+    /// cone layouts (at step 1 too); None: [`RenderOptions::indirect_step_for`] the frame's size.
     pub indirect_step: Option<u32>,
     /// Light bounces: 1 (direct light and what the cones gather of it) or 2 (the light pass
     /// also gathers, for every leaf, what the cones see of the first bounce: the paper's two
