@@ -240,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=1,
         choices=range(1, 5),
         metavar="K",
-        help="K x K samples per pixel, averaged: anti-aliased edges for K^2 the frame's time (1-4, default 1)",
+        help="K x K samples per pixel, averaged: anti-aliased edges for up to K^2 the frame's time (1-4, default 1)",
     )
     r.add_argument("--size", type=_size, default=(512, 512), help="image WIDTHxHEIGHT (default 512x512)")
     r.add_argument(

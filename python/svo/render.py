@@ -144,7 +144,8 @@ class Renderer:
         shadows), ``indirect_diffuse``, ``indirect_specular`` (reflected cone-traced light),
         ``ao`` (ambient occlusion, 1 = open), ``albedo`` or ``normal`` (world space).
         ``supersample`` k (1 to 4) renders k x k samples per pixel and averages them (box filter,
-        as a path tracer's pixels are): anti-aliased edges for k^2 the frame's cost."""
+        as a path tracer's pixels are): anti-aliased edges for up to k^2 the frame's cost (less
+        where the automatic indirect step already spaces the cones by the frame's size)."""
         if output not in OUTPUTS:
             raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
         return self.render_all(width, height, camera, supersample=supersample)[output]

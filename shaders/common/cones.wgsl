@@ -92,7 +92,9 @@ fn orthonormal(n: vec3<f32>) -> mat3x3<f32> {
     return mat3x3<f32>(t, bt, n);
 }
 
+// render/cone_set.rs's LAYOUTS and MAX_DIFFUSE_CONES (Cones.diffuse holds their product).
 const LAYOUTS: u32 = 4u;
+const MAX_DIFFUSE_CONES: u32 = 32u;
 
 // Which layout the sample at 2D cell c traces: the four variants over each 2x2 block, diagonal
 // neighbours farthest apart in turn.
@@ -112,7 +114,7 @@ fn diffuse_cones(x: vec3<f32>, n: vec3<f32>, variant: u32) -> vec4<f32> {
     let start = pow(1.0 + 2.0 * cones.step * cones.diffuse_tan, f32(variant) / f32(LAYOUTS));
     var sum = vec4<f32>(0.0);
     for (var k = 0u; k < cones.diffuse_cones; k++) {
-        let c = cones.diffuse[variant * 32u + k];
+        let c = cones.diffuse[variant * MAX_DIFFUSE_CONES + k];
         let cone = trace_cone_from(u, basis * c.xyz, cones.diffuse_tan, start);
         sum += c.w * vec4<f32>(cone.radiance, cone.occlusion);
     }

@@ -44,7 +44,7 @@ struct InjectParams {
 }
 
 /// Mirrors `Cones` in `shaders/common/cones.wgsl` (its `diffuse` array: LAYOUTS x
-/// MAX_DIFFUSE_CONES, `LAYOUTS` and the 32-cone stride written there as literals).
+/// MAX_DIFFUSE_CONES, both repeated there as WGSL constants).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuCones {
