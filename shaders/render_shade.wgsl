@@ -6,7 +6,9 @@
 // the costly part, run first (`diffuse`) on one pixel in `indirect_step` x `indirect_step`;
 // `shade` upsamples them with joint-bilateral weights (normal and plane distance), as indirect
 // diffuse light is smooth; neighbouring samples trace different interleaved cone layouts
-// (common/cones.wgsl), which the upsampling averages.
+// (common/cones.wgsl), which the upsampling averages. Pixels no sample agrees with (silhouettes,
+// contacts) are listed by `shade` and traced by `edges`, packed densely by an indirect dispatch:
+// traced in place, each would hold up the whole SIMD group it falls in.
 //
 struct Shade {
     eye: vec3<f32>,
@@ -34,6 +36,11 @@ struct Shade {
 // with w = 1 (0: not traced there).
 @group(0) @binding(6) var<storage, read_write> diffuse_samples: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read_write> specular_samples: array<vec4<f32>>;
+// The edge list: its length, the pixels, and the dispatch args (x, y, z) of its traces (apart,
+// as a dispatch cannot read its own args as storage).
+@group(0) @binding(8) var<storage, read_write> edge_count: atomic<u32>;
+@group(0) @binding(9) var<storage, read_write> edge_list: array<u32>;
+@group(0) @binding(10) var<storage, read_write> edge_args: array<u32, 3>;
 
 // Roughness from which the specular cone is traced with the diffuse cones and upsampled.
 const ROUGH_UPSAMPLED: f32 = 0.3;
@@ -108,12 +115,12 @@ fn diffuse(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
 struct Upsampled {
     diffuse: vec4<f32>,
     specular: vec4<f32>,   // w: the weight of samples that traced it (1: all)
+    found: bool,           // false: no sample agrees (both zero)
 }
 
 // The samples around pixel px (position x, normal n), weighted by a tent two samples wide and by
-// how well their surface agrees with the pixel's; the pixel's own diffuse cones where none
-// agrees. The tent gives each 2x2 parity class, i.e. each interleaved cone layout, the same
-// total weight wherever the pixel lies.
+// how well their surface agrees with the pixel's. The tent gives each 2x2 parity class, i.e.
+// each interleaved cone layout, the same total weight wherever the pixel lies.
 fn upsampled(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> Upsampled {
     let s = i32(params.indirect_step);
     let dw = i32(diffuse_width());
@@ -140,11 +147,45 @@ fn upsampled(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> Upsampled {
         total += w;
     }
     // The tent's weights sum to about 4 over a surface: below 0.2, no sample agrees.
-    if total < 0.2 {
-        let own = interleaved_layout(vec2<u32>(px / s));
-        return Upsampled(diffuse_cones(x, n, own), vec4<f32>(0.0));
-    }
-    return Upsampled(sum / total, spec / total);
+    if total < 0.2 { return Upsampled(vec4<f32>(0.0), vec4<f32>(0.0), false); }
+    return Upsampled(sum / total, spec / total, true);
+}
+
+// A G-buffer pixel's surface and its material's terms.
+struct Surface {
+    x: vec3<f32>,
+    n: vec3<f32>,
+    mat: Material,
+    albedo: vec3<f32>,
+    v: vec3<f32>,          // towards the eye
+    diffuse: vec3<f32>,    // Lambertian albedo
+    f0: vec3<f32>,         // specular reflectance at normal incidence
+}
+
+// Callers check first that the pixel saw a surface (position w = 1).
+fn surface_at(px: vec2<i32>) -> Surface {
+    let gp = textureLoad(g_position, px, 0);
+    let gn = textureLoad(g_normal, px, 0);
+    let mat = materials[u32(gn.w)];
+    let albedo = textureLoad(g_albedo, px, 0).rgb;
+    let diffuse = albedo * (1.0 - mat.metallic);
+    let f0 = mix(vec3<f32>(0.08 * mat.specular), albedo, mat.metallic);
+    return Surface(gp.xyz, gn.xyz, mat, albedo, normalize(params.eye - gp.xyz), diffuse, f0);
+}
+
+// Fresnel at the view angle where the surface's specular cone is traced, else zero.
+fn specular_weight(s: Surface) -> vec3<f32> {
+    let fs = schlick(s.f0, dot(s.n, s.v));
+    if glossy(s.mat) && max(fs.r, max(fs.g, fs.b)) > 1e-3 { return fs; }
+    return vec3<f32>(0.0);
+}
+
+fn specular_cone(s: Surface) -> vec3<f32> {
+    return trace_cone(cone_origin(s.x, s.n), reflect(-s.v, s.n), specular_tan(s.mat)).radiance;
+}
+
+fn pixel_of(i: u32) -> vec2<i32> {
+    return vec2<i32>(i32(i % params.width), i32(i / params.width));
 }
 
 @compute @workgroup_size(256)
@@ -152,58 +193,78 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
          @builtin(local_invocation_index) lid: u32) {
     let i = linear_id(wid, nwg, lid);
     if i >= params.width * params.height { return; }
-    let px = vec2<i32>(i32(i % params.width), i32(i / params.width));
-    let gp = textureLoad(g_position, px, 0);
-    if gp.w == 0.0 {
+    let px = pixel_of(i);
+    if textureLoad(g_position, px, 0).w == 0.0 {
         frame[2u * i] = vec4<u32>(0u);
         frame[2u * i + 1u] = vec4<u32>(0u);
         return;
     }
-    let x = gp.xyz;
-    let gn = textureLoad(g_normal, px, 0);
-    let n = gn.xyz;
-    let mat = materials[u32(gn.w)];
-    let albedo = textureLoad(g_albedo, px, 0).rgb;
-    let v = normalize(params.eye - x);
-    let diffuse = albedo * (1.0 - mat.metallic);
-    let f0 = mix(vec3<f32>(0.08 * mat.specular), albedo, mat.metallic);
-    let alpha = mat.roughness * mat.roughness;
+    let s = surface_at(px);
+    let alpha = s.mat.roughness * s.mat.roughness;
 
-    var direct = mat.emissive;
+    var direct = s.mat.emissive;
     for (var li_i = 0u; li_i < params.light_count; li_i++) {
         let li = lights[li_i];
-        let inc = incident(li, x);
-        let nl = dot(n, inc.dir);
+        let inc = incident(li, s.x);
+        let nl = dot(s.n, inc.dir);
         if nl <= 0.0 { continue; }
-        let texel = shadow_texel(li, x, params.shadow_size, params.shadow_extent);
-        let vis = visibility(li, x + n * (1.5 * texel) + inc.dir * texel);
+        let texel = shadow_texel(li, s.x, params.shadow_size, params.shadow_extent);
+        let vis = visibility(li, s.x + s.n * (1.5 * texel) + inc.dir * texel);
         if vis <= 0.0 { continue; }
-        let f = diffuse / PI + select(vec3<f32>(0.0), ggx(n, v, inc.dir, alpha, f0), has_lobe(mat));
-        direct += f * inc.e * nl * vis;
+        let lobe = select(vec3<f32>(0.0), ggx(s.n, s.v, inc.dir, alpha, s.f0), has_lobe(s.mat));
+        direct += (s.diffuse / PI + lobe) * inc.e * nl * vis;
     }
 
-    let gathered_all = upsampled(px, x, n);
-    let gathered = gathered_all.diffuse;
-    let irradiance = gathered.rgb;   // as a fraction of pi: the cosine-weighted mean radiance
-    let occlusion = gathered.a;
-    let indirect_diffuse = diffuse * irradiance;
-
+    let up = upsampled(px, s.x, s.n);
+    if !up.found {
+        // `edges` fills in this pixel's indirect light (and its rough specular cone).
+        edge_list[atomicAdd(&edge_count, 1u)] = i;
+    }
+    // The gathered irradiance is a fraction of pi: the cosine-weighted mean radiance.
+    let indirect_diffuse = s.diffuse * up.diffuse.rgb;
     var indirect_specular = vec3<f32>(0.0);
-    let fs = schlick(f0, dot(n, v));
-    if glossy(mat) && max(fs.r, max(fs.g, fs.b)) > 1e-3 {
-        let up = gathered_all.specular;
-        if mat.roughness >= ROUGH_UPSAMPLED && up.w > 0.99 {
-            indirect_specular = fs * up.rgb / up.w;
-        } else {
-            let r = reflect(-v, n);
-            indirect_specular = fs * trace_cone(cone_origin(x, n), r, specular_tan(mat)).radiance;
+    let fs = specular_weight(s);
+    if any(fs > vec3<f32>(0.0)) {
+        if s.mat.roughness < ROUGH_UPSAMPLED {
+            indirect_specular = fs * specular_cone(s);
+        } else if up.specular.w > 0.99 {
+            indirect_specular = fs * up.specular.rgb / up.specular.w;
+        } else if up.found {
+            indirect_specular = fs * specular_cone(s);
         }
     }
+    let ao = 1.0 - clamp(up.diffuse.a, 0.0, 1.0);
+    frame[2u * i] = vec4<u32>(pack3(direct, ao), pack3(indirect_diffuse, 0.0));
+    frame[2u * i + 1u] = vec4<u32>(pack3(indirect_specular, 0.0), pack4x8unorm(vec4<f32>(s.albedo, 1.0)),
+                                   encode_normal(s.n));
+}
 
-    let ao = 1.0 - clamp(occlusion, 0.0, 1.0);
-    let d = pack3(direct, ao);
-    let id = pack3(indirect_diffuse, 0.0);
-    let is = pack3(indirect_specular, 0.0);
-    frame[2u * i] = vec4<u32>(d, id);
-    frame[2u * i + 1u] = vec4<u32>(is, pack4x8unorm(vec4<f32>(albedo, 1.0)), encode_normal(n));
+// The edge list's dispatch: EDGE_GROUP-wide workgroups, as few edges fill few of them.
+const EDGE_GROUP: u32 = 64u;
+
+@compute @workgroup_size(1)
+fn edge_dispatch() {
+    let a = dispatch_args_of(atomicLoad(&edge_count), EDGE_GROUP);
+    edge_args = array<u32, 3>(a.x, a.y, a.z);
+}
+
+// The listed pixels' own diffuse cones (and rough specular cone), written into what `shade` left.
+@compute @workgroup_size(64)
+fn edges(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+         @builtin(local_invocation_index) lid: u32) {
+    let j = linear_id_of(wid, nwg, lid, EDGE_GROUP);
+    if j >= atomicLoad(&edge_count) { return; }
+    let i = edge_list[j];
+    let px = pixel_of(i);
+    let s = surface_at(px);
+    let g = diffuse_cones(s.x, s.n, interleaved_layout(vec2<u32>(px) / params.indirect_step));
+    let w = frame[2u * i];
+    let direct_z = unpack2x16float(w.y).x;
+    let ao = 1.0 - clamp(g.a, 0.0, 1.0);
+    frame[2u * i] = vec4<u32>(w.x, pack2x16float(vec2<f32>(direct_z, ao)), pack3(s.diffuse * g.rgb, 0.0));
+    let fs = specular_weight(s);
+    if any(fs > vec3<f32>(0.0)) && s.mat.roughness >= ROUGH_UPSAMPLED {
+        let w1 = frame[2u * i + 1u];
+        frame[2u * i + 1u] = vec4<u32>(pack3(fs * specular_cone(s), 0.0), w1.zw);
+    }
 }

@@ -209,7 +209,7 @@ def test_scene_without_lights_or_camera():
 def test_timings_by_pass(cornell):
     cornell.render(16, 16)
     t = cornell.timings
-    for key in ("shadow", "inject", "filter", "gbuffer", "shade", "light_total", "frame_total"):
+    for key in ("shadow", "inject", "filter", "gbuffer", "diffuse", "shade", "edges", "light_total", "frame_total"):
         assert key in t and t[key] >= 0.0
     assert cornell.octree["levels"] == 6 and cornell.octree["level_nodes"][-1] > 1000
 
@@ -315,6 +315,18 @@ def test_automatic_indirect_step_follows_the_frame_size():
     for bad in (0, 9):
         with pytest.raises(svo.ArgumentError):
             svo.Renderer(scene, levels=4, cones=svo.ConeOptions(indirect_step=bad))
+
+
+def test_pixels_no_sample_agrees_with_trace_their_own_cones():
+    """Silhouette and contact pixels, which no upsampled sample agrees with, are listed and traced
+    by a pass of their own: with samples 8 pixels apart the bunny's outline has many of them, and
+    every pixel that sees the lit box still gets indirect light (an untraced one would get none)."""
+    r = svo.Renderer(svo.Scene.cornell_box(), levels=6, cones=svo.ConeOptions(indirect_step=8))
+    f = r.render_all(96, 96)
+    hit = f["albedo"].max(axis=2) > 0
+    ind = f["indirect_diffuse"].max(axis=2)
+    assert hit.sum() > 8000 and (ind[hit] > 1e-4).all(), np.argwhere(hit & (ind <= 1e-4))[:10]
+    assert r.timings["edges"] > 0.0
 
 
 def test_second_bounce_adds_light():

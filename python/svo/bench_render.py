@@ -40,7 +40,7 @@ def frame_stats(renderer, size, repeats):
         renderer.render_all(*size)
         walls.append((time.perf_counter() - t) * 1e3)
         gpu.append(dict(renderer.timings))
-    med = {k: statistics.median(g[k] for g in gpu) for k in ("gbuffer", "diffuse", "shade", "frame_total")}
+    med = {k: statistics.median(g[k] for g in gpu) for k in ("gbuffer", "diffuse", "shade", "edges", "frame_total")}
     return statistics.median(walls), med
 
 
@@ -118,7 +118,7 @@ def run(args) -> str:
                 rows.append(
                     [name, filt, str(cones), f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
                     + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
-                    + [f"{gpu[k]:.1f}" for k in ("gbuffer", "diffuse", "shade", "frame_total")]
+                    + [f"{gpu[k]:.1f}" for k in ("gbuffer", "diffuse", "shade", "edges", "frame_total")]
                     + [f"{wall:.0f}"]
                 )
                 print(" | ".join(rows[-1]), flush=True)
@@ -139,7 +139,7 @@ def run(args) -> str:
                 print(name, filt, cones, size, flips, f"{secs / wall * 1e3:.2f}x", flush=True)
     head = (
         "| scene | filter | cones | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms "
-        "| diffuse ms | shade ms | frame GPU ms | frame wall ms |"
+        "| diffuse ms | shade ms | edges ms | frame GPU ms | frame wall ms |"
     )
     out = header(svo.device_info()) + md_table(head, rows)
     if quality:

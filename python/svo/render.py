@@ -159,7 +159,9 @@ class Renderer:
     @property
     def timings(self) -> dict[str, float]:
         """GPU milliseconds by pass: ``shadow``, ``inject``, ``filter``, ``bounce`` (the last light pass),
-        ``gbuffer``, ``diffuse``, ``shade`` (the last frame), ``light_total``, ``frame_total``."""
+        ``gbuffer``, ``diffuse`` (the sparse indirect samples' cones), ``shade`` (direct light,
+        upsampling), ``edges`` (the cones of pixels no sample agrees with; the last frame),
+        ``light_total``, ``frame_total``."""
         return dict(self._inner.timings)
 
     @property

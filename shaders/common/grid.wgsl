@@ -72,15 +72,25 @@ fn unpack_normal_fixed(p: u32) -> vec3<i32> {
     return vec3<i32>(vec3<u32>(p & 0x3ffu, (p >> 10u) & 0x3ffu, (p >> 20u) & 0x3ffu)) - vec3<i32>(512);
 }
 
-// Indirect dispatch args for n invocations of 256-wide workgroups, folded into x * y workgroups
-// (x <= 65535) as `linear_id` reads them.
-fn dispatch_args(n: u32) -> vec3<u32> {
-    let groups = (n + 255u) / 256u;
+// Indirect dispatch args for n invocations of `width`-wide workgroups, folded into x * y
+// workgroups (x <= 65535) as `linear_id_of` reads them.
+fn dispatch_args_of(n: u32, width: u32) -> vec3<u32> {
+    let groups = (n + width - 1u) / width;
     let x = min(groups, 65535u);
     return vec3<u32>(x, select((groups + x - 1u) / max(x, 1u), 0u, groups == 0u), 1u);
 }
 
-// Linear invocation index of a (possibly 2-D) dispatch of 256-wide workgroups.
+// The same for 256-wide workgroups.
+fn dispatch_args(n: u32) -> vec3<u32> {
+    return dispatch_args_of(n, 256u);
+}
+
+// Linear invocation index of a (possibly 2-D) dispatch of `width`-wide workgroups.
+fn linear_id_of(wid: vec3<u32>, nwg: vec3<u32>, lid: u32, width: u32) -> u32 {
+    return (wid.x + wid.y * nwg.x) * width + lid;
+}
+
+// The same for 256-wide workgroups.
 fn linear_id(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
-    return (wid.x + wid.y * nwg.x) * 256u + lid;
+    return linear_id_of(wid, nwg, lid, 256u);
 }

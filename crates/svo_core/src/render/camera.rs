@@ -197,6 +197,10 @@ struct Targets {
     diffuse: wgpu::Buffer,
     specular: wgpu::Buffer,
     step: u32,
+    /// Pixels no sample agrees with, traced apart: their count, list and dispatch args.
+    edge_count: wgpu::Buffer,
+    edge_list: wgpu::Buffer,
+    edge_args: wgpu::Buffer,
     /// The frame's uniforms (`GpuView`, `ShadeParams`), rewritten each frame.
     view: wgpu::Buffer,
     params: wgpu::Buffer,
@@ -206,6 +210,8 @@ pub(crate) struct CameraPass {
     gbuffer: wgpu::RenderPipeline,
     diffuse: wgpu::ComputePipeline,
     shade: wgpu::ComputePipeline,
+    edge_dispatch: wgpu::ComputePipeline,
+    edges: wgpu::ComputePipeline,
     targets: Option<Targets>,
 }
 
@@ -236,6 +242,8 @@ impl CameraPass {
             gbuffer,
             diffuse: shaders::RENDER_SHADE.compute_pipeline(ctx, "diffuse"),
             shade: shaders::RENDER_SHADE.compute_pipeline(ctx, "shade"),
+            edge_dispatch: shaders::RENDER_SHADE.compute_pipeline(ctx, "edge_dispatch"),
+            edges: shaders::RENDER_SHADE.compute_pipeline(ctx, "edges"),
             targets: None,
         }
     }
@@ -254,6 +262,9 @@ impl CameraPass {
                 diffuse: ctx.buffer("svo.render.diffuse", samples * 16, U::STORAGE)?,
                 specular: ctx.buffer("svo.render.specular", samples * 16, U::STORAGE)?,
                 step,
+                edge_count: ctx.buffer("svo.render.edge_count", 4, U::STORAGE | U::COPY_DST)?,
+                edge_list: ctx.buffer("svo.render.edge_list", w as u64 * h as u64 * 4, U::STORAGE)?,
+                edge_args: ctx.buffer("svo.render.edge_args", 12, U::STORAGE | U::INDIRECT)?,
                 view: ctx.buffer("svo.render.view", size_of::<GpuView>() as u64, U::UNIFORM | U::COPY_DST)?,
                 params: ctx.buffer(
                     "svo.render.shade",
@@ -325,6 +336,7 @@ impl CameraPass {
         };
         self.ensure_targets(ctx, width, height, indirect_step)?;
         let (gbuffer, diffuse, shade) = (&self.gbuffer, &self.diffuse, &self.shade);
+        let (edge_dispatch, edges) = (&self.edge_dispatch, &self.edges);
         let t = self.targets.as_ref().expect("just made");
         ctx.queue.write_buffer(&t.view, 0, bytemuck::bytes_of(&view));
         ctx.queue.write_buffer(&t.params, 0, bytemuck::bytes_of(&params));
@@ -387,16 +399,20 @@ impl CameraPass {
             pass.set_bind_group(0, &group, &[]);
             pass.draw(0..geo.vertices, 0..1);
         }
-        let lookup = || {
+        // What every cone-tracing stage of the pass reads: the octree, the G-buffer, materials.
+        let surfaces = || {
             let mut e = light.cone_entries(octree);
             e.extend([
                 (0, params.as_entire_binding()),
                 (1, wgpu::BindingResource::TextureView(&t.views[0])),
                 (2, wgpu::BindingResource::TextureView(&t.views[1])),
                 (4, geo.materials.as_entire_binding()),
-                (6, t.diffuse.as_entire_binding()),
-                (7, t.specular.as_entire_binding()),
             ]);
+            e
+        };
+        let lookup = || {
+            let mut e = surfaces();
+            e.extend([(6, t.diffuse.as_entire_binding()), (7, t.specular.as_entire_binding())]);
             e
         };
         let g = bind_numbered(ctx, diffuse, "svo.render_shade", lookup());
@@ -411,12 +427,18 @@ impl CameraPass {
             Size::Invocations(samples),
         );
         let mut entries = lookup();
-        entries.extend([
-            (3, wgpu::BindingResource::TextureView(&t.views[2])),
-            (5, t.frame.as_entire_binding()),
-        ]);
+        let shaded = || {
+            [
+                (3, wgpu::BindingResource::TextureView(&t.views[2])),
+                (5, t.frame.as_entire_binding()),
+                (8, t.edge_count.as_entire_binding()),
+                (9, t.edge_list.as_entire_binding()),
+            ]
+        };
+        entries.extend(shaded());
         entries.extend(light.entries());
         let g = bind_numbered(ctx, shade, "svo.render_shade", entries);
+        enc.clear_buffer(&t.edge_count, 0, None);
         let timing = prof.compute("shade");
         compute_pass(
             &mut enc,
@@ -425,6 +447,31 @@ impl CameraPass {
             shade,
             &[g],
             Size::Invocations(pixels as u32),
+        );
+        let args = vec![
+            (8, t.edge_count.as_entire_binding()),
+            (10, t.edge_args.as_entire_binding()),
+        ];
+        let g = bind_numbered(ctx, edge_dispatch, "svo.render_shade", args);
+        compute_pass(
+            &mut enc,
+            "svo.render_shade",
+            None,
+            edge_dispatch,
+            &[g],
+            Size::Invocations(1),
+        );
+        let mut entries = surfaces();
+        entries.extend(shaded());
+        let g = bind_numbered(ctx, edges, "svo.render_shade", entries);
+        let timing = prof.compute("edges");
+        compute_pass(
+            &mut enc,
+            "svo.render_shade",
+            timing,
+            edges,
+            &[g],
+            Size::Indirect(&t.edge_args, 0),
         );
         enc.copy_buffer_to_buffer(&t.frame, 0, &t.staging, 0, pixels * 32);
         prof.resolve(&mut enc);
