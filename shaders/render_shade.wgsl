@@ -119,8 +119,11 @@ struct Upsampled {
 }
 
 // The samples around pixel px (position x, normal n), weighted by a tent two samples wide and by
-// how well their surface agrees with the pixel's. The tent gives each 2x2 parity class, i.e.
-// each interleaved cone layout, the same total weight wherever the pixel lies.
+// how well their surface agrees with the pixel's: cos^4 of the angle between the normals, and
+// 1 / (1 + plane distance / 2 voxels). The tent gives each 2x2 parity class, i.e. each
+// interleaved cone layout, the same total weight wherever the pixel lies. (cos^8 and 1 voxel sent
+// 2.4x as many of Sponza's pixels to `edges`, 682 against 279 ms at 512x512, for FLIP within
+// 0.0005 on Sponza and the Cornell box.)
 fn upsampled(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> Upsampled {
     let s = i32(params.indirect_step);
     let dw = i32(diffuse_width());
@@ -138,8 +141,8 @@ fn upsampled(px: vec2<i32>, x: vec3<f32>, n: vec3<f32>) -> Upsampled {
         let gq = textureLoad(g_position, c * s, 0);
         if gq.w == 0.0 { continue; }
         let nq = textureLoad(g_normal, c * s, 0).xyz;
-        let facing = pow(max(dot(n, nq), 0.0), 8.0);
-        let plane = 1.0 / (1.0 + abs(dot(n, gq.xyz - x)) / params.voxel);
+        let facing = pow(max(dot(n, nq), 0.0), 4.0);
+        let plane = 1.0 / (1.0 + abs(dot(n, gq.xyz - x)) / (2.0 * params.voxel));
         let w = tent.x * tent.y * facing * plane;
         let j = u32(c.y * dw + c.x);
         sum += w * diffuse_samples[j];
