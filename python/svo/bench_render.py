@@ -33,6 +33,7 @@ def sponza(data: Path):
 
 
 def frame_stats(renderer, size, repeats):
+    """The frames' wall-clock ms (each of ``repeats``) and the median GPU ms of the main passes."""
     walls, gpu = [], []
     renderer.render_all(*size)  # warm-up: targets allocated
     for _ in range(repeats):
@@ -41,18 +42,24 @@ def frame_stats(renderer, size, repeats):
         walls.append((time.perf_counter() - t) * 1e3)
         gpu.append(dict(renderer.timings))
     med = {k: statistics.median(g[k] for g in gpu) for k in ("gbuffer", "diffuse", "shade", "edges", "frame_total")}
-    return statistics.median(walls), med
+    return walls, med
+
+
+def mitsuba_seconds(scene, size, spp):
+    from .mitsuba_ref import render_reference
+
+    t = time.perf_counter()
+    img = render_reference(scene, *size, spp=spp, max_depth=3, seed=7)
+    return time.perf_counter() - t, img
 
 
 def mitsuba_to_match(scene, size, flip_target, reference, max_spp=1024):
     """Mitsuba's seconds, spp and FLIP at the fewest samples per pixel that reach ``flip_target``
     against ``reference``: spp doubled from 1 until it does, then bisected between the last two."""
-    from .mitsuba_ref import compare, render_reference
+    from .mitsuba_ref import compare
 
     def attempt(spp):
-        t = time.perf_counter()
-        img = render_reference(scene, *size, spp=spp, max_depth=3, seed=7)
-        secs = time.perf_counter() - t
+        secs, img = mitsuba_seconds(scene, size, spp)
         return secs, spp, compare(img, reference)["flip"]
 
     below, best = 0, attempt(1)
@@ -86,9 +93,13 @@ def quality_row(renderer, scene, size, reference, repeats):
         "indirect": compare(indirect, np.maximum(ref_full - ref_direct, 0)),
         "full": compare(frame["color"], ref_full),
     }
-    wall, _ = frame_stats(renderer, size, repeats)
+    # The host is shared: our frames are timed before and after Mitsuba's, and Mitsuba's matching
+    # sample count again, so that a burst of load on either side moves the ratio less.
+    before, _ = frame_stats(renderer, size, repeats)
     secs, spp, flip = mitsuba_to_match(scene, size, ours["full"]["flip"], ref_full)
-    return ours, wall, secs, spp, flip
+    secs = statistics.median([secs] + [mitsuba_seconds(scene, size, spp)[0] for _ in range(repeats - 1)])
+    after, _ = frame_stats(renderer, size, repeats)
+    return ours, statistics.median(before + after), secs, spp, flip
 
 
 def run(args) -> str:
@@ -114,7 +125,8 @@ def run(args) -> str:
             build_s = time.perf_counter() - t
             light = dict(renderer.timings)
             for size in SIZES:
-                wall, gpu = frame_stats(renderer, size, args.repeats)
+                walls, gpu = frame_stats(renderer, size, args.repeats)
+                wall = statistics.median(walls)
                 rows.append(
                     [name, filt, str(cones), f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
                     + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
@@ -146,7 +158,8 @@ def run(args) -> str:
         out += (
             f"\nAgainst Mitsuba 3 (reference {args.reference_spp} spp, max_depth 3; direct: "
             f"{args.reference_spp // 4} spp, max_depth 2). Mitsuba's time: at the fewest spp (doubled from 1, "
-            "then bisected to 1/8) that reach our full-image FLIP.\n\n"
+            f"then bisected to 1/8) that reach our full-image FLIP, the median of {args.repeats} renders; our "
+            f"frame: the median of {2 * args.repeats}, half timed before Mitsuba's and half after.\n\n"
         )
         head = (
             "| scene | filter | cones | size | direct FLIP / RMSE | indirect FLIP / RMSE | full FLIP / RMSE "
