@@ -45,21 +45,40 @@ def frame_stats(renderer, size, repeats):
     return walls, med
 
 
-def mitsuba_seconds(scene, size, spp):
+def _mitsuba_render(scene, size, spp, max_depth, seed):
+    """In the worker: one Mitsuba render and its seconds."""
     from .mitsuba_ref import render_reference
 
     t = time.perf_counter()
-    img = render_reference(scene, *size, spp=spp, max_depth=3, seed=7)
+    img = render_reference(scene, *size, spp=spp, max_depth=max_depth, seed=seed)
     return time.perf_counter() - t, img
 
 
-def mitsuba_to_match(scene, size, flip_target, reference, max_spp=1024):
+class MitsubaWorker:
+    """Mitsuba in a process of its own: after it renders in ours, our frames run 40-60% slower for
+    seconds (0.65 s -> 0.9-1.6 s at 512x512; 0.62-0.88 s after the same render in a worker)."""
+
+    def __init__(self):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+
+    def render(self, scene, size, spp, max_depth=3, seed=7):
+        """(seconds, image) of one render in the worker."""
+        return self.pool.submit(_mitsuba_render, scene, size, spp, max_depth, seed).result()
+
+    def close(self):
+        self.pool.shutdown()
+
+
+def mitsuba_to_match(mitsuba, scene, size, flip_target, reference, max_spp=1024):
     """Mitsuba's seconds, spp and FLIP at the fewest samples per pixel that reach ``flip_target``
     against ``reference``: spp doubled from 1 until it does, then bisected between the last two."""
     from .mitsuba_ref import compare
 
     def attempt(spp):
-        secs, img = mitsuba_seconds(scene, size, spp)
+        secs, img = mitsuba.render(scene, size, spp)
         return secs, spp, compare(img, reference)["flip"]
 
     below, best = 0, attempt(1)
@@ -81,7 +100,7 @@ def mitsuba_to_match(scene, size, flip_target, reference, max_spp=1024):
 CONFIGS = [(f, ConeOptions.diffuse_cones) for f in RADIANCE_FILTERS] + [(RADIANCE_FILTERS[0], n) for n in (6, 16)]
 
 
-def quality_row(renderer, scene, size, reference, repeats):
+def quality_row(mitsuba, renderer, scene, size, reference, repeats):
     """Our frame's error against Mitsuba's (direct, indirect, full) and Mitsuba's time at equal FLIP."""
     from .mitsuba_ref import compare
 
@@ -96,8 +115,8 @@ def quality_row(renderer, scene, size, reference, repeats):
     # The host is shared: our frames are timed before and after Mitsuba's, and Mitsuba's matching
     # sample count again, so that a burst of load on either side moves the ratio less.
     before, _ = frame_stats(renderer, size, repeats)
-    secs, spp, flip = mitsuba_to_match(scene, size, ours["full"]["flip"], ref_full)
-    secs = statistics.median([secs] + [mitsuba_seconds(scene, size, spp)[0] for _ in range(repeats - 1)])
+    secs, spp, flip = mitsuba_to_match(mitsuba, scene, size, ours["full"]["flip"], ref_full)
+    secs = statistics.median([secs] + [mitsuba.render(scene, size, spp)[0] for _ in range(repeats - 1)])
     after, _ = frame_stats(renderer, size, repeats)
     return ours, statistics.median(before + after), secs, spp, flip
 
@@ -105,7 +124,7 @@ def quality_row(renderer, scene, size, reference, repeats):
 def run(args) -> str:
     import svo
 
-    from .bench import find_data, header, md_table
+    from .bench import find_data
 
     data = find_data(args.data)
     scenes = {"cornell": svo.Scene.cornell_box}
@@ -114,46 +133,63 @@ def run(args) -> str:
     levels = 8 if args.levels == [9, 10] else args.levels[0]  # 9 10 is the octree table's default
     quality_sizes = [] if args.no_peers else [(q, q) for q in args.quality_size]
     rows, quality, references = [], [], {}
-    for name, make in scenes.items():
-        scene = make()
-        for filt, cones in CONFIGS:
-            if cones != ConeOptions.diffuse_cones and name != "cornell":
-                continue
-            t = time.perf_counter()
-            opts = svo.ConeOptions(diffuse_cones=cones)
-            renderer = svo.Renderer(scene, levels=levels, radiance_filter=filt, cones=opts)
-            build_s = time.perf_counter() - t
-            light = dict(renderer.timings)
-            for size in SIZES:
-                walls, gpu = frame_stats(renderer, size, args.repeats)
-                wall = statistics.median(walls)
-                rows.append(
-                    [name, filt, str(cones), f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
-                    + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
-                    + [f"{gpu[k]:.1f}" for k in ("gbuffer", "diffuse", "shade", "edges", "frame_total")]
-                    + [f"{wall:.0f}"]
-                )
-                print(" | ".join(rows[-1]), flush=True)
-            from .mitsuba_ref import render_reference
+    mitsuba = MitsubaWorker() if quality_sizes else None
+    try:
+        for name, make in scenes.items():
+            rows_and_quality(args, name, make(), levels, quality_sizes, mitsuba, rows, quality, references)
+    finally:
+        if mitsuba is not None:
+            mitsuba.close()
+    return tables(args, svo.device_info(), rows, quality)
 
-            # Sponza's comparison at the first size only: its reference costs as much as Cornell's.
-            for size in quality_sizes if name == "cornell" else quality_sizes[:1]:
-                if (name, size) not in references:
-                    t = time.perf_counter()
-                    references[name, size] = (
-                        render_reference(scene, *size, spp=args.reference_spp // 4, max_depth=2),
-                        render_reference(scene, *size, spp=args.reference_spp, max_depth=3),
-                    )
-                    print(f"Mitsuba reference {name} {size[0]}x{size[1]}: {time.perf_counter() - t:.0f} s", flush=True)
-                ours, wall, secs, spp, flip = quality_row(renderer, scene, size, references[name, size], args.repeats)
-                quality.append((name, filt, cones, size, ours, wall, secs, spp, flip))
-                flips = {k: round(v["flip"], 3) for k, v in ours.items()}
-                print(name, filt, cones, size, flips, f"{secs / wall * 1e3:.2f}x", flush=True)
+
+def rows_and_quality(args, name, scene, levels, quality_sizes, mitsuba, rows, quality, references):
+    """One scene's timing rows and, where asked, its rows against Mitsuba (appended)."""
+    import svo
+
+    for filt, cones in CONFIGS:
+        if cones != ConeOptions.diffuse_cones and name != "cornell":
+            continue
+        t = time.perf_counter()
+        opts = svo.ConeOptions(diffuse_cones=cones)
+        renderer = svo.Renderer(scene, levels=levels, radiance_filter=filt, cones=opts)
+        build_s = time.perf_counter() - t
+        light = dict(renderer.timings)
+        for size in SIZES:
+            walls, gpu = frame_stats(renderer, size, args.repeats)
+            wall = statistics.median(walls)
+            rows.append(
+                [name, filt, str(cones), f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
+                + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
+                + [f"{gpu[k]:.1f}" for k in ("gbuffer", "diffuse", "shade", "edges", "frame_total")]
+                + [f"{wall:.0f}"]
+            )
+            print(" | ".join(rows[-1]), flush=True)
+        # Sponza's comparison at the first size only: its reference costs as much as Cornell's.
+        for size in quality_sizes if name == "cornell" else quality_sizes[:1]:
+            if (name, size) not in references:
+                t = time.perf_counter()
+                references[name, size] = (
+                    mitsuba.render(scene, size, args.reference_spp // 4, max_depth=2, seed=0)[1],
+                    mitsuba.render(scene, size, args.reference_spp, max_depth=3, seed=0)[1],
+                )
+                print(f"Mitsuba reference {name} {size[0]}x{size[1]}: {time.perf_counter() - t:.0f} s", flush=True)
+            reference = references[name, size]
+            ours, wall, secs, spp, flip = quality_row(mitsuba, renderer, scene, size, reference, args.repeats)
+            quality.append((name, filt, cones, size, ours, wall, secs, spp, flip))
+            flips = {k: round(v["flip"], 3) for k, v in ours.items()}
+            print(name, filt, cones, size, flips, f"{secs / wall * 1e3:.2f}x", flush=True)
+
+
+def tables(args, device, rows, quality) -> str:
+    """The timing table and, where measured, the table against Mitsuba, as Markdown."""
+    from .bench import header, md_table
+
     head = (
         "| scene | filter | cones | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms "
         "| diffuse ms | shade ms | edges ms | frame GPU ms | frame wall ms |"
     )
-    out = header(svo.device_info()) + md_table(head, rows)
+    out = header(device) + md_table(head, rows)
     if quality:
         out += (
             f"\nAgainst Mitsuba 3 (reference {args.reference_spp} spp, max_depth 3; direct: "
