@@ -132,21 +132,24 @@ def run(args) -> str:
         scenes["sponza"] = lambda: sponza(data)
     levels = 8 if args.levels == [9, 10] else args.levels[0]  # 9 10 is the octree table's default
     quality_sizes = [] if args.no_peers else [(q, q) for q in args.quality_size]
-    rows, quality, references = [], [], {}
+    rows, quality = [], []
     mitsuba = MitsubaWorker() if quality_sizes else None
     try:
         for name, make in scenes.items():
-            rows_and_quality(args, name, make(), levels, quality_sizes, mitsuba, rows, quality, references)
+            scene_rows, scene_quality = scene_tables(args, name, make(), levels, quality_sizes, mitsuba)
+            rows += scene_rows
+            quality += scene_quality
     finally:
         if mitsuba is not None:
             mitsuba.close()
     return tables(args, svo.device_info(), rows, quality)
 
 
-def rows_and_quality(args, name, scene, levels, quality_sizes, mitsuba, rows, quality, references):
-    """One scene's timing rows and, where asked, its rows against Mitsuba (appended)."""
+def scene_tables(args, name, scene, levels, quality_sizes, mitsuba):
+    """One scene's timing rows and, at ``quality_sizes``, its rows against Mitsuba."""
     import svo
 
+    rows, quality, references = [], [], {}
     for filt, cones in CONFIGS:
         if cones != ConeOptions.diffuse_cones and name != "cornell":
             continue
@@ -167,18 +170,18 @@ def rows_and_quality(args, name, scene, levels, quality_sizes, mitsuba, rows, qu
             print(" | ".join(rows[-1]), flush=True)
         # Sponza's comparison at the first size only: its reference costs as much as Cornell's.
         for size in quality_sizes if name == "cornell" else quality_sizes[:1]:
-            if (name, size) not in references:
+            if size not in references:
                 t = time.perf_counter()
-                references[name, size] = (
+                references[size] = (
                     mitsuba.render(scene, size, args.reference_spp // 4, max_depth=2, seed=0)[1],
                     mitsuba.render(scene, size, args.reference_spp, max_depth=3, seed=0)[1],
                 )
                 print(f"Mitsuba reference {name} {size[0]}x{size[1]}: {time.perf_counter() - t:.0f} s", flush=True)
-            reference = references[name, size]
-            ours, wall, secs, spp, flip = quality_row(mitsuba, renderer, scene, size, reference, args.repeats)
+            ours, wall, secs, spp, flip = quality_row(mitsuba, renderer, scene, size, references[size], args.repeats)
             quality.append((name, filt, cones, size, ours, wall, secs, spp, flip))
             flips = {k: round(v["flip"], 3) for k, v in ours.items()}
             print(name, filt, cones, size, flips, f"{secs / wall * 1e3:.2f}x", flush=True)
+    return rows, quality
 
 
 def tables(args, device, rows, quality) -> str:
