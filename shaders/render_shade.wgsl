@@ -225,16 +225,17 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     }
     // The gathered irradiance is a fraction of pi: the cosine-weighted mean radiance.
     let indirect_diffuse = s.diffuse * up.diffuse.rgb;
+    // The specular cone: upsampled where every sample traced it for a rough surface, else traced
+    // here, unless `edges` will (rough, no agreeing sample). One call site: lavapipe would run
+    // each of two under a mask.
     var indirect_specular = vec3<f32>(0.0);
     let fs = specular_weight(s);
-    if any(fs > vec3<f32>(0.0)) {
-        if s.mat.roughness < ROUGH_UPSAMPLED {
-            indirect_specular = fs * specular_cone(s);
-        } else if up.specular.w > 0.99 {
-            indirect_specular = fs * up.specular.rgb / up.specular.w;
-        } else if up.found {
-            indirect_specular = fs * specular_cone(s);
-        }
+    let rough = s.mat.roughness >= ROUGH_UPSAMPLED;
+    let from_samples = rough && up.specular.w > 0.99;
+    if any(fs > vec3<f32>(0.0)) && !from_samples && (!rough || up.found) {
+        indirect_specular = fs * specular_cone(s);
+    } else if any(fs > vec3<f32>(0.0)) && from_samples {
+        indirect_specular = fs * up.specular.rgb / up.specular.w;
     }
     let ao = 1.0 - clamp(up.diffuse.a, 0.0, 1.0);
     frame[2u * i] = vec4<u32>(pack3(direct, ao), pack3(indirect_diffuse, 0.0));

@@ -20,7 +20,6 @@ struct Cones {
     max_distance: f32,     // in finest voxels
     offset: f32,           // start of a cone along the normal, in finest voxels
     ao_distance: f32,      // in finest voxels
-    radiance_filter: u32,  // how the radiance pools are read (common/radiance_fetch.wgsl)
     resolution: f32,       // finest voxels a side
     lod_bias: f32,         // added to log2(diameter) to pick the level a sample reads
     // The diffuse cones: direction in the normal's frame (z along the normal) and weight, their
@@ -51,7 +50,6 @@ struct Cone {
 // first sample `start` finest voxels out.
 fn trace_cone_from(u: vec3<f32>, d: vec3<f32>, tan_half: f32, start: f32) -> Cone {
     cone_dir = d;
-    cone_filter = cones.radiance_filter;
     var c = vec3<f32>(0.0);
     var a = 0.0;
     var occ = 0.0;

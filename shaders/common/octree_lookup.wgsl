@@ -33,7 +33,6 @@ fn sample_lod(u: vec3<f32>, lod_in: f32) -> vec4<f32> {
     let d = pool.levels - u32(floor(lod));
     let f = lod - floor(lod);
     let c = vec3<u32>(u);
-    var coarse = vec4<f32>(0.0);
     var n = 0u;
     var k = 0u;
     // The descent may start below the root where the cached node holds u and lies above the
@@ -44,12 +43,20 @@ fn sample_lod(u: vec3<f32>, lod_in: f32) -> vec4<f32> {
         n = cached_node;
         k = cached_level;
     }
+    // The descent only finds the bricks; they are filtered after it, once each: lavapipe runs
+    // divergent code under a mask, so a filter inside the loop cost every level it descends
+    // (3.7x the diffuse pass's time).
+    var coarse_tile = 0u;
+    var fine_tile = 0u;
     for (; k < d; k++) {
         let w = node_get(n);
         let child = w & NODE_CHILD;
-        if (w & NODE_FLAG) == 0u || child == 0u { return coarse * f; }
-        if k + 2u == d && f > 0.0 { coarse = brick_sample(child, u, k); }
-        if k + 1u == d { return mix(brick_sample(child, u, k), coarse, f); }
+        if (w & NODE_FLAG) == 0u || child == 0u { break; }
+        if k + 2u == d { coarse_tile = child; }
+        if k + 1u == d {
+            fine_tile = child;
+            break;
+        }
         n = child * 8u + octant_at(c, k, pool.levels);
         if k + 1u + LOOKUP_CACHE_UP == d {
             cached_node = n;
@@ -57,5 +64,11 @@ fn sample_lod(u: vec3<f32>, lod_in: f32) -> vec4<f32> {
             cached_cell = c >> vec3<u32>(pool.levels - cached_level);
         }
     }
-    return vec4<f32>(0.0);
+    // Where the descent stops early the finer level is empty there (0) and the coarser one, when
+    // blending, may still hold something.
+    var coarse = vec4<f32>(0.0);
+    if coarse_tile != 0u && f > 0.0 { coarse = brick_sample(coarse_tile, u, d - 2u); }
+    var fine = vec4<f32>(0.0);
+    if fine_tile != 0u { fine = brick_sample(fine_tile, u, d - 1u); }
+    return mix(fine, coarse, f);
 }

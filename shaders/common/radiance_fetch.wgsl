@@ -1,4 +1,4 @@
-// The radiance brick pools (rgba16float) for common/octree_lookup.wgsl, read as `cone_filter`
+// The radiance brick pools (rgba16float) for common/octree_lookup.wgsl, read as `CONE_FILTER`
 // says (common/radiance_values.wgsl fills them): FILTER_ISOTROPIC, the pool bound at 24;
 // FILTER_AXES, six directional pools (+x, -x, +y, -y, +z, -z: what rays travelling that way see)
 // blended by the squared components of `cone_dir` (Crassin et al.); FILTER_LOBE, a linear lobe
@@ -12,16 +12,19 @@
 @group(0) @binding(29) var rad_nz: texture_3d<f32>;
 
 var<private> cone_dir: vec3<f32>;
-var<private> cone_filter: u32;
 
 const FILTER_ISOTROPIC: u32 = 0u;
 const FILTER_AXES: u32 = 1u;
 const FILTER_LOBE: u32 = 2u;
+// The filter, fixed per pipeline (`RadianceFilter::fetch_code`): lavapipe runs every branch of
+// a uniform `if` too, under a mask, so a filter chosen at run time paid for all three (the
+// diffuse pass took 1.7x as long).
+override CONE_FILTER: u32 = FILTER_LOBE;
 
 fn fetch_brick(texel: vec3<f32>) -> vec4<f32> {
     let tc = texel / vec3<f32>(textureDimensions(rad_px));
-    if cone_filter == FILTER_ISOTROPIC { return textureSampleLevel(rad_px, trilinear, tc, 0.0); }
-    if cone_filter == FILTER_LOBE {
+    if CONE_FILTER == FILTER_ISOTROPIC { return textureSampleLevel(rad_px, trilinear, tc, 0.0); }
+    if CONE_FILTER == FILTER_LOBE {
         let d = cone_dir;
         let v = textureSampleLevel(rad_px, trilinear, tc, 0.0)
             + d.x * textureSampleLevel(rad_nx, trilinear, tc, 0.0)

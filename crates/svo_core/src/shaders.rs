@@ -234,16 +234,29 @@ impl Stage {
 
     /// The compute pipeline of entry point `entry`, with the device's node-pool page size.
     pub fn compute_pipeline(&self, ctx: &crate::gpu::Context, entry: &str) -> wgpu::ComputePipeline {
+        self.specialized_pipeline(ctx, entry, &[])
+    }
+
+    /// The same with these pipeline-overridable constants set (besides `NODE_SHIFT`, which
+    /// every stage that reads the node pool gets).
+    pub fn specialized_pipeline(
+        &self,
+        ctx: &crate::gpu::Context,
+        entry: &str,
+        constants: &[(&str, f64)],
+    ) -> wgpu::ComputePipeline {
         let module = self.module(ctx);
-        let shift = [("NODE_SHIFT", ctx.node_page_tiles().trailing_zeros() as f64 + 3.0)];
-        let uses_nodes = self.common.contains(&NODES_PAGE);
+        let mut constants = constants.to_vec();
+        if self.common.contains(&NODES_PAGE) {
+            constants.push(("NODE_SHIFT", ctx.node_page_tiles().trailing_zeros() as f64 + 3.0));
+        }
         ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(&self.label()),
             layout: None,
             module: &module,
             entry_point: Some(entry),
             compilation_options: wgpu::PipelineCompilationOptions {
-                constants: if uses_nodes { &shift } else { &[] },
+                constants: &constants,
                 ..Default::default()
             },
             cache: None,

@@ -4,7 +4,7 @@
 use super::light::{bounding_sphere, LightPass};
 use super::projection::{look_at, perspective};
 use super::scene::{Material, Scene};
-use super::RenderOptions;
+use super::{RadianceFilter, RenderOptions};
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, Context, Profiler, Size};
 use crate::octree::{Camera, Octree};
@@ -235,15 +235,17 @@ fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::
 }
 
 impl CameraPass {
-    pub fn new(ctx: &Context) -> CameraPass {
+    /// The passes' pipelines, their cones reading the pools of `filter`.
+    pub fn new(ctx: &Context, filter: RadianceFilter) -> CameraPass {
         let targets: Vec<Option<wgpu::ColorTargetState>> = TARGETS.iter().map(|&f| Some(f.into())).collect();
         let gbuffer = shaders::RENDER_GBUFFER.depth_pipeline(ctx, DEPTH, Some(&targets));
+        let shade = |entry| shaders::RENDER_SHADE.specialized_pipeline(ctx, entry, &filter.fetch_constants());
         CameraPass {
             gbuffer,
-            diffuse: shaders::RENDER_SHADE.compute_pipeline(ctx, "diffuse"),
-            shade: shaders::RENDER_SHADE.compute_pipeline(ctx, "shade"),
-            edge_dispatch: shaders::RENDER_SHADE.compute_pipeline(ctx, "edge_dispatch"),
-            edges: shaders::RENDER_SHADE.compute_pipeline(ctx, "edges"),
+            diffuse: shade("diffuse"),
+            shade: shade("shade"),
+            edge_dispatch: shade("edge_dispatch"),
+            edges: shade("edges"),
             targets: None,
         }
     }

@@ -56,15 +56,13 @@ struct GpuCones {
     max_distance: f32,
     offset: f32,
     ao_distance: f32,
-    radiance_filter: u32,
     resolution: f32,
     lod_bias: f32,
-    _pad: [u32; 3],
     diffuse: [[f32; 4]; MAX_DIFFUSE_CONES * LAYOUTS],
 }
 
-// 64 bytes of settings, then the WGSL `array<vec4<f32>, 128>`.
-const _: () = assert!(std::mem::size_of::<GpuCones>() == 64 + 16 * 128 && LAYOUTS * MAX_DIFFUSE_CONES == 128);
+// 48 bytes of settings, then the WGSL `array<vec4<f32>, 128>`.
+const _: () = assert!(std::mem::size_of::<GpuCones>() == 48 + 16 * 128 && LAYOUTS * MAX_DIFFUSE_CONES == 128);
 
 impl GpuCones {
     /// Distances in finest voxels; the diffuse cones' layout from [`cone_set::diffuse_cones`].
@@ -92,10 +90,8 @@ impl GpuCones {
             max_distance: opts.max_distance.unwrap_or(size * 3f32.sqrt()) / h,
             offset: opts.offset,
             ao_distance: opts.ao_distance.unwrap_or(size * 0.25) / h,
-            radiance_filter: opts.filter.fetch_code(),
             resolution: octree.resolution() as f32,
             lod_bias: opts.lod_bias,
-            _pad: [0; 3],
             diffuse,
         }
     }
@@ -180,7 +176,7 @@ impl LightPass {
             emissive: emissive_voxels(vox, octree, scene)?,
             inject: shaders::LIGHT_INJECT.compute_pipeline(ctx, "inject"),
             emit: shaders::LIGHT_INJECT.compute_pipeline(ctx, "emit"),
-            bounce: shaders::LIGHT_BOUNCE.compute_pipeline(ctx, "bounce"),
+            bounce: shaders::LIGHT_BOUNCE.specialized_pipeline(ctx, "bounce", &opts.filter.fetch_constants()),
             mipmap: shaders::RADIANCE_MIPMAP.compute_pipeline(ctx, "mipmap"),
             bricks: shaders::RADIANCE_BRICKS.compute_pipeline(ctx, "write_bricks"),
         })

@@ -112,13 +112,15 @@ impl RadianceFilter {
         }
     }
 
-    /// How `common/radiance_fetch.wgsl` reads the pools (its `FILTER_*` codes).
-    pub(crate) fn fetch_code(self) -> u32 {
-        match self {
-            RadianceFilter::Isotropic => 0,
-            RadianceFilter::Axes => 1,
-            RadianceFilter::Lobe => 2,
-        }
+    /// How `common/radiance_fetch.wgsl` reads the pools: its `CONE_FILTER` (a `FILTER_*` code),
+    /// for the pipelines of the stages that trace cones.
+    pub(crate) fn fetch_constants(self) -> [(&'static str, f64); 1] {
+        let code = match self {
+            RadianceFilter::Isotropic => 0.0,
+            RadianceFilter::Axes => 1.0,
+            RadianceFilter::Lobe => 2.0,
+        };
+        [("CONE_FILTER", code)]
     }
 }
 
@@ -233,7 +235,7 @@ impl Renderer {
         let ctx = vox.context().clone();
         let geometry = camera::Geometry::new(&ctx, &scene)?;
         let light = light::LightPass::new(&vox, &octree, &scene, &opts)?;
-        let camera = camera::CameraPass::new(&ctx);
+        let camera = camera::CameraPass::new(&ctx, opts.filter);
         let mut r = Renderer {
             vox,
             scene,
