@@ -7,8 +7,10 @@
 // `shade` upsamples them with joint-bilateral weights (normal and plane distance), as indirect
 // diffuse light is smooth; neighbouring samples trace different interleaved cone layouts
 // (common/cones.wgsl), which the upsampling averages. Pixels no sample agrees with (silhouettes,
-// contacts) are listed by `shade` and traced by `edges`, packed densely by an indirect dispatch:
-// traced in place, each would hold up the whole SIMD group it falls in.
+// contacts) are listed by `shade` and traced by `edges`, and pixels whose specular cone is traced
+// on their own (glossy and not upsampled) by `speculars`, packed densely by indirect dispatches:
+// traced in place, each would hold up the whole SIMD group it falls in, and lavapipe would run a
+// cone's first step under a mask even where no pixel of the group needs it.
 //
 struct Shade {
     eye: vec3<f32>,
@@ -36,11 +38,18 @@ struct Shade {
 // with w = 1 (0: not traced there).
 @group(0) @binding(6) var<storage, read_write> diffuse_samples: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read_write> specular_samples: array<vec4<f32>>;
-// The edge list: its length, the pixels, and the dispatch args (x, y, z) of its traces (apart,
-// as a dispatch cannot read its own args as storage).
-@group(0) @binding(8) var<storage, read_write> edge_count: atomic<u32>;
-@group(0) @binding(9) var<storage, read_write> edge_list: array<u32>;
-@group(0) @binding(10) var<storage, read_write> edge_args: array<u32, 3>;
+// The pixel lists, EDGES and SPECULARS: their lengths, their pixels (list k from k x width x
+// height), and the dispatch args (x, y, z) of their traces (apart, as a dispatch cannot read its
+// own args as storage).
+@group(0) @binding(8) var<storage, read_write> list_counts: array<atomic<u32>, 2>;
+@group(0) @binding(9) var<storage, read_write> lists: array<u32>;
+@group(0) @binding(10) var<storage, read_write> list_args: array<u32, 6>;
+const EDGES: u32 = 0u;
+const SPECULARS: u32 = 1u;
+
+fn list_pixel(list: u32, i: u32) {
+    lists[list * params.width * params.height + atomicAdd(&list_counts[list], 1u)] = i;
+}
 
 // Roughness from which the specular cone is traced with the diffuse cones and upsampled.
 const ROUGH_UPSAMPLED: f32 = 0.3;
@@ -220,22 +229,21 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
 
     let up = upsampled(px, s.x, s.n);
     if !up.found {
-        // `edges` fills in this pixel's indirect light (and its rough specular cone).
-        edge_list[atomicAdd(&edge_count, 1u)] = i;
+        // `edges` fills in this pixel's indirect diffuse light.
+        list_pixel(EDGES, i);
     }
     // The gathered irradiance is a fraction of pi: the cosine-weighted mean radiance.
     let indirect_diffuse = s.diffuse * up.diffuse.rgb;
-    // The specular cone: upsampled where every sample traced it for a rough surface, else traced
-    // here, unless `edges` will (rough, no agreeing sample). One call site: lavapipe would run
-    // each of two under a mask.
+    // The specular cone: upsampled where every sample traced it for a rough surface, else
+    // `speculars` traces it.
     var indirect_specular = vec3<f32>(0.0);
     let fs = specular_weight(s);
-    let rough = s.mat.roughness >= ROUGH_UPSAMPLED;
-    let from_samples = rough && up.specular.w > 0.99;
-    if any(fs > vec3<f32>(0.0)) && !from_samples && (!rough || up.found) {
-        indirect_specular = fs * specular_cone(s);
-    } else if any(fs > vec3<f32>(0.0)) && from_samples {
-        indirect_specular = fs * up.specular.rgb / up.specular.w;
+    if any(fs > vec3<f32>(0.0)) {
+        if s.mat.roughness >= ROUGH_UPSAMPLED && up.specular.w > 0.99 {
+            indirect_specular = fs * up.specular.rgb / up.specular.w;
+        } else {
+            list_pixel(SPECULARS, i);
+        }
     }
     let ao = 1.0 - clamp(up.diffuse.a, 0.0, 1.0);
     frame[2u * i] = vec4<u32>(pack3(direct, ao), pack3(indirect_diffuse, 0.0));
@@ -243,22 +251,30 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
                                    encode_normal(s.n));
 }
 
-// The edge list's dispatch: EDGE_GROUP-wide workgroups, as few edges fill few of them.
-const EDGE_GROUP: u32 = 64u;
+// The lists' dispatches: LIST_GROUP-wide workgroups, as short lists fill few of them.
+const LIST_GROUP: u32 = 64u;
 
 @compute @workgroup_size(1)
-fn edge_dispatch() {
-    let a = dispatch_args_of(atomicLoad(&edge_count), EDGE_GROUP);
-    edge_args = array<u32, 3>(a.x, a.y, a.z);
+fn list_dispatch() {
+    let e = dispatch_args_of(atomicLoad(&list_counts[EDGES]), LIST_GROUP);
+    let s = dispatch_args_of(atomicLoad(&list_counts[SPECULARS]), LIST_GROUP);
+    list_args = array<u32, 6>(e.x, e.y, e.z, s.x, s.y, s.z);
 }
 
-// The listed pixels' own diffuse cones (and rough specular cone), written into what `shade` left.
+// The pixel entry j of a list's dispatch traces, or none (past the list's end).
+fn listed(list: u32, wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> i32 {
+    let j = linear_id_of(wid, nwg, lid, LIST_GROUP);
+    if j >= atomicLoad(&list_counts[list]) { return -1; }
+    return i32(lists[list * params.width * params.height + j]);
+}
+
+// The listed pixels' own diffuse cones, written into what `shade` left.
 @compute @workgroup_size(64)
 fn edges(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
          @builtin(local_invocation_index) lid: u32) {
-    let j = linear_id_of(wid, nwg, lid, EDGE_GROUP);
-    if j >= atomicLoad(&edge_count) { return; }
-    let i = edge_list[j];
+    let e = listed(EDGES, wid, nwg, lid);
+    if e < 0 { return; }
+    let i = u32(e);
     let px = pixel_of(i);
     let s = surface_at(px);
     let g = diffuse_cones(s.x, s.n, interleaved_layout(vec2<u32>(px) / params.indirect_step));
@@ -266,9 +282,16 @@ fn edges(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     let direct_z = unpack2x16float(w.y).x;
     let ao = 1.0 - clamp(g.a, 0.0, 1.0);
     frame[2u * i] = vec4<u32>(w.x, pack2x16float(vec2<f32>(direct_z, ao)), pack3(s.diffuse * g.rgb, 0.0));
-    let fs = specular_weight(s);
-    if any(fs > vec3<f32>(0.0)) && s.mat.roughness >= ROUGH_UPSAMPLED {
-        let w1 = frame[2u * i + 1u];
-        frame[2u * i + 1u] = vec4<u32>(pack3(fs * specular_cone(s), 0.0), w1.zw);
-    }
+}
+
+// The listed pixels' specular cones, written into what `shade` left.
+@compute @workgroup_size(64)
+fn speculars(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+             @builtin(local_invocation_index) lid: u32) {
+    let e = listed(SPECULARS, wid, nwg, lid);
+    if e < 0 { return; }
+    let i = u32(e);
+    let s = surface_at(pixel_of(i));
+    let w = frame[2u * i + 1u];
+    frame[2u * i + 1u] = vec4<u32>(pack3(specular_weight(s) * specular_cone(s), 0.0), w.zw);
 }

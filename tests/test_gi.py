@@ -209,7 +209,8 @@ def test_scene_without_lights_or_camera():
 def test_timings_by_pass(cornell):
     cornell.render(16, 16)
     t = cornell.timings
-    for key in ("shadow", "inject", "filter", "gbuffer", "diffuse", "shade", "edges", "light_total", "frame_total"):
+    passes = ("gbuffer", "diffuse", "shade", "edges", "specular")
+    for key in ("shadow", "inject", "filter", *passes, "light_total", "frame_total"):
         assert key in t and t[key] >= 0.0
     assert cornell.octree["levels"] == 6 and cornell.octree["level_nodes"][-1] > 1000
 
@@ -327,6 +328,30 @@ def test_pixels_no_sample_agrees_with_trace_their_own_cones():
     ind = f["indirect_diffuse"].max(axis=2)
     assert hit.sum() > 8000 and (ind[hit] > 1e-4).all(), np.argwhere(hit & (ind <= 1e-4))[:10]
     assert r.timings["edges"] > 0.0
+
+
+def test_smooth_glossy_pixels_trace_their_own_specular_cone():
+    """Smooth glossy pixels (roughness < 0.3) are not upsampled: `shade` lists them and a pass of
+    their own traces each one's specular cone. A smooth metal floor (F0 0.9) mirrors the lit
+    wall behind it in every pixel that sees it (an untraced pixel would reflect nothing), at
+    about F0 x the wall's radiance (cone tracing: 0.6 to 1.1 of it)."""
+    floor_mesh, _ = plane()
+    wall = svo.Mesh(np.array([[-2, 0, -1], [2, 0, -1], [2, 2, -1], [-2, 2, -1]], np.float32), [[0, 1, 2], [0, 2, 3]])
+    scene = svo.Scene()
+    scene.add_mesh(floor_mesh, material=svo.Material((0.9, 0.9, 0.9), metallic=1.0, roughness=0.1))
+    scene.add_mesh(wall, material=svo.Material.diffuse((0.8, 0.8, 0.8)))
+    scene.add_light(svo.Light("directional", intensity=3.0, direction=(0.0, -0.6, -0.8)))
+    scene.camera = svo.Camera((0.0, 0.6, 2.0), (0.0, 0.3, -1.0), fov=40)
+    r = svo.Renderer(scene, levels=6)
+    f = r.render_all(48, 32)
+    floor = f["normal"][..., 1] > 0.9
+    spec = f["indirect_specular"].mean(axis=2)[floor]
+    wall_radiance = 0.8 * 3.0 * 0.8 / np.pi
+    assert floor.sum() > 400 and spec.min() > 0.25, (floor.sum(), spec.min())
+    assert 0.6 < np.median(spec) / (0.9 * wall_radiance) < 1.1, np.median(spec)
+    assert r.timings["specular"] > 0.0
+    # One output alone is decoded from the same frame.
+    np.testing.assert_array_equal(r.render(48, 32, output="indirect_specular"), f["indirect_specular"])
 
 
 def test_second_bounce_adds_light():

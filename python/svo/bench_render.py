@@ -32,16 +32,20 @@ def sponza(data: Path):
     return scene
 
 
+PASSES = ("gbuffer", "diffuse", "shade", "edges", "specular", "frame_total")
+
+
 def frame_stats(renderer, size, repeats):
-    """The frames' wall-clock ms (each of ``repeats``) and the median GPU ms of the main passes."""
+    """The frames' wall-clock ms (each of ``repeats``: the colour image, as Mitsuba renders) and
+    the median GPU ms of the main passes."""
     walls, gpu = [], []
-    renderer.render_all(*size)  # warm-up: targets allocated
+    renderer.render(*size)  # warm-up: targets allocated
     for _ in range(repeats):
         t = time.perf_counter()
-        renderer.render_all(*size)
+        renderer.render(*size)
         walls.append((time.perf_counter() - t) * 1e3)
         gpu.append(dict(renderer.timings))
-    med = {k: statistics.median(g[k] for g in gpu) for k in ("gbuffer", "diffuse", "shade", "edges", "frame_total")}
+    med = {k: statistics.median(g[k] for g in gpu) for k in PASSES}
     return walls, med
 
 
@@ -164,7 +168,7 @@ def scene_tables(args, name, scene, levels, quality_sizes, mitsuba):
             rows.append(
                 [name, filt, str(cones), f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
                 + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
-                + [f"{gpu[k]:.1f}" for k in ("gbuffer", "diffuse", "shade", "edges", "frame_total")]
+                + [f"{gpu[k]:.1f}" for k in PASSES]
                 + [f"{wall:.0f}"]
             )
             print(" | ".join(rows[-1]), flush=True)
@@ -190,7 +194,7 @@ def tables(args, device, rows, quality) -> str:
 
     head = (
         "| scene | filter | cones | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms "
-        "| diffuse ms | shade ms | edges ms | frame GPU ms | frame wall ms |"
+        "| diffuse ms | shade ms | edges ms | specular ms | frame GPU ms | frame wall ms |"
     )
     out = header(device) + md_table(head, rows)
     if quality:

@@ -125,9 +125,12 @@ class Renderer:
         self, width: int = 512, height: int = 512, camera: Camera | None = None, *, supersample: int = 1
     ) -> dict[str, np.ndarray]:
         """One frame's every output (see :meth:`render`) by name."""
+        return self._render(width, height, camera, supersample, None)
+
+    def _render(self, width, height, camera, supersample: int, outputs: list[str] | None) -> dict[str, np.ndarray]:
         _check_size(width, height)
         k = _check_supersample(supersample)
-        frame = dict(self._inner.render(int(width) * k, int(height) * k, _camera_tuple(camera)))
+        frame = dict(self._inner.render(int(width) * k, int(height) * k, _camera_tuple(camera), outputs))
         return frame if k == 1 else {name: _downsample(img, k, name) for name, img in frame.items()}
 
     def render(
@@ -148,7 +151,7 @@ class Renderer:
         where the automatic indirect step already spaces the cones by the frame's size)."""
         if output not in OUTPUTS:
             raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
-        return self.render_all(width, height, camera, supersample=supersample)[output]
+        return self._render(width, height, camera, supersample, [output])[output]
 
     def set_lights(self, lights: list[Light]) -> None:
         """Replaces the lights and re-runs the light and filtering passes (the octree stays)."""
@@ -160,8 +163,9 @@ class Renderer:
     def timings(self) -> dict[str, float]:
         """GPU milliseconds by pass: ``shadow``, ``inject``, ``filter``, ``bounce`` (the last light pass),
         ``gbuffer``, ``diffuse`` (the sparse indirect samples' cones), ``shade`` (direct light,
-        upsampling), ``edges`` (the cones of pixels no sample agrees with; the last frame),
-        ``light_total``, ``frame_total``."""
+        upsampling), ``edges`` (the cones of pixels no sample agrees with), ``specular`` (the
+        specular cones of glossy pixels not upsampled; the last frame), ``light_total``,
+        ``frame_total``."""
         return dict(self._inner.timings)
 
     @property

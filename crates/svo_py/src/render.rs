@@ -123,19 +123,22 @@ impl PyRenderer {
         })
     }
 
-    /// Renders a frame: a dict of every output, (height, width, 3) float32 linear.
-    #[pyo3(signature = (width, height, camera=None))]
+    /// Renders a frame: a dict of the named outputs (None: every output), (height, width, 3)
+    /// float32 linear. Only those asked for are decoded (each is ~4% of a 512x512 frame's time).
+    #[pyo3(signature = (width, height, camera=None, outputs=None))]
     fn render<'py>(
         &self,
         py: Python<'py>,
         width: u32,
         height: u32,
         camera: Option<CameraTuple>,
+        outputs: Option<Vec<String>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let cam = camera.map(|(eye, target, up, fov_y)| Camera { eye, target, up, fov_y });
+        let names = outputs.unwrap_or_else(|| OUTPUTS.iter().map(|s| s.to_string()).collect());
         let frame = run_detached(py, None, |_| self.with(|r| r.render(width, height, cam.as_ref())))?;
         let out = PyDict::new(py);
-        for name in OUTPUTS {
+        for name in &names {
             let v = frame.output(name).map_err(|e| py_err(py, e))?;
             let a = PyArray1::from_vec(py, v.concat()).reshape([height as usize, width as usize, 3])?;
             out.set_item(name, a)?;

@@ -197,10 +197,11 @@ struct Targets {
     diffuse: wgpu::Buffer,
     specular: wgpu::Buffer,
     step: u32,
-    /// Pixels no sample agrees with, traced apart: their count, list and dispatch args.
-    edge_count: wgpu::Buffer,
-    edge_list: wgpu::Buffer,
-    edge_args: wgpu::Buffer,
+    /// The pixels traced apart (`shaders/render_shade.wgsl`'s EDGES, no sample agrees with them,
+    /// and SPECULARS, their own specular cone): the lists' counts, pixels and dispatch args.
+    list_counts: wgpu::Buffer,
+    lists: wgpu::Buffer,
+    list_args: wgpu::Buffer,
     /// The frame's uniforms (`GpuView`, `ShadeParams`), rewritten each frame.
     view: wgpu::Buffer,
     params: wgpu::Buffer,
@@ -210,8 +211,9 @@ pub(crate) struct CameraPass {
     gbuffer: wgpu::RenderPipeline,
     diffuse: wgpu::ComputePipeline,
     shade: wgpu::ComputePipeline,
-    edge_dispatch: wgpu::ComputePipeline,
+    list_dispatch: wgpu::ComputePipeline,
     edges: wgpu::ComputePipeline,
+    speculars: wgpu::ComputePipeline,
     targets: Option<Targets>,
 }
 
@@ -244,8 +246,9 @@ impl CameraPass {
             gbuffer,
             diffuse: shade("diffuse"),
             shade: shade("shade"),
-            edge_dispatch: shade("edge_dispatch"),
+            list_dispatch: shade("list_dispatch"),
             edges: shade("edges"),
+            speculars: shade("speculars"),
             targets: None,
         }
     }
@@ -264,9 +267,9 @@ impl CameraPass {
                 diffuse: ctx.buffer("svo.render.diffuse", samples * 16, U::STORAGE)?,
                 specular: ctx.buffer("svo.render.specular", samples * 16, U::STORAGE)?,
                 step,
-                edge_count: ctx.buffer("svo.render.edge_count", 4, U::STORAGE | U::COPY_DST)?,
-                edge_list: ctx.buffer("svo.render.edge_list", w as u64 * h as u64 * 4, U::STORAGE)?,
-                edge_args: ctx.buffer("svo.render.edge_args", 12, U::STORAGE | U::INDIRECT)?,
+                list_counts: ctx.buffer("svo.render.list_counts", 8, U::STORAGE | U::COPY_DST)?,
+                lists: ctx.buffer("svo.render.lists", w as u64 * h as u64 * 8, U::STORAGE)?,
+                list_args: ctx.buffer("svo.render.list_args", 24, U::STORAGE | U::INDIRECT)?,
                 view: ctx.buffer("svo.render.view", size_of::<GpuView>() as u64, U::UNIFORM | U::COPY_DST)?,
                 params: ctx.buffer(
                     "svo.render.shade",
@@ -338,7 +341,7 @@ impl CameraPass {
         };
         self.ensure_targets(ctx, width, height, indirect_step)?;
         let (gbuffer, diffuse, shade) = (&self.gbuffer, &self.diffuse, &self.shade);
-        let (edge_dispatch, edges) = (&self.edge_dispatch, &self.edges);
+        let (list_dispatch, edges, speculars) = (&self.list_dispatch, &self.edges, &self.speculars);
         let t = self.targets.as_ref().expect("just made");
         ctx.queue.write_buffer(&t.view, 0, bytemuck::bytes_of(&view));
         ctx.queue.write_buffer(&t.params, 0, bytemuck::bytes_of(&params));
@@ -401,24 +404,26 @@ impl CameraPass {
             pass.set_bind_group(0, &group, &[]);
             pass.draw(0..geo.vertices, 0..1);
         }
-        // What every cone-tracing stage of the pass reads: the octree, the G-buffer, materials.
+        // What every stage of the pass reads: the G-buffer and materials; those tracing cones also
+        // the octree; those reading the indirect samples, them.
         let surfaces = || {
-            let mut e = light.cone_entries(octree);
-            e.extend([
+            vec![
                 (0, params.as_entire_binding()),
                 (1, wgpu::BindingResource::TextureView(&t.views[0])),
                 (2, wgpu::BindingResource::TextureView(&t.views[1])),
                 (4, geo.materials.as_entire_binding()),
-            ]);
-            e
+            ]
         };
-        let lookup = || {
+        let traced = || {
             let mut e = surfaces();
-            e.extend([(6, t.diffuse.as_entire_binding()), (7, t.specular.as_entire_binding())]);
+            e.extend(light.cone_entries(octree));
             e
         };
-        let g = bind_numbered(ctx, diffuse, "svo.render_shade", lookup());
-        let samples = width.div_ceil(t.step) * height.div_ceil(t.step);
+        let samples = || [(6, t.diffuse.as_entire_binding()), (7, t.specular.as_entire_binding())];
+        let mut entries = traced();
+        entries.extend(samples());
+        let g = bind_numbered(ctx, diffuse, "svo.render_shade", entries);
+        let sample_count = width.div_ceil(t.step) * height.div_ceil(t.step);
         let timing = prof.compute("diffuse");
         compute_pass(
             &mut enc,
@@ -426,21 +431,22 @@ impl CameraPass {
             timing,
             diffuse,
             &[g],
-            Size::Invocations(samples),
+            Size::Invocations(sample_count),
         );
-        let mut entries = lookup();
+        let mut entries = surfaces();
+        entries.extend(samples());
         let shaded = || {
             [
                 (3, wgpu::BindingResource::TextureView(&t.views[2])),
                 (5, t.frame.as_entire_binding()),
-                (8, t.edge_count.as_entire_binding()),
-                (9, t.edge_list.as_entire_binding()),
+                (8, t.list_counts.as_entire_binding()),
+                (9, t.lists.as_entire_binding()),
             ]
         };
         entries.extend(shaded());
         entries.extend(light.entries());
         let g = bind_numbered(ctx, shade, "svo.render_shade", entries);
-        enc.clear_buffer(&t.edge_count, 0, None);
+        enc.clear_buffer(&t.list_counts, 0, None);
         let timing = prof.compute("shade");
         compute_pass(
             &mut enc,
@@ -451,30 +457,33 @@ impl CameraPass {
             Size::Invocations(pixels as u32),
         );
         let args = vec![
-            (8, t.edge_count.as_entire_binding()),
-            (10, t.edge_args.as_entire_binding()),
+            (8, t.list_counts.as_entire_binding()),
+            (10, t.list_args.as_entire_binding()),
         ];
-        let g = bind_numbered(ctx, edge_dispatch, "svo.render_shade", args);
+        let g = bind_numbered(ctx, list_dispatch, "svo.render_shade", args);
         compute_pass(
             &mut enc,
             "svo.render_shade",
             None,
-            edge_dispatch,
+            list_dispatch,
             &[g],
             Size::Invocations(1),
         );
-        let mut entries = surfaces();
-        entries.extend(shaded());
-        let g = bind_numbered(ctx, edges, "svo.render_shade", entries);
-        let timing = prof.compute("edges");
-        compute_pass(
-            &mut enc,
-            "svo.render_shade",
-            timing,
-            edges,
-            &[g],
-            Size::Indirect(&t.edge_args, 0),
-        );
+        // Each list's traces, dispatched with the args `list_dispatch` wrote (12 bytes each).
+        for (list, (pipeline, name)) in [(edges, "edges"), (speculars, "specular")].into_iter().enumerate() {
+            let mut entries = traced();
+            entries.extend(shaded());
+            let g = bind_numbered(ctx, pipeline, "svo.render_shade", entries);
+            let timing = prof.compute(name);
+            compute_pass(
+                &mut enc,
+                "svo.render_shade",
+                timing,
+                pipeline,
+                &[g],
+                Size::Indirect(&t.list_args, 12 * list as u64),
+            );
+        }
         enc.copy_buffer_to_buffer(&t.frame, 0, &t.staging, 0, pixels * 32);
         prof.resolve(&mut enc);
         ctx.queue.submit([enc.finish()]);
