@@ -24,8 +24,8 @@ class ConeOptions:
       hemisphere (12, the default: rings of 5 and 6 at 38 and 72 degrees, unshifted, the centre
       weighing 0.13; 6, the paper's practice: a ring of 5 at 60 degrees, weights 1/4 and 3/20;
       16: rings of 6 and 9; four interleaved variants turn the rings and shift their boundaries).
-      12 score HDR-FLIP 0.090 against Mitsuba at 512x512 where 6 score 0.125, at 1.5x the frame
-      time (0.64 s against 0.42 s on lavapipe, BENCHMARKS.md);
+      12 score HDR-FLIP 0.091 against Mitsuba at 512x512 where 6 score 0.126, at 1.2x the frame
+      time (0.19 s against 0.16 s on lavapipe, BENCHMARKS.md);
     - ``diffuse_aperture``: each diffuse cone's half-angle, degrees (None: as much of the
       hemisphere covered as 6 cones of 30 degrees cover: 21 degrees for 12 cones, 18 for 16);
     - ``step``: the step along a cone as a fraction of its diameter there (0.7; the interleaved
