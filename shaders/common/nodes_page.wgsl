@@ -4,6 +4,9 @@
 // dummy buffer.
 
 override NODE_SHIFT: u32 = 24u;
+// Pages in use, where a pipeline is made for one built pool (else all of them): with one, most
+// pools, a read is a plain load, where lavapipe runs every case of the page switch.
+override NODE_PAGES: u32 = 4u;
 
 fn node_page_index(i: u32) -> u32 {
     return i & ((1u << NODE_SHIFT) - 1u);

@@ -109,6 +109,12 @@ impl Octree {
         1 << self.levels
     }
 
+    /// The pipeline constants of a stage that reads this octree's node pool (`NODE_PAGES` of
+    /// `common/nodes_page.wgsl`): the pages it uses.
+    pub(crate) fn node_constants(&self) -> [(&'static str, f64); 1] {
+        [("NODE_PAGES", self.nodes.len().max(1) as f64)]
+    }
+
     /// Occupied nodes of every level, root and leaves included.
     pub fn node_count(&self) -> u64 {
         self.level_nodes.iter().sum()

@@ -1,7 +1,7 @@
 //! The camera pass: the scene rasterized into a G-buffer, then one compute invocation per pixel
 //! for direct light and the cones (`shaders/render_shade.wgsl`), read back as a packed frame.
 
-use super::light::{bounding_sphere, LightPass};
+use super::light::{bounding_sphere, cone_constants, LightPass};
 use super::projection::{look_at, perspective};
 use super::scene::{Material, Scene};
 use super::{RadianceFilter, RenderOptions};
@@ -237,11 +237,12 @@ fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::
 }
 
 impl CameraPass {
-    /// The passes' pipelines, their cones reading the pools of `filter`.
-    pub fn new(ctx: &Context, filter: RadianceFilter) -> CameraPass {
+    /// The passes' pipelines, their cones tracing `octree` and reading the pools of `filter`.
+    pub fn new(ctx: &Context, octree: &Octree, filter: RadianceFilter) -> CameraPass {
         let targets: Vec<Option<wgpu::ColorTargetState>> = TARGETS.iter().map(|&f| Some(f.into())).collect();
         let gbuffer = shaders::RENDER_GBUFFER.depth_pipeline(ctx, DEPTH, Some(&targets));
-        let shade = |entry| shaders::RENDER_SHADE.specialized_pipeline(ctx, entry, &filter.fetch_constants());
+        let constants = cone_constants(octree, filter);
+        let shade = |entry| shaders::RENDER_SHADE.specialized_pipeline(ctx, entry, &constants);
         CameraPass {
             gbuffer,
             diffuse: shade("diffuse"),

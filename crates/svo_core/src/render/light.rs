@@ -6,7 +6,7 @@ use super::camera::Geometry;
 use super::cone_set::{self, LAYOUTS, MAX_DIFFUSE_CONES};
 use super::scene::Scene;
 use super::shadow::ShadowMaps;
-use super::RenderOptions;
+use super::{RadianceFilter, RenderOptions};
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
 use crate::octree::values::{brick_staging, brick_texture, encode_mipmap, write_bricks, Values};
@@ -97,6 +97,12 @@ impl GpuCones {
     }
 }
 
+/// The pipeline constants of a stage that traces cones through `octree` reading `filter`'s pools.
+pub(crate) fn cone_constants(octree: &Octree, filter: RadianceFilter) -> [(&'static str, f64); 2] {
+    let ([pages], [code]) = (octree.node_constants(), filter.fetch_constants());
+    [pages, code]
+}
+
 /// The scene's bounding sphere.
 pub(crate) fn bounding_sphere(scene: &Scene) -> (Vec3, f32) {
     let (lo, hi) = scene.mesh.bounds();
@@ -140,6 +146,7 @@ impl LightPass {
         let ctx = vox.context();
         let tiles = octree.layout.count as u64;
         let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts)?;
+        let (pool, cones) = (octree.node_constants(), cone_constants(octree, opts.filter));
         Ok(LightPass {
             lights,
             shadow,
@@ -174,11 +181,11 @@ impl LightPass {
                 })
                 .collect::<Result<_>>()?,
             emissive: emissive_voxels(vox, octree, scene)?,
-            inject: shaders::LIGHT_INJECT.compute_pipeline(ctx, "inject"),
-            emit: shaders::LIGHT_INJECT.compute_pipeline(ctx, "emit"),
-            bounce: shaders::LIGHT_BOUNCE.specialized_pipeline(ctx, "bounce", &opts.filter.fetch_constants()),
-            mipmap: shaders::RADIANCE_MIPMAP.compute_pipeline(ctx, "mipmap"),
-            bricks: shaders::RADIANCE_BRICKS.compute_pipeline(ctx, "write_bricks"),
+            inject: shaders::LIGHT_INJECT.specialized_pipeline(ctx, "inject", &pool),
+            emit: shaders::LIGHT_INJECT.specialized_pipeline(ctx, "emit", &pool),
+            bounce: shaders::LIGHT_BOUNCE.specialized_pipeline(ctx, "bounce", &cones),
+            mipmap: shaders::RADIANCE_MIPMAP.specialized_pipeline(ctx, "mipmap", &pool),
+            bricks: shaders::RADIANCE_BRICKS.specialized_pipeline(ctx, "write_bricks", &pool),
         })
     }
 

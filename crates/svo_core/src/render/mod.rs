@@ -235,7 +235,7 @@ impl Renderer {
         let ctx = vox.context().clone();
         let geometry = camera::Geometry::new(&ctx, &scene)?;
         let light = light::LightPass::new(&vox, &octree, &scene, &opts)?;
-        let camera = camera::CameraPass::new(&ctx, opts.filter);
+        let camera = camera::CameraPass::new(&ctx, &octree, opts.filter);
         let mut r = Renderer {
             vox,
             scene,
