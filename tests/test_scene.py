@@ -97,6 +97,42 @@ def test_emissive_strength_sample_glows():
     assert img.max() > 1.0
 
 
+def texture_mean(mesh, image, srgb):
+    """The reference for a glTF texture's mean over a mesh (double precision, from trimesh's
+    loader): per triangle, the nearest texels at its corners' UVs and at their mean, averaged and
+    weighted by area. trimesh flips glTF's v (0 at the top) to 1 - v."""
+    tex = np.asarray(image.convert("RGB"), np.float64) / 255.0
+    if srgb:
+        tex = np.where(tex <= 0.04045, tex / 12.92, ((tex + 0.055) / 1.055) ** 2.4)
+    h, w = tex.shape[:2]
+    uv = mesh.visual.uv[mesh.faces].astype(np.float64)  # (F, 3, 2), v flipped
+    uv[..., 1] = 1.0 - uv[..., 1]
+    uv = np.concatenate([uv, uv.mean(axis=1, keepdims=True)], axis=1)
+    x = (((uv[..., 0] - np.floor(uv[..., 0])) * w).astype(np.int64)) % w
+    y = (((uv[..., 1] - np.floor(uv[..., 1])) * h).astype(np.int64)) % h
+    per_face = tex[y, x].mean(axis=1)
+    area = mesh.area_faces
+    return (per_face * area[:, None]).sum(axis=0) / area.sum()
+
+
+def test_gltf_metallic_roughness_and_emissive_textures_scale_the_factors():
+    """The damaged helmet's factors are all 1 and its textures carry the values: its material is
+    the factors times each texture's mean over the surface (an all-metal, all-glowing helmet
+    without them), against the same mean computed from trimesh's reading of the file."""
+    import trimesh
+
+    path = DATA / "gltf" / "DamagedHelmet" / "DamagedHelmet.glb"
+    (mesh,) = trimesh.load(path).geometry.values()
+    mat = mesh.visual.material
+    glow = texture_mean(mesh, mat.emissiveTexture, srgb=True)
+    mr = texture_mean(mesh, mat.metallicRoughnessTexture, srgb=False)
+    (part,) = svo.load_scene(path).parts
+    np.testing.assert_allclose(part.material.emissive, glow, atol=2e-3)
+    assert part.material.roughness == pytest.approx(mr[1], abs=2e-3)
+    assert part.material.metallic == pytest.approx(mr[2], abs=2e-3)
+    assert max(glow) < 0.5 and 0.05 < mr[2] < 0.95, (glow, mr)
+
+
 def test_obj_scene_keeps_emission():
     scene = svo.load_scene(DATA / "cornell-box" / "CornellBox-Original.obj")
     assert len(scene.parts) >= 6

@@ -297,7 +297,10 @@ def shared_data() -> Path:
 
 def load_scene(path: str | os.PathLike) -> Scene:
     """Loads a glTF 2.0 / GLB scene (meshes with their node transforms, metallic-roughness
-    materials, emission, cameras, KHR_lights_punctual lights) or an OBJ + MTL file (Kd, Ke)."""
+    materials, emission, cameras, KHR_lights_punctual lights) or an OBJ + MTL file (Kd, Ke).
+    Materials are per primitive: the base-colour texture is sampled at each vertex (into the
+    vertex colours), the metallic-roughness and emissive textures scale their factors by their
+    mean over the primitive's surface."""
     p = Path(path)
     raw = _svo.load_scene(str(p))
     scene = Scene()

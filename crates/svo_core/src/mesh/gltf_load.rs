@@ -107,6 +107,35 @@ pub(crate) fn primitive(
     })
 }
 
+/// The mean of a texture over a primitive's surface (`mesh`: the primitive from [`primitive`]):
+/// per triangle, the texels at its corners' UVs and at their mean, decoded as sRGB colour or as
+/// data (`srgb`), averaged and weighted by the triangle's area. None where the image or the UVs are
+/// missing (or the surface has no area).
+pub(crate) fn texture_mean(
+    prim: &gltf::Primitive,
+    buffers: &[gltf::buffer::Data],
+    images: &[gltf::image::Data],
+    mesh: &Mesh,
+    info: &gltf::texture::Info,
+    srgb: bool,
+) -> Option<Vec4> {
+    let tex = images.get(info.texture().source().index()).and_then(texture)?;
+    let sample = |uv| if srgb { tex.sample(uv) } else { tex.sample_data(uv) };
+    let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+    let uvs: Vec<[f32; 2]> = reader.read_tex_coords(info.tex_coord())?.into_f32().collect();
+    let (mut sum, mut area) = (Vec4::ZERO, 0.0f32);
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| Vec3::from(mesh.positions[i as usize]));
+        let w = (b - a).cross(c - a).length();
+        let uv = t.map(|i| uvs.get(i as usize).copied().unwrap_or([0.0; 2]));
+        let centre = [0, 1].map(|k| (uv[0][k] + uv[1][k] + uv[2][k]) / 3.0);
+        let texels: Vec4 = uv.iter().map(|&u| sample(u)).sum();
+        sum += w * (texels + sample(centre)) / 4.0;
+        area += w;
+    }
+    (area > 0.0).then(|| sum / area)
+}
+
 /// The glTF image as a [`Texture`] (formats other than 8-bit give none: white).
 fn texture(image: &gltf::image::Data) -> Option<Texture<'_>> {
     use gltf::image::Format;

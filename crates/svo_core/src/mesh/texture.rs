@@ -1,9 +1,9 @@
-//! Texture lookups shared by the mesh loaders: nearest texel of an sRGB-encoded image at a UV,
-//! wrapping, returned as linear RGBA.
+//! Texture lookups shared by the mesh loaders: nearest texel of an image at a UV, wrapping,
+//! returned as linear RGBA (decoded from sRGB for colour, as is for data such as roughness).
 
 use glam::Vec4;
 
-/// 8-bit image, 1-4 channels, rows top to bottom, sRGB-encoded colour (alpha linear).
+/// 8-bit image, 1-4 channels, rows top to bottom (colour sRGB-encoded, alpha linear).
 pub struct Texture<'a> {
     pub width: usize,
     pub height: usize,
@@ -21,9 +21,9 @@ fn srgb_to_linear(v: u8) -> f32 {
 }
 
 impl Texture<'_> {
-    /// Linear RGBA of the nearest texel at `uv` (v = 0 at the top row), wrapping; white where the
-    /// image is empty or has an unknown layout.
-    pub fn sample(&self, uv: [f32; 2]) -> Vec4 {
+    /// The nearest texel's bytes at `uv` (v = 0 at the top row), wrapping; None where the image
+    /// is empty or has an unknown layout.
+    fn texel(&self, uv: [f32; 2]) -> Option<&[u8]> {
         let (w, h, c) = (self.width, self.height, self.channels);
         if w == 0
             || h == 0
@@ -31,13 +31,30 @@ impl Texture<'_> {
             || self.pixels.len() < w * h * c
             || !uv.iter().all(|x| x.is_finite())
         {
-            return Vec4::ONE;
+            return None;
         }
         let x = ((uv[0] - uv[0].floor()) * w as f32) as usize % w;
         let y = ((uv[1] - uv[1].floor()) * h as f32) as usize % h;
-        let px = &self.pixels[(y * w + x) * c..(y * w + x + 1) * c];
-        let l = srgb_to_linear;
-        match c {
+        Some(&self.pixels[(y * w + x) * c..(y * w + x + 1) * c])
+    }
+
+    /// The texel's RGBA as stored, in [0, 1] (grey and grey-alpha images spread to RGB); white
+    /// where there is none.
+    pub fn sample_data(&self, uv: [f32; 2]) -> Vec4 {
+        self.decoded(uv, |v| v as f32 / 255.0)
+    }
+
+    /// Linear RGBA of the nearest texel of an sRGB colour image at `uv`; white where there is
+    /// none.
+    pub fn sample(&self, uv: [f32; 2]) -> Vec4 {
+        self.decoded(uv, srgb_to_linear)
+    }
+
+    fn decoded(&self, uv: [f32; 2], l: fn(u8) -> f32) -> Vec4 {
+        let Some(px) = self.texel(uv) else {
+            return Vec4::ONE;
+        };
+        match self.channels {
             1 => Vec4::new(l(px[0]), l(px[0]), l(px[0]), 1.0),
             2 => Vec4::new(l(px[0]), l(px[0]), l(px[0]), px[1] as f32 / 255.0),
             3 => Vec4::new(l(px[0]), l(px[1]), l(px[2]), 1.0),

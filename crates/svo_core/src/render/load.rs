@@ -1,13 +1,14 @@
 //! Scenes from files: glTF 2.0 / GLB (meshes with their node transforms, metallic-roughness
-//! factors, emission with KHR_materials_emissive_strength, the first camera, KHR_lights_punctual
-//! lights) and OBJ + MTL (Kd and map_Kd as colours, Ks / Ns as specular and roughness, Ke as
+//! factors, emission with KHR_materials_emissive_strength, the metallic-roughness and emissive
+//! textures as their mean over each primitive (materials are per primitive; the base-colour
+//! texture is sampled per vertex), the first camera, KHR_lights_punctual lights) and OBJ + MTL (Kd and map_Kd as colours, Ks / Ns as specular and roughness, Ke as
 //! emission).
 
 use super::scene::{Light, LightKind, Material, Scene};
 use crate::error::{Result, SvoError};
 use crate::mesh::{gltf_load, obj_load};
 use crate::octree::Camera;
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use std::path::Path;
 
 pub fn load_scene(path: impl AsRef<Path>) -> Result<Scene> {
@@ -38,7 +39,13 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
         if let Some(m) = node.mesh() {
             for prim in m.primitives().filter(|p| p.mode() == gltf::mesh::Mode::Triangles) {
                 let mesh = gltf_load::primitive(&prim, &buffers, &images, world)?;
-                scene.add(&mesh, material(&prim.material()))?;
+                let mat = prim.material();
+                let mean = |info: Option<gltf::texture::Info>, srgb| {
+                    info.and_then(|i| gltf_load::texture_mean(&prim, &buffers, &images, &mesh, &i, srgb))
+                };
+                let mr = mean(mat.pbr_metallic_roughness().metallic_roughness_texture(), false);
+                let glow = mean(mat.emissive_texture(), true);
+                scene.add(&mesh, material(&mat, mr, glow))?;
             }
         }
         let origin = world.transform_point3(Vec3::ZERO);
@@ -85,16 +92,20 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
     Ok(scene)
 }
 
-fn material(m: &gltf::Material) -> Material {
+/// A primitive's material: its factors times the means of its metallic-roughness texture
+/// (`mr`: roughness in green, metallic in blue) and emissive texture (`glow`, linear RGB).
+fn material(m: &gltf::Material, mr: Option<Vec4>, glow: Option<Vec4>) -> Material {
     let pbr = m.pbr_metallic_roughness();
     let f = pbr.base_color_factor();
     let strength = m.emissive_strength().unwrap_or(1.0);
+    let (mr, glow) = (mr.unwrap_or(Vec4::ONE), glow.unwrap_or(Vec4::ONE));
+    let e = m.emissive_factor();
     Material {
         base_color: [f[0], f[1], f[2]],
-        metallic: pbr.metallic_factor().clamp(0.0, 1.0),
-        roughness: pbr.roughness_factor().clamp(0.0, 1.0),
+        metallic: (pbr.metallic_factor() * mr.z).clamp(0.0, 1.0),
+        roughness: (pbr.roughness_factor() * mr.y).clamp(0.0, 1.0),
         specular: 0.5,
-        emissive: m.emissive_factor().map(|e| e * strength),
+        emissive: [0, 1, 2].map(|k| e[k] * glow[k] * strength),
     }
 }
 
