@@ -37,6 +37,18 @@ pub struct Stage {
     body: &'static str,
 }
 
+/// Where `SVO_SHADER_PATCH` names a file, the text replacements it holds are applied to every
+/// stage's source as pipelines are made: pairs `old` `\n----\n` `new`, separated by `\n====\n`.
+/// For development: a Renderer made with one patch and another made without it, in the same
+/// process, compare shader variants without rebuilding (lavapipe's timings drift between
+/// processes by more than most changes move them).
+fn patched(source: String, patch: &str) -> String {
+    patch
+        .split("\n====\n")
+        .filter_map(|pair| pair.split_once("\n----\n"))
+        .fold(source, |s, (old, new)| s.replace(old, new))
+}
+
 impl Stage {
     pub fn source(&self) -> String {
         let mut s = String::new();
@@ -45,7 +57,14 @@ impl Stage {
             s.push('\n');
         }
         s.push_str(self.body);
-        s
+        match std::env::var_os("SVO_SHADER_PATCH").map(std::fs::read_to_string) {
+            Some(Ok(patch)) => patched(s, &patch),
+            Some(Err(e)) => {
+                eprintln!("svo: SVO_SHADER_PATCH: {e}; shaders left as they are");
+                s
+            }
+            None => s,
+        }
     }
 
     pub fn label(&self) -> String {
@@ -291,6 +310,13 @@ pub const ALL: &[&Stage] = &[
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn patches_replace_each_old_text_with_its_new_one() {
+        let src = "let a = 1;\nlet b = 2;\nlet c = a;".to_string();
+        let patch = "let a = 1;\n----\nlet a = 7;\n====\nlet c = a;\n----\nlet c = b;\n====\nno separator";
+        assert_eq!(super::patched(src, patch), "let a = 7;\nlet b = 2;\nlet c = b;");
+    }
+
     #[test]
     fn every_shader_validates_with_naga() {
         for stage in super::ALL {
