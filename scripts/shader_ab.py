@@ -28,12 +28,16 @@ PASSES = ("gbuffer", "diffuse", "shade", "edges", "specular")
 def variant(arg: str, scene: svo.Scene, levels: int) -> svo.Renderer:
     """The Renderer of `PATCH[@ConeOptions keywords]`, its pipelines made with that patch."""
     patch, _, kw = arg.partition("@")
+    before = os.environ.get("SVO_SHADER_PATCH")
     os.environ["SVO_SHADER_PATCH"] = patch
     try:
         cones = svo.ConeOptions(**eval(f"dict({kw})", {}))  # noqa: S307 (a developer's own arguments)
         return svo.Renderer(scene, levels=levels, cones=cones)
     finally:
-        del os.environ["SVO_SHADER_PATCH"]
+        if before is None:
+            del os.environ["SVO_SHADER_PATCH"]
+        else:
+            os.environ["SVO_SHADER_PATCH"] = before
 
 
 def main() -> None:
@@ -45,26 +49,27 @@ def main() -> None:
     ap.add_argument("--reference", help=".npy image to score each variant's first frame against")
     args = ap.parse_args()
     scene = svo.Scene.cornell_box()
-    renderers = [(v, variant(v, scene, args.levels)) for v in args.variants]
-    first = {v: r.render(args.size, args.size) for v, r in renderers}
-    walls = {v: [] for v, _ in renderers}
-    gpu = {v: [] for v, _ in renderers}
+    # Keyed by position: the same patch twice (an A/A run) is two renderers.
+    renderers = [variant(v, scene, args.levels) for v in args.variants]
+    first = [r.render(args.size, args.size) for r in renderers]
+    walls = [[] for _ in renderers]
+    gpu = [[] for _ in renderers]
     for _ in range(args.rounds):
-        for v, r in renderers:
+        for i, r in enumerate(renderers):
             for _ in range(2):
                 t = time.perf_counter()
                 r.render(args.size, args.size)
-                walls[v].append(time.perf_counter() - t)
-                gpu[v].append(r.timings)
+                walls[i].append(time.perf_counter() - t)
+                gpu[i].append(r.timings)
     ref = np.load(args.reference) if args.reference else None
-    for v, _ in renderers:
+    for i, v in enumerate(args.variants):
         flip = ""
         if ref is not None:
             from svo.mitsuba_ref import compare
 
-            flip = f"FLIP {compare(first[v], ref)['flip']:.4f}  "
-        ms = "  ".join(f"{k} {statistics.median(t[k] for t in gpu[v]):.0f}" for k in PASSES)
-        print(f"{v:40s} {flip}wall {statistics.median(walls[v]) * 1e3:.0f} ms  {ms}", flush=True)
+            flip = f"FLIP {compare(first[i], ref)['flip']:.4f}  "
+        ms = "  ".join(f"{k} {statistics.median(t[k] for t in gpu[i]):.0f}" for k in PASSES)
+        print(f"{v:40s} {flip}wall {statistics.median(walls[i]) * 1e3:.0f} ms  {ms}", flush=True)
 
 
 if __name__ == "__main__":

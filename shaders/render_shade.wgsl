@@ -269,7 +269,7 @@ fn listed(list: u32, wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> i32 {
 }
 
 // The listed pixels' own diffuse cones, written into what `shade` left.
-@compute @workgroup_size(64)
+@compute @workgroup_size(LIST_GROUP)
 fn edges(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
          @builtin(local_invocation_index) lid: u32) {
     let e = listed(EDGES, wid, nwg, lid);
@@ -285,7 +285,7 @@ fn edges(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
 }
 
 // The listed pixels' specular cones, written into what `shade` left.
-@compute @workgroup_size(64)
+@compute @workgroup_size(LIST_GROUP)
 fn speculars(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
              @builtin(local_invocation_index) lid: u32) {
     let e = listed(SPECULARS, wid, nwg, lid);

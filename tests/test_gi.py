@@ -350,7 +350,7 @@ def test_smooth_glossy_pixels_trace_their_own_specular_cone():
     assert floor.sum() > 400 and spec.min() > 0.25, (floor.sum(), spec.min())
     assert 0.6 < np.median(spec) / (0.9 * wall_radiance) < 1.1, np.median(spec)
     assert r.timings["specular"] > 0.0
-    # One output alone is decoded from the same frame.
+    # One output alone, decoded from a frame of its own, is the same (rendering is deterministic).
     np.testing.assert_array_equal(r.render(48, 32, output="indirect_specular"), f["indirect_specular"])
 
 

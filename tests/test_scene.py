@@ -161,6 +161,55 @@ def test_bad_scene_files(tmp_path):
     assert (scene.parts[0].mesh.colors[:, :3] == 255).all()
 
 
+def test_textured_gltf_with_bad_indices_is_refused(tmp_path):
+    """A primitive whose indices point past its vertices is refused with a clear error, also where
+    its material has the textures whose means are taken over its triangles (no panic)."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    png = io.BytesIO()
+    Image.new("RGB", (2, 2), (255, 128, 0)).save(png, format="PNG")
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32).tobytes()
+    uv = np.zeros((3, 2), np.float32).tobytes()
+    idx = np.array([0, 1, 7], np.uint32).tobytes()
+    blob = pos + uv + idx
+    doc = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2, "material": 0}]}],
+        "materials": [
+            {
+                "pbrMetallicRoughness": {"metallicRoughnessTexture": {"index": 0}},
+                "emissiveFactor": [1, 1, 1],
+                "emissiveTexture": {"index": 0},
+            }
+        ],
+        "textures": [{"source": 0}],
+        "images": [{"uri": "data:image/png;base64," + base64.b64encode(png.getvalue()).decode()}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"},
+            {"bufferView": 2, "componentType": 5125, "count": 3, "type": "SCALAR"},
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": len(pos)},
+            {"buffer": 0, "byteOffset": len(pos), "byteLength": len(uv)},
+            {"buffer": 0, "byteOffset": len(pos) + len(uv), "byteLength": len(idx)},
+        ],
+        "buffers": [
+            {"byteLength": len(blob), "uri": "data:application/octet-stream;base64," + base64.b64encode(blob).decode()}
+        ],
+    }
+    path = tmp_path / "bad_indices.gltf"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(svo.SvoError, match="7"):
+        svo.load_scene(path)
+
+
 def test_save_image_formats(tmp_path):
     img = np.zeros((4, 6, 3), np.float32)
     img[0, 0] = (0.5, 2.0, 100.0)

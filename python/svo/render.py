@@ -25,7 +25,7 @@ class ConeOptions:
       weighing 0.13; 6, the paper's practice: a ring of 5 at 60 degrees, weights 1/4 and 3/20;
       16: rings of 6 and 9; four interleaved variants turn the rings and shift their boundaries).
       12 score HDR-FLIP 0.091 against Mitsuba at 512x512 where 6 score 0.126, at 1.2x the frame
-      time (0.19 s against 0.16 s on lavapipe, BENCHMARKS.md);
+      time (0.13 s against 0.11 s on lavapipe, BENCHMARKS.md's table);
     - ``diffuse_aperture``: each diffuse cone's half-angle, degrees (None: as much of the
       hemisphere covered as 6 cones of 30 degrees cover: 21 degrees for 12 cones, 18 for 16);
     - ``step``: the step along a cone as a fraction of its diameter there (0.7; the interleaved
@@ -127,7 +127,9 @@ class Renderer:
         """One frame's every output (see :meth:`render`) by name."""
         return self._render(width, height, camera, supersample, None)
 
-    def _render(self, width, height, camera, supersample: int, outputs: list[str] | None) -> dict[str, np.ndarray]:
+    def _render(
+        self, width: int, height: int, camera: Camera | None, supersample: int, outputs: list[str] | None
+    ) -> dict[str, np.ndarray]:
         _check_size(width, height)
         k = _check_supersample(supersample)
         frame = dict(self._inner.render(int(width) * k, int(height) * k, _camera_tuple(camera), outputs))

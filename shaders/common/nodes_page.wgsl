@@ -4,8 +4,10 @@
 // dummy buffer.
 
 override NODE_SHIFT: u32 = 24u;
-// Pages in use, where a pipeline is made for one built pool (else all of them): with one, most
-// pools, a read is a plain load, where lavapipe runs every case of the page switch.
+// Pages in use, where a pipeline is made for one built pool (the light and camera passes; the
+// build's own stages, made before their pool exists, say 4). Only 1 changes anything: a read is
+// then a plain load, where lavapipe runs every case of the page switch (the light pass's node
+// reads: set_lights 0.95 -> 0.7 s; the cones' reads were not bound by it).
 override NODE_PAGES: u32 = 4u;
 
 fn node_page_index(i: u32) -> u32 {

@@ -16,9 +16,9 @@ var<private> cone_dir: vec3<f32>;
 const FILTER_ISOTROPIC: u32 = 0u;
 const FILTER_AXES: u32 = 1u;
 const FILTER_LOBE: u32 = 2u;
-// The filter, fixed per pipeline (`RadianceFilter::fetch_code`): lavapipe runs every branch of
-// a uniform `if` too, under a mask, so a filter chosen at run time paid for all three (the
-// diffuse pass took 1.7x as long).
+// The filter, fixed per pipeline (`RadianceFilter::fetch_constants`): lavapipe runs every branch
+// of a uniform `if` too, under a mask, so a filter chosen at run time paid for all three (the
+// diffuse pass took 1.9x as long).
 override CONE_FILTER: u32 = FILTER_LOBE;
 
 fn fetch_brick(texel: vec3<f32>) -> vec4<f32> {

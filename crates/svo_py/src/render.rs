@@ -124,7 +124,7 @@ impl PyRenderer {
     }
 
     /// Renders a frame: a dict of the named outputs (None: every output), (height, width, 3)
-    /// float32 linear. Only those asked for are decoded (each is ~4% of a 512x512 frame's time).
+    /// float32 linear. Only those asked for are decoded (all seven took ~70 ms of a 512x512 frame).
     #[pyo3(signature = (width, height, camera=None, outputs=None))]
     fn render<'py>(
         &self,

@@ -109,8 +109,10 @@ pub(crate) fn primitive(
 
 /// The mean of a texture over a primitive's surface (`mesh`: the primitive from [`primitive`]):
 /// per triangle, the texels at its corners' UVs and at their mean, decoded as sRGB colour or as
-/// data (`srgb`), averaged and weighted by the triangle's area. None where the image or the UVs are
-/// missing (or the surface has no area).
+/// data (`srgb`), averaged and weighted by the triangle's area (repeat wrapping, as the base
+/// colour's samples; samplers and KHR_texture_transform are not read). None where the image or
+/// the UVs are missing (or the surface has no area); triangles with bad indices are skipped here
+/// (`Scene::add` refuses the mesh).
 pub(crate) fn texture_mean(
     prim: &gltf::Primitive,
     buffers: &[gltf::buffer::Data],
@@ -125,7 +127,10 @@ pub(crate) fn texture_mean(
     let uvs: Vec<[f32; 2]> = reader.read_tex_coords(info.tex_coord())?.into_f32().collect();
     let (mut sum, mut area) = (Vec4::ZERO, 0.0f32);
     for t in &mesh.triangles {
-        let [a, b, c] = t.map(|i| Vec3::from(mesh.positions[i as usize]));
+        let corner = |k: usize| mesh.positions.get(t[k] as usize).copied().map(Vec3::from);
+        let (Some(a), Some(b), Some(c)) = (corner(0), corner(1), corner(2)) else {
+            continue;
+        };
         let w = (b - a).cross(c - a).length();
         let uv = t.map(|i| uvs.get(i as usize).copied().unwrap_or([0.0; 2]));
         let centre = [0, 1].map(|k| (uv[0][k] + uv[1][k] + uv[2][k]) / 3.0);

@@ -405,8 +405,8 @@ impl CameraPass {
             pass.set_bind_group(0, &group, &[]);
             pass.draw(0..geo.vertices, 0..1);
         }
-        // What every stage of the pass reads: the G-buffer and materials; those tracing cones also
-        // the octree; those reading the indirect samples, them.
+        // What the shading stages read: the G-buffer and materials; those tracing cones also the
+        // octree; those reading the indirect samples, them.
         let surfaces = || {
             vec![
                 (0, params.as_entire_binding()),

@@ -44,7 +44,8 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
                     info.and_then(|i| gltf_load::texture_mean(&prim, &buffers, &images, &mesh, &i, srgb))
                 };
                 let mr = mean(mat.pbr_metallic_roughness().metallic_roughness_texture(), false);
-                let glow = mean(mat.emissive_texture(), true);
+                let glows = mat.emissive_factor().iter().any(|&e| e > 0.0);
+                let glow = mean(mat.emissive_texture().filter(|_| glows), true);
                 scene.add(&mesh, material(&mat, mr, glow))?;
             }
         }
