@@ -261,20 +261,21 @@ fn list_dispatch() {
     list_args = array<u32, 6>(e.x, e.y, e.z, s.x, s.y, s.z);
 }
 
-// The pixel entry j of a list's dispatch traces, or none (past the list's end).
-fn listed(list: u32, wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> i32 {
+const NO_PIXEL: u32 = 0xffffffffu;
+
+// The pixel that entry j of a list's dispatch traces, or NO_PIXEL past the list's end.
+fn listed(list: u32, wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     let j = linear_id_of(wid, nwg, lid, LIST_GROUP);
-    if j >= atomicLoad(&list_counts[list]) { return -1; }
-    return i32(lists[list * params.width * params.height + j]);
+    if j >= atomicLoad(&list_counts[list]) { return NO_PIXEL; }
+    return lists[list * params.width * params.height + j];
 }
 
 // The listed pixels' own diffuse cones, written into what `shade` left.
 @compute @workgroup_size(LIST_GROUP)
 fn edges(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
          @builtin(local_invocation_index) lid: u32) {
-    let e = listed(EDGES, wid, nwg, lid);
-    if e < 0 { return; }
-    let i = u32(e);
+    let i = listed(EDGES, wid, nwg, lid);
+    if i == NO_PIXEL { return; }
     let px = pixel_of(i);
     let s = surface_at(px);
     let g = diffuse_cones(s.x, s.n, interleaved_layout(vec2<u32>(px) / params.indirect_step));
@@ -288,9 +289,8 @@ fn edges(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
 @compute @workgroup_size(LIST_GROUP)
 fn speculars(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
              @builtin(local_invocation_index) lid: u32) {
-    let e = listed(SPECULARS, wid, nwg, lid);
-    if e < 0 { return; }
-    let i = u32(e);
+    let i = listed(SPECULARS, wid, nwg, lid);
+    if i == NO_PIXEL { return; }
     let s = surface_at(pixel_of(i));
     let w = frame[2u * i + 1u];
     frame[2u * i + 1u] = vec4<u32>(pack3(specular_weight(s) * specular_cone(s), 0.0), w.zw);
