@@ -1,5 +1,6 @@
 """Golden-image comparison for tests: a stated tolerance, and the actual and difference images
-written beside the test output on failure. SVO_REGENERATE_GOLDEN=1 rewrites the references."""
+written beside the test output on failure. SVO_REGENERATE_GOLDEN=1 rewrites the references and
+skips the tests (a regenerating run checks nothing); it is refused where CI is set."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 GOLDEN = Path(__file__).parent / "golden"
 OUTPUT = Path(os.environ.get("SVO_TEST_OUTPUT", Path(__file__).parent / "output"))
@@ -27,7 +29,12 @@ def assert_matches_golden(
 
     ref_path = GOLDEN / f"{name}.png"
     if os.environ.get("SVO_REGENERATE_GOLDEN"):
+        # A regenerating run compares nothing, so it must not report passes; and CI checks the
+        # committed references, never ones it wrote itself.
+        if os.environ.get("CI"):
+            raise AssertionError(f"{name}: SVO_REGENERATE_GOLDEN regeneration is refused under CI (CI is set)")
         Image.fromarray(actual).save(ref_path)
+        pytest.skip(f"regenerated {ref_path}")
     assert ref_path.exists(), f"no golden image {ref_path}: run with SVO_REGENERATE_GOLDEN=1 to create it"
     ref = read_png(ref_path)
     ok = ref.shape == actual.shape

@@ -11,14 +11,25 @@ def test_device_info_names_the_adapter():
     assert info["max_resolution"] >= 2048
 
 
+# wgpu's DeviceType names, as device_info() reports them.
+DEVICE_TYPES = ("DiscreteGpu", "IntegratedGpu", "VirtualGpu", "Cpu", "Other")
+
+
 def test_ci_runs_on_the_expected_adapter():
-    # .ci/run sets SVO_EXPECT_ADAPTER=llvmpipe: golden numbers and timings are tied to it.
+    # scripts/test.sh (run by .ci/run) sets SVO_EXPECT_ADAPTER=llvmpipe unless WGPU_ADAPTER_NAME
+    # picks another adapter: golden numbers and timings are tied to the adapter.
     expected = os.environ.get("SVO_EXPECT_ADAPTER")
+    wanted = os.environ.get("WGPU_ADAPTER_NAME")
+    if os.environ.get("CI"):
+        assert expected or wanted, "under CI, SVO_EXPECT_ADAPTER or WGPU_ADAPTER_NAME must name the adapter"
     info = svo.device_info()
-    if expected:
-        assert expected.lower() in info["name"].lower(), info
-    else:
-        assert info["name"]
+    assert info["device_type"] in DEVICE_TYPES, info
+    assert info["backend"] == "vulkan", info
+    # The adapter is the one asked for (the same case-insensitive substring match the device
+    # selection uses), and the one the run expects.
+    for name in (expected, wanted):
+        if name:
+            assert name.lower() in info["name"].lower(), (name, info)
 
 
 def test_errors_form_one_hierarchy():

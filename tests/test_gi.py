@@ -206,13 +206,41 @@ def test_scene_without_lights_or_camera():
     assert r.render(16, 16, output="indirect_diffuse").max() == 0.0
 
 
+LIGHT_PASSES = ("shadow", "inject", "filter", "bounce")
+FRAME_PASSES = ("gbuffer", "diffuse", "shade", "edges", "specular")
+# Passes whose work depends on the frame (no pixel may need them: an indirect dispatch of no
+# groups), so they may time 0; every other pass does work on every light pass or frame.
+MAY_BE_EMPTY = ("edges", "specular")
+
+
+def check_timings(t, light):
+    """``t``: a renderer's timings after a frame, whose light pass ran the passes ``light``.
+    Structure and sums only: timing comparisons between passes or frames would be flaky."""
+    assert all(isinstance(v, float) and math.isfinite(v) and v >= 0.0 for v in t.values()), t
+    if svo.device_info()["timestamps"]:
+        # Light passes in the order they ran, then the frame's, then the totals.
+        assert list(t) == [*light, *FRAME_PASSES, "light_total", "frame_total"], t
+        for key in (*light, *FRAME_PASSES):
+            assert key in MAY_BE_EMPTY or t[key] > 0.0, (key, t)
+    else:
+        assert list(t) == ["light_total", "frame_total"], t
+    parts = [k for k in t if k not in ("light_total", "frame_total")]
+    light_parts = [k for k in parts if k in LIGHT_PASSES]
+    frame_parts = [k for k in parts if k in FRAME_PASSES]
+    assert t["light_total"] == pytest.approx(sum(t[k] for k in light_parts), rel=1e-12, abs=0.0), t
+    assert t["frame_total"] == pytest.approx(sum(t[k] for k in frame_parts), rel=1e-12, abs=0.0), t
+
+
 def test_timings_by_pass(cornell):
     cornell.render(16, 16)
-    t = cornell.timings
-    passes = ("gbuffer", "diffuse", "shade", "edges", "specular")
-    for key in ("shadow", "inject", "filter", *passes, "light_total", "frame_total"):
-        assert key in t and t[key] >= 0.0
+    check_timings(cornell.timings, ("shadow", "inject", "filter"))  # one bounce: no "bounce" pass
     assert cornell.octree["levels"] == 6 and cornell.octree["level_nodes"][-1] > 1000
+
+
+def test_timings_with_the_second_bounce():
+    r = svo.Renderer(svo.Scene.cornell_box(), levels=5, bounces=2)
+    r.render(16, 16)
+    check_timings(r.timings, LIGHT_PASSES)
 
 
 def test_bad_arguments(cornell):

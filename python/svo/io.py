@@ -27,6 +27,12 @@ def save(voxels, path: str | os.PathLike) -> Path:
     return p
 
 
+def _decimal(x) -> str:
+    """A plain decimal for a header: ``repr`` of numpy 2's scalars is ``np.float32(...)``, which
+    readers cannot parse. The float64 repr of a float32 value reads back as that value exactly."""
+    return repr(float(x))
+
+
 def write_npz(voxels, path: Path) -> None:
     np.savez_compressed(
         path,
@@ -56,7 +62,7 @@ def write_ply(voxels, path: Path) -> None:
     rec["red"], rec["green"], rec["blue"], rec["alpha"] = voxels.colors.T
     header = (
         "ply\nformat binary_little_endian 1.0\n"
-        f"comment svo voxels resolution {voxels.resolution} voxel_size {voxels.voxel_size!r}\n"
+        f"comment svo voxels resolution {voxels.resolution} voxel_size {_decimal(voxels.voxel_size)}\n"
         f"element vertex {k}\n"
         "property float x\nproperty float y\nproperty float z\n"
         "property float nx\nproperty float ny\nproperty float nz\n"
@@ -98,8 +104,8 @@ def binvox_runs(voxels) -> np.ndarray:
 
 def write_binvox(voxels, path: Path) -> None:
     r = voxels.resolution
-    o = voxels.origin
-    header = f"#binvox 1\ndim {r} {r} {r}\ntranslate {o[0]!r} {o[1]!r} {o[2]!r}\nscale {voxels.size!r}\ndata\n"
+    t = " ".join(_decimal(v) for v in voxels.origin)
+    header = f"#binvox 1\ndim {r} {r} {r}\ntranslate {t}\nscale {_decimal(voxels.size)}\ndata\n"
     with open(path, "wb") as f:
         f.write(header.encode("ascii"))
         f.write(binvox_runs(voxels).tobytes())
