@@ -15,4 +15,8 @@ if ! command -v cargo >/dev/null; then
     echo "setup: svo builds a Rust extension: install a Rust toolchain (1.87 or newer) first" >&2
     exit 1
 fi
+# The test command lints with clippy and rustfmt.
+if command -v rustup >/dev/null; then
+    rustup component add clippy rustfmt >/dev/null 2>&1 || echo "setup: could not add clippy / rustfmt" >&2
+fi
 python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore ".[test]"

@@ -1,5 +1,5 @@
-"""A/B shader variants in one process: one Renderer per patch file (`SVO_SHADER_PATCH`, see the
-README's environment knobs; an empty file is the baseline), their frames rendered in turn, and
+"""A/B shader variants in one process: one Renderer per patch file (`svo.override_settings`'s
+`shader_patch`; an empty file is the baseline), their frames rendered in turn, and
 per variant the median wall time and GPU ms by pass, and HDR-FLIP against a reference image.
 
 lavapipe's timings drift between processes (and with the shared host's load) by more than most
@@ -14,7 +14,6 @@ A reference is any (H, W, 3) linear image of the same scene, e.g. from
 """
 
 import argparse
-import os
 import statistics
 import time
 
@@ -28,16 +27,9 @@ PASSES = ("gbuffer", "diffuse", "shade", "edges", "specular")
 def variant(arg: str, scene: svo.Scene, levels: int) -> svo.Renderer:
     """The Renderer of `PATCH[@ConeOptions keywords]`, its pipelines made with that patch."""
     patch, _, kw = arg.partition("@")
-    before = os.environ.get("SVO_SHADER_PATCH")
-    os.environ["SVO_SHADER_PATCH"] = patch
-    try:
+    with open(patch) as f, svo.override_settings(shader_patch=f.read() or None):
         cones = svo.ConeOptions(**eval(f"dict({kw})", {}))  # noqa: S307 (a developer's own arguments)
         return svo.Renderer(scene, levels=levels, cones=cones)
-    finally:
-        if before is None:
-            del os.environ["SVO_SHADER_PATCH"]
-        else:
-            os.environ["SVO_SHADER_PATCH"] = before
 
 
 def main() -> None:

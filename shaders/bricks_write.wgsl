@@ -5,7 +5,7 @@
 // child offset s in 0..4 along an axis (coordinate 2p - 1 + s), the block index is [0, 1, 1, 2][s]
 // and the octant bit [1, 0, 1, 0][s].
 
-@group(0) @binding(0) var<uniform> pool: BrickLayout;
+@group(0) @binding(0) var<storage, read> pool: BrickLayout;
 @group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
 struct Slabs {
     first_tile: u32,   // first tile of the first slab of this range
@@ -13,7 +13,7 @@ struct Slabs {
     row_words: u32,    // texture row pitch in the buffer, in texels (256-byte aligned)
     height: u32,       // texture height in texels
 }
-@group(0) @binding(6) var<uniform> slabs: Slabs;
+@group(0) @binding(6) var<storage, read> slabs: Slabs;
 
 fn in_grid(c: vec3<i32>, k: u32) -> bool {
     return all(c >= vec3<i32>(0)) && all(c < vec3<i32>(1 << k));

@@ -1,7 +1,7 @@
 // Writes the workgroup counts of the octree build's dispatches from GPU counters, so the build
 // runs level after level without a read-back to the CPU. args: [fragments | create | init].
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(0) var<storage, read> grid: GridParams;
 @group(0) @binding(1) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(2) var<storage, read_write> args: array<u32>;
 

@@ -14,8 +14,8 @@ struct Inject {
     emission_scale: f32,
 }
 
-@group(0) @binding(0) var<uniform> pool: BrickLayout;
-@group(0) @binding(1) var<uniform> params: Inject;
+@group(0) @binding(0) var<storage, read> pool: BrickLayout;
+@group(0) @binding(1) var<storage, read> params: Inject;
 @group(0) @binding(5) var<storage, read> leaf_color: array<u32>;
 @group(0) @binding(6) var<storage, read_write> leaf_radiance: array<vec2<u32>>;
 

@@ -3,8 +3,8 @@
 // level), or, at the finest level, its voxel's index in the voxel store. A node that finds the pool
 // full is unflagged again and the overflow flag set: the chunk is re-run after the pool grows.
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> level: vec4<u32>;
+@group(0) @binding(0) var<storage, read> grid: GridParams;
+@group(0) @binding(1) var<storage, read> level: vec4<u32>;
 @group(0) @binding(2) var<storage, read> frags: array<vec4<u32>>;
 @group(0) @binding(4) var<storage, read_write> counters: array<atomic<u32>>;
 @group(0) @binding(5) var<storage, read> flagged: array<vec2<u32>>;

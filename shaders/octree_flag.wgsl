@@ -3,8 +3,8 @@
 // it falls into. The first fragment to flag a node appends it to the create list.
 // The tree persists across chunks: a node flagged earlier keeps its children and is not listed.
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
-@group(0) @binding(1) var<uniform> level: vec4<u32>;   // x: the level being flagged
+@group(0) @binding(0) var<storage, read> grid: GridParams;
+@group(0) @binding(1) var<storage, read> level: vec4<u32>;   // x: the level being flagged
 @group(0) @binding(2) var<storage, read> frags: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read_write> frag_node: array<u32>;
 @group(0) @binding(5) var<storage, read_write> counters: array<atomic<u32>>;

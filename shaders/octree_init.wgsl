@@ -1,7 +1,7 @@
 // Octree build, step 3 of 3 at each level: clears the node words of the tiles the create step
 // allocated (pools are reused across builds, so new tiles may hold old words).
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(0) var<storage, read> grid: GridParams;
 @group(0) @binding(2) var<storage, read_write> counters: array<atomic<u32>>;
 
 @compute @workgroup_size(256)

@@ -3,7 +3,7 @@
 // where the renderer asked for them (a leaf_color array of a word per node), the voxels' colours
 // are copied out by node word too.
 
-@group(0) @binding(0) var<uniform> pool: BrickLayout;
+@group(0) @binding(0) var<storage, read> pool: BrickLayout;
 @group(0) @binding(2) var<storage, read> tile_meta: array<vec2<u32>>;
 @group(0) @binding(3) var<storage, read> normal_x: array<f32>;
 @group(0) @binding(4) var<storage, read> normal_y: array<f32>;

@@ -2,7 +2,7 @@
 // that the MIP-map can run level by level from the bottom with indirect dispatches.
 // info: [0..16) tiles per level, [16..32) first list entry per level, [32..48) scatter cursors.
 
-@group(0) @binding(0) var<uniform> pool: BrickLayout;
+@group(0) @binding(0) var<storage, read> pool: BrickLayout;
 @group(0) @binding(1) var<storage, read> tile_meta: array<vec2<u32>>;
 @group(0) @binding(2) var<storage, read_write> info: array<atomic<u32>, 48>;
 @group(0) @binding(3) var<storage, read_write> level_tiles: array<u32>;

@@ -3,8 +3,8 @@
 // occupied fraction), which is the value of the tile's parent node: node_values.wgsl (colour,
 // RGBA16 unorm, premultiplied by opacity) or radiance_values.wgsl (radiance, RGBA16 float).
 
-@group(0) @binding(0) var<uniform> pool: BrickLayout;
-@group(0) @binding(1) var<uniform> level: vec4<u32>;    // x: the parent level l of this dispatch
+@group(0) @binding(0) var<storage, read> pool: BrickLayout;
+@group(0) @binding(1) var<storage, read> level: vec4<u32>;    // x: the parent level l of this dispatch
 @group(0) @binding(4) var<storage, read> info: array<u32, 48>;
 @group(0) @binding(5) var<storage, read> level_tiles: array<u32>;
 

@@ -17,7 +17,7 @@ struct Camera {
     _pad: u32,
 }
 
-@group(0) @binding(0) var<uniform> cam: Camera;
+@group(0) @binding(0) var<storage, read> cam: Camera;
 @group(0) @binding(1) var<storage, read_write> image: array<vec4<f32>>;
 
 const MAX_STEPS: u32 = 2048u;

@@ -10,7 +10,7 @@ struct SampleParams {
     _pad1: u32,
 }
 
-@group(0) @binding(0) var<uniform> params: SampleParams;
+@group(0) @binding(0) var<storage, read> params: SampleParams;
 @group(0) @binding(1) var<storage, read> points: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read_write> values: array<vec4<f32>>;
 

@@ -27,7 +27,7 @@ struct Shade {
     _pad1: u32,
 }
 
-@group(0) @binding(0) var<uniform> params: Shade;
+@group(0) @binding(0) var<storage, read> params: Shade;
 @group(0) @binding(1) var g_position: texture_2d<f32>;
 @group(0) @binding(2) var g_normal: texture_2d<f32>;
 @group(0) @binding(3) var g_albedo: texture_2d<f32>;

@@ -4,7 +4,7 @@
 // to the fragment list. Depth is not rasterized (every triangle is drawn at z = 0.5, so nothing is
 // clipped in depth); each fragment finds its voxels from the triangle's plane.
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(0) var<storage, read> grid: GridParams;
 @group(0) @binding(1) var<storage, read> tris: array<Tri>;
 @group(0) @binding(2) var<storage, read_write> frags: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read_write> counters: array<atomic<u32>>;

@@ -4,7 +4,7 @@
 // dilated corners are ill-defined) and an upper bound of the fragments it can emit, used to size and split
 // the fragment list so that no fragment is ever dropped.
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(0) var<storage, read> grid: GridParams;
 @group(0) @binding(1) var<storage, read> positions: array<f32>;
 @group(0) @binding(2) var<storage, read> indices: array<u32>;
 @group(0) @binding(3) var<storage, read> colors: array<u32>;

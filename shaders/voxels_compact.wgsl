@@ -2,7 +2,7 @@
 // r, g, b become x, y, z; a the mean colour (RGBA8, rounded); nx, ny, nz the normalised mean
 // normal (f32 bits); count the coverage, the fraction of the 4 MSAA sample positions covered.
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(0) var<storage, read> grid: GridParams;
 @group(0) @binding(1) var<storage, read> voxel_xy: array<u32>;
 @group(0) @binding(2) var<storage, read> voxel_z: array<u32>;
 @group(0) @binding(3) var<storage, read_write> acc_r: array<u32>;

@@ -2,7 +2,7 @@
 // integer atomic sums of colour, normal (10-bit fixed point) and count, and the union of coverage
 // masks, so averages are exact.
 
-@group(0) @binding(0) var<uniform> grid: GridParams;
+@group(0) @binding(0) var<storage, read> grid: GridParams;
 @group(0) @binding(1) var<storage, read> frags: array<vec4<u32>>;
 @group(0) @binding(2) var<storage, read> frag_node: array<u32>;
 @group(0) @binding(4) var<storage, read_write> counters: array<atomic<u32>>;

@@ -186,10 +186,10 @@ def test_random_soups_match_the_reference(tris, levels, seed):
         assert np.abs(octree.sample(pts, lod) - reference_sample(values, u, lod)).max() <= SAMPLE_TOL
 
 
-def test_chunked_build_gives_the_same_octree(bunny, bunny6, monkeypatch):
+def test_chunked_build_gives_the_same_octree(bunny, bunny6):
     octree, voxels, values = bunny6
-    monkeypatch.setenv("SVO_FRAGMENT_LIMIT", "3000")
-    split = svo.build_octree(bunny, 6)
+    with svo.override_settings(fragment_limit=3000):
+        split = svo.build_octree(bunny, 6)
     assert split.fragments > 10 * 3000
     assert split.level_nodes == octree.level_nodes
     for level in range(7):
@@ -382,13 +382,13 @@ def test_sponza_at_2048_fits():
     svo.release_scratch()
 
 
-def test_bricks_in_several_ranges_and_progress(bunny6, bunny, monkeypatch):
+def test_bricks_in_several_ranges_and_progress(bunny6, bunny):
     # A staging buffer of one slab: the brick pass runs a range of slabs per submission (as for
     # Sponza at 2048^3), reporting progress after each; the texture must not change.
     octree, voxels, _ = bunny6
-    monkeypatch.setenv("SVO_BRICK_STAGING_BYTES", "1")
     seen = []
-    split = svo.build_octree(bunny, 6, progress=lambda stage, f: seen.append((stage, f)))
+    with svo.override_settings(brick_staging_bytes=1):
+        split = svo.build_octree(bunny, 6, progress=lambda stage, f: seen.append((stage, f)))
     bricks = [f for stage, f in seen if stage == "bricks"]
     slabs = octree.bricks().shape[0] // 3
     assert len(bricks) == slabs and bricks == sorted(bricks) and bricks[-1] == 1.0

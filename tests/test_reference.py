@@ -123,11 +123,11 @@ def test_small_mesh_at_2048():
     assert len(want) > 3000
 
 
-def test_chunked_fragment_lists_give_the_same_voxels(bunny, monkeypatch):
+def test_chunked_fragment_lists_give_the_same_voxels(bunny):
     # A fragment list far smaller than the bunny's fragments: many chunks, same result.
     whole = svo.voxelize(bunny, 128)
-    monkeypatch.setenv("SVO_FRAGMENT_LIMIT", "20000")
-    split = svo.voxelize(bunny, 128)
+    with svo.override_settings(fragment_limit=20000):
+        split = svo.voxelize(bunny, 128)
     assert whole.fragments > 10 * 20000
     np.testing.assert_array_equal(whole.coords, split.coords)
     np.testing.assert_array_equal(whole.colors, split.colors)
@@ -135,10 +135,10 @@ def test_chunked_fragment_lists_give_the_same_voxels(bunny, monkeypatch):
     np.testing.assert_array_equal(whole.coverage, split.coverage)
 
 
-def test_triangles_too_large_for_one_list_are_split(monkeypatch):
-    monkeypatch.setenv("SVO_FRAGMENT_LIMIT", "4096")
+def test_triangles_too_large_for_one_list_are_split():
     mesh = svo.Mesh([[0.02, 0.03, 0.1], [0.97, 0.1, 0.5], [0.3, 0.95, 0.9]], [[0, 1, 2]])
-    cons, _, want = check(mesh, 200, origin=(0, 0, 0), size=1.0)
+    with svo.override_settings(fragment_limit=4096):
+        cons, _, want = check(mesh, 200, origin=(0, 0, 0), size=1.0)
     assert len(want) > 4096
 
 
@@ -151,14 +151,14 @@ def test_small_mesh_at_4096():
     assert len(want) > 3000 and cons.coords.max() > 3000
 
 
-def test_fragments_beyond_one_binding_are_all_kept(monkeypatch):
+def test_fragments_beyond_one_binding_are_all_kept():
     # Sponza at 1100^3 emits more fragments than one 128 MiB storage binding holds (8.4 M): the
     # work is split into chunks. A different split must give exactly the same voxels.
     sponza = svo.load_mesh(shared("sponza-dabrovic/sponza.obj"))
     whole = svo.voxelize(sponza, 1100)
     assert whole.fragments > (128 << 20) // 16
-    monkeypatch.setenv("SVO_FRAGMENT_LIMIT", "3000000")
-    split = svo.voxelize(sponza, 1100)
+    with svo.override_settings(fragment_limit=3000000):
+        split = svo.voxelize(sponza, 1100)
     assert split.fragments == whole.fragments
     np.testing.assert_array_equal(whole.coords, split.coords)
     np.testing.assert_array_equal(whole.colors, split.colors)

@@ -1,6 +1,7 @@
 """The octree ray caster (svo render --mode voxels): a golden image, and hits against a CPU ray
 walk through the same voxels."""
 
+import dataclasses
 import subprocess
 import sys
 
@@ -73,13 +74,14 @@ def test_hits_match_a_cpu_ray_walk(bunny, levels):
     width, height = 96, 80
     image = octree.render(width, height, cam)
     to_voxels = r / octree.size
-    eye = (np.asarray(cam["eye"]) - octree.origin) * to_voxels
-    forward = np.asarray(cam["target"]) - np.asarray(cam["eye"])
+    assert isinstance(cam, svo.Camera)
+    eye = (np.asarray(cam.eye) - octree.origin) * to_voxels
+    forward = np.asarray(cam.target) - np.asarray(cam.eye)
     forward /= np.linalg.norm(forward)
-    right = np.cross(forward, cam["up"])
+    right = np.cross(forward, cam.up)
     right /= np.linalg.norm(right)
     up = np.cross(right, forward)
-    want = cpu_hits(occupied, eye, forward, right, up, np.tan(np.radians(cam["fov"]) / 2), width, height)
+    want = cpu_hits(occupied, eye, forward, right, up, np.tan(np.radians(cam.fov) / 2), width, height)
     got = np.abs(image - background(height, width)).max(axis=2) > 1e-4
     assert want.sum() > 0.1 * want.size
     mismatch = (got != want).mean()
@@ -99,12 +101,15 @@ def test_bad_render_arguments(bunny):
     for w, h in ((0, 10), (10, -1), (2.5, 10), (100000, 10)):
         with pytest.raises(svo.ArgumentError):
             octree.render(w, h)
-    bad = [{"eye": (0, 0, 0), "target": (0, 0, 0)}, {"fov": 0.0}, {"fov": np.nan}, {"zoom": 2}, {"up": (0, 0)}]
-    eye = octree.default_camera()["eye"]
-    bad.append({"up": tuple(np.asarray(octree.default_camera()["target"]) - eye)})
-    for camera in bad:
+    cam = octree.default_camera()
+    bad = [{"eye": (0, 0, 0), "target": (0, 0, 0)}, {"fov": 0.0}, {"fov": np.nan}, {"up": (0, 0)}]
+    bad.append({"up": tuple(np.asarray(cam.target) - cam.eye)})
+    for change in bad:
         with pytest.raises(svo.ArgumentError):
-            octree.render(16, 16, camera)
+            octree.render(16, 16, dataclasses.replace(cam, **change))
+    for not_a_camera in ({"eye": (0, 0, 5)}, (cam.eye, cam.target, cam.up, cam.fov)):
+        with pytest.raises(svo.ArgumentError, match="svo.Camera"):
+            octree.render(16, 16, not_a_camera)
 
 
 def test_cli_render_writes_png(tmp_path):

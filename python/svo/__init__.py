@@ -23,6 +23,8 @@ and render scenes with voxel cone traced global illumination (linear radiance ou
 
 from __future__ import annotations
 
+import contextlib
+
 from . import _svo
 from .errors import (
     ArgumentError,
@@ -56,6 +58,33 @@ def device_info() -> dict:
     return dict(_svo.device_info())
 
 
+def gpu_objects() -> dict[str, int]:
+    """The wgpu objects alive in this process by kind (``buffers``, ``textures``, ``bind_groups``,
+    ...): a long run checks that its calls release what they make."""
+    return dict(_svo.gpu_objects())
+
+
+@contextlib.contextmanager
+def override_settings(**changes):
+    """Overrides the GPU context's development and test settings inside a ``with`` block, then
+    restores them: ``fragment_limit`` (fragments one list holds, at least 64: exercises chunking
+    on small meshes), ``brick_staging_bytes`` (bytes one range of the brick pass stages),
+    ``shader_patch`` (text replacements applied to the WGSL of pipelines made inside the block:
+    pairs ``old\\n----\\nnew`` separated by ``\\n====\\n``) and ``trace`` (print build steps'
+    wall times). Outside a block they are what the environment gave when the GPU was first used
+    (``SVO_FRAGMENT_LIMIT``, ``SVO_BRICK_STAGING_BYTES``, ``SVO_SHADER_PATCH`` naming a file,
+    ``SVO_TRACE``, and ``SVO_NODE_PAGE_TILES``, which is fixed from then on)."""
+    before = dict(_svo.settings())
+    unknown = set(changes) - set(before)
+    if unknown:
+        raise ArgumentError(f"unknown settings {sorted(unknown)}; known: {sorted(before)}")
+    _svo.set_settings(**{**before, **changes})
+    try:
+        yield
+    finally:
+        _svo.set_settings(**before)
+
+
 __all__ = [
     "ArgumentError",
     "Camera",
@@ -80,6 +109,8 @@ __all__ = [
     "build_octree",
     "demo_scene",
     "device_info",
+    "gpu_objects",
+    "override_settings",
     "load_mesh",
     "load_octree",
     "release_scratch",

@@ -2,15 +2,58 @@
 
 from collections.abc import Callable
 from os import PathLike
+from typing import final
 
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "LIGHT_KINDS",
+    "OUTPUTS",
+    "Octree",
+    "RADIANCE_FILTERS",
+    "RENDER_DEFAULTS",
+    "Renderer",
+    "__version__",
+    "build_octree",
+    "build_octree_from_voxels",
+    "check_camera",
+    "check_light",
+    "check_material",
+    "check_transform",
+    "conservative_eps",
+    "device_info",
+    "gpu_objects",
+    "load_gltf",
+    "load_obj",
+    "load_octree",
+    "load_scene",
+    "release_scratch",
+    "set_settings",
+    "settings",
+    "voxelize",
+    "write_exr",
+    "write_png",
+]
+
 __version__: str
 OUTPUTS: list[str]
 RADIANCE_FILTERS: list[str]
+LIGHT_KINDS: list[str]
+RENDER_DEFAULTS: dict[str, object]
 
 def device_info() -> dict[str, object]: ...
+def gpu_objects() -> dict[str, int]: ...
+def conservative_eps(resolution: int) -> float: ...
+def settings() -> dict[str, object]: ...
+def set_settings(
+    *,
+    fragment_limit: int | None,
+    node_page_tiles: int | None,
+    brick_staging_bytes: int | None,
+    shader_patch: str | None,
+    trace: bool,
+) -> None: ...
 def voxelize(
     vertices: npt.NDArray[np.float32],
     faces: npt.NDArray[np.uint32],
@@ -29,12 +72,12 @@ def load_obj(
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.uint8] | None]: ...
 def write_png(image: npt.NDArray[np.uint8], path: str | PathLike[str]) -> None: ...
 
-Vec3 = tuple[float, float, float]
-Camera = tuple[Vec3, Vec3, Vec3, float]
+_Vec3 = tuple[float, float, float]
 
+@final
 class Octree:
     levels: int
-    origin: Vec3
+    origin: _Vec3
     size: float
     level_nodes: list[int]
     tile_count: int
@@ -46,8 +89,8 @@ class Octree:
     def sample(self, points: npt.NDArray[np.float32], lod: float) -> npt.NDArray[np.float32]: ...
     def bricks(self) -> npt.NDArray[np.uint8]: ...
     def nodes(self) -> npt.NDArray[np.uint32]: ...
-    def default_camera(self) -> Camera: ...
-    def render_voxels(self, width: int, height: int, camera: Camera) -> npt.NDArray[np.float32]: ...
+    def default_camera(self) -> tuple[_Vec3, _Vec3, _Vec3, float]: ...
+    def render_voxels(self, width: int, height: int, camera: object) -> npt.NDArray[np.float32]: ...
     def save(self, path: str | PathLike[str]) -> None: ...
 
 def build_octree(
@@ -73,36 +116,15 @@ def build_octree_from_voxels(
 ) -> Octree: ...
 def release_scratch() -> None: ...
 
-Part = tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32], npt.NDArray[np.uint8] | None, tuple[float, ...]]
-LightTuple = tuple[
-    int, tuple[float, float, float], tuple[float, float, float], tuple[float, float, float], float, float, float
-]
-
+@final
 class Renderer:
-    def __init__(
-        self,
-        parts: list[Part],
-        lights: list[LightTuple],
-        camera: Camera | None,
-        levels: int,
-        shadow_size: int,
-        diffuse_cones: int,
-        diffuse_aperture: float | None,
-        step: float,
-        lod_bias: float,
-        max_distance: float | None,
-        offset: float,
-        ao_distance: float | None,
-        specular: bool,
-        indirect_step: int | None,
-        bounces: int,
-        radiance_filter: str,
-        progress: Callable[[str, float], None] | None = None,
-    ) -> None: ...
+    def __new__(
+        cls, scene: object, options: object, progress: Callable[[str, float], None] | None = None
+    ) -> Renderer: ...
     def render(
-        self, width: int, height: int, camera: Camera | None = None, outputs: list[str] | None = None
+        self, width: int, height: int, camera: object | None = None, outputs: list[str] | None = None
     ) -> dict[str, npt.NDArray[np.float32]]: ...
-    def set_lights(self, lights: list[LightTuple]) -> None: ...
+    def set_lights(self, lights: object) -> None: ...
     @property
     def timings(self) -> dict[str, float]: ...
     @property
@@ -110,3 +132,7 @@ class Renderer:
 
 def load_scene(path: str | PathLike[str]) -> dict: ...
 def write_exr(image: npt.NDArray[np.float32], path: str | PathLike[str]) -> None: ...
+def check_material(material: object) -> None: ...
+def check_light(light: object) -> None: ...
+def check_camera(camera: object) -> None: ...
+def check_transform(transform: npt.NDArray[np.float64]) -> None: ...

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -134,8 +135,8 @@ def _render_voxels(args) -> int:
     stages = ", ".join(f"{k} {v:.1f}" for k, v in octree.timings.items())
     print(f"build ms: {stages}", file=sys.stderr)
     width, height = args.size
-    camera = {k: v for k, v in (("eye", args.eye), ("target", args.target), ("fov", args.fov)) if v is not None}
-    image = octree.render(width, height, camera)
+    given = {k: v for k, v in (("eye", args.eye), ("target", args.target), ("fov", args.fov)) if v is not None}
+    image = octree.render(width, height, dataclasses.replace(octree.default_camera(), **given))
     out = save_image(image, args.image, tonemap_kind="clip")
     print(out)
     return 0

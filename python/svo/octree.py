@@ -10,6 +10,7 @@ import numpy as np
 
 from . import _svo
 from .errors import ArgumentError
+from .scene import Camera
 from .voxels import Voxels, as_mesh, grid_arguments
 
 
@@ -88,32 +89,24 @@ class Octree:
         (at the leaves: the voxel's index during the build). Tile 0 holds only the root (word 0)."""
         return self._h.nodes()
 
-    def default_camera(self) -> dict:
+    def default_camera(self) -> Camera:
         """The camera :meth:`render` uses by default: outside the grid, looking at its centre."""
         eye, target, up, fov = self._h.default_camera()
-        return {"eye": eye, "target": target, "up": up, "fov": fov}
+        return Camera(eye, target, up, fov)
 
-    def render(self, width: int = 512, height: int = 512, camera: dict | None = None) -> np.ndarray:
+    def render(self, width: int = 512, height: int = 512, camera: Camera | None = None) -> np.ndarray:
         """Ray-casts the octree on the GPU: one primary ray per pixel through the node pool to the
         first leaf, shaded by its brick colour and the filtered opacity's normal. Returns
-        (height, width, 3) float32 linear RGB, row 0 at the top. ``camera``: a dict with ``eye``,
-        ``target`` (world points), ``up`` and ``fov`` (vertical, degrees); missing keys come from
-        :meth:`default_camera`."""
-        cam = self.default_camera()
-        if camera is not None:
-            unknown = set(camera) - set(cam)
-            if unknown:
-                raise ArgumentError(f"unknown camera keys {sorted(unknown)}: use eye, target, up, fov")
-            cam.update(camera)
-        for key in ("eye", "target", "up"):
-            v = np.asarray(cam[key], np.float64).reshape(-1)
-            if v.shape != (3,):
-                raise ArgumentError(f"camera {key} must be 3 numbers")
-            cam[key] = tuple(float(x) for x in v)
+        (height, width, 3) float32 linear RGB, row 0 at the top. ``camera``: an
+        :class:`svo.Camera` (default: :meth:`default_camera`; ``dataclasses.replace`` of it
+        changes a part)."""
+        cam = self.default_camera() if camera is None else camera
+        if not isinstance(cam, Camera):
+            raise ArgumentError(f"camera must be an svo.Camera, not {type(cam).__name__}")
         for name, v in (("width", width), ("height", height)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ArgumentError(f"{name} must be a positive integer, not {v!r}")
-        img = self._h.render_voxels(int(width), int(height), (cam["eye"], cam["target"], cam["up"], float(cam["fov"])))
+        img = self._h.render_voxels(int(width), int(height), cam)
         return img[..., :3]
 
     def save(self, path: str | os.PathLike) -> Path:

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _svo
+
 HALF = 0.5
 
 
@@ -16,10 +18,11 @@ def to_voxel_space(vertices, faces, origin, size, resolution) -> np.ndarray:
 
 
 def eps(resolution: int) -> float:
-    """The GPU's conservative tolerance in voxels (shaders: grid.eps). To absorb float32 rounding
-    it may add voxels that come within twice this distance of a triangle without touching it (once
-    for the grown box, once for the bound of the plane's depth error)."""
-    return 1e-5 + resolution * 1e-6
+    """The GPU's conservative tolerance in voxels (the core's ``conservative_eps``, the shaders'
+    grid.eps). To absorb float32 rounding it may add voxels that come within twice this distance
+    of a triangle without touching it (once for the grown box, once for the bound of the plane's
+    depth error)."""
+    return float(_svo.conservative_eps(int(resolution)))
 
 
 def _sat(v0, v1, v2, half=HALF) -> np.ndarray:

@@ -13,6 +13,7 @@ from .scene import LIGHT_KINDS, Camera, Light, Scene
 
 OUTPUTS = tuple(_svo.OUTPUTS)  # a frame's images, by name
 RADIANCE_FILTERS = tuple(_svo.RADIANCE_FILTERS)  # how radiance is pre-integrated for the cones
+_DEFAULTS = dict(_svo.RENDER_DEFAULTS)  # the core's RenderOptions::default(), by keyword
 
 
 @dataclass(frozen=True)
@@ -52,23 +53,21 @@ class ConeOptions:
       the tent-weighted mean of its 3x3 neighbourhood.
     """
 
-    diffuse_cones: int = 12
-    diffuse_aperture: float | None = None
-    step: float = 0.7
-    lod_bias: float = -1.0
-    max_distance: float | None = None
-    offset: float = 2.0
-    ao_distance: float | None = None
-    specular: bool = True
-    indirect_step: int | None = None
+    diffuse_cones: int = _DEFAULTS["diffuse_cones"]
+    diffuse_aperture: float | None = _DEFAULTS["diffuse_aperture"]
+    step: float = _DEFAULTS["step"]
+    lod_bias: float = _DEFAULTS["lod_bias"]
+    max_distance: float | None = _DEFAULTS["max_distance"]
+    offset: float = _DEFAULTS["offset"]
+    ao_distance: float | None = _DEFAULTS["ao_distance"]
+    specular: bool = _DEFAULTS["specular"]
+    indirect_step: int | None = _DEFAULTS["indirect_step"]
 
 
-def _camera_tuple(camera: Camera | None):
-    if camera is None:
-        return None
-    if not isinstance(camera, Camera):
+def _camera(camera: Camera | None) -> Camera | None:
+    if camera is not None and not isinstance(camera, Camera):
         raise ArgumentError(f"camera must be an svo.Camera, not {type(camera).__name__}")
-    return (camera.eye, camera.target, camera.up, float(camera.fov))
+    return camera
 
 
 class Renderer:
@@ -88,38 +87,25 @@ class Renderer:
     def __init__(
         self,
         scene: Scene,
-        levels: int = 8,
-        shadow_size: int = 1024,
-        radiance_filter: str = "lobe",
-        bounces: int = 1,
+        levels: int = _DEFAULTS["levels"],
+        shadow_size: int = _DEFAULTS["shadow_size"],
+        radiance_filter: str = _DEFAULTS["radiance_filter"],
+        bounces: int = _DEFAULTS["bounces"],
         cones: ConeOptions | None = None,
         progress=None,
     ):
         if not isinstance(scene, Scene):
             raise ArgumentError(f"Renderer needs an svo.Scene, not {type(scene).__name__}")
-        c = cones or ConeOptions()
+        if cones is not None and not isinstance(cones, ConeOptions):
+            raise ArgumentError(f"cones must be an svo.ConeOptions, not {type(cones).__name__}")
         self.scene = scene
-        self.levels = int(levels)
-        self.cones = c
-        self._inner = _svo.Renderer(
-            scene._flat_parts(),
-            scene._flat_lights(),
-            _camera_tuple(scene.camera),
-            self.levels,
-            int(shadow_size),
-            int(c.diffuse_cones),
-            None if c.diffuse_aperture is None else float(c.diffuse_aperture),
-            float(c.step),
-            float(c.lod_bias),
-            c.max_distance,
-            float(c.offset),
-            c.ao_distance,
-            bool(c.specular),
-            None if c.indirect_step is None else int(c.indirect_step),
-            int(bounces),
-            str(radiance_filter),
-            progress,
-        )
+        self.levels = levels
+        self.shadow_size = shadow_size
+        self.radiance_filter = radiance_filter
+        self.bounces = bounces
+        self.cones = cones or ConeOptions()
+        # The core reads the scene and these settings by attribute and checks every value.
+        self._inner = _svo.Renderer(scene, self, progress)
 
     def render_all(
         self, width: int = 512, height: int = 512, camera: Camera | None = None, *, supersample: int = 1
@@ -132,7 +118,7 @@ class Renderer:
     ) -> dict[str, np.ndarray]:
         _check_size(width, height)
         k = _check_supersample(supersample)
-        frame = dict(self._inner.render(int(width) * k, int(height) * k, _camera_tuple(camera), outputs))
+        frame = dict(self._inner.render(int(width) * k, int(height) * k, _camera(camera), outputs))
         return frame if k == 1 else {name: _downsample(img, k, name) for name, img in frame.items()}
 
     def render(
@@ -157,8 +143,11 @@ class Renderer:
 
     def set_lights(self, lights: list[Light]) -> None:
         """Replaces the lights and re-runs the light and filtering passes (the octree stays)."""
+        bad = [type(li).__name__ for li in lights if not isinstance(li, Light)]
+        if bad:
+            raise ArgumentError(f"lights must be svo.Light objects, not {', '.join(bad)}")
         scene = self.scene.with_lights(lights)
-        self._inner.set_lights(scene._flat_lights())
+        self._inner.set_lights(scene.lights)
         self.scene = scene
 
     @property

@@ -21,14 +21,25 @@ from .errors import ArgumentError, FileError
 from .mesh import Mesh, load_mesh
 
 Vec3 = tuple[float, float, float]
-LIGHT_KINDS = ("point", "spot", "directional")
+LIGHT_KINDS = tuple(_svo.LIGHT_KINDS)
 
 
 def _vec3(v, name: str) -> Vec3:
-    a = np.asarray(v, dtype=np.float64).reshape(-1)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ArgumentError(f"{name} must be three finite numbers, not {v!r}")
+    """Three numbers as a tuple of floats (the values are checked by the core)."""
+    try:
+        a = np.asarray(v, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if a.shape != (3,):
+        raise ArgumentError(f"{name} must be three numbers, not {v!r}")
     return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def _number(v, name: str) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise ArgumentError(f"{name} must be a number, not {v!r}") from None
 
 
 @dataclass(frozen=True)
@@ -48,12 +59,8 @@ class Material:
         object.__setattr__(self, "base_color", _vec3(self.base_color, "base_color"))
         object.__setattr__(self, "emissive", _vec3(self.emissive, "emissive"))
         for name in ("metallic", "roughness", "specular"):
-            v = float(getattr(self, name))
-            if not 0.0 <= v <= 1.0:
-                raise ArgumentError(f"material {name} must lie in [0, 1], not {v}")
-            object.__setattr__(self, name, v)
-        if min(self.base_color) < 0.0 or min(self.emissive) < 0.0:
-            raise ArgumentError("material colours must not be negative")
+            object.__setattr__(self, name, _number(getattr(self, name), name))
+        _svo.check_material(self)
 
     @classmethod
     def diffuse(cls, rgb: Vec3) -> Material:
@@ -78,20 +85,13 @@ class Light:
     range: float = 0.0
 
     def __post_init__(self):
-        if self.kind not in LIGHT_KINDS:
+        if not isinstance(self.kind, str):
             raise ArgumentError(f"light kind must be one of {', '.join(LIGHT_KINDS)}, not {self.kind!r}")
         for name in ("color", "position", "direction"):
             object.__setattr__(self, name, _vec3(getattr(self, name), name))
-        if np.linalg.norm(self.direction) == 0.0:
-            raise ArgumentError("light direction must not be zero")
-        if not (math.isfinite(self.intensity) and self.intensity >= 0.0):
-            raise ArgumentError(f"light intensity must be finite and not negative, not {self.intensity}")
-        if min(self.color) < 0.0:
-            raise ArgumentError("light colour must not be negative")
-        if not 0.0 <= self.inner_cone <= self.outer_cone <= math.pi / 2:
-            raise ArgumentError("spot cones need 0 <= inner_cone <= outer_cone <= pi/2 (radians)")
-        if not (math.isfinite(self.range) and self.range >= 0.0):
-            raise ArgumentError(f"light range must be finite and not negative, not {self.range}")
+        for name in ("intensity", "inner_cone", "outer_cone", "range"):
+            object.__setattr__(self, name, _number(getattr(self, name), name))
+        _svo.check_light(self)
 
 
 @dataclass(frozen=True)
@@ -107,13 +107,8 @@ class Camera:
     def __post_init__(self):
         for name in ("eye", "target", "up"):
             object.__setattr__(self, name, _vec3(getattr(self, name), name))
-        if not 1.0 <= float(self.fov) < 179.0:
-            raise ArgumentError(f"camera fov must be between 1 and 179 degrees, not {self.fov}")
-        d = np.subtract(self.target, self.eye)
-        if np.linalg.norm(d) == 0.0:
-            raise ArgumentError("camera eye and target must differ")
-        if np.linalg.norm(np.cross(d, self.up)) == 0.0:
-            raise ArgumentError("camera up must not be parallel to the view direction")
+        object.__setattr__(self, "fov", _number(self.fov, "fov"))
+        _svo.check_camera(self)
 
 
 @dataclass(frozen=True)
@@ -133,9 +128,10 @@ class Part:
 def _transform(m) -> np.ndarray:
     if m is None:
         return np.eye(4)
-    t = np.asarray(m, dtype=np.float64)
-    if t.shape != (4, 4) or not np.all(np.isfinite(t)):
-        raise ArgumentError(f"transform must be a finite 4x4 matrix, not shape {t.shape}")
+    t = np.ascontiguousarray(m, dtype=np.float64)
+    if t.shape != (4, 4):
+        raise ArgumentError(f"transform must be a 4x4 matrix, not shape {t.shape}")
+    _svo.check_transform(t)
     return t
 
 
@@ -183,39 +179,6 @@ class Scene:
 
     def triangle_count(self) -> int:
         return sum(len(p.mesh) for p in self.parts)
-
-    def _flat_parts(self) -> list:
-        """The meshes as the Rust renderer takes them: world-space parts and plain values."""
-        if not self.parts:
-            raise ArgumentError("the scene has no meshes: add one with Scene.add_mesh")
-        parts = []
-        for p in self.parts:
-            m = p.material
-            parts.append(
-                (
-                    p.world_vertices(),
-                    np.ascontiguousarray(p.mesh.faces, dtype=np.uint32),
-                    p.mesh.colors,
-                    (*m.base_color, m.metallic, m.roughness, m.specular, *m.emissive),
-                )
-            )
-        return parts
-
-    def _flat_lights(self) -> list:
-        """The lights as the Rust renderer takes them."""
-        kinds = {k: i for i, k in enumerate(LIGHT_KINDS)}
-        return [
-            (
-                kinds[li.kind],
-                tuple(li.intensity * c for c in li.color),
-                li.position,
-                tuple(np.asarray(li.direction) / np.linalg.norm(li.direction)),
-                li.inner_cone,
-                li.outer_cone,
-                li.range,
-            )
-            for li in self.lights
-        ]
 
     @classmethod
     def cornell_box(cls, mesh: Mesh | str | os.PathLike | None = "bunny", light: str = "point") -> Scene:
@@ -304,20 +267,10 @@ def load_scene(path: str | os.PathLike) -> Scene:
     p = Path(path)
     raw = _svo.load_scene(str(p))
     scene = Scene()
-    for positions, faces, colors, mat in raw["parts"]:
-        m = Material(
-            base_color=mat[0:3],
-            metallic=mat[3],
-            roughness=mat[4],
-            specular=mat[5],
-            emissive=mat[6:9],
-        )
-        scene.add_mesh(Mesh(positions, faces, colors), material=m)
-    for kind, rgb, position, direction, inner, outer, rng in raw["lights"]:
-        peak = max(rgb)
-        color = tuple(c / peak for c in rgb) if peak > 0 else (1.0, 1.0, 1.0)
-        scene.add_light(Light(LIGHT_KINDS[kind], peak, color, position, direction, inner, outer, rng))
+    for positions, faces, colors, material in raw["parts"]:
+        scene.add_mesh(Mesh(positions, faces, colors), material=Material(**material))
+    for light in raw["lights"]:
+        scene.add_light(Light(**light))
     if raw["camera"] is not None:
-        eye, target, up, fov = raw["camera"]
-        scene.camera = Camera(eye, target, up, fov)
+        scene.camera = Camera(**raw["camera"])
     return scene

@@ -14,7 +14,7 @@
 struct Cones {
     origin: vec3<f32>,     // the grid's corner
     voxel: f32,            // finest voxel edge, world units
-    diffuse_cones: u32,
+    _pad0: u32,
     diffuse_tan: f32,      // tan of the diffuse cones' half-angle
     step: f32,             // step, as a fraction of the cone's diameter
     max_distance: f32,     // in finest voxels
@@ -28,7 +28,7 @@ struct Cones {
     diffuse: array<vec4<f32>, 128>,
 }
 
-@group(0) @binding(30) var<uniform> cones: Cones;
+@group(0) @binding(30) var<storage, read> cones: Cones;
 
 // Where cones from world point x with normal n start, in finest-voxel units.
 fn cone_origin(x: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
@@ -93,6 +93,9 @@ fn orthonormal(n: vec3<f32>) -> mat3x3<f32> {
 // render/cone_set.rs's LAYOUTS and MAX_DIFFUSE_CONES (Cones.diffuse holds their product).
 const LAYOUTS: u32 = 4u;
 const MAX_DIFFUSE_CONES: u32 = 32u;
+// The diffuse cones traced, 1 to MAX_DIFFUSE_CONES (a pipeline constant: a loop bound lavapipe
+// can unroll).
+override DIFFUSE_CONES: u32 = 12u;
 
 // Which layout the sample at 2D cell c traces: the four variants over each 2x2 block, diagonal
 // neighbours farthest apart in turn.
@@ -111,7 +114,7 @@ fn diffuse_cones(x: vec3<f32>, n: vec3<f32>, variant: u32) -> vec4<f32> {
     // the walls.
     let start = pow(1.0 + 2.0 * cones.step * cones.diffuse_tan, f32(variant) / f32(LAYOUTS));
     var sum = vec4<f32>(0.0);
-    for (var k = 0u; k < cones.diffuse_cones; k++) {
+    for (var k = 0u; k < DIFFUSE_CONES; k++) {
         let c = cones.diffuse[variant * MAX_DIFFUSE_CONES + k];
         let cone = trace_cone_from(u, basis * c.xyz, cones.diffuse_tan, start);
         sum += c.w * vec4<f32>(cone.radiance, cone.occlusion);

@@ -4,7 +4,7 @@
 // hardware trilinear sampler through `fetch_brick` (texel coordinates), which the including stage
 // takes from common/brick_fetch.wgsl (the albedo bricks) or common/radiance_fetch.wgsl.
 
-@group(0) @binding(12) var<uniform> pool: BrickLayout;
+@group(0) @binding(12) var<storage, read> pool: BrickLayout;
 @group(0) @binding(14) var trilinear: sampler;
 
 // The brick of `child` (the tile of the level-k node holding u) sampled at u: the level k + 1

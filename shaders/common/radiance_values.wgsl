@@ -23,7 +23,7 @@
 @group(0) @binding(8) var<storage, read> leaf_radiance: array<vec2<u32>>;
 @group(0) @binding(9) var<storage, read_write> value_rg: array<u32>;
 @group(0) @binding(10) var<storage, read_write> value_ba: array<u32>;
-@group(0) @binding(11) var<uniform> value_filter: vec4<u32>;
+@group(0) @binding(11) var<storage, read> value_filter: vec4<u32>;
 
 const ISOTROPIC: u32 = 6u;
 const LOBE: u32 = 7u;

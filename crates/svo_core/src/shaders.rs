@@ -37,18 +37,6 @@ pub struct Stage {
     body: &'static str,
 }
 
-/// Where `SVO_SHADER_PATCH` names a file, the text replacements it holds are applied to every
-/// stage's source as pipelines are made: pairs `old` `\n----\n` `new`, separated by `\n====\n`.
-/// For development: a Renderer made with one patch and another made without it, in the same
-/// process, compare shader variants without rebuilding (lavapipe's timings drift between
-/// processes by more than most changes move them).
-fn patched(source: String, patch: &str) -> String {
-    patch
-        .split("\n====\n")
-        .filter_map(|pair| pair.split_once("\n----\n"))
-        .fold(source, |s, (old, new)| s.replace(old, new))
-}
-
 impl Stage {
     pub fn source(&self) -> String {
         let mut s = String::new();
@@ -57,14 +45,7 @@ impl Stage {
             s.push('\n');
         }
         s.push_str(self.body);
-        match std::env::var_os("SVO_SHADER_PATCH").map(std::fs::read_to_string) {
-            Some(Ok(patch)) => patched(s, &patch),
-            Some(Err(e)) => {
-                eprintln!("svo: SVO_SHADER_PATCH: {e}; shaders left as they are");
-                s
-            }
-            None => s,
-        }
+        s
     }
 
     pub fn label(&self) -> String {
@@ -208,7 +189,7 @@ impl Stage {
     pub fn module(&self, ctx: &crate::gpu::Context) -> wgpu::ShaderModule {
         ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(&self.label()),
-            source: wgpu::ShaderSource::Wgsl(self.source().into()),
+            source: wgpu::ShaderSource::Wgsl(ctx.settings().patched(self.source()).into()),
         })
     }
 
@@ -308,23 +289,219 @@ pub const ALL: &[&Stage] = &[
     &RENDER_SHADE,
 ];
 
+/// A Rust struct that mirrors a WGSL struct, for the layout test: the WGSL name, a stage that
+/// declares it, the Rust size and its members' names and offsets (padding left out).
+#[cfg(test)]
+pub(crate) struct Mirror {
+    pub rust: &'static str,
+    pub wgsl: &'static str,
+    pub stage: &'static Stage,
+    pub size: usize,
+    pub members: Vec<(&'static str, usize)>,
+}
+
+/// `mirror!(RustType => "WgslName" in STAGE; field, ...)`: the [`Mirror`] of a `#[repr(C)]` struct.
+#[cfg(test)]
+macro_rules! mirror {
+    ($ty:ty => $wgsl:literal in $stage:expr; $($field:ident),+ $(,)?) => {
+        $crate::shaders::Mirror {
+            rust: stringify!($ty),
+            wgsl: $wgsl,
+            stage: &$stage,
+            size: std::mem::size_of::<$ty>(),
+            members: vec![$((stringify!($field), std::mem::offset_of!($ty, $field))),+],
+        }
+    };
+}
+#[cfg(test)]
+pub(crate) use mirror;
+
+/// A Rust constant that a WGSL stage declares too: its name there, the stage, its value.
+#[cfg(test)]
+pub(crate) type SharedConstant = (&'static str, &'static Stage, f64);
+
 #[cfg(test)]
 mod tests {
-    #[test]
-    fn patches_replace_each_old_text_with_its_new_one() {
-        let src = "let a = 1;\nlet b = 2;\nlet c = a;".to_string();
-        let patch = "let a = 1;\n----\nlet a = 7;\n====\nlet c = a;\n----\nlet c = b;\n====\nno separator";
-        assert_eq!(super::patched(src, patch), "let a = 7;\nlet b = 2;\nlet c = b;");
+    use super::{Stage, ALL};
+    use naga::valid::{ValidationFlags, Validator};
+    use std::path::Path;
+
+    fn parse(stage: &Stage) -> naga::Module {
+        let src = stage.source();
+        naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}: {}", stage.name, e.emit_to_string(&src)))
     }
 
     #[test]
-    fn every_shader_validates_with_naga() {
-        for stage in super::ALL {
-            let module = naga::front::wgsl::parse_str(&stage.source())
-                .unwrap_or_else(|e| panic!("{}: {}", stage.name, e.emit_to_string(&stage.source())));
-            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
+    fn every_shader_validates_with_the_capabilities_the_device_is_given() {
+        let ctx = crate::Context::shared().expect("a GPU adapter (lavapipe in CI)");
+        // As wgpu validates a device's shaders: its features and downlevel flags, mapped by the
+        // bridge crate wgpu uses.
+        let caps = wgpu_naga_bridge::features_to_naga_capabilities(ctx.device.features(), ctx.downlevel_flags());
+        for stage in ALL {
+            let module = parse(stage);
+            Validator::new(ValidationFlags::all(), caps)
                 .validate(&module)
                 .unwrap_or_else(|e| panic!("{}: {}", stage.name, e.emit_to_string(&stage.source())));
+            let storage = module
+                .global_variables
+                .iter()
+                .filter(|(_, g)| matches!(g.space, naga::AddressSpace::Storage { .. }))
+                .count() as u32;
+            assert!(
+                storage <= ctx.limits.max_storage_buffers_per_shader_stage,
+                "{}: {storage} storage buffers, more than the device binds in a stage",
+                stage.name
+            );
         }
+    }
+
+    /// lavapipe (Mesa 22.3) inlines uniform-buffer values that reach control flow into a clone of
+    /// the shader at every dispatch and never frees it (0.2-0.5 MiB a call): parameters live in
+    /// read-only storage buffers instead.
+    #[test]
+    fn no_shader_reads_a_uniform_buffer() {
+        for stage in ALL {
+            let module = parse(stage);
+            for (_, g) in module.global_variables.iter() {
+                assert!(
+                    g.space != naga::AddressSpace::Uniform,
+                    "{}: {:?} is a uniform; declare it var<storage, read>",
+                    stage.name,
+                    g.name
+                );
+            }
+        }
+    }
+
+    /// Every file in `shaders/` is a stage's body, every file in `shaders/common/` is included by
+    /// a stage, and every stage is in `ALL`: a file that is not registered is never validated.
+    #[test]
+    fn every_shader_file_is_registered() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shaders");
+        let read = |d: &Path| -> Vec<(String, String)> {
+            let mut v: Vec<_> = std::fs::read_dir(d)
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.extension().is_some_and(|x| x == "wgsl"))
+                .map(|p| (p.display().to_string(), std::fs::read_to_string(&p).unwrap()))
+                .collect();
+            v.sort();
+            v
+        };
+        let stages = read(&dir);
+        assert!(stages.len() >= 19, "{} stage files", stages.len());
+        for (path, text) in &stages {
+            assert!(
+                ALL.iter().any(|s| s.body == text),
+                "{path} is no stage's body in shaders.rs ALL"
+            );
+        }
+        for (path, text) in read(&dir.join("common")) {
+            assert!(
+                ALL.iter().any(|s| s.common.contains(&text.as_str())),
+                "{path} is included by no stage in shaders.rs ALL"
+            );
+        }
+    }
+
+    fn struct_layout(module: &naga::Module, name: &str) -> Option<(u32, Vec<(String, u32)>)> {
+        module.types.iter().find_map(|(_, t)| match (&t.name, &t.inner) {
+            (Some(n), naga::TypeInner::Struct { members, span }) if n == name => Some((
+                *span,
+                members
+                    .iter()
+                    .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                    .collect(),
+            )),
+            _ => None,
+        })
+    }
+
+    /// Every Rust struct that mirrors a WGSL struct has its size and its members' names and
+    /// offsets, as naga lays the WGSL out; padding may be split differently.
+    #[test]
+    fn mirrored_structs_match_their_wgsl_layouts() {
+        let mirrors: Vec<_> = [
+            crate::voxelize::mirrors(),
+            crate::octree::mirrors(),
+            crate::render::mirrors(),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        for m in &mirrors {
+            let module = parse(m.stage);
+            let (span, members) = struct_layout(&module, m.wgsl)
+                .unwrap_or_else(|| panic!("{} declares no struct {}", m.stage.name, m.wgsl));
+            assert_eq!(span as usize, m.size, "{} ({}) size", m.rust, m.wgsl);
+            let named: Vec<(&str, usize)> = members
+                .iter()
+                .filter(|(n, _)| !n.starts_with('_'))
+                .map(|(n, o)| (n.as_str(), *o as usize))
+                .collect();
+            assert_eq!(named, m.members, "{} against {} in {}", m.rust, m.wgsl, m.stage.name);
+        }
+        // Every struct documented as a mirror is checked here.
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        let mut documented = Vec::new();
+        let mut dirs = vec![src];
+        while let Some(d) = dirs.pop() {
+            for e in std::fs::read_dir(d).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    dirs.push(p);
+                } else if p.extension().is_some_and(|x| x == "rs") {
+                    let text = std::fs::read_to_string(&p).unwrap();
+                    for line in text.lines().filter(|l| l.trim_start().starts_with("/// Mirrors `")) {
+                        let name = line.split('`').nth(1).unwrap().to_string();
+                        documented.push((p.display().to_string(), name));
+                    }
+                }
+            }
+        }
+        assert!(documented.len() >= 10, "{documented:?}");
+        for (file, name) in documented {
+            assert!(
+                mirrors.iter().any(|m| m.wgsl == name),
+                "{file}: `{name}` is mirrored but not checked"
+            );
+        }
+    }
+
+    /// Every Rust constant that a shader declares too has the shader's value.
+    #[test]
+    fn shared_constants_match_their_wgsl_values() {
+        let shared = [crate::voxelize::constants(), crate::render::constants()].concat();
+        assert!(shared.len() >= 10);
+        for (name, stage, value) in shared {
+            let module = parse(stage);
+            let init = module
+                .constants
+                .iter()
+                .find(|(_, c)| c.name.as_deref() == Some(name))
+                .map(|(_, c)| c.init)
+                .or_else(|| {
+                    module
+                        .overrides
+                        .iter()
+                        .find(|(_, o)| o.name.as_deref() == Some(name))
+                        .and_then(|(_, o)| o.init)
+                })
+                .unwrap_or_else(|| panic!("{} declares no constant {name}", stage.name));
+            let wgsl = match module.global_expressions[init] {
+                naga::Expression::Literal(naga::Literal::U32(v)) => v as f64,
+                naga::Expression::Literal(naga::Literal::I32(v)) => v as f64,
+                naga::Expression::Literal(naga::Literal::F32(v)) => v as f64,
+                ref e => panic!("{name} in {}: not a literal ({e:?})", stage.name),
+            };
+            assert_eq!(wgsl, value, "{name} in {}", stage.name);
+        }
+    }
+
+    #[test]
+    fn triangle_records_have_the_rust_size() {
+        let module = parse(&super::VOXELIZE_SETUP);
+        let (span, _) = struct_layout(&module, "Tri").expect("Tri");
+        assert_eq!(span as u64, crate::voxelize::TRI_BYTES);
     }
 }

@@ -2,7 +2,6 @@
 //! parents, values sample back, and a saved file loads identically or fails with a Format error.
 
 use std::sync::Arc;
-use svo_core::octree::Camera;
 use svo_core::{Builder, Context, Mesh, Mode, OctreeOptions, SvoError, VoxelizeOptions, Voxelizer};
 
 /// A closed, two-coloured octahedron.
@@ -74,9 +73,7 @@ fn octree_levels_follow_the_voxels_and_sample_back() {
     let p = [0, 1, 2].map(|a| octree.grid.origin[a] + (c[a] as f32 + 0.5) * h);
     let v = octree.sample(&[p, [1e3, 1e3, 1e3]], 0.0).unwrap();
     assert!(v[0][3] > 0.1 && v[1] == [0.0; 4], "{v:?}");
-    let img = octree
-        .render_voxels(24, 16, &Camera::framing(&octree).unwrap())
-        .unwrap();
+    let img = octree.render_voxels(24, 16, &octree.framing_camera().unwrap()).unwrap();
     assert_eq!(img.len(), 24 * 16);
     assert!(img.iter().any(|p| p[3] == 1.0) && img.iter().any(|p| p[3] == 0.0));
 

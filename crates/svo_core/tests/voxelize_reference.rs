@@ -113,7 +113,7 @@ fn check_conservative(mesh: &Mesh, r: u32) -> Result<(), String> {
     if !missed.is_empty() {
         return Err(format!("missed {missed:?}"));
     }
-    let eps = 2.0 * (1e-5 + 1e-6 * r as f64);
+    let eps = 2.0 * svo_core::conservative_eps(r) as f64;
     let far: Vec<_> = got
         .difference(&want)
         .filter(|c| !near(mesh, origin, size, r, **c, eps))

@@ -7,7 +7,6 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyRead
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Arc, Mutex};
-use svo_core::octree::Camera;
 use svo_core::{
     Builder, Context, Grid, Mesh, Mode, Octree, OctreeOptions, SvoError, VoxelizeOptions, Voxelizer, Voxels,
 };
@@ -32,6 +31,15 @@ fn py_err(py: Python<'_>, e: SvoError) -> PyErr {
         Ok(obj) => PyErr::from_value(obj),
         Err(err) => err,
     }
+}
+
+/// Extracts an argument; a wrong type is an `ArgumentError` that names the argument.
+pub(crate) fn extract_arg<'a, 'py, T: FromPyObject<'a, 'py>>(
+    obj: &'a Bound<'py, PyAny>,
+    what: &str,
+) -> Result<T, SvoError> {
+    obj.extract::<T>()
+        .map_err(|e| SvoError::InvalidArgument(format!("{what}: {}", Into::<PyErr>::into(e))))
 }
 
 fn panic_message(p: &Box<dyn std::any::Any + Send>) -> String {
@@ -80,15 +88,21 @@ fn run_detached<T: Send>(
     result.map_err(|e| py_err(py, e))
 }
 
-fn mesh_from(
+pub(crate) fn mesh_from(
     vertices: &PyReadonlyArray2<'_, f32>,
     faces: &PyReadonlyArray2<'_, u32>,
     colors: &Option<PyReadonlyArray2<'_, u8>>,
 ) -> Result<Mesh, SvoError> {
-    let colors = colors.as_ref().map(|c| rows::<u8, 4>(c, "colors")).transpose()?;
+    fn mesh_rows(what: &'static str) -> impl Fn(String) -> SvoError {
+        move |e| SvoError::InvalidMesh(format!("{what} {e}"))
+    }
+    let colors = colors
+        .as_ref()
+        .map(|c| rows::<u8, 4>(c).map_err(mesh_rows("colors")))
+        .transpose()?;
     Mesh::new(
-        rows::<f32, 3>(vertices, "vertices")?,
-        rows::<u32, 3>(faces, "faces")?,
+        rows::<f32, 3>(vertices).map_err(mesh_rows("vertices"))?,
+        rows::<u32, 3>(faces).map_err(mesh_rows("faces"))?,
         colors,
     )
 }
@@ -119,20 +133,74 @@ fn device_info(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     Ok(d)
 }
 
-fn rows<T: numpy::Element + Copy, const N: usize>(
+/// The conservative mode's tolerance in voxels at a resolution (`svo_core::conservative_eps`).
+#[pyfunction]
+fn conservative_eps(resolution: u32) -> f32 {
+    svo_core::conservative_eps(resolution)
+}
+
+/// The wgpu objects alive, by kind (a leak check for long runs).
+#[pyfunction]
+fn gpu_objects(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let v = py.detach(voxelizer).map_err(|e| py_err(py, e))?;
+    let d = PyDict::new(py);
+    for (kind, n) in v.context().live_objects() {
+        d.set_item(kind, n)?;
+    }
+    Ok(d)
+}
+
+/// The GPU context's development and test settings (`svo_core::gpu::Settings`), as a dict.
+#[pyfunction]
+fn settings(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let s = py.detach(voxelizer).map_err(|e| py_err(py, e))?.context().settings();
+    let d = PyDict::new(py);
+    d.set_item("fragment_limit", s.fragment_limit)?;
+    d.set_item("node_page_tiles", s.node_page_tiles)?;
+    d.set_item("brick_staging_bytes", s.brick_staging_bytes)?;
+    d.set_item("shader_patch", s.shader_patch.as_deref())?;
+    d.set_item("trace", s.trace)?;
+    Ok(d)
+}
+
+/// Replaces the settings (every one: see `settings()`); work started afterwards follows them.
+#[pyfunction]
+#[pyo3(signature = (*, fragment_limit, node_page_tiles, brick_staging_bytes, shader_patch, trace))]
+fn set_settings(
+    py: Python<'_>,
+    fragment_limit: Option<u32>,
+    node_page_tiles: Option<u32>,
+    brick_staging_bytes: Option<u64>,
+    shader_patch: Option<String>,
+    trace: bool,
+) -> PyResult<()> {
+    let s = svo_core::gpu::Settings {
+        fragment_limit,
+        node_page_tiles,
+        brick_staging_bytes,
+        shader_patch: shader_patch.map(|p| p.as_str().into()),
+        trace,
+    };
+    run_detached(py, None, |_| voxelizer()?.context().set_settings(s))
+}
+
+/// The rows of an (n, N) array, or what is wrong with its shape ("must have shape ...") for the
+/// caller to turn into the error its argument calls for.
+fn rows<T: numpy::Element + Copy, const N: usize>(a: &PyReadonlyArray2<'_, T>) -> Result<Vec<[T; N]>, String> {
+    let shape = a.shape();
+    if shape[1] != N {
+        return Err(format!("must have shape (n, {N}), not {shape:?}"));
+    }
+    let flat = a.as_slice().map_err(|_| "must be a contiguous array".to_string())?;
+    Ok(flat.chunks_exact(N).map(|c| std::array::from_fn(|i| c[i])).collect())
+}
+
+/// `rows` of an argument that is not a mesh: a shape error is an `InvalidArgument`.
+pub(crate) fn arg_rows<T: numpy::Element + Copy, const N: usize>(
     a: &PyReadonlyArray2<'_, T>,
     what: &str,
 ) -> Result<Vec<[T; N]>, SvoError> {
-    let shape = a.shape();
-    if shape[1] != N {
-        return Err(SvoError::InvalidMesh(format!(
-            "{what} must have shape (n, {N}), not {shape:?}"
-        )));
-    }
-    let flat = a
-        .as_slice()
-        .map_err(|_| SvoError::InvalidMesh(format!("{what} must be a contiguous array")))?;
-    Ok(flat.chunks_exact(N).map(|c| std::array::from_fn(|i| c[i])).collect())
+    rows(a).map_err(|e| SvoError::InvalidArgument(format!("{what} {e}")))
 }
 
 /// Voxelizes a mesh; returns a dict of numpy arrays and metadata.
@@ -189,8 +257,8 @@ fn voxelize<'py>(
     Ok(d)
 }
 
-/// (eye, target, up, vertical fov in degrees), as Python passes a camera.
-pub(crate) type CameraTuple = ([f32; 3], [f32; 3], [f32; 3], f32);
+/// (eye, target, up, vertical fov in degrees): the octree's default camera.
+type CameraTuple = ([f32; 3], [f32; 3], [f32; 3], f32);
 
 /// An octree held on the GPU (see `svo.Octree`).
 #[pyclass(name = "Octree", module = "svo._svo", frozen)]
@@ -255,7 +323,7 @@ impl PyOctree {
         points: PyReadonlyArray2<'py, f32>,
         lod: f32,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let pts = rows::<f32, 3>(&points, "points").map_err(|e| py_err(py, e))?;
+        let pts = arg_rows::<f32, 3>(&points, "points").map_err(|e| py_err(py, e))?;
         let v = run_detached(py, None, |_| self.inner.sample(&pts, lod))?;
         let k = v.len();
         Ok(PyArray1::from_vec(py, bytemuck::cast_vec::<[f32; 4], f32>(v))
@@ -278,7 +346,7 @@ impl PyOctree {
     }
     /// The default camera: (eye, target, up, fov_y).
     fn default_camera(&self, py: Python<'_>) -> PyResult<CameraTuple> {
-        let c = run_detached(py, None, |_| Camera::framing(&self.inner))?;
+        let c = run_detached(py, None, |_| self.inner.framing_camera())?;
         Ok((c.eye, c.target, c.up, c.fov_y))
     }
     /// Ray-casts the octree: (height, width, 4) float32, linear RGB and hit mask.
@@ -287,10 +355,11 @@ impl PyOctree {
         py: Python<'py>,
         width: u32,
         height: u32,
-        camera: CameraTuple,
+        camera: Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let (eye, target, up, fov_y) = camera;
-        let cam = Camera { eye, target, up, fov_y };
+        let cam = extract_arg::<render::PyCamera>(&camera, "camera")
+            .map_err(|e| py_err(py, e))?
+            .core();
         let v = run_detached(py, None, |_| self.inner.render_voxels(width, height, &cam))?;
         Ok(PyArray1::from_vec(py, bytemuck::cast_vec::<[f32; 4], f32>(v))
             .reshape([height as usize, width as usize, 4])?
@@ -351,11 +420,10 @@ fn build_octree_from_voxels<'py>(
     let prepared = (|| -> Result<(Voxels, u32), SvoError> {
         let levels = u32::try_from(levels)
             .map_err(|_| SvoError::InvalidArgument(format!("levels must be a positive integer, not {levels}")))?;
-        let arg = |e: SvoError| SvoError::InvalidArgument(e.to_string());
         let voxels = Voxels {
-            coords: rows::<u32, 3>(&coords, "coords").map_err(arg)?,
-            colors: rows::<u8, 4>(&colors, "colors").map_err(arg)?,
-            normals: rows::<f32, 3>(&normals, "normals").map_err(arg)?,
+            coords: arg_rows::<u32, 3>(&coords, "coords")?,
+            colors: arg_rows::<u8, 4>(&colors, "colors")?,
+            normals: arg_rows::<f32, 3>(&normals, "normals")?,
             coverage: coverage
                 .as_slice()
                 .map_err(|_| SvoError::InvalidArgument("coverage must be a contiguous array".into()))?
@@ -441,6 +509,10 @@ fn write_png(py: Python<'_>, image: PyReadonlyArray3<'_, u8>, path: std::path::P
 #[pymodule]
 fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(device_info, m)?)?;
+    m.add_function(wrap_pyfunction!(gpu_objects, m)?)?;
+    m.add_function(wrap_pyfunction!(conservative_eps, m)?)?;
+    m.add_function(wrap_pyfunction!(settings, m)?)?;
+    m.add_function(wrap_pyfunction!(set_settings, m)?)?;
     m.add_function(wrap_pyfunction!(voxelize, m)?)?;
     m.add_function(wrap_pyfunction!(load_gltf, m)?)?;
     m.add_function(wrap_pyfunction!(load_obj, m)?)?;
@@ -451,6 +523,13 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(release_scratch, m)?)?;
     m.add_function(wrap_pyfunction!(render::load_scene, m)?)?;
     m.add_function(wrap_pyfunction!(render::write_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(render::check_material, m)?)?;
+    m.add_function(wrap_pyfunction!(render::check_light, m)?)?;
+    m.add_function(wrap_pyfunction!(render::check_camera, m)?)?;
+    m.add_function(wrap_pyfunction!(render::check_transform, m)?)?;
+    m.add("RENDER_DEFAULTS", render::render_defaults(m.py())?)?;
+    let kinds: Vec<&str> = svo_core::LightKind::NAMES.iter().map(|(n, _)| *n).collect();
+    m.add("LIGHT_KINDS", kinds)?;
     m.add_class::<PyOctree>()?;
     m.add_class::<render::PyRenderer>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -1,65 +1,273 @@
 //! Bindings of the renderer: scenes in (world-space parts with materials, lights, a camera),
 //! frames out as numpy arrays, and scene loading.
 
-use crate::{py_err, run_detached, timings_dict, CameraTuple};
+use crate::{extract_arg, py_err, run_detached, timings_dict};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Mutex;
-use svo_core::render::{LightKind, OUTPUTS};
-use svo_core::{Camera, Light, Material, Mesh, RadianceFilter, RenderOptions, Renderer, Scene, SvoError};
+use svo_core::render::OUTPUTS;
+use svo_core::{Camera, Light, Material, RadianceFilter, RenderOptions, Renderer, Scene, SvoError};
 
-/// (positions (n, 3) float32, faces (m, 3) uint32, colours (n, 4) uint8 or None, material:
-/// base colour rgb, metallic, roughness, specular, emissive rgb).
-type PartTuple<'py> = (
-    PyReadonlyArray2<'py, f32>,
-    PyReadonlyArray2<'py, u32>,
-    Option<PyReadonlyArray2<'py, u8>>,
-    [f32; 9],
-);
-/// (kind 0 point / 1 spot / 2 directional, rgb, position, direction, inner, outer, range).
-type LightTuple = (u32, [f32; 3], [f32; 3], [f32; 3], f32, f32, f32);
-
-fn light_from(t: LightTuple) -> Result<Light, SvoError> {
-    let kind = match t.0 {
-        0 => LightKind::Point,
-        1 => LightKind::Spot,
-        2 => LightKind::Directional,
-        k => return Err(SvoError::InvalidArgument(format!("unknown light kind {k}"))),
-    };
-    Ok(Light {
-        kind,
-        rgb: t.1,
-        position: t.2,
-        direction: t.3,
-        inner_cone: t.4,
-        outer_cone: t.5,
-        range: t.6,
-    })
+/// `svo.Mesh`, read by attribute: float32 vertices, uint32 faces, RGBA8 colours or None.
+#[derive(FromPyObject)]
+struct PyMesh<'py> {
+    #[pyo3(attribute)]
+    vertices: PyReadonlyArray2<'py, f32>,
+    #[pyo3(attribute)]
+    faces: PyReadonlyArray2<'py, u32>,
+    #[pyo3(attribute)]
+    colors: Option<PyReadonlyArray2<'py, u8>>,
 }
 
-fn scene_from(
-    parts: Vec<PartTuple<'_>>,
-    lights: Vec<LightTuple>,
-    camera: Option<CameraTuple>,
-) -> Result<Scene, SvoError> {
-    let mut scene = Scene::default();
-    for (v, f, c, m) in &parts {
-        let mesh = crate::mesh_from(v, f, c)?;
-        let material = Material {
-            base_color: [m[0], m[1], m[2]],
-            metallic: m[3],
-            roughness: m[4],
-            specular: m[5],
-            emissive: [m[6], m[7], m[8]],
-        };
-        scene.add(&mesh, material)?;
+/// `svo.Material`, read by attribute.
+#[derive(FromPyObject)]
+pub(crate) struct PyMaterial {
+    #[pyo3(attribute)]
+    base_color: [f32; 3],
+    #[pyo3(attribute)]
+    metallic: f32,
+    #[pyo3(attribute)]
+    roughness: f32,
+    #[pyo3(attribute)]
+    specular: f32,
+    #[pyo3(attribute)]
+    emissive: [f32; 3],
+}
+
+impl PyMaterial {
+    fn core(&self) -> Material {
+        Material {
+            base_color: self.base_color,
+            metallic: self.metallic,
+            roughness: self.roughness,
+            specular: self.specular,
+            emissive: self.emissive,
+        }
     }
-    for l in lights {
-        scene.add_light(light_from(l)?)?;
+}
+
+/// `svo.Light`, read by attribute.
+#[derive(FromPyObject)]
+pub(crate) struct PyLight {
+    #[pyo3(attribute)]
+    kind: String,
+    #[pyo3(attribute)]
+    intensity: f32,
+    #[pyo3(attribute)]
+    color: [f32; 3],
+    #[pyo3(attribute)]
+    position: [f32; 3],
+    #[pyo3(attribute)]
+    direction: [f32; 3],
+    #[pyo3(attribute)]
+    inner_cone: f32,
+    #[pyo3(attribute)]
+    outer_cone: f32,
+    #[pyo3(attribute)]
+    range: f32,
+}
+
+impl PyLight {
+    /// The core light, checked.
+    fn core(&self) -> Result<Light, SvoError> {
+        Light {
+            position: self.position,
+            direction: self.direction,
+            inner_cone: self.inner_cone,
+            outer_cone: self.outer_cone,
+            range: self.range,
+            ..Light::new(self.kind.parse()?, self.intensity, self.color)?
+        }
+        .validated()
     }
-    scene.camera = camera.map(|(eye, target, up, fov_y)| Camera { eye, target, up, fov_y });
-    Ok(scene)
+}
+
+/// `svo.Camera`, read by attribute.
+#[derive(FromPyObject)]
+pub(crate) struct PyCamera {
+    #[pyo3(attribute)]
+    eye: [f32; 3],
+    #[pyo3(attribute)]
+    target: [f32; 3],
+    #[pyo3(attribute)]
+    up: [f32; 3],
+    #[pyo3(attribute)]
+    fov: f32,
+}
+
+impl PyCamera {
+    pub(crate) fn core(&self) -> Camera {
+        Camera {
+            eye: self.eye,
+            target: self.target,
+            up: self.up,
+            fov_y: self.fov,
+        }
+    }
+}
+
+/// `svo.Part`: a mesh, its 4x4 transform and its material.
+#[derive(FromPyObject)]
+struct PyPart<'py> {
+    #[pyo3(attribute)]
+    mesh: PyMesh<'py>,
+    #[pyo3(attribute)]
+    transform: PyReadonlyArray2<'py, f64>,
+    #[pyo3(attribute)]
+    material: PyMaterial,
+}
+
+/// `svo.Scene`: parts, lights, camera.
+#[derive(FromPyObject)]
+struct PyScene<'py> {
+    #[pyo3(attribute)]
+    parts: Vec<PyPart<'py>>,
+    #[pyo3(attribute)]
+    lights: Vec<PyLight>,
+    #[pyo3(attribute)]
+    camera: Option<PyCamera>,
+}
+
+impl PyScene<'_> {
+    fn core(&self) -> Result<Scene, SvoError> {
+        let mut scene = Scene::default();
+        for p in &self.parts {
+            let m = &p.mesh;
+            let mesh = crate::mesh_from(&m.vertices, &m.faces, &m.colors)?;
+            scene.add_transformed(&mesh, &matrix(&p.transform)?, p.material.core())?;
+        }
+        for l in &self.lights {
+            scene.add_light(l.core()?)?;
+        }
+        scene.camera = self.camera.as_ref().map(PyCamera::core);
+        Ok(scene)
+    }
+}
+
+/// `svo.ConeOptions`, read by attribute.
+#[derive(FromPyObject)]
+struct PyCones {
+    #[pyo3(attribute)]
+    diffuse_cones: u32,
+    #[pyo3(attribute)]
+    diffuse_aperture: Option<f32>,
+    #[pyo3(attribute)]
+    step: f32,
+    #[pyo3(attribute)]
+    lod_bias: f32,
+    #[pyo3(attribute)]
+    max_distance: Option<f32>,
+    #[pyo3(attribute)]
+    offset: f32,
+    #[pyo3(attribute)]
+    ao_distance: Option<f32>,
+    #[pyo3(attribute)]
+    specular: bool,
+    #[pyo3(attribute)]
+    indirect_step: Option<u32>,
+}
+
+/// The renderer's settings, read by attribute from any object that has them (`svo.Renderer`).
+#[derive(FromPyObject)]
+struct PyRenderOptions {
+    #[pyo3(attribute)]
+    levels: u32,
+    #[pyo3(attribute)]
+    shadow_size: u32,
+    #[pyo3(attribute)]
+    radiance_filter: String,
+    #[pyo3(attribute)]
+    bounces: u32,
+    #[pyo3(attribute)]
+    cones: PyCones,
+}
+
+impl PyRenderOptions {
+    fn core(&self) -> Result<RenderOptions, SvoError> {
+        let c = &self.cones;
+        Ok(RenderOptions {
+            levels: self.levels,
+            shadow_size: self.shadow_size,
+            diffuse_cones: c.diffuse_cones,
+            diffuse_aperture: c.diffuse_aperture,
+            step: c.step,
+            lod_bias: c.lod_bias,
+            max_distance: c.max_distance,
+            offset: c.offset,
+            ao_distance: c.ao_distance,
+            specular: c.specular,
+            indirect_step: c.indirect_step,
+            bounces: self.bounces,
+            filter: RadianceFilter::from_name(&self.radiance_filter)?,
+        })
+    }
+}
+
+/// A (4, 4) float64 array as rows.
+fn matrix(a: &PyReadonlyArray2<'_, f64>) -> Result<[[f64; 4]; 4], SvoError> {
+    let rows = crate::arg_rows::<f64, 4>(a, "transform")?;
+    rows.try_into()
+        .map_err(|t: Vec<[f64; 4]>| SvoError::InvalidArgument(format!("transform must be 4x4, not {}x4", t.len())))
+}
+
+/// Checks a part's transform as the renderer will (raises ArgumentError).
+#[pyfunction]
+pub fn check_transform(py: Python<'_>, transform: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+    matrix(&transform)
+        .and_then(|t| svo_core::render::check_transform(&t).map(|_| ()))
+        .map_err(|e| py_err(py, e))
+}
+
+/// Checks a material as the renderer will (raises ArgumentError).
+#[pyfunction]
+pub fn check_material(py: Python<'_>, material: Bound<'_, PyAny>) -> PyResult<()> {
+    extract_arg::<PyMaterial>(&material, "material")
+        .and_then(|m| m.core().validated())
+        .map(|_| ())
+        .map_err(|e| py_err(py, e))
+}
+
+/// Checks a light as the renderer will (raises ArgumentError).
+#[pyfunction]
+pub fn check_light(py: Python<'_>, light: Bound<'_, PyAny>) -> PyResult<()> {
+    extract_arg::<PyLight>(&light, "light")
+        .and_then(|l| l.core())
+        .map(|_| ())
+        .map_err(|e| py_err(py, e))
+}
+
+/// Checks a camera as the renderer will (raises ArgumentError).
+#[pyfunction]
+pub fn check_camera(py: Python<'_>, camera: Bound<'_, PyAny>) -> PyResult<()> {
+    extract_arg::<PyCamera>(&camera, "camera")
+        .and_then(|c| c.core().basis())
+        .map(|_| ())
+        .map_err(|e| py_err(py, e))
+}
+
+/// The renderer's defaults (`RenderOptions::default()`) by keyword, for the Python signatures.
+pub fn render_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let o = RenderOptions::default();
+    let d = PyDict::new(py);
+    d.set_item("levels", o.levels)?;
+    d.set_item("shadow_size", o.shadow_size)?;
+    d.set_item("diffuse_cones", o.diffuse_cones)?;
+    d.set_item("diffuse_aperture", o.diffuse_aperture)?;
+    d.set_item("step", o.step)?;
+    d.set_item("lod_bias", o.lod_bias)?;
+    d.set_item("max_distance", o.max_distance)?;
+    d.set_item("offset", o.offset)?;
+    d.set_item("ao_distance", o.ao_distance)?;
+    d.set_item("specular", o.specular)?;
+    d.set_item("indirect_step", o.indirect_step)?;
+    d.set_item("bounces", o.bounces)?;
+    let filter = RadianceFilter::NAMES
+        .iter()
+        .find(|(_, f)| *f == o.filter)
+        .map(|(n, _)| *n);
+    d.set_item("radiance_filter", filter)?;
+    Ok(d)
 }
 
 #[pyclass(name = "Renderer", module = "svo._svo", frozen)]
@@ -76,45 +284,19 @@ impl PyRenderer {
 #[pymethods]
 impl PyRenderer {
     #[new]
-    #[pyo3(signature = (parts, lights, camera, levels, shadow_size, diffuse_cones, diffuse_aperture, step, lod_bias,
-                        max_distance, offset, ao_distance, specular, indirect_step, bounces, radiance_filter, progress=None))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (scene, options, progress=None))]
     fn new(
         py: Python<'_>,
-        parts: Vec<PartTuple<'_>>,
-        lights: Vec<LightTuple>,
-        camera: Option<CameraTuple>,
-        levels: u32,
-        shadow_size: u32,
-        diffuse_cones: u32,
-        diffuse_aperture: Option<f32>,
-        step: f32,
-        lod_bias: f32,
-        max_distance: Option<f32>,
-        offset: f32,
-        ao_distance: Option<f32>,
-        specular: bool,
-        indirect_step: Option<u32>,
-        bounces: u32,
-        radiance_filter: &str,
+        scene: Bound<'_, PyAny>,
+        options: Bound<'_, PyAny>,
         progress: Option<Py<PyAny>>,
     ) -> PyResult<PyRenderer> {
-        let scene = scene_from(parts, lights, camera).map_err(|e| py_err(py, e))?;
-        let opts = RenderOptions {
-            levels,
-            shadow_size,
-            diffuse_cones,
-            diffuse_aperture,
-            step,
-            lod_bias,
-            max_distance,
-            offset,
-            ao_distance,
-            specular,
-            indirect_step,
-            bounces,
-            filter: RadianceFilter::from_name(radiance_filter).map_err(|e| py_err(py, e))?,
-        };
+        let prepared = (|| {
+            let scene = extract_arg::<PyScene>(&scene, "scene")?.core()?;
+            let opts = extract_arg::<PyRenderOptions>(&options, "renderer options")?.core()?;
+            Ok::<_, SvoError>((scene, opts))
+        })();
+        let (scene, opts) = prepared.map_err(|e| py_err(py, e))?;
         let inner = run_detached(py, progress, |report| {
             Renderer::new(&*crate::builder()?, scene, opts, report)
         })?;
@@ -131,10 +313,13 @@ impl PyRenderer {
         py: Python<'py>,
         width: u32,
         height: u32,
-        camera: Option<CameraTuple>,
+        camera: Option<Bound<'py, PyAny>>,
         outputs: Option<Vec<String>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let cam = camera.map(|(eye, target, up, fov_y)| Camera { eye, target, up, fov_y });
+        let cam = match &camera {
+            Some(c) => Some(extract_arg::<PyCamera>(c, "camera").map_err(|e| py_err(py, e))?.core()),
+            None => None,
+        };
         let names = outputs.unwrap_or_else(|| OUTPUTS.iter().map(|s| s.to_string()).collect());
         let frame = run_detached(py, None, |_| self.with(|r| r.render(width, height, cam.as_ref())))?;
         let out = PyDict::new(py);
@@ -147,11 +332,9 @@ impl PyRenderer {
     }
 
     /// Replaces the lights and re-runs the light pass.
-    fn set_lights(&self, py: Python<'_>, lights: Vec<LightTuple>) -> PyResult<()> {
-        let lights: Vec<Light> = lights
-            .into_iter()
-            .map(light_from)
-            .collect::<Result<_, _>>()
+    fn set_lights(&self, py: Python<'_>, lights: Bound<'_, PyAny>) -> PyResult<()> {
+        let lights: Vec<Light> = extract_arg::<Vec<PyLight>>(&lights, "lights")
+            .and_then(|ls| ls.iter().map(PyLight::core).collect())
             .map_err(|e| py_err(py, e))?;
         run_detached(py, None, |_| self.with(|r| r.set_lights(lights)))
     }
@@ -191,59 +374,52 @@ impl PyRenderer {
     }
 }
 
-/// Loads a glTF / GLB or OBJ scene: {"parts": [(v, f, c, material)], "lights": [...], "camera"}.
+/// Loads a glTF / GLB or OBJ scene: {"parts": [(vertices, faces, colors, material)], "lights":
+/// [light], "camera": camera or None}, materials, lights and the camera as dicts of the keywords
+/// of `svo.Material`, `svo.Light` and `svo.Camera`.
 #[pyfunction]
 pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let scene = py.detach(|| svo_core::load_scene(&path)).map_err(|e| py_err(py, e))?;
     let parts = pyo3::types::PyList::empty(py);
-    // Scene::add appends each part's vertices and triangles contiguously, one material each.
-    let mut t0 = 0usize;
-    while t0 < scene.tri_material.len() {
-        let id = scene.tri_material[t0];
-        let t1 = t0 + scene.tri_material[t0..].iter().take_while(|&&m| m == id).count();
-        let tris = &scene.mesh.triangles[t0..t1];
-        let lo = tris.iter().flatten().min().copied().unwrap_or(0);
-        let hi = tris.iter().flatten().max().copied().unwrap_or(0) + 1;
-        let mesh = Mesh {
-            positions: scene.mesh.positions[lo as usize..hi as usize].to_vec(),
-            triangles: tris.iter().map(|t| t.map(|i| i - lo)).collect(),
-            colors: scene.mesh.colors.as_ref().map(|c| c[lo as usize..hi as usize].to_vec()),
-        };
-        let m = scene.materials[id as usize];
-        let mat = [
-            m.base_color[0],
-            m.base_color[1],
-            m.base_color[2],
-            m.metallic,
-            m.roughness,
-            m.specular,
-            m.emissive[0],
-            m.emissive[1],
-            m.emissive[2],
-        ];
+    for (mesh, m) in scene.parts() {
+        let mat = PyDict::new(py);
+        mat.set_item("base_color", m.base_color)?;
+        mat.set_item("metallic", m.metallic)?;
+        mat.set_item("roughness", m.roughness)?;
+        mat.set_item("specular", m.specular)?;
+        mat.set_item("emissive", m.emissive)?;
         let (v, f, c) = crate::mesh_tuple(py, mesh)?.extract::<(Bound<PyAny>, Bound<PyAny>, Bound<PyAny>)>()?;
         parts.append((v, f, c, mat))?;
-        t0 = t1;
     }
-    let lights: Vec<LightTuple> = scene
-        .lights
-        .iter()
-        .map(|l| {
-            (
-                l.kind as u32,
-                l.rgb,
-                l.position,
-                l.direction,
-                l.inner_cone,
-                l.outer_cone,
-                l.range,
-            )
-        })
-        .collect();
+    let lights = pyo3::types::PyList::empty(py);
+    for l in &scene.lights {
+        let (intensity, color) = l.intensity_and_color();
+        let d = PyDict::new(py);
+        d.set_item("kind", l.kind.name())?;
+        d.set_item("intensity", intensity)?;
+        d.set_item("color", color)?;
+        d.set_item("position", l.position)?;
+        d.set_item("direction", l.direction)?;
+        d.set_item("inner_cone", l.inner_cone)?;
+        d.set_item("outer_cone", l.outer_cone)?;
+        d.set_item("range", l.range)?;
+        lights.append(d)?;
+    }
     let d = PyDict::new(py);
     d.set_item("parts", parts)?;
     d.set_item("lights", lights)?;
-    d.set_item("camera", scene.camera.map(|c| (c.eye, c.target, c.up, c.fov_y)))?;
+    let camera = match scene.camera {
+        Some(c) => {
+            let cam = PyDict::new(py);
+            cam.set_item("eye", c.eye)?;
+            cam.set_item("target", c.target)?;
+            cam.set_item("up", c.up)?;
+            cam.set_item("fov", c.fov_y)?;
+            cam.into_any()
+        }
+        None => py.None().into_bound(py),
+    };
+    d.set_item("camera", camera)?;
     Ok(d)
 }
 

@@ -2,12 +2,14 @@
 
 mod pass;
 mod profiler;
+mod settings;
 
-pub use pass::{bind, bind_numbered, compute_pass, numbered, trace, Size};
+pub use pass::{bind, bind_numbered, compute_pass, numbered, Size};
 pub use profiler::Profiler;
+pub use settings::Settings;
 
 use crate::error::{Result, SvoError};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock, RwLock};
 
 /// What the adapter is, as reported by wgpu.
 #[derive(Clone, Debug)]
@@ -26,10 +28,15 @@ pub struct DeviceInfo {
 /// A wgpu device and queue. wgpu reports errors through a callback that would panic by default;
 /// here they are collected and turned into `SvoError::Gpu` / `OutOfMemory` by [`Context::check`].
 pub struct Context {
+    instance: wgpu::Instance,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: DeviceInfo,
     pub limits: wgpu::Limits,
+    downlevel: wgpu::DownlevelFlags,
+    settings: RwLock<Settings>,
+    /// Node tiles a page of the node pool holds (fixed: pipelines are specialised on it).
+    page_tiles: u32,
     errors: Arc<Mutex<Vec<wgpu::Error>>>,
 }
 
@@ -67,10 +74,10 @@ impl Context {
                 .ok_or_else(|| SvoError::Device(format!("no adapter name contains WGPU_ADAPTER_NAME={name:?}")))?,
             None => adapters.into_iter().min_by_key(rank).expect("non-empty"),
         };
-        Self::from_adapter(adapter)
+        Self::from_adapter(instance, adapter, Settings::from_env()?)
     }
 
-    fn from_adapter(adapter: wgpu::Adapter) -> Result<Context> {
+    fn from_adapter(instance: wgpu::Instance, adapter: wgpu::Adapter, settings: Settings) -> Result<Context> {
         let ainfo = adapter.get_info();
         let alimits = adapter.limits();
         let afeatures = adapter.features();
@@ -106,11 +113,17 @@ impl Context {
             max_buffer_size: limits.max_buffer_size,
             max_texture_2d: limits.max_texture_dimension_2d,
         };
+        let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let page_tiles = page_tiles(binding, settings.node_page_tiles);
         Ok(Context {
+            instance,
             device,
             queue,
             info,
             limits,
+            downlevel: adapter.get_downlevel_capabilities().flags,
+            settings: RwLock::new(settings),
+            page_tiles,
             errors,
         })
     }
@@ -143,6 +156,37 @@ impl Context {
         }
     }
 
+    /// The wgpu objects alive on this context's instance, by kind (wgpu-core's registries): what a
+    /// long run checks to see that its calls release what they make.
+    pub fn live_objects(&self) -> Vec<(&'static str, usize)> {
+        let Some(report) = self.instance.generate_report() else {
+            return Vec::new();
+        };
+        let h = &report.hub;
+        [
+            ("buffers", &h.buffers),
+            ("textures", &h.textures),
+            ("texture_views", &h.texture_views),
+            ("samplers", &h.samplers),
+            ("bind_groups", &h.bind_groups),
+            ("bind_group_layouts", &h.bind_group_layouts),
+            ("pipeline_layouts", &h.pipeline_layouts),
+            ("shader_modules", &h.shader_modules),
+            ("compute_pipelines", &h.compute_pipelines),
+            ("render_pipelines", &h.render_pipelines),
+            ("query_sets", &h.query_sets),
+            ("command_buffers", &h.command_buffers),
+        ]
+        .into_iter()
+        .map(|(name, r)| (name, r.num_kept_from_user))
+        .collect()
+    }
+
+    /// What the adapter supports beyond WebGPU's baseline (shader validation follows it).
+    pub fn downlevel_flags(&self) -> wgpu::DownlevelFlags {
+        self.downlevel
+    }
+
     /// Bytes one storage binding may hold (and one buffer).
     pub fn max_binding(&self) -> u64 {
         self.limits
@@ -151,13 +195,37 @@ impl Context {
     }
 
     /// Node tiles in one page of the node pool: the most one storage binding holds (a power of
-    /// two, at most 2^26), or fewer where `SVO_NODE_PAGE_TILES` says (tests use it to page small trees).
+    /// two, at most 2^26), or fewer where [`Settings::node_page_tiles`] says (tests page small
+    /// trees so).
     pub fn node_page_tiles(&self) -> u32 {
-        let device = 1u32 << (63 - (self.max_binding() / 32).max(1).leading_zeros()).min(26);
-        let env = std::env::var("SVO_NODE_PAGE_TILES")
-            .ok()
-            .and_then(|v| v.parse::<u32>().ok());
-        env.map_or(device, |e| e.clamp(64, device).next_power_of_two().min(device))
+        self.page_tiles
+    }
+
+    /// The context's current settings.
+    pub fn settings(&self) -> Settings {
+        self.settings.read().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    /// Replaces the settings; work started after this call follows them. The node page size is
+    /// fixed when the context is made: a different one is refused and nothing changes.
+    pub fn set_settings(&self, settings: Settings) -> Result<()> {
+        let mut current = self.settings.write().unwrap_or_else(|p| p.into_inner());
+        if settings.node_page_tiles != current.node_page_tiles {
+            return Err(SvoError::InvalidArgument(
+                "node_page_tiles is fixed when the GPU context is made: set SVO_NODE_PAGE_TILES before \
+                 the process first uses the GPU"
+                    .into(),
+            ));
+        }
+        *current = settings;
+        Ok(())
+    }
+
+    /// With [`Settings::trace`], prints wall-clock milliseconds since `start` at a named step.
+    pub fn trace(&self, start: std::time::Instant, what: &str) {
+        if self.settings.read().unwrap_or_else(|p| p.into_inner()).trace {
+            eprintln!("svo trace: {:9.2} ms  {what}", start.elapsed().as_secs_f64() * 1e3);
+        }
     }
 
     /// Creates a buffer, refusing sizes beyond the device's limits with `OutOfMemory`.
@@ -218,6 +286,13 @@ impl Context {
         staging.unmap();
         Ok(out)
     }
+}
+
+/// Node tiles a page holds: a power of two of at most 32-byte tiles one binding of `binding`
+/// bytes holds (at most 2^26), no more than `wanted` (at least 64) where given.
+fn page_tiles(binding: u64, wanted: Option<u32>) -> u32 {
+    let device = 1u32 << (63 - (binding / 32).max(1).leading_zeros()).min(26);
+    wanted.map_or(device, |w| w.clamp(64, device).next_power_of_two().min(device))
 }
 
 /// Workgroup counts for `n` invocations of 256-wide workgroups, folded into 2-D past 65535.

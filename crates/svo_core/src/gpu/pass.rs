@@ -57,14 +57,6 @@ pub fn bind(
     })
 }
 
-/// With SVO_TRACE set, prints wall-clock milliseconds since `start` at each named step.
-pub fn trace(start: std::time::Instant, what: &str) {
-    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    if *ON.get_or_init(|| std::env::var_os("SVO_TRACE").is_some()) {
-        eprintln!("svo trace: {:9.2} ms  {what}", start.elapsed().as_secs_f64() * 1e3);
-    }
-}
-
 /// A bind group for group 0 of `pipe` with explicitly numbered resources.
 pub fn bind_numbered(
     ctx: &Context,

@@ -5,7 +5,7 @@
 use super::values::{brick_texture, encode_mipmap, write_bricks, LevelLists, Values};
 use super::{BrickLayout, Leaves, Octree, MAX_LEVELS};
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, trace, Context, Size};
+use crate::gpu::{bind_numbered, compute_pass, Context, Size};
 use crate::mesh::Mesh;
 use crate::shaders;
 use crate::voxelize::NodePool;
@@ -179,7 +179,7 @@ impl Builder {
         let ctx = self.voxelizer.context();
         let tiles = b.tile_count();
         let layout = BrickLayout::new(tiles, levels, ctx.limits.max_texture_dimension_3d)?;
-        let layout_buf = ctx.buffer("svo.octree.layout", 16, U::UNIFORM | U::COPY_DST)?;
+        let layout_buf = ctx.buffer("svo.octree.layout", 16, U::STORAGE | U::COPY_DST)?;
         ctx.queue.write_buffer(&layout_buf, 0, bytemuck::bytes_of(&layout));
         let bricks = brick_texture(ctx, &layout, wgpu::TextureFormat::Rgba8Unorm);
         let value_rg = ctx.buffer("svo.octree.values", tiles as u64 * 4, U::STORAGE)?;
@@ -212,9 +212,9 @@ impl Builder {
             let entries = used.iter().map(|&i| (i, levels_res[i as usize].clone())).collect();
             bind_numbered(ctx, pipe, "svo.octree_levels", entries)
         };
-        trace(b.wall, "octree buffers created");
+        ctx.trace(b.wall, "octree buffers created");
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        let t = b.prof.compute("mipmap");
+        let t = b.prof.compute("levels");
         let g = levels_group(&p.count, &[0, 1, 2]);
         compute_pass(
             &mut enc,
@@ -234,7 +234,7 @@ impl Builder {
             Size::Invocations(1),
         );
         let g = levels_group(&p.scatter, &[0, 1, 2, 3]);
-        let t = b.prof.compute("mipmap");
+        let t = b.prof.compute("levels");
         compute_pass(
             &mut enc,
             "svo.octree_levels",
@@ -277,7 +277,7 @@ impl Builder {
         let counts: Vec<u32> = ctx.map_read_with(&info_staging, |bytes| bytemuck::pod_collect_to_vec(&bytes[..64]))?;
         let mipmap_wall = t0.elapsed().as_secs_f64() * 1e3;
         b.prof.collect(ctx)?;
-        trace(b.wall, "mipmap done");
+        ctx.trace(b.wall, "mipmap done");
         let bricks_start = std::time::Instant::now();
         write_bricks(
             ctx,
@@ -314,7 +314,7 @@ impl Builder {
             ];
             entries.extend(NodePool::entries(&nodes, b.nodes.dummy()));
             let g = bind_numbered(ctx, &p.leaf_normals, "svo.octree_leaf_normals", entries);
-            let t = b.prof.compute("bricks");
+            let t = b.prof.compute("leaf_normals");
             compute_pass(
                 &mut enc,
                 "svo.octree_leaf_normals",
@@ -330,7 +330,7 @@ impl Builder {
         let bricks_wall = bricks_start.elapsed().as_secs_f64() * 1e3;
         progress("bricks", 1.0);
         b.prof.collect(ctx)?;
-        trace(b.wall, "bricks written");
+        ctx.trace(b.wall, "bricks written");
 
         let mut level_nodes: Vec<u64> = counts[..levels as usize].iter().map(|&c| c as u64).collect();
         level_nodes.push(b.voxel_count() as u64);
@@ -374,7 +374,8 @@ pub(crate) fn node_pages(ctx: &Context, tiles: u32) -> Result<Vec<wgpu::Buffer>>
 }
 
 /// The seed's table from the stage times: fragment list (setup + raster), flag, create, init,
-/// octree (their sum), write (merge + compact + bricks), mipmap, total; then wall.
+/// octree (their sum), write (the leaves' values: merge, compact, leaf normals; and the bricks),
+/// mipmap (the tile lists by level and the MIP-map), total; then wall.
 fn seed_breakdown(stages: &[(String, f64)]) -> Vec<(String, f64)> {
     let get = |names: &[&str]| -> f64 {
         stages
@@ -385,8 +386,8 @@ fn seed_breakdown(stages: &[(String, f64)]) -> Vec<(String, f64)> {
     };
     let fragment_list = get(&["setup", "raster"]);
     let (flag, create, init) = (get(&["flag"]), get(&["create"]), get(&["init"]));
-    let write = get(&["merge", "compact", "bricks"]);
-    let mipmap = get(&["mipmap"]);
+    let write = get(&["merge", "compact", "leaf_normals", "bricks"]);
+    let mipmap = get(&["levels", "mipmap"]);
     let octree = flag + create + init;
     vec![
         ("fragment_list".into(), fragment_list),

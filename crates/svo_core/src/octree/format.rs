@@ -177,7 +177,7 @@ impl Octree {
             },
             bricks.size(),
         );
-        let layout_buf = ctx.buffer("svo.octree.layout", 16, U::UNIFORM | U::COPY_DST)?;
+        let layout_buf = ctx.buffer("svo.octree.layout", 16, U::STORAGE | U::COPY_DST)?;
         ctx.queue.write_buffer(&layout_buf, 0, bytemuck::bytes_of(&layout));
         ctx.check()?;
         Ok(Octree {

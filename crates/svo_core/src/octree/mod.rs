@@ -15,12 +15,22 @@ pub(crate) mod values;
 
 pub use build::{Builder, OctreeOptions};
 pub use format::{FORMAT_VERSION, MAGIC};
-pub use raycast::Camera;
 
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
 use crate::voxelize::Grid;
 use std::sync::Arc;
+
+/// The octree's structs that mirror WGSL ones.
+#[cfg(test)]
+pub(crate) fn mirrors() -> Vec<crate::shaders::Mirror> {
+    use crate::shaders::{self, mirror};
+    vec![
+        mirror!(BrickLayout => "BrickLayout" in shaders::OCTREE_LEVELS; cols, rows, count, levels),
+        sample::mirror(),
+        raycast::mirror(),
+    ]
+}
 
 /// Most levels an octree may have: 16-bit packed coordinates, 16 level lists.
 pub const MAX_LEVELS: u32 = 15;

@@ -2,23 +2,13 @@
 //! leaves' brick colour and their normals (kept in the leaf node words), with a shadow ray.
 
 use super::Octree;
+use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, numbered};
 use crate::gpu::{compute_pass, Size};
 use glam::Vec3;
 use wgpu::BufferUsages as U;
 
-/// A pinhole camera in world units.
-#[derive(Clone, Copy, Debug)]
-pub struct Camera {
-    pub eye: [f32; 3],
-    pub target: [f32; 3],
-    pub up: [f32; 3],
-    /// Vertical field of view, degrees.
-    pub fov_y: f32,
-}
-
-/// Mirrors `Camera` in `shaders/octree_raycast.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuCamera {
@@ -34,11 +24,17 @@ struct GpuCamera {
     _pad: u32,
 }
 
-impl Camera {
-    /// Looking at the centre of `octree`'s occupied space from the front-right and above, far
+#[cfg(test)]
+pub(super) fn mirror() -> crate::shaders::Mirror {
+    crate::shaders::mirror!(GpuCamera => "Camera" in crate::shaders::OCTREE_RAYCAST;
+        eye, tan_half_fov, forward, aspect, right, width, up, height, light)
+}
+
+impl Octree {
+    /// A camera looking at the centre of the occupied space from the front-right and above, far
     /// enough to see all of it.
-    pub fn framing(octree: &Octree) -> Result<Camera> {
-        let (lo, hi) = octree.occupied_bounds()?;
+    pub fn framing_camera(&self) -> Result<Camera> {
+        let (lo, hi) = self.occupied_bounds()?;
         let (lo, hi) = (Vec3::from(lo), Vec3::from(hi));
         let centre = (lo + hi) * 0.5;
         let dir = Vec3::new(0.55, 0.45, 0.75).normalize();
@@ -53,31 +49,6 @@ impl Camera {
         })
     }
 
-    pub(crate) fn validate(&self) -> Result<(Vec3, Vec3, Vec3)> {
-        let eye = Vec3::from(self.eye);
-        let forward = Vec3::from(self.target) - eye;
-        let all = self.eye.iter().chain(&self.target).chain(&self.up).chain([&self.fov_y]);
-        if all.into_iter().any(|v| !v.is_finite()) {
-            return Err(SvoError::InvalidArgument("camera values must be finite".into()));
-        }
-        if !(1.0..179.0).contains(&self.fov_y) {
-            return Err(SvoError::InvalidArgument(format!(
-                "camera fov must be between 1 and 179 degrees, not {}",
-                self.fov_y
-            )));
-        }
-        let forward = forward
-            .try_normalize()
-            .ok_or_else(|| SvoError::InvalidArgument("camera eye and target must differ".into()))?;
-        let right = forward
-            .cross(Vec3::from(self.up))
-            .try_normalize()
-            .ok_or_else(|| SvoError::InvalidArgument("camera up must not be parallel to the view direction".into()))?;
-        Ok((forward, right, right.cross(forward)))
-    }
-}
-
-impl Octree {
     /// Renders `width` x `height` linear RGB + coverage (alpha 1 where a voxel was hit), row 0 at the top.
     pub fn render_voxels(&self, width: u32, height: u32, camera: &Camera) -> Result<Vec<[f32; 4]>> {
         let ctx = &*self.ctx;
@@ -87,7 +58,7 @@ impl Octree {
                 "image size must be between 1 and {max} pixels a side, not {width}x{height}"
             )));
         }
-        let (forward, right, up) = camera.validate()?;
+        let (forward, right, up) = camera.basis()?;
         let inv_h = self.resolution() as f32 / self.grid.size;
         let eye = (Vec3::from(camera.eye) - Vec3::from(self.grid.origin)) * inv_h;
         // The key light comes from above, behind the camera's left shoulder.
@@ -105,7 +76,7 @@ impl Octree {
             _pad: 0,
         };
         let n = width as u64 * height as u64;
-        let cam = ctx.storage_with("svo.raycast.camera", bytemuck::bytes_of(&gpu), U::UNIFORM)?;
+        let cam = ctx.storage_with("svo.raycast.camera", bytemuck::bytes_of(&gpu), U::empty())?;
         let image = ctx.buffer("svo.raycast.image", n * 16, U::STORAGE | U::COPY_SRC)?;
         let staging = ctx.buffer("svo.raycast.readback", n * 16, U::MAP_READ | U::COPY_DST)?;
         let p = &self.pipes;

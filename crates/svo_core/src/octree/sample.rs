@@ -17,6 +17,11 @@ struct SampleParams {
     _pad: [u32; 2],
 }
 
+#[cfg(test)]
+pub(super) fn mirror() -> crate::shaders::Mirror {
+    crate::shaders::mirror!(SampleParams => "SampleParams" in crate::shaders::OCTREE_SAMPLE; origin, inv_h, count, lod)
+}
+
 impl Octree {
     /// Premultiplied RGBA at world `points`, one dispatch. `lod` 0 is the finest level; a
     /// fractional lod blends the two levels around it; it is clamped to 0 ..= levels - 1.
@@ -43,7 +48,7 @@ impl Octree {
             lod,
             _pad: [0; 2],
         };
-        let params = ctx.storage_with("svo.sample.params", bytemuck::bytes_of(&params), U::UNIFORM)?;
+        let params = ctx.storage_with("svo.sample.params", bytemuck::bytes_of(&params), U::empty())?;
         let p = &self.pipes;
         let view = self.bricks.create_view(&Default::default());
         let own = [

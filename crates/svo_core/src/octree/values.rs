@@ -74,10 +74,10 @@ fn staging_plan(ctx: &Context, layout: &BrickLayout, texel_bytes: u32) -> Stagin
     let row = w.next_multiple_of(256 / texel_bytes);
     let slab_bytes = 3 * h as u64 * row as u64 * texel_bytes as u64;
     let slabs = layout.count.div_ceil(layout.cols * layout.rows);
-    // SVO_BRICK_STAGING_BYTES (tests) makes the ranges smaller.
-    let max_binding = std::env::var("SVO_BRICK_STAGING_BYTES")
-        .ok()
-        .and_then(|v| v.parse::<u64>().ok())
+    // Settings::brick_staging_bytes (tests) makes the ranges smaller.
+    let max_binding = ctx
+        .settings()
+        .brick_staging_bytes
         .map_or(ctx.max_binding(), |e| e.min(ctx.max_binding()));
     let step = ((max_binding / slab_bytes).max(1) as u32).min(slabs);
     StagingPlan {
@@ -134,7 +134,7 @@ pub(crate) fn write_bricks(
     for s0 in (0..slabs).step_by(step as usize) {
         let n = step.min(slabs - s0);
         let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
-        let range_buf = ctx.storage_with("svo.octree.bricks.range", bytemuck::cast_slice(&range), U::UNIFORM)?;
+        let range_buf = ctx.storage_with("svo.octree.bricks.range", bytemuck::cast_slice(&range), U::empty())?;
         let mut entries = vec![
             (0, lists.layout.as_entire_binding()),
             (2, lists.meta.as_entire_binding()),

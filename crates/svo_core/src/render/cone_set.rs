@@ -2,6 +2,8 @@
 //! around it, each weighted by its share of the cosine-weighted hemisphere, so that their weighted
 //! mean radiance estimates the irradiance / pi.
 
+use super::RenderOptions;
+use crate::octree::Octree;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// The most diffuse cones a layout holds (`Cones.diffuse` in `shaders/common/cones.wgsl`).
@@ -41,7 +43,7 @@ const VARIANTS: [(f64, f64); LAYOUTS] = [(0.0, -0.375), (0.5, -0.125), (0.25, 0.
 /// `count` cones of half-angle `aperture` (degrees) as (x, y, z, weight) in the normal's frame
 /// (z along the normal); the weights sum to 1. The centre cone covers the cap up to the aperture;
 /// the band from there to the horizon is split into rings about two apertures wide (two from 8
-/// cones on), each at its middle angle (at most [`MAX_TILT`]), holding cones in proportion to
+/// cones on), each at its middle angle (at most `MAX_TILT`, 72 degrees), holding cones in proportion to
 /// its circumference (at least 3; alternate rings turned half a step) and weighted by its share
 /// sin^2(outer) - sin^2(inner) of the cosine-weighted hemisphere. `variant` (below
 /// [`LAYOUTS`]) turns the rings and shifts the boundaries between them (the horizon stays), so
@@ -103,6 +105,77 @@ fn apportion(total: usize, shares: &[f64]) -> Vec<usize> {
         counts[i] += 1;
     }
     counts
+}
+
+// The cone settings on the GPU and the pipeline constants of the stages that trace cones.
+
+/// Mirrors `Cones` in `shaders/common/cones.wgsl` (its `diffuse` array: LAYOUTS x
+/// MAX_DIFFUSE_CONES, both repeated there as WGSL constants).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub(crate) struct GpuCones {
+    origin: [f32; 3],
+    voxel: f32,
+    _pad0: u32,
+    diffuse_tan: f32,
+    step: f32,
+    max_distance: f32,
+    offset: f32,
+    ao_distance: f32,
+    resolution: f32,
+    lod_bias: f32,
+    diffuse: [[f32; 4]; MAX_DIFFUSE_CONES * LAYOUTS],
+}
+
+// 48 bytes of settings, then the WGSL `array<vec4<f32>, 128>`.
+const _: () = assert!(std::mem::size_of::<GpuCones>() == 48 + 16 * 128 && LAYOUTS * MAX_DIFFUSE_CONES == 128);
+
+impl GpuCones {
+    /// Distances in finest voxels; the diffuse cones' layout from [`diffuse_cones`].
+    pub(crate) fn new(octree: &Octree, opts: &RenderOptions) -> GpuCones {
+        let size = octree.grid.size;
+        let h = size / octree.resolution() as f32;
+        let aperture = opts
+            .diffuse_aperture
+            .unwrap_or_else(|| default_aperture(opts.diffuse_cones));
+        let mut diffuse = [[0.0; 4]; MAX_DIFFUSE_CONES * LAYOUTS];
+        for (variant, slots) in diffuse.chunks_mut(MAX_DIFFUSE_CONES).enumerate() {
+            for (slot, cone) in slots
+                .iter_mut()
+                .zip(diffuse_cones(opts.diffuse_cones, aperture, variant))
+            {
+                *slot = cone;
+            }
+        }
+        GpuCones {
+            origin: octree.grid.origin,
+            voxel: h,
+            _pad0: 0,
+            diffuse_tan: aperture.to_radians().tan(),
+            step: opts.step,
+            max_distance: opts.max_distance.unwrap_or(size * 3f32.sqrt()) / h,
+            offset: opts.offset,
+            ao_distance: opts.ao_distance.unwrap_or(size * 0.25) / h,
+            resolution: octree.resolution() as f32,
+            lod_bias: opts.lod_bias,
+            diffuse,
+        }
+    }
+}
+
+#[cfg(test)]
+pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
+    use crate::shaders::{mirror, RENDER_SHADE};
+    vec![mirror!(GpuCones => "Cones" in RENDER_SHADE;
+        origin, voxel, diffuse_tan, step, max_distance, offset, ao_distance, resolution, lod_bias, diffuse)]
+}
+
+/// The pipeline constants of a stage that traces cones through `octree` as `opts` say: the node
+/// pages, the pools' filter and the diffuse cone count (`DIFFUSE_CONES` of `common/cones.wgsl`: a
+/// constant loop bound lavapipe can unroll).
+pub(crate) fn cone_constants(octree: &Octree, opts: &RenderOptions) -> [(&'static str, f64); 3] {
+    let ([pages], [code]) = (octree.node_constants(), opts.filter.fetch_constants());
+    [pages, code, ("DIFFUSE_CONES", opts.diffuse_cones as f64)]
 }
 
 #[cfg(test)]

@@ -2,18 +2,17 @@
 //! and the filtering pass (radiance MIP-mapped up the tree and written into rgba16float bricks),
 //! re-run when the lights change.
 
-use super::camera::Geometry;
-use super::cone_set::{self, LAYOUTS, MAX_DIFFUSE_CONES};
+use super::cone_set::{cone_constants, GpuCones};
+use super::geometry::Geometry;
 use super::scene::Scene;
 use super::shadow::ShadowMaps;
-use super::{RadianceFilter, RenderOptions};
+use super::RenderOptions;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
 use crate::octree::values::{brick_staging, brick_texture, encode_mipmap, write_bricks, Values};
 use crate::octree::Octree;
 use crate::shaders;
 use crate::voxelize::{Mode, NodePool, VoxelizeOptions, Voxelizer};
-use glam::Vec3;
 use wgpu::BufferUsages as U;
 
 /// Mirrors `Light` in `shaders/common/lights.wgsl`.
@@ -43,71 +42,15 @@ struct InjectParams {
     emission_scale: f32,
 }
 
-/// Mirrors `Cones` in `shaders/common/cones.wgsl` (its `diffuse` array: LAYOUTS x
-/// MAX_DIFFUSE_CONES, both repeated there as WGSL constants).
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuCones {
-    origin: [f32; 3],
-    voxel: f32,
-    diffuse_cones: u32,
-    diffuse_tan: f32,
-    step: f32,
-    max_distance: f32,
-    offset: f32,
-    ao_distance: f32,
-    resolution: f32,
-    lod_bias: f32,
-    diffuse: [[f32; 4]; MAX_DIFFUSE_CONES * LAYOUTS],
-}
-
-// 48 bytes of settings, then the WGSL `array<vec4<f32>, 128>`.
-const _: () = assert!(std::mem::size_of::<GpuCones>() == 48 + 16 * 128 && LAYOUTS * MAX_DIFFUSE_CONES == 128);
-
-impl GpuCones {
-    /// Distances in finest voxels; the diffuse cones' layout from [`cone_set::diffuse_cones`].
-    fn new(octree: &Octree, opts: &RenderOptions) -> GpuCones {
-        let size = octree.grid.size;
-        let h = size / octree.resolution() as f32;
-        let aperture = opts
-            .diffuse_aperture
-            .unwrap_or_else(|| cone_set::default_aperture(opts.diffuse_cones));
-        let mut diffuse = [[0.0; 4]; MAX_DIFFUSE_CONES * LAYOUTS];
-        for (variant, slots) in diffuse.chunks_mut(MAX_DIFFUSE_CONES).enumerate() {
-            for (slot, cone) in slots
-                .iter_mut()
-                .zip(cone_set::diffuse_cones(opts.diffuse_cones, aperture, variant))
-            {
-                *slot = cone;
-            }
-        }
-        GpuCones {
-            origin: octree.grid.origin,
-            voxel: h,
-            diffuse_cones: opts.diffuse_cones,
-            diffuse_tan: aperture.to_radians().tan(),
-            step: opts.step,
-            max_distance: opts.max_distance.unwrap_or(size * 3f32.sqrt()) / h,
-            offset: opts.offset,
-            ao_distance: opts.ao_distance.unwrap_or(size * 0.25) / h,
-            resolution: octree.resolution() as f32,
-            lod_bias: opts.lod_bias,
-            diffuse,
-        }
-    }
-}
-
-/// The pipeline constants of a stage that traces cones through `octree` reading `filter`'s pools.
-pub(crate) fn cone_constants(octree: &Octree, filter: RadianceFilter) -> [(&'static str, f64); 2] {
-    let ([pages], [code]) = (octree.node_constants(), filter.fetch_constants());
-    [pages, code]
-}
-
-/// The scene's bounding sphere.
-pub(crate) fn bounding_sphere(scene: &Scene) -> (Vec3, f32) {
-    let (lo, hi) = scene.mesh.bounds();
-    let (lo, hi) = (Vec3::from(lo), Vec3::from(hi));
-    ((lo + hi) * 0.5, ((hi - lo).length() * 0.5).max(1e-6))
+#[cfg(test)]
+pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
+    use crate::shaders::{mirror, LIGHT_INJECT};
+    vec![
+        mirror!(GpuLight => "Light" in LIGHT_INJECT;
+            position, kind, direction, range, rgb, cos_outer, cos_inner, layer),
+        mirror!(InjectParams => "Inject" in LIGHT_INJECT;
+            origin, voxel, light_count, shadow_size, shadow_extent, emission_scale),
+    ]
 }
 
 /// One radiance pool (`common/radiance_values.wgsl`): its code (`value_filter`), interior values
@@ -146,7 +89,7 @@ impl LightPass {
         let ctx = vox.context();
         let tiles = octree.layout.count as u64;
         let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts)?;
-        let (pool, cones) = (octree.node_constants(), cone_constants(octree, opts.filter));
+        let (pool, cones) = (octree.node_constants(), cone_constants(octree, opts));
         Ok(LightPass {
             lights,
             shadow,
@@ -159,7 +102,7 @@ impl LightPass {
             cones: ctx.storage_with(
                 "svo.render.cones",
                 bytemuck::bytes_of(&GpuCones::new(octree, opts)),
-                U::UNIFORM,
+                U::empty(),
             )?,
             filters: opts
                 .filter
@@ -171,7 +114,7 @@ impl LightPass {
                         code: ctx.storage_with(
                             "svo.render.filter",
                             bytemuck::bytes_of(&[k, 0, 0, 0u32]),
-                            U::UNIFORM,
+                            U::empty(),
                         )?,
                         value_rg: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
                         value_ba: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
@@ -290,7 +233,7 @@ impl LightPass {
             shadow_extent: self.shadow_extent,
             emission_scale: self.emissive.as_ref().map_or(0.0, |e| e.2),
         };
-        let params = ctx.storage_with("svo.render.inject", bytemuck::bytes_of(&params), U::UNIFORM)?;
+        let params = ctx.storage_with("svo.render.inject", bytemuck::bytes_of(&params), U::empty())?;
         let pages = NodePool::entries(&octree.nodes, &octree.dummy);
         let own = [
             octree.layout_buf.as_entire_binding(),
@@ -395,7 +338,7 @@ fn light_buffers(ctx: &Context, scene: &Scene, opts: &RenderOptions) -> Result<(
         })
         .chain(std::iter::once(GpuLight::default()))
         .collect();
-    let (centre, radius) = bounding_sphere(scene);
+    let (centre, radius) = scene.bounding_sphere();
     Ok((
         ctx.storage_with("svo.render.lights", bytemuck::cast_slice(&gpu), U::empty())?,
         ShadowMaps::new(ctx, &scene.lights, centre, radius, opts.shadow_size)?,

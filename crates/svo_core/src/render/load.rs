@@ -5,9 +5,9 @@
 //! (Kd and map_Kd as colours, Ks / Ns as specular and roughness, Ke as emission).
 
 use super::scene::{Light, LightKind, Material, Scene};
+use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::{gltf_load, obj_load};
-use crate::octree::Camera;
 use glam::{Vec3, Vec4};
 use std::path::Path;
 

@@ -4,22 +4,64 @@
 //! per frame, the camera pass (G-buffer, direct light with shadows, cones for ambient occlusion,
 //! indirect diffuse and indirect specular light). Output is linear radiance.
 
-mod camera;
 pub mod cone_set;
+mod frame;
+mod geometry;
 mod light;
 mod load;
 mod projection;
 mod scene;
 mod shadow;
 
-pub use camera::{Frame, OUTPUTS};
+pub use frame::{Frame, OUTPUTS};
 pub use load::load_scene;
-pub use scene::{Light, LightKind, Material, Scene};
+pub use scene::{check_transform, Light, LightKind, Material, Scene};
 
+use crate::camera::Camera;
 use crate::error::{Result, SvoError};
-use crate::octree::{Builder, Camera, Octree, OctreeOptions};
+use crate::octree::{Builder, Octree, OctreeOptions};
 use crate::voxelize::{Mode, Voxelizer};
 use std::sync::Arc;
+
+/// The renderer's structs that mirror WGSL ones.
+#[cfg(test)]
+pub(crate) fn mirrors() -> Vec<crate::shaders::Mirror> {
+    [
+        frame::mirrors(),
+        geometry::mirrors(),
+        light::mirrors(),
+        cone_set::mirrors(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
+/// The renderer's constants that its shaders declare too: the cone layouts, the pools'
+/// filter codes.
+#[cfg(test)]
+pub(crate) fn constants() -> Vec<crate::shaders::SharedConstant> {
+    use crate::shaders::{LIGHT_INJECT, RADIANCE_MIPMAP, RENDER_SHADE};
+    let mut v: Vec<crate::shaders::SharedConstant> = vec![
+        ("LAYOUTS", &RENDER_SHADE, cone_set::LAYOUTS as f64),
+        ("MAX_DIFFUSE_CONES", &RENDER_SHADE, cone_set::MAX_DIFFUSE_CONES as f64),
+        (
+            "ISOTROPIC",
+            &RADIANCE_MIPMAP,
+            RadianceFilter::Isotropic.pools()[0] as f64,
+        ),
+        ("LOBE", &RADIANCE_MIPMAP, RadianceFilter::Lobe.pools()[0] as f64),
+        ("NODE_PAGES", &LIGHT_INJECT, crate::voxelize::NODE_PAGES as f64),
+    ];
+    for (name, filter) in [
+        ("FILTER_ISOTROPIC", RadianceFilter::Isotropic),
+        ("FILTER_AXES", RadianceFilter::Axes),
+        ("FILTER_LOBE", RadianceFilter::Lobe),
+    ] {
+        v.push((name, &RENDER_SHADE, filter.fetch_constants()[0].1));
+    }
+    v
+}
 
 /// The renderer's settings. Distances are in world units unless named otherwise.
 #[derive(Clone, Debug)]
@@ -201,9 +243,9 @@ pub struct Renderer {
     scene: Scene,
     opts: RenderOptions,
     octree: Octree,
-    geometry: camera::Geometry,
+    geometry: geometry::Geometry,
     light: light::LightPass,
-    camera: camera::CameraPass,
+    camera: frame::CameraPass,
     /// GPU milliseconds of the last light pass and the last frame, by pass.
     light_timings: Vec<(String, f64)>,
     frame_timings: Vec<(String, f64)>,
@@ -233,9 +275,9 @@ impl Renderer {
         )?;
         let vox = builder.voxelizer().clone();
         let ctx = vox.context().clone();
-        let geometry = camera::Geometry::new(&ctx, &scene)?;
+        let geometry = geometry::Geometry::new(&ctx, &scene)?;
         let light = light::LightPass::new(&vox, &octree, &scene, &opts)?;
-        let camera = camera::CameraPass::new(&ctx, &octree, opts.filter);
+        let camera = frame::CameraPass::new(&ctx, &octree, &opts);
         let mut r = Renderer {
             vox,
             scene,
@@ -283,7 +325,7 @@ impl Renderer {
     pub fn render(&mut self, width: u32, height: u32, camera: Option<&Camera>) -> Result<Frame> {
         let cam = match camera.or(self.scene.camera.as_ref()) {
             Some(c) => *c,
-            None => Camera::framing(&self.octree)?,
+            None => self.octree.framing_camera()?,
         };
         let (frame, timings) = self.camera.render(
             self.vox.context(),

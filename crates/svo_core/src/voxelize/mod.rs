@@ -13,10 +13,28 @@ mod run;
 mod sort;
 mod split;
 
-pub use buffers::NodePool;
+pub use buffers::{NodePool, NODE_PAGES};
 pub use grid::Grid;
+#[cfg(test)]
+pub(crate) use pipelines::TRI_BYTES;
+#[cfg(test)]
+pub(crate) use run::constants;
 pub(crate) use run::Built;
 pub use run::Voxelizer;
+
+/// The voxelizer's structs that mirror WGSL ones.
+#[cfg(test)]
+pub(crate) fn mirrors() -> Vec<crate::shaders::Mirror> {
+    vec![pipelines::mirror()]
+}
+
+/// The conservative mode's tolerance for float32 rounding of positions and products, in voxels
+/// of a grid of `resolution` a side (it grows with the resolution): a voxel that comes within
+/// twice this distance of a triangle without touching it may be reported (once for the grown
+/// box, once for the bound of the plane's depth error). The CPU references use it too.
+pub fn conservative_eps(resolution: u32) -> f32 {
+    1e-5 + resolution as f32 * 1e-6
+}
 
 /// Conservative: every voxel whose closed box meets a triangle.
 /// Thin: every voxel whose three axis-aligned centre lines (length 1 through its centre) a triangle

@@ -24,6 +24,13 @@ pub struct GridParams {
     pub _pad1: u32,
 }
 
+#[cfg(test)]
+pub(crate) fn mirror() -> crate::shaders::Mirror {
+    crate::shaders::mirror!(GridParams => "GridParams" in shaders::VOXELIZE_SETUP;
+        origin, inv_h, resolution, levels, mode, tri_count, frag_capacity, node_capacity,
+        voxel_capacity, eps, has_colors, voxel_count, list_capacity)
+}
+
 /// Bytes of one `Tri` record (shaders/common/triangle.wgsl).
 pub const TRI_BYTES: u64 = 144;
 /// Bytes of one voxel fragment.

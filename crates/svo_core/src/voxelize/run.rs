@@ -7,15 +7,12 @@ use super::sort::sort;
 use super::split::split_large;
 use super::{Mode, VoxelizeOptions, Voxels};
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, trace, Context, Profiler, Size};
+use crate::gpu::{bind_numbered, compute_pass, Context, Profiler, Size};
 use crate::mesh::Mesh;
 use std::sync::Arc;
 use std::time::Instant;
 use wgpu::BufferUsages as U;
 
-/// Conservative tolerance, in voxels: EPS_ABS + R * EPS_PER_VOXEL (python/svo/reference.py: eps).
-const EPS_ABS: f32 = 1e-5;
-const EPS_PER_VOXEL: f32 = 1e-6;
 /// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
 const BATCH: u32 = 1 << 18;
 // Counter indices and flags, as in shaders/common/grid.wgsl.
@@ -26,6 +23,31 @@ const C_FLAGS: usize = 3;
 const FLAG_FRAG_OVERFLOW: u32 = 1;
 const FLAG_NODE_OVERFLOW: u32 = 2;
 const FLAG_VOXEL_OVERFLOW: u32 = 4;
+
+/// The counter indices and flags above, as the shaders declare them.
+#[cfg(test)]
+pub(crate) fn constants() -> Vec<crate::shaders::SharedConstant> {
+    let stage = &crate::shaders::OCTREE_FLAG;
+    let mut v: Vec<crate::shaders::SharedConstant> = [
+        ("C_FRAGS", C_FRAGS),
+        ("C_NODE_TILES", C_NODE_TILES),
+        ("C_VOXELS", C_VOXELS),
+        ("C_FLAGS", C_FLAGS),
+    ]
+    .into_iter()
+    .map(|(n, c)| (n, stage, c as f64))
+    .collect();
+    v.extend(
+        [
+            ("FLAG_FRAG_OVERFLOW", FLAG_FRAG_OVERFLOW),
+            ("FLAG_NODE_OVERFLOW", FLAG_NODE_OVERFLOW),
+            ("FLAG_VOXEL_OVERFLOW", FLAG_VOXEL_OVERFLOW),
+        ]
+        .map(|(n, c)| (n, stage, c as f64)),
+    );
+    v.push(("NODE_PAGES", stage, super::buffers::NODE_PAGES as f64));
+    v
+}
 
 /// Voxelizes meshes on one GPU context; pipelines are compiled once and reused.
 pub struct Voxelizer {
@@ -113,7 +135,7 @@ fn grid_params(grid: &Grid, mode: Mode) -> GridParams {
         levels: grid.levels(),
         mode: (mode == Mode::Conservative) as u32,
         // Tolerance (voxels) for float32 rounding of positions and products, which grows with R.
-        eps: EPS_ABS + r as f32 * EPS_PER_VOXEL,
+        eps: super::conservative_eps(r),
         ..Default::default()
     }
 }
@@ -125,7 +147,7 @@ fn level_uniforms(ctx: &Context) -> Vec<wgpu::Buffer> {
             let b = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("svo.octree.level"),
                 size: 16,
-                usage: U::UNIFORM | U::COPY_DST,
+                usage: U::STORAGE | U::COPY_DST,
                 mapped_at_creation: false,
             });
             ctx.queue.write_buffer(&b, 0, bytemuck::cast_slice(&[l, 0, 0, 0]));
@@ -161,27 +183,27 @@ impl Voxelizer {
 
     /// Largest resolution this device can rasterize (its largest 2-D texture).
     pub fn max_resolution(&self) -> u32 {
-        self.ctx.limits.max_texture_dimension_2d.min(MAX_RESOLUTION)
+        self.ctx.info.max_texture_2d.min(MAX_RESOLUTION)
     }
 
-    /// Fragments one list holds: what one binding holds, or less where `SVO_FRAGMENT_LIMIT` says
-    /// (tests use it to exercise chunking and triangle splitting on small meshes).
+    /// Fragments one list holds: what one binding holds, or less where
+    /// [`crate::gpu::Settings::fragment_limit`] says (at least 64).
     fn fragment_limit(&self) -> u32 {
         let device = (self.ctx.max_binding() / FRAG_BYTES).min(u32::MAX as u64 / 2) as u32;
-        let env = std::env::var("SVO_FRAGMENT_LIMIT")
-            .ok()
-            .and_then(|v| v.parse::<u32>().ok());
-        env.map_or(device, |e| e.clamp(64, device))
+        self.ctx
+            .settings()
+            .fragment_limit
+            .map_or(device, |e| e.clamp(64, device))
     }
 
     /// Voxelizes `mesh`. `progress(stage, fraction)` is called as batches and chunks complete.
     pub fn voxelize(&self, mesh: &Mesh, opts: &VoxelizeOptions, progress: &mut dyn FnMut(&str, f64)) -> Result<Voxels> {
         let mut b = self.build(mesh, opts, progress)?;
         let voxels = self.read_voxels(&mut b)?;
-        trace(b.wall, "compacted and read back");
+        self.ctx.trace(b.wall, "compacted and read back");
         progress("voxelize", 1.0);
         let mut out = sort(voxels);
-        trace(b.wall, "sorted");
+        self.ctx.trace(b.wall, "sorted");
         out.grid = b.grid;
         out.fragments = b.fragments;
         out.timings = b.timings();
@@ -244,7 +266,7 @@ impl Voxelizer {
         let view = attachment.create_view(&Default::default());
         let raster = &self.pipes.raster;
 
-        trace(wall, "uploaded");
+        self.ctx.trace(wall, "uploaded");
         let mut frags: Option<Fragments> = None;
 
         for b0 in (0..ntri).step_by(BATCH as usize) {
@@ -286,7 +308,7 @@ impl Voxelizer {
             ctx.queue.submit([enc.finish()]);
             let tri_bounds = ctx.map_read_with(&bounds_staging, |b| as_u32s(&b[..n as usize * 4]))?;
             b.prof.collect(ctx)?;
-            trace(wall, "setup read back");
+            self.ctx.trace(wall, "setup read back");
 
             let chunks = plan_chunks(&tri_bounds, max_frags)?;
             let mut bound_done = 0u64;
@@ -323,7 +345,7 @@ impl Voxelizer {
                         c0..c1,
                     );
                     b.last = self.submit_and_read(enc, &mut b.prof, &b.counters, &b.staging)?;
-                    trace(wall, "raster done");
+                    self.ctx.trace(wall, "raster done");
                     if b.last[C_FLAGS] & FLAG_FRAG_OVERFLOW == 0 {
                         break;
                     }
@@ -349,7 +371,7 @@ impl Voxelizer {
         }
         drop(frags);
         self.compact(&mut b)?;
-        trace(wall, "compacted");
+        self.ctx.trace(wall, "compacted");
         Ok(b)
     }
 
@@ -397,7 +419,7 @@ impl Voxelizer {
         let uniform = ctx.buffer(
             "svo.voxelize.grid",
             std::mem::size_of::<GridParams>() as u64,
-            U::UNIFORM | U::COPY_DST,
+            U::STORAGE | U::COPY_DST,
         )?;
         ctx.queue.write_buffer(&uniform, 0, bytemuck::bytes_of(&params));
         Ok(Built {
@@ -459,7 +481,7 @@ impl Voxelizer {
                 b.params.levels,
             );
             b.last = self.submit_and_read(enc, &mut b.prof, &b.counters, &b.staging)?;
-            trace(b.wall, "insert done");
+            self.ctx.trace(b.wall, "insert done");
             let flags = b.last[C_FLAGS];
             if flags & (FLAG_NODE_OVERFLOW | FLAG_VOXEL_OVERFLOW) == 0 {
                 break;
@@ -493,7 +515,7 @@ impl Voxelizer {
             &b.args,
         );
         b.last = self.submit_and_read(enc, &mut b.prof, &b.counters, &b.staging)?;
-        trace(b.wall, "merge done");
+        self.ctx.trace(b.wall, "merge done");
         Ok(())
     }
 

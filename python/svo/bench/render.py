@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .render import RADIANCE_FILTERS, ConeOptions
+from ..render import RADIANCE_FILTERS, ConeOptions
+from .common import find_data, header, md_table
 
 SIZES = ((512, 512), (1920, 1080))
 
@@ -51,7 +52,7 @@ def frame_stats(renderer, size, repeats):
 
 def _mitsuba_render(scene, size, spp, max_depth, seed):
     """In the worker: one Mitsuba render and its seconds."""
-    from .mitsuba_ref import render_reference
+    from ..mitsuba_ref import render_reference
 
     t = time.perf_counter()
     img = render_reference(scene, *size, spp=spp, max_depth=max_depth, seed=seed)
@@ -79,7 +80,7 @@ class MitsubaWorker:
 def mitsuba_to_match(mitsuba, scene, size, flip_target, reference, max_spp=1024):
     """Mitsuba's seconds, spp and FLIP at the fewest samples per pixel that reach ``flip_target``
     against ``reference``: spp doubled from 1 until it does, then bisected between the last two."""
-    from .mitsuba_ref import compare
+    from ..mitsuba_ref import compare
 
     def attempt(spp):
         secs, img = mitsuba.render(scene, size, spp)
@@ -106,7 +107,7 @@ CONFIGS = [(f, ConeOptions.diffuse_cones) for f in RADIANCE_FILTERS] + [(RADIANC
 
 def quality_row(mitsuba, renderer, scene, size, reference, repeats):
     """Our frame's error against Mitsuba's (direct, indirect, full) and Mitsuba's time at equal FLIP."""
-    from .mitsuba_ref import compare
+    from ..mitsuba_ref import compare
 
     ref_direct, ref_full = reference
     frame = renderer.render_all(*size)
@@ -127,8 +128,6 @@ def quality_row(mitsuba, renderer, scene, size, reference, repeats):
 
 def run(args) -> str:
     import svo
-
-    from .bench import find_data
 
     data = find_data(args.data)
     scenes = {"cornell": svo.Scene.cornell_box}
@@ -190,7 +189,6 @@ def scene_tables(args, name, scene, levels, quality_sizes, mitsuba):
 
 def tables(args, device, rows, quality) -> str:
     """The timing table and, where measured, the table against Mitsuba, as Markdown."""
-    from .bench import header, md_table
 
     head = (
         "| scene | filter | cones | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms "

@@ -1,13 +1,17 @@
-//! The camera pass: the scene rasterized into a G-buffer, then one compute invocation per pixel
-//! for direct light and the cones (`shaders/render_shade.wgsl`), read back as a packed frame.
+//! The camera pass, once a frame: the scene rasterized into a G-buffer
+//! (`shaders/render_gbuffer.wgsl`), then one compute invocation per pixel for direct light and
+//! the cones (`shaders/render_shade.wgsl`), read back as a packed frame.
 
-use super::light::{bounding_sphere, cone_constants, LightPass};
+use super::cone_set::cone_constants;
+use super::geometry::Geometry;
+use super::light::LightPass;
 use super::projection::{look_at, perspective};
-use super::scene::{Material, Scene};
-use super::{RadianceFilter, RenderOptions};
+use super::scene::Scene;
+use super::RenderOptions;
+use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, Context, Profiler, Size};
-use crate::octree::{Camera, Octree};
+use crate::octree::Octree;
 use crate::shaders;
 use glam::Vec3;
 use wgpu::BufferUsages as U;
@@ -30,29 +34,15 @@ const TARGETS: [wgpu::TextureFormat; 3] = [
 ];
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
-/// Mirrors `Material` in `shaders/render_gbuffer.wgsl` and `render_shade.wgsl`.
-#[repr(C)]
-#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct GpuMaterial {
-    base_color: [f32; 3],
-    metallic: f32,
-    emissive: [f32; 3],
-    roughness: f32,
-    specular: f32,
-    _pad: [f32; 3],
-}
-
-impl From<&Material> for GpuMaterial {
-    fn from(m: &Material) -> GpuMaterial {
-        GpuMaterial {
-            base_color: m.base_color,
-            metallic: m.metallic,
-            emissive: m.emissive,
-            roughness: m.roughness,
-            specular: m.specular,
-            _pad: [0.0; 3],
-        }
-    }
+#[cfg(test)]
+pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
+    use crate::shaders::{mirror, RENDER_GBUFFER, RENDER_SHADE};
+    vec![
+        mirror!(GpuView => "View" in RENDER_GBUFFER; view_proj, eye),
+        mirror!(ShadeParams => "Shade" in RENDER_SHADE;
+            eye, width, origin, height, voxel, light_count, shadow_size, shadow_extent, specular_cone,
+            min_specular_tan, indirect_step),
+    ]
 }
 
 /// Mirrors `View` in `shaders/render_gbuffer.wgsl`.
@@ -80,43 +70,6 @@ struct ShadeParams {
     min_specular_tan: f32,
     indirect_step: u32,
     _pad: u32,
-}
-
-/// The scene's triangles on the GPU, for the shadow and G-buffer passes (vertex pulling).
-pub(crate) struct Geometry {
-    pub positions: wgpu::Buffer,
-    pub indices: wgpu::Buffer,
-    pub colors: wgpu::Buffer,
-    pub tri_material: wgpu::Buffer,
-    pub materials: wgpu::Buffer,
-    pub vertices: u32,
-}
-
-impl Geometry {
-    pub fn new(ctx: &Context, scene: &Scene) -> Result<Geometry> {
-        let m = &scene.mesh;
-        let white = vec![[255u8; 4]; m.positions.len()];
-        let colors = m.colors.as_ref().unwrap_or(&white);
-        let mats: Vec<GpuMaterial> = scene.materials.iter().map(GpuMaterial::from).collect();
-        let vertices = m.triangles.len() as u64 * 3;
-        if vertices > u32::MAX as u64 {
-            return Err(SvoError::InvalidMesh(
-                "the scene has more than 1.4 billion triangles".into(),
-            ));
-        }
-        Ok(Geometry {
-            positions: ctx.storage_with("svo.render.positions", bytemuck::cast_slice(&m.positions), U::empty())?,
-            indices: ctx.storage_with("svo.render.indices", bytemuck::cast_slice(&m.triangles), U::empty())?,
-            colors: ctx.storage_with("svo.render.colors", bytemuck::cast_slice(colors), U::empty())?,
-            tri_material: ctx.storage_with(
-                "svo.render.tri_material",
-                bytemuck::cast_slice(&scene.tri_material),
-                U::empty(),
-            )?,
-            materials: ctx.storage_with("svo.render.materials", bytemuck::cast_slice(&mats), U::empty())?,
-            vertices: vertices as u32,
-        })
-    }
 }
 
 /// A rendered frame: per pixel, eight words (direct + AO, indirect diffuse, indirect specular as
@@ -237,11 +190,11 @@ fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::
 }
 
 impl CameraPass {
-    /// The passes' pipelines, their cones tracing `octree` and reading the pools of `filter`.
-    pub fn new(ctx: &Context, octree: &Octree, filter: RadianceFilter) -> CameraPass {
+    /// The passes' pipelines, their cones tracing `octree` as `opts` say.
+    pub fn new(ctx: &Context, octree: &Octree, opts: &RenderOptions) -> CameraPass {
         let targets: Vec<Option<wgpu::ColorTargetState>> = TARGETS.iter().map(|&f| Some(f.into())).collect();
         let gbuffer = shaders::RENDER_GBUFFER.depth_pipeline(ctx, DEPTH, Some(&targets));
-        let constants = cone_constants(octree, filter);
+        let constants = cone_constants(octree, opts);
         let shade = |entry| shaders::RENDER_SHADE.specialized_pipeline(ctx, entry, &constants);
         CameraPass {
             gbuffer,
@@ -271,11 +224,11 @@ impl CameraPass {
                 list_counts: ctx.buffer("svo.render.list_counts", 8, U::STORAGE | U::COPY_DST)?,
                 lists: ctx.buffer("svo.render.lists", w as u64 * h as u64 * 8, U::STORAGE)?,
                 list_args: ctx.buffer("svo.render.list_args", 24, U::STORAGE | U::INDIRECT)?,
-                view: ctx.buffer("svo.render.view", size_of::<GpuView>() as u64, U::UNIFORM | U::COPY_DST)?,
+                view: ctx.buffer("svo.render.view", size_of::<GpuView>() as u64, U::STORAGE | U::COPY_DST)?,
                 params: ctx.buffer(
                     "svo.render.shade",
                     size_of::<ShadeParams>() as u64,
-                    U::UNIFORM | U::COPY_DST,
+                    U::STORAGE | U::COPY_DST,
                 )?,
             });
         }
@@ -308,8 +261,8 @@ impl CameraPass {
                 (pixels * 32) >> 20
             )));
         }
-        cam.validate()?;
-        let (centre, radius) = bounding_sphere(scene);
+        cam.basis()?;
+        let (centre, radius) = scene.bounding_sphere();
         let eye = Vec3::from(cam.eye);
         let reach = (eye - centre).length() + radius;
         let proj = perspective(

@@ -9,51 +9,15 @@ voxels against the exact CPU reference (svo.reference)."""
 
 from __future__ import annotations
 
-import os
-import platform
 import statistics
 import sys
-import time
-from pathlib import Path
 
 import numpy as np
 
-MESHES = {
-    "bunny": "bunny/stanford-bunny.obj",
-    "dragon": "dragon/dragon-100k-watertight.obj",
-    "sponza": "sponza-dabrovic/sponza.obj",
-}
-
+from .common import MESHES, find_data, header, md_table, median_ms
 
 # Above this many surface samples (area / pitch^2) trimesh.voxelized runs out of memory here.
 TRIMESH_MAX_SAMPLES = 1e6
-
-
-def find_data(explicit: str | None) -> Path:
-    candidates = [explicit, os.environ.get("SVO_DATA")]
-    here = Path(__file__).resolve()
-    candidates += [str(p / "shared" / "data") for p in list(here.parents)[:5]]
-    candidates += [str(Path.cwd().parent / "shared" / "data"), str(Path.cwd() / "shared" / "data")]
-    for c in candidates:
-        if c and (Path(c) / MESHES["bunny"]).exists():
-            return Path(c)
-    raise SystemExit("bench: cannot find the shared meshes; pass --data PATH (the folder with bunny/, dragon/)")
-
-
-def median_ms(fn, repeats: int, slow_s: float = float("inf")) -> tuple[float, object]:
-    """Median of ``repeats`` timed runs after a warm-up run; a warm-up slower than ``slow_s``
-    seconds is itself the (single) measurement, so slow CPU peers do not take hours."""
-    t = time.perf_counter()
-    out = fn()  # warm-up (pipeline compilation, first allocations)
-    first = (time.perf_counter() - t) * 1e3
-    if first > slow_s * 1e3:
-        return first, out
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times), out
 
 
 def open3d_voxelize(mesh, resolution, origin, size):
@@ -140,18 +104,6 @@ def format_row(r: dict) -> str:
         f"{r['mesh']:>7} {r['resolution']:>5} {r['mode']:>12}: {r['wall_ms']:8.1f} ms wall "
         f"{r['gpu_ms']:8.1f} ms GPU  {r['voxels']} voxels  {peers}{ref}"
     )
-
-
-def header(device: dict) -> str:
-    machine = f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
-    return f"Adapter: {device['name']} ({device['backend']}, {device['driver_info']}); machine: {machine}.\n\n"
-
-
-def md_table(head: str, rows: list[list[str]]) -> str:
-    """A Markdown table: the header line, its rule, a line per row."""
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    lines += ["| " + " | ".join(cells) + " |" for cells in rows]
-    return "\n".join(lines) + "\n"
 
 
 def markdown(rows: list[dict], device: dict) -> str:
@@ -268,26 +220,3 @@ def octree_markdown(rows: list[dict], device: dict) -> str:
         ]
         cells_of_rows.append(cells)
     return header(device) + md_table(head, cells_of_rows)
-
-
-def main(args) -> int:
-    import svo
-
-    if args.what == "render":
-        from .bench_render import run as run_render
-
-        table = run_render(args)
-    elif args.what == "octree":
-        table = octree_markdown(run_octree(args), svo.device_info())
-    else:
-        table = markdown(run(args), svo.device_info())
-    print(table)
-    if args.markdown:
-        Path(args.markdown).write_text(table)
-    return 0
-
-
-if __name__ == "__main__":  # python -m svo.bench voxelize ...
-    from .cli import build_parser
-
-    raise SystemExit(main(build_parser().parse_args(["bench", *sys.argv[1:]])))

@@ -1,0 +1,28 @@
+"""``svo bench voxelize|octree|render``: svo against its peers in one run (see BENCHMARKS.md).
+:mod:`.build` has the voxelization and octree tables, :mod:`.render` the renderer's."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def main(args) -> int:
+    """Runs the benchmark ``args.what`` names, prints its Markdown table and writes it to
+    ``args.markdown`` where given."""
+    import svo
+
+    if args.what == "render":
+        from .render import run as run_render
+
+        table = run_render(args)
+    else:
+        from .build import markdown, octree_markdown, run, run_octree
+
+        if args.what == "octree":
+            table = octree_markdown(run_octree(args), svo.device_info())
+        else:
+            table = markdown(run(args), svo.device_info())
+    print(table)
+    if args.markdown:
+        Path(args.markdown).write_text(table)
+    return 0
