@@ -44,6 +44,7 @@
 //!
 //! Errors are [`SvoError`]s; wgpu's own errors are captured and returned, never panics.
 
+pub mod build;
 pub mod camera;
 pub mod error;
 pub mod gpu;
@@ -53,10 +54,11 @@ pub mod render;
 pub mod shaders;
 pub mod voxelize;
 
+pub use build::{Builder, OctreeOptions, Voxelizer};
 pub use camera::Camera;
 pub use error::{Result, SvoError};
 pub use gpu::{Context, DeviceInfo};
 pub use mesh::{load_gltf, load_obj, Mesh};
-pub use octree::{Builder, Octree, OctreeOptions};
+pub use octree::Octree;
 pub use render::{load_scene, Frame, Light, LightKind, Material, RadianceFilter, RenderOptions, Renderer, Scene};
-pub use voxelize::{conservative_eps, Grid, Mode, VoxelizeOptions, Voxelizer, Voxels};
+pub use voxelize::{conservative_eps, Grid, Mode, VoxelizeOptions, Voxels};

@@ -193,14 +193,13 @@ impl Stage {
         })
     }
 
-    /// A render pipeline of this stage's `vs` (and `fs` writing `targets`, where given) with a
-    /// less-than depth test and depth writes in `depth`; vertex pulling (no vertex buffers),
-    /// both faces drawn.
-    pub fn depth_pipeline(
+    /// A render pipeline of this stage's `vs` and, where given, a fragment entry point writing
+    /// its targets; vertex pulling (no vertex buffers), both faces drawn.
+    pub fn render_pipeline(
         &self,
         ctx: &crate::gpu::Context,
-        depth: wgpu::TextureFormat,
-        targets: Option<&[Option<wgpu::ColorTargetState>]>,
+        fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
+        depth_stencil: Option<wgpu::DepthStencilState>,
     ) -> wgpu::RenderPipeline {
         let module = self.module(ctx);
         ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -213,23 +212,35 @@ impl Stage {
                 buffers: &[],
             },
             primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: depth,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
+            depth_stencil,
             multisample: Default::default(),
-            fragment: targets.map(|targets| wgpu::FragmentState {
+            fragment: fragment.map(|(entry, targets)| wgpu::FragmentState {
                 module: &module,
-                entry_point: Some("fs"),
+                entry_point: Some(entry),
                 compilation_options: Default::default(),
                 targets,
             }),
             multiview_mask: None,
             cache: None,
         })
+    }
+
+    /// [`Stage::render_pipeline`] with `fs` writing `targets` (where given) and a less-than depth
+    /// test with depth writes in `depth`.
+    pub fn depth_pipeline(
+        &self,
+        ctx: &crate::gpu::Context,
+        depth: wgpu::TextureFormat,
+        targets: Option<&[Option<wgpu::ColorTargetState>]>,
+    ) -> wgpu::RenderPipeline {
+        let depth = wgpu::DepthStencilState {
+            format: depth,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        };
+        self.render_pipeline(ctx, targets.map(|t| ("fs", t)), Some(depth))
     }
 
     /// The compute pipeline of entry point `entry`, with the device's node-pool page size.

@@ -1,9 +1,11 @@
 //! The headless GPU context: adapter choice, device with captured errors, read-back helpers.
 
+mod growable;
 mod pass;
 mod profiler;
 mod settings;
 
+pub use growable::Growable;
 pub use pass::{bind, bind_numbered, compute_pass, numbered, Size};
 pub use profiler::Profiler;
 pub use settings::Settings;

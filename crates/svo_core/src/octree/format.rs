@@ -16,7 +16,7 @@
 //! crc32      u32      of every byte before it
 //! ```
 
-use super::build::{node_pages, OctreePipelines};
+use super::pipelines::{node_pages, OctreePipelines};
 use super::values::brick_texture;
 use super::{BrickLayout, Octree, MAX_LEVELS};
 use crate::error::{Result, SvoError};

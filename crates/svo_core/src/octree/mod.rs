@@ -7,14 +7,18 @@
 //! described in `shaders/common/octree.wgsl`: shared, neighbour-consistent borders, so hardware
 //! trilinear filtering is continuous across bricks. Values are premultiplied colour and opacity.
 
-mod build;
 mod format;
+mod insert;
+mod nodes;
+mod pipelines;
 mod raycast;
 mod sample;
 pub(crate) mod values;
 
-pub use build::{Builder, OctreeOptions};
 pub use format::{FORMAT_VERSION, MAGIC};
+pub(crate) use insert::{Insert, InsertPools};
+pub use nodes::{NodePool, NODE_PAGES};
+pub(crate) use pipelines::{node_pages, OctreePipelines};
 
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
@@ -89,7 +93,7 @@ impl BrickLayout {
 /// An octree on the GPU, with what the build measured.
 pub struct Octree {
     pub(crate) ctx: Arc<Context>,
-    pub(crate) pipes: Arc<build::OctreePipelines>,
+    pub(crate) pipes: Arc<OctreePipelines>,
     pub grid: Grid,
     pub levels: u32,
     /// Occupied nodes per level, 0 (root) ..= levels (leaves).

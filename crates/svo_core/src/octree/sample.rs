@@ -1,9 +1,9 @@
 //! Sampling the brick pool at points on the GPU, through the hardware trilinear filter.
 
+use super::NodePool;
 use super::Octree;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, numbered, Size};
-use crate::voxelize::NodePool;
 use wgpu::BufferUsages as U;
 
 /// Mirrors `SampleParams` in `shaders/octree_sample.wgsl`.

@@ -7,12 +7,14 @@ use super::geometry::Geometry;
 use super::scene::Scene;
 use super::shadow::ShadowMaps;
 use super::RenderOptions;
+use crate::build::Voxelizer;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
 use crate::octree::values::{brick_staging, brick_texture, encode_mipmap, write_bricks, Values};
+use crate::octree::NodePool;
 use crate::octree::Octree;
 use crate::shaders;
-use crate::voxelize::{Mode, NodePool, VoxelizeOptions, Voxelizer};
+use crate::voxelize::{Mode, VoxelizeOptions};
 use wgpu::BufferUsages as U;
 
 /// Mirrors `Light` in `shaders/common/lights.wgsl`.

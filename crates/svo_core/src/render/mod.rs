@@ -17,10 +17,11 @@ pub use frame::{Frame, OUTPUTS};
 pub use load::load_scene;
 pub use scene::{check_transform, Light, LightKind, Material, Scene};
 
+use crate::build::{Builder, OctreeOptions, Voxelizer};
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
-use crate::octree::{Builder, Octree, OctreeOptions};
-use crate::voxelize::{Mode, Voxelizer};
+use crate::octree::Octree;
+use crate::voxelize::Mode;
 use std::sync::Arc;
 
 /// The renderer's structs that mirror WGSL ones.
@@ -51,7 +52,7 @@ pub(crate) fn constants() -> Vec<crate::shaders::SharedConstant> {
             RadianceFilter::Isotropic.pools()[0] as f64,
         ),
         ("LOBE", &RADIANCE_MIPMAP, RadianceFilter::Lobe.pools()[0] as f64),
-        ("NODE_PAGES", &LIGHT_INJECT, crate::voxelize::NODE_PAGES as f64),
+        ("NODE_PAGES", &LIGHT_INJECT, crate::octree::NODE_PAGES as f64),
     ];
     for (name, filter) in [
         ("FILTER_ISOTROPIC", RadianceFilter::Isotropic),

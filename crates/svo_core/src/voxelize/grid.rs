@@ -1,7 +1,12 @@
-//! The voxel grid: a cube of edge `size` at `origin` split into `resolution`^3 voxels.
+//! The voxel grid: a cube of edge `size` at `origin` split into `resolution`^3 voxels; and what
+//! every pass of a build shares on the GPU (`shaders/common/grid.wgsl`): the grid's parameters,
+//! the counters and the indirect dispatch arguments written from them.
 
+use super::Mode;
 use crate::error::{Result, SvoError};
+use crate::gpu::{Context, Profiler};
 use crate::mesh::Mesh;
+use wgpu::BufferUsages as U;
 
 /// Voxel (i, j, k) is the closed box origin + h * [i, i+1] x [j, j+1] x [k, k+1], h = size / resolution.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -74,6 +79,144 @@ impl Grid {
             size,
             resolution,
         })
+    }
+}
+
+/// Mirrors `GridParams` in `shaders/common/grid.wgsl` (64 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub(crate) struct GridParams {
+    pub origin: [f32; 3],
+    pub inv_h: f32,
+    pub resolution: u32,
+    pub levels: u32,
+    pub mode: u32,
+    pub tri_count: u32,
+    pub frag_capacity: u32,
+    pub node_capacity: u32,
+    pub voxel_capacity: u32,
+    pub eps: f32,
+    pub has_colors: u32,
+    pub voxel_count: u32,
+    pub list_capacity: u32,
+    pub _pad1: u32,
+}
+
+impl GridParams {
+    /// The grid's parameters (capacities and counts are set as the build goes).
+    pub fn new(grid: &Grid, mode: Mode) -> GridParams {
+        let r = grid.resolution;
+        GridParams {
+            origin: grid.origin,
+            inv_h: r as f32 / grid.size,
+            resolution: r,
+            levels: grid.levels(),
+            mode: (mode == Mode::Conservative) as u32,
+            eps: super::conservative_eps(r),
+            ..Default::default()
+        }
+    }
+}
+
+#[cfg(test)]
+pub(crate) fn mirror() -> crate::shaders::Mirror {
+    crate::shaders::mirror!(GridParams => "GridParams" in crate::shaders::VOXELIZE_SETUP;
+        origin, inv_h, resolution, levels, mode, tri_count, frag_capacity, node_capacity,
+        voxel_capacity, eps, has_colors, voxel_count, list_capacity)
+}
+
+// Counter indices and flags, as in shaders/common/grid.wgsl.
+pub(crate) const C_FRAGS: usize = 0;
+pub(crate) const C_NODE_TILES: usize = 1;
+pub(crate) const C_VOXELS: usize = 2;
+pub(crate) const C_FLAGS: usize = 3;
+pub(crate) const FLAG_FRAG_OVERFLOW: u32 = 1;
+pub(crate) const FLAG_NODE_OVERFLOW: u32 = 2;
+pub(crate) const FLAG_VOXEL_OVERFLOW: u32 = 4;
+
+/// The counter indices and flags above, as the shaders declare them.
+#[cfg(test)]
+pub(crate) fn constants() -> Vec<crate::shaders::SharedConstant> {
+    let stage = &crate::shaders::OCTREE_FLAG;
+    let counters = [
+        ("C_FRAGS", C_FRAGS),
+        ("C_NODE_TILES", C_NODE_TILES),
+        ("C_VOXELS", C_VOXELS),
+        ("C_FLAGS", C_FLAGS),
+    ];
+    let flags = [
+        ("FLAG_FRAG_OVERFLOW", FLAG_FRAG_OVERFLOW),
+        ("FLAG_NODE_OVERFLOW", FLAG_NODE_OVERFLOW),
+        ("FLAG_VOXEL_OVERFLOW", FLAG_VOXEL_OVERFLOW),
+    ];
+    let mut v: Vec<crate::shaders::SharedConstant> = counters.map(|(n, c)| (n, stage, c as f64)).to_vec();
+    v.extend(flags.map(|(n, c)| (n, stage, c as f64)));
+    v
+}
+
+/// What every pass of a build binds first: the grid's parameters (binding 0), the counters
+/// and the indirect dispatch arguments the passes write from them; and the counters as last
+/// read back.
+pub(crate) struct GridBuffers {
+    pub params: GridParams,
+    pub uniform: wgpu::Buffer,
+    pub counters: wgpu::Buffer,
+    pub args: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    pub last: [u32; 8],
+}
+
+impl GridBuffers {
+    /// The buffers of a build that starts with tile 0 (the root) allocated.
+    pub fn new(ctx: &Context, params: GridParams) -> Result<GridBuffers> {
+        let start = [0u32, 1, 0, 0, 0, 0, 0, 0];
+        let b = GridBuffers {
+            params,
+            uniform: ctx.buffer(
+                "svo.voxelize.grid",
+                std::mem::size_of::<GridParams>() as u64,
+                U::STORAGE | U::COPY_DST,
+            )?,
+            counters: ctx.storage_with("svo.voxelize.counters", bytemuck::cast_slice(&start), U::COPY_SRC)?,
+            args: ctx.buffer("svo.voxelize.indirect", 48, U::STORAGE | U::INDIRECT)?,
+            staging: ctx.buffer("svo.voxelize.counters.readback", 32, U::MAP_READ | U::COPY_DST)?,
+            last: start,
+        };
+        b.write_params(ctx);
+        Ok(b)
+    }
+
+    /// Uploads `params` for the passes submitted next.
+    pub fn write_params(&self, ctx: &Context) {
+        ctx.queue
+            .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
+    }
+
+    /// Sets counters `at..` to `values` for the passes submitted next.
+    pub fn set_counters(&self, ctx: &Context, at: usize, values: &[u32]) {
+        ctx.queue
+            .write_buffer(&self.counters, (at * 4) as u64, bytemuck::cast_slice(values));
+    }
+
+    /// Binding entries 0 (parameters), then the counters and the arguments at the given bindings.
+    pub fn entries(&self, counters: u32, args: Option<u32>) -> Vec<(u32, wgpu::BindingResource<'_>)> {
+        let mut e = vec![
+            (0, self.uniform.as_entire_binding()),
+            (counters, self.counters.as_entire_binding()),
+        ];
+        e.extend(args.map(|a| (a, self.args.as_entire_binding())));
+        e
+    }
+
+    /// Submits `enc` with a copy of the counters, waits, and keeps them in `last`.
+    pub fn submit_and_read(&mut self, ctx: &Context, mut enc: wgpu::CommandEncoder, prof: &mut Profiler) -> Result<()> {
+        enc.copy_buffer_to_buffer(&self.counters, 0, &self.staging, 0, 32);
+        prof.resolve(&mut enc);
+        ctx.queue.submit([enc.finish()]);
+        let v: Vec<u32> = ctx.map_read_with(&self.staging, |b| bytemuck::pod_collect_to_vec(&b[..32]))?;
+        prof.collect(ctx)?;
+        self.last = std::array::from_fn(|i| v[i]);
+        Ok(())
     }
 }
 

@@ -1,31 +1,35 @@
-//! Sparse voxelization on the hardware rasterizer.
+//! Sparse voxelization on the hardware rasterizer: the stages before and after the octree
+//! insertion (`crate::octree`'s insert), which [`crate::build::Voxelizer`] drives.
 //!
-//! Per batch of triangles: a setup pass (voxel-space triangle, dominant axis, raster polygon,
-//! fragment bound), then per chunk whose fragment bound fits the fragment list: one render pass
-//! that appends voxel fragments, the top-down octree insertion (one indirect dispatch per level;
-//! the finest level allocates each voxel's index), and the merge of fragments into their voxels'
-//! sums. A last pass turns the sums into values in place.
+//! [`Grid`]: the grid, and what every pass of a build shares on the GPU; `raster`: per batch of
+//! triangles a setup pass (voxel-space triangle, dominant axis, raster polygon, fragment bound),
+//! then per chunk whose fragment bound fits one list a render pass that appends voxel
+//! fragments; `merge`: the fragments merged into their voxels' sums (found through the octree's
+//! leaves) and the sums turned into values; `split`, `sort`: triangles too large for one list
+//! split, the voxels read back sorted.
 
-pub(crate) mod buffers;
 mod grid;
-mod pipelines;
-mod run;
+mod merge;
+mod raster;
 mod sort;
 mod split;
 
-pub use buffers::{NodePool, NODE_PAGES};
-pub use grid::Grid;
+pub use grid::{Grid, MAX_RESOLUTION};
+pub(crate) use grid::{
+    GridBuffers, GridParams, C_FLAGS, C_FRAGS, C_NODE_TILES, C_VOXELS, FLAG_FRAG_OVERFLOW, FLAG_NODE_OVERFLOW,
+    FLAG_VOXEL_OVERFLOW,
+};
+pub(crate) use merge::{Merge, VoxelValues};
+pub(crate) use raster::{plan_chunks, Chunk, FragmentList, Raster, RasterInput, BATCH, FRAG_BYTES};
+pub(crate) use sort::sort;
+pub(crate) use split::split_large;
 #[cfg(test)]
-pub(crate) use pipelines::TRI_BYTES;
-#[cfg(test)]
-pub(crate) use run::constants;
-pub(crate) use run::Built;
-pub use run::Voxelizer;
+pub(crate) use {grid::constants, raster::TRI_BYTES};
 
 /// The voxelizer's structs that mirror WGSL ones.
 #[cfg(test)]
 pub(crate) fn mirrors() -> Vec<crate::shaders::Mirror> {
-    vec![pipelines::mirror()]
+    vec![grid::mirror()]
 }
 
 /// The conservative mode's tolerance for float32 rounding of positions and products, in voxels

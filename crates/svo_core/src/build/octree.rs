@@ -1,15 +1,15 @@
-//! Building the octree: the voxelizer's fragment list, top-down flag/create/init per level and
-//! the merge of fragments into leaves, then (this module) the bottom-up MIP-map of node values and
-//! the brick pool written from them, all on the GPU.
+//! The octree build: the voxelizer's build (fragment lists, top-down insertion, the leaves'
+//! values), then the tile lists by level (`shaders/octree_levels.wgsl`), the bottom-up MIP-map
+//! of node values and the brick pool written from them (`crate::octree::values`), and the leaves'
+//! normals, all on the GPU.
 
-use super::values::{brick_texture, encode_mipmap, write_bricks, LevelLists, Values};
-use super::{BrickLayout, Leaves, Octree, MAX_LEVELS};
+use super::voxelizer::{Built, Voxelizer};
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, Context, Size};
+use crate::gpu::{bind_numbered, compute_pass, Size};
 use crate::mesh::Mesh;
-use crate::shaders;
-use crate::voxelize::NodePool;
-use crate::voxelize::{Built, Mode, VoxelizeOptions, Voxelizer, Voxels};
+use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, LevelLists, Values};
+use crate::octree::{node_pages, BrickLayout, Leaves, NodePool, Octree, OctreePipelines, MAX_LEVELS};
+use crate::voxelize::{Mode, VoxelizeOptions, Voxels};
 use std::sync::Arc;
 use wgpu::BufferUsages as U;
 
@@ -23,39 +23,6 @@ pub struct OctreeOptions {
     pub size: Option<f32>,
     /// Keep the leaves' colours and the level lists, which the renderer's light pass needs.
     pub keep_leaves: bool,
-}
-
-pub(crate) struct OctreePipelines {
-    pub count: wgpu::ComputePipeline,
-    pub offsets: wgpu::ComputePipeline,
-    pub scatter: wgpu::ComputePipeline,
-    pub mipmap: wgpu::ComputePipeline,
-    pub bricks: wgpu::ComputePipeline,
-    pub sample: wgpu::ComputePipeline,
-    pub raycast: wgpu::ComputePipeline,
-    pub leaf_normals: wgpu::ComputePipeline,
-    pub sampler: wgpu::Sampler,
-}
-
-impl OctreePipelines {
-    fn new(ctx: &Context) -> OctreePipelines {
-        OctreePipelines {
-            count: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "count"),
-            offsets: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "offsets"),
-            scatter: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "scatter"),
-            mipmap: shaders::OCTREE_MIPMAP.compute_pipeline(ctx, "mipmap"),
-            bricks: shaders::BRICKS_WRITE.compute_pipeline(ctx, "write_bricks"),
-            sample: shaders::OCTREE_SAMPLE.compute_pipeline(ctx, "sample"),
-            raycast: shaders::OCTREE_RAYCAST.compute_pipeline(ctx, "raycast"),
-            leaf_normals: shaders::OCTREE_LEAF_NORMALS.compute_pipeline(ctx, "leaf_normals"),
-            sampler: ctx.device.create_sampler(&wgpu::SamplerDescriptor {
-                label: Some("svo.bricks.trilinear"),
-                mag_filter: wgpu::FilterMode::Linear,
-                min_filter: wgpu::FilterMode::Linear,
-                ..Default::default()
-            }),
-        }
-    }
 }
 
 /// Builds octrees on one voxelizer's context; pipelines are compiled once.
@@ -194,13 +161,13 @@ impl Builder {
         let nodes = node_pages(ctx, tiles)?;
         let leaf_colors = match keep_leaves {
             true => ctx.buffer("svo.octree.leaf_colors", tiles as u64 * 32, U::STORAGE)?,
-            false => b.nodes.dummy().clone(),
+            false => b.pools.nodes.dummy().clone(),
         };
         let info_staging = ctx.buffer("svo.octree.level_info.readback", 48 * 4, U::MAP_READ | U::COPY_DST)?;
 
         let p = &*self.pipes;
-        let meta = &b.nodes.meta.bufs[0];
-        let colors = &b.acc.bufs[3];
+        let meta = &b.pools.nodes.meta.bufs[0];
+        let colors = b.values.colors();
         let levels_res = [
             lists.layout.as_entire_binding(),
             meta.as_entire_binding(),
@@ -252,7 +219,7 @@ impl Builder {
             meta: meta.clone(),
             ..lists.clone()
         };
-        let page_entries = b.nodes.page_entries();
+        let page_entries = b.pools.nodes.page_entries();
         let vox = &self.voxelizer;
         let level = |l: u32| vox.level_uniform(l);
         encode_mipmap(
@@ -296,23 +263,24 @@ impl Builder {
         )?;
         drop(page_entries);
         // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
-        for (from, to) in b.nodes.pages.iter().zip(&nodes) {
+        for (from, to) in b.pools.nodes.pages.iter().zip(&nodes) {
             enc.copy_buffer_to_buffer(from, 0, to, 0, to.size());
         }
         if keep_leaves {
             enc.copy_buffer_to_buffer(meta, 0, &lists.meta, 0, tiles as u64 * 8);
         }
         {
+            let [nx, ny, nz] = b.values.normals();
             let mut entries = vec![
                 (0, lists.layout.as_entire_binding()),
                 (2, meta.as_entire_binding()),
-                (3, b.acc.bufs[4].as_entire_binding()),
-                (4, b.acc.bufs[5].as_entire_binding()),
-                (5, b.acc.bufs[6].as_entire_binding()),
+                (3, nx.as_entire_binding()),
+                (4, ny.as_entire_binding()),
+                (5, nz.as_entire_binding()),
                 (6, colors.as_entire_binding()),
                 (7, leaf_colors.as_entire_binding()),
             ];
-            entries.extend(NodePool::entries(&nodes, b.nodes.dummy()));
+            entries.extend(NodePool::entries(&nodes, b.pools.nodes.dummy()));
             let g = bind_numbered(ctx, &p.leaf_normals, "svo.octree_leaf_normals", entries);
             let t = b.prof.compute("leaf_normals");
             compute_pass(
@@ -353,24 +321,13 @@ impl Builder {
             layout,
             layout_buf,
             nodes,
-            dummy: b.nodes.dummy().clone(),
+            dummy: b.pools.nodes.dummy().clone(),
             bricks,
             leaves,
         };
         self.voxelizer.recycle(b);
         Ok(octree)
     }
-}
-
-/// Exactly sized node pages for `tiles` tiles (pages of the device's page size).
-pub(crate) fn node_pages(ctx: &Context, tiles: u32) -> Result<Vec<wgpu::Buffer>> {
-    let page = ctx.node_page_tiles();
-    (0..tiles.div_ceil(page))
-        .map(|p| {
-            let n = (tiles - p * page).min(page) as u64;
-            ctx.buffer("svo.octree.nodes", n * 32, U::STORAGE | U::COPY_SRC | U::COPY_DST)
-        })
-        .collect()
 }
 
 /// The seed's table from the stage times: fragment list (setup + raster), flag, create, init,

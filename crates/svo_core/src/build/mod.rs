@@ -1,0 +1,9 @@
+//! The drivers of the pipeline: the [`Voxelizer`] (raster, octree insertion, merge: voxels) and
+//! the octree [`Builder`] (the voxelizer's build, then the values and bricks). They sit above
+//! `voxelize` and `octree`, whose stages they run in turn.
+
+mod octree;
+mod voxelizer;
+
+pub use octree::{Builder, OctreeOptions};
+pub use voxelizer::Voxelizer;

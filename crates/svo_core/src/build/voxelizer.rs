@@ -1,0 +1,308 @@
+//! The voxelizer: per batch of triangles the rasterizer's setup, then per chunk that fits one
+//! fragment list the raster pass, the octree insertion (the sparse structure that finds each
+//! fragment's voxel, never a dense grid) and the merge into the voxels' sums; at the end the sums
+//! become values. Either read back as sorted voxels ([`Voxelizer::voxelize`]) or handed to the
+//! octree build as a [`Built`].
+
+use crate::error::{Result, SvoError};
+use crate::gpu::{Context, Profiler};
+use crate::mesh::Mesh;
+use crate::octree::{Insert, InsertPools};
+use crate::voxelize::{
+    plan_chunks, sort, split_large, Chunk, FragmentList, Grid, GridBuffers, GridParams, Merge, Mode, Raster,
+    RasterInput, VoxelValues, VoxelizeOptions, Voxels, BATCH, C_FLAGS, C_FRAGS, C_NODE_TILES, C_VOXELS,
+    FLAG_FRAG_OVERFLOW, FRAG_BYTES, MAX_RESOLUTION,
+};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+use wgpu::BufferUsages as U;
+
+/// Voxelizes meshes on one GPU context; pipelines are compiled once and reused.
+pub struct Voxelizer {
+    ctx: Arc<Context>,
+    raster: Raster,
+    insert: Insert,
+    merge: Merge,
+    /// The last build's pools, kept for the next one (see `release_scratch`).
+    pools: Mutex<Option<(InsertPools, VoxelValues)>>,
+}
+
+/// A voxelization left on the GPU: the octree's node pool (with each tile's metadata), the voxel
+/// store and the voxels' values, handed from the voxelizer to the octree build.
+pub(crate) struct Built {
+    pub grid: Grid,
+    pub gpu: GridBuffers,
+    pub pools: InsertPools,
+    pub values: VoxelValues,
+    pub prof: Profiler,
+    pub fragments: u64,
+    pub wall: Instant,
+}
+
+impl Built {
+    pub fn voxel_count(&self) -> u32 {
+        self.gpu.last[C_VOXELS]
+    }
+
+    /// Node tiles allocated, including tile 0 (which holds only the root).
+    pub fn tile_count(&self) -> u32 {
+        self.gpu.last[C_NODE_TILES]
+    }
+
+    /// GPU milliseconds per stage, then `total` (their sum) and `wall`.
+    pub fn timings(&self) -> Vec<(String, f64)> {
+        let mut timings = self.prof.totals();
+        let total: f64 = timings.iter().map(|t| t.1).sum();
+        timings.push(("total".into(), total));
+        timings.push(("wall".into(), self.wall.elapsed().as_secs_f64() * 1e3));
+        timings
+    }
+}
+
+impl Voxelizer {
+    pub fn new(ctx: Arc<Context>) -> Voxelizer {
+        Voxelizer {
+            raster: Raster::new(&ctx),
+            insert: Insert::new(&ctx),
+            merge: Merge::new(&ctx),
+            ctx,
+            pools: Mutex::new(None),
+        }
+    }
+
+    pub fn context(&self) -> &Arc<Context> {
+        &self.ctx
+    }
+
+    /// A buffer holding `[l, 0, 0, 0]`: the level of a per-level dispatch.
+    pub(crate) fn level_uniform(&self, l: u32) -> &wgpu::Buffer {
+        self.insert.level(l)
+    }
+
+    /// Largest resolution this device can rasterize (its largest 2-D texture).
+    pub fn max_resolution(&self) -> u32 {
+        self.ctx.info.max_texture_2d.min(MAX_RESOLUTION)
+    }
+
+    /// Fragments one list holds: what one binding holds, or less where
+    /// [`crate::gpu::Settings::fragment_limit`] says (at least 64).
+    fn fragment_limit(&self) -> u32 {
+        let device = (self.ctx.max_binding() / FRAG_BYTES).min(u32::MAX as u64 / 2) as u32;
+        self.ctx
+            .settings()
+            .fragment_limit
+            .map_or(device, |e| e.clamp(64, device))
+    }
+
+    /// Voxelizes `mesh`. `progress(stage, fraction)` is called as batches and chunks complete.
+    pub fn voxelize(&self, mesh: &Mesh, opts: &VoxelizeOptions, progress: &mut dyn FnMut(&str, f64)) -> Result<Voxels> {
+        let b = self.build(mesh, opts, progress)?;
+        let voxels = self.read_voxels(&b)?;
+        self.ctx.trace(b.wall, "compacted and read back");
+        progress("voxelize", 1.0);
+        let mut out = sort(voxels);
+        self.ctx.trace(b.wall, "sorted");
+        out.grid = b.grid;
+        out.fragments = b.fragments;
+        out.timings = b.timings();
+        self.recycle(b);
+        Ok(out)
+    }
+
+    /// Rasterizes, builds the octree and merges the fragments into their voxels, leaving all of
+    /// it on the GPU with the voxel values compacted in place.
+    pub(crate) fn build(
+        &self,
+        mesh: &Mesh,
+        opts: &VoxelizeOptions,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Built> {
+        let wall = Instant::now();
+        mesh.validate()?;
+        let grid = Grid::resolve(mesh, opts.resolution, opts.origin, opts.size, self.max_resolution())?;
+        let ctx = &*self.ctx;
+        let max_frags = self.fragment_limit();
+        let mesh = split_large(mesh, &grid, max_frags as u64 / 2);
+        let params = GridParams {
+            has_colors: mesh.colors.is_some() as u32,
+            ..GridParams::new(&grid, opts.mode)
+        };
+        let input = RasterInput::new(ctx, &mesh, grid.resolution)?;
+        let mut b = self.start(grid, params, wall)?;
+        ctx.trace(wall, "uploaded");
+        let ntri = input.triangles;
+        let mut frags: Option<FragmentList> = None;
+        for b0 in (0..ntri).step_by(BATCH as usize) {
+            let n = (ntri - b0).min(BATCH);
+            let bounds = self.raster.setup(&mut b.gpu, &mut b.prof, &input, b0, n)?;
+            ctx.trace(wall, "setup read back");
+            let chunks = plan_chunks(&bounds, max_frags)?;
+            let all: u64 = chunks.iter().map(|c| c.bound).sum::<u64>().max(1);
+            let mut bound_done = 0u64;
+            for &Chunk { start, end, bound } in &chunks {
+                let need = (bound.max(1) as u32).min(max_frags);
+                if frags.as_ref().is_none_or(|f| f.cap < need) {
+                    frags = Some(FragmentList::new(ctx, need)?);
+                }
+                // Raster: the fragment count sizes the pools before the first insertion.
+                loop {
+                    let fl = frags.as_ref().expect("fragments");
+                    self.raster.rasterize(&mut b.gpu, &mut b.prof, &input, fl, start..end)?;
+                    ctx.trace(wall, "raster done");
+                    let last = b.gpu.last;
+                    if last[C_FLAGS] & FLAG_FRAG_OVERFLOW == 0 {
+                        break;
+                    }
+                    // The bound was exceeded (it should not be): a larger list, and raster again.
+                    let cap = (last[C_FRAGS] as u64).max(fl.cap as u64 * 2);
+                    if cap > max_frags as u64 {
+                        return Err(SvoError::OutOfMemory(format!(
+                            "a chunk emitted {} fragments, more than one fragment list holds ({max_frags})",
+                            last[C_FRAGS]
+                        )));
+                    }
+                    frags = Some(FragmentList::new(ctx, cap as u32)?);
+                }
+                // Share of all the work done after this chunk (it sizes the value buffers once).
+                bound_done += bound;
+                let share = ((b0 as f64 + bound_done as f64 / all as f64 * n as f64) / ntri as f64).clamp(1e-3, 1.0);
+                self.insert_and_merge(&mut b, frags.as_ref().expect("fragments"), share)?;
+                progress("voxelize", (b0 + end) as f64 / ntri as f64);
+            }
+        }
+        drop(frags);
+        self.compact(&mut b)?;
+        ctx.trace(wall, "compacted");
+        Ok(b)
+    }
+
+    /// Frees the pools kept from the last build (GPU scratch memory, the size of that build's).
+    pub fn release_scratch(&self) {
+        *self.pools.lock().unwrap_or_else(|p| p.into_inner()) = None;
+    }
+
+    /// Keeps a finished build's pools for the next build.
+    pub(crate) fn recycle(&self, b: Built) {
+        *self.pools.lock().unwrap_or_else(|p| p.into_inner()) = Some((b.pools, b.values));
+    }
+
+    /// The build state before any fragment: empty pools (the last build's, cleared, where kept)
+    /// and counters (tile 0 holds the root).
+    fn start(&self, grid: Grid, params: GridParams, wall: Instant) -> Result<Built> {
+        let ctx = &*self.ctx;
+        let kept = self.pools.lock().unwrap_or_else(|p| p.into_inner()).take();
+        let (pools, values) = match kept {
+            Some((pools, values)) => {
+                // New tiles are cleared by the init step and voxel records written before they
+                // are read; the root and the sums must start at zero.
+                let mut enc = ctx.device.create_command_encoder(&Default::default());
+                if let Some(page) = pools.nodes.pages.first() {
+                    enc.clear_buffer(page, 0, Some(32));
+                }
+                values.clear(&mut enc);
+                ctx.queue.submit([enc.finish()]);
+                (pools, values)
+            }
+            None => (InsertPools::new(ctx)?, VoxelValues::new()),
+        };
+        Ok(Built {
+            grid,
+            gpu: GridBuffers::new(ctx, params)?,
+            pools,
+            values,
+            prof: Profiler::new(ctx)?,
+            fragments: 0,
+            wall,
+        })
+    }
+
+    /// Inserts the fragment list `fl` (its count in the counters) into the octree and merges it
+    /// into the voxels; `share` is the part of all the work done after it (for sizing).
+    fn insert_and_merge(&self, b: &mut Built, fl: &FragmentList, share: f64) -> Result<()> {
+        let nfrag = b.gpu.last[C_FRAGS];
+        self.insert.insert(&mut b.gpu, &mut b.prof, fl, &mut b.pools, nfrag)?;
+        self.ctx.trace(b.wall, "insert done");
+        b.fragments += nfrag as u64;
+        // Voxels expected in all, from the share of the work done: chunked work then allocates
+        // the value buffers once.
+        let voxels = b.voxel_count();
+        let hint = (voxels as f64 / share * 1.1).min(b.pools.store.cap as f64);
+        b.values.ensure(&self.ctx, voxels, hint as u32)?;
+        let pages = b.pools.nodes.page_entries();
+        self.merge.merge(&mut b.gpu, &mut b.prof, fl, &pages, &b.values)?;
+        self.ctx.trace(b.wall, "merge done");
+        Ok(())
+    }
+
+    /// Builds from given voxel fragments instead of a raster pass (one fragment per voxel:
+    /// `svo.build_octree` of a `Voxels`), in chunks of one fragment list.
+    pub(crate) fn build_from_fragments(
+        &self,
+        grid: Grid,
+        fragments: &[[u32; 4]],
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Built> {
+        let wall = Instant::now();
+        let ctx = &*self.ctx;
+        // The mode only steers the raster pass, which given fragments skip.
+        let mut b = self.start(grid, GridParams::new(&grid, Mode::Conservative), wall)?;
+        let limit = self.fragment_limit() as usize;
+        let fl = FragmentList::new(ctx, fragments.len().clamp(1, limit) as u32)?;
+        b.gpu.params.frag_capacity = fl.cap;
+        let total = fragments.len().max(1) as f64;
+        let mut done = 0usize;
+        for chunk in fragments.chunks(limit) {
+            ctx.queue.write_buffer(&fl.frags, 0, bytemuck::cast_slice(chunk));
+            b.gpu.write_params(ctx);
+            let n = chunk.len() as u32;
+            b.gpu.set_counters(ctx, C_FRAGS, &[n]);
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            self.raster.record_fragment_args(&mut enc, &b.gpu);
+            // The count is known here: no read-back; the insertion's submission follows in order.
+            ctx.queue.submit([enc.finish()]);
+            b.gpu.last[C_FRAGS] = n;
+            done += chunk.len();
+            self.insert_and_merge(&mut b, &fl, done as f64 / total)?;
+            progress("octree", done as f64 / total);
+        }
+        self.compact(&mut b)?;
+        Ok(b)
+    }
+
+    /// Turns the sums into voxel values in place.
+    fn compact(&self, b: &mut Built) -> Result<()> {
+        let count = b.voxel_count();
+        self.merge
+            .compact(&mut b.gpu, &mut b.prof, count, &b.pools.store.bufs, &b.values)
+    }
+
+    /// Reads the compacted voxels back (unsorted).
+    fn read_voxels(&self, b: &Built) -> Result<Voxels> {
+        let ctx = &*self.ctx;
+        let k = b.voxel_count();
+        // x, y, z, colour, nx, ny, nz, coverage: k words each, through one staging buffer.
+        let part = k as u64 * 4;
+        let staging = ctx.buffer("svo.voxels.readback", (part * 8).max(4), U::MAP_READ | U::COPY_DST)?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        if part > 0 {
+            for (i, buf) in b.values.buffers().iter().enumerate() {
+                enc.copy_buffer_to_buffer(buf, 0, &staging, i as u64 * part, part);
+            }
+        }
+        ctx.queue.submit([enc.finish()]);
+        ctx.map_read_with(&staging, |bytes| {
+            let word = |a: usize| -> &[u8] { &bytes[a * part as usize..(a + 1) * part as usize] };
+            let u = |a: usize| bytemuck::pod_collect_to_vec::<u8, u32>(word(a));
+            let f = |a: usize| bytemuck::pod_collect_to_vec::<u8, f32>(word(a));
+            let (x, y, z) = (u(0), u(1), u(2));
+            let (nx, ny, nz) = (f(4), f(5), f(6));
+            Voxels {
+                coords: (0..k as usize).map(|i| [x[i], y[i], z[i]]).collect(),
+                colors: u(3).into_iter().map(u32::to_le_bytes).collect(),
+                normals: (0..k as usize).map(|i| [nx[i], ny[i], nz[i]]).collect(),
+                coverage: f(7),
+                ..Voxels::default()
+            }
+        })
+    }
+}

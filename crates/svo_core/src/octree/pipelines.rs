@@ -1,0 +1,52 @@
+//! The pipelines of the stages that work on a finished tree, made once per builder.
+
+use crate::error::Result;
+use crate::gpu::Context;
+use crate::shaders;
+use wgpu::BufferUsages as U;
+
+/// The value passes (tile lists by level, MIP-map, bricks, leaf normals) and the readers of a
+/// finished octree (sample, ray cast), with the bricks' trilinear sampler.
+pub(crate) struct OctreePipelines {
+    pub count: wgpu::ComputePipeline,
+    pub offsets: wgpu::ComputePipeline,
+    pub scatter: wgpu::ComputePipeline,
+    pub mipmap: wgpu::ComputePipeline,
+    pub bricks: wgpu::ComputePipeline,
+    pub sample: wgpu::ComputePipeline,
+    pub raycast: wgpu::ComputePipeline,
+    pub leaf_normals: wgpu::ComputePipeline,
+    pub sampler: wgpu::Sampler,
+}
+
+impl OctreePipelines {
+    pub fn new(ctx: &Context) -> OctreePipelines {
+        OctreePipelines {
+            count: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "count"),
+            offsets: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "offsets"),
+            scatter: shaders::OCTREE_LEVELS.compute_pipeline(ctx, "scatter"),
+            mipmap: shaders::OCTREE_MIPMAP.compute_pipeline(ctx, "mipmap"),
+            bricks: shaders::BRICKS_WRITE.compute_pipeline(ctx, "write_bricks"),
+            sample: shaders::OCTREE_SAMPLE.compute_pipeline(ctx, "sample"),
+            raycast: shaders::OCTREE_RAYCAST.compute_pipeline(ctx, "raycast"),
+            leaf_normals: shaders::OCTREE_LEAF_NORMALS.compute_pipeline(ctx, "leaf_normals"),
+            sampler: ctx.device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("svo.bricks.trilinear"),
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            }),
+        }
+    }
+}
+
+/// Exactly sized node pages for `tiles` tiles (pages of the device's page size).
+pub(crate) fn node_pages(ctx: &Context, tiles: u32) -> Result<Vec<wgpu::Buffer>> {
+    let page = ctx.node_page_tiles();
+    (0..tiles.div_ceil(page))
+        .map(|p| {
+            let n = (tiles - p * page).min(page) as u64;
+            ctx.buffer("svo.octree.nodes", n * 32, U::STORAGE | U::COPY_SRC | U::COPY_DST)
+        })
+        .collect()
+}

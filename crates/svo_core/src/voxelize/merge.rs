@@ -1,0 +1,143 @@
+//! Merging the fragments into their voxels with integer atomics (`shaders/voxels_merge.wgsl`:
+//! exact sums of colour, normal, count and coverage per voxel, found through the octree's leaves),
+//! then turning the sums into values in place (`shaders/voxels_compact.wgsl`).
+
+use super::grid::GridBuffers;
+use super::raster::FragmentList;
+use crate::error::Result;
+use crate::gpu::{bind, bind_numbered, compute_pass, Context, Growable, Profiler, Size};
+use crate::shaders;
+use std::sync::Arc;
+
+/// Per-voxel sums during a build, values after [`Merge::compact`]: x, y, z, colour (RGBA8),
+/// nx, ny, nz, coverage; one word per voxel each.
+pub(crate) struct VoxelValues(Growable);
+
+impl VoxelValues {
+    pub fn new() -> VoxelValues {
+        VoxelValues(Growable::new("voxel accumulators", &[4; 8]))
+    }
+
+    /// Holds at least `need` voxels (at least `hint` when it grows), contents kept.
+    pub fn ensure(&mut self, ctx: &Context, need: u32, hint: u32) -> Result<()> {
+        self.0.ensure(ctx, need, hint)
+    }
+
+    /// Records the clearing of every sum, for a new build.
+    pub fn clear(&self, enc: &mut wgpu::CommandEncoder) {
+        for buf in &self.0.bufs {
+            enc.clear_buffer(buf, 0, None);
+        }
+    }
+
+    /// The eight buffers, in order.
+    pub fn buffers(&self) -> &[wgpu::Buffer] {
+        &self.0.bufs
+    }
+
+    /// Each voxel's RGBA8 colour (after compaction).
+    pub fn colors(&self) -> &wgpu::Buffer {
+        &self.0.bufs[3]
+    }
+
+    /// Each voxel's unit normal, one buffer per axis (after compaction).
+    pub fn normals(&self) -> [&wgpu::Buffer; 3] {
+        [&self.0.bufs[4], &self.0.bufs[5], &self.0.bufs[6]]
+    }
+}
+
+/// The merge and compaction pipelines.
+pub(crate) struct Merge {
+    ctx: Arc<Context>,
+    merge: wgpu::ComputePipeline,
+    compact: wgpu::ComputePipeline,
+}
+
+impl Merge {
+    pub fn new(ctx: &Arc<Context>) -> Merge {
+        Merge {
+            ctx: ctx.clone(),
+            merge: shaders::VOXELS_MERGE.compute_pipeline(ctx, "merge"),
+            compact: shaders::VOXELS_COMPACT.compute_pipeline(ctx, "compact"),
+        }
+    }
+
+    /// Adds the fragments of `fl` (their voxels found through the node pool's `pages`) to the
+    /// sums in `values`.
+    pub fn merge(
+        &self,
+        grid: &mut GridBuffers,
+        prof: &mut Profiler,
+        fl: &FragmentList,
+        pages: &[(u32, wgpu::BindingResource<'_>)],
+        values: &VoxelValues,
+    ) -> Result<()> {
+        let mut entries = vec![
+            (0, grid.uniform.as_entire_binding()),
+            (1, fl.frags.as_entire_binding()),
+            (2, fl.node.as_entire_binding()),
+            (4, grid.counters.as_entire_binding()),
+        ];
+        entries.extend(
+            values
+                .buffers()
+                .iter()
+                .enumerate()
+                .map(|(i, b)| (5 + i as u32, b.as_entire_binding())),
+        );
+        entries.extend(pages.iter().cloned());
+        let bg = bind_numbered(&self.ctx, &self.merge, "svo.voxels_merge", entries);
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        let timing = prof.compute("merge");
+        compute_pass(
+            &mut enc,
+            "svo.voxels_merge",
+            timing,
+            &self.merge,
+            &[bg],
+            Size::Indirect(&grid.args, 0),
+        );
+        grid.submit_and_read(&self.ctx, enc, prof)
+    }
+
+    /// Turns the sums of the first `count` voxels (whose coordinates are in the voxel `store`)
+    /// into values in place.
+    pub fn compact(
+        &self,
+        grid: &mut GridBuffers,
+        prof: &mut Profiler,
+        count: u32,
+        store: &[wgpu::Buffer],
+        values: &VoxelValues,
+    ) -> Result<()> {
+        let ctx = &*self.ctx;
+        grid.params.voxel_count = count;
+        grid.write_params(ctx);
+        let mut buffers = vec![grid.uniform.as_entire_buffer_binding()];
+        buffers.extend(
+            store
+                .iter()
+                .chain(values.buffers())
+                .map(|b| b.as_entire_buffer_binding()),
+        );
+        let bg = bind(
+            ctx,
+            &self.compact.get_bind_group_layout(0),
+            "svo.voxels_compact",
+            &buffers,
+        );
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        let timing = prof.compute("compact");
+        compute_pass(
+            &mut enc,
+            "svo.voxels_compact",
+            timing,
+            &self.compact,
+            &[bg],
+            Size::Invocations(count),
+        );
+        prof.resolve(&mut enc);
+        ctx.queue.submit([enc.finish()]);
+        prof.collect(ctx)
+    }
+}

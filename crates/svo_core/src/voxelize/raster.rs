@@ -1,0 +1,304 @@
+//! The fragment list from the hardware rasterizer: per batch of triangles a setup pass
+//! (`shaders/voxelize_setup.wgsl`: the voxel-space triangle, its dominant axis, raster polygon
+//! and a bound of the fragments it can emit), then per chunk of triangles whose bounds fit one
+//! list a render pass (`shaders/voxelize_raster.wgsl`) that appends voxel fragments, and the
+//! arguments of the dispatches over them (`shaders/indirect_args.wgsl`).
+
+use super::grid::{GridBuffers, C_FLAGS, C_FRAGS};
+use crate::error::{Result, SvoError};
+use crate::gpu::{bind, compute_pass, Context, Profiler, Size};
+use crate::mesh::Mesh;
+use crate::shaders;
+use std::sync::Arc;
+use wgpu::BufferUsages as U;
+
+/// Bytes of one `Tri` record (shaders/common/triangle.wgsl).
+pub(crate) const TRI_BYTES: u64 = 144;
+/// Bytes of one voxel fragment.
+pub(crate) const FRAG_BYTES: u64 = 16;
+/// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
+pub(crate) const BATCH: u32 = 1 << 18;
+/// The raster pass needs a colour target of the viewport's size; nothing is written to it.
+const ATTACHMENT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
+
+/// A fragment list and each fragment's node index (written by the octree insertion).
+pub(crate) struct FragmentList {
+    pub cap: u32,
+    pub frags: wgpu::Buffer,
+    pub node: wgpu::Buffer,
+}
+
+impl FragmentList {
+    pub fn new(ctx: &Context, cap: u32) -> Result<FragmentList> {
+        Ok(FragmentList {
+            cap,
+            frags: ctx.buffer(
+                "svo.voxelize.fragments",
+                cap as u64 * FRAG_BYTES,
+                U::STORAGE | U::COPY_DST,
+            )?,
+            node: ctx.buffer("svo.voxelize.fragment_nodes", cap as u64 * 4, U::STORAGE)?,
+        })
+    }
+}
+
+/// Consecutive triangles `start..end` of a batch whose fragment bounds sum to `bound`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Chunk {
+    pub start: u32,
+    pub end: u32,
+    pub bound: u64,
+}
+
+/// Splits a batch into chunks whose fragment bounds fit one fragment list of `max_frags`.
+pub(crate) fn plan_chunks(bounds: &[u32], max_frags: u32) -> Result<Vec<Chunk>> {
+    let mut chunks = Vec::new();
+    let mut current = Chunk {
+        start: 0,
+        end: 0,
+        bound: 0,
+    };
+    for (t, &b) in bounds.iter().enumerate() {
+        let b = b as u64;
+        if b > max_frags as u64 {
+            return Err(SvoError::OutOfMemory(format!(
+                "one triangle may emit {b} fragments, more than one fragment list holds ({max_frags}): lower the resolution"
+            )));
+        }
+        if current.bound + b > max_frags as u64 {
+            chunks.push(current);
+            current = Chunk {
+                start: t as u32,
+                end: t as u32,
+                bound: 0,
+            };
+        }
+        current.end = t as u32 + 1;
+        current.bound += b;
+    }
+    chunks.push(current);
+    Ok(chunks)
+}
+
+/// A mesh on the GPU for rasterization, and the per-batch triangle records and bounds.
+pub(crate) struct RasterInput {
+    positions: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    colors: wgpu::Buffer,
+    tris: wgpu::Buffer,
+    bounds: wgpu::Buffer,
+    bounds_staging: wgpu::Buffer,
+    view: wgpu::TextureView,
+    pub triangles: u32,
+}
+
+impl RasterInput {
+    /// Uploads `mesh` for a `resolution`^3 viewport.
+    pub fn new(ctx: &Context, mesh: &Mesh, resolution: u32) -> Result<RasterInput> {
+        let colors: Vec<u32> = match &mesh.colors {
+            Some(c) => c.iter().map(|c| u32::from_le_bytes(*c)).collect(),
+            None => vec![0],
+        };
+        let triangles = mesh.triangles.len() as u32;
+        let batch = triangles.min(BATCH) as u64;
+        let attachment = ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("svo.voxelize.attachment"),
+            size: wgpu::Extent3d {
+                width: resolution,
+                height: resolution,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: ATTACHMENT_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        Ok(RasterInput {
+            positions: ctx.storage_with("svo.mesh.positions", bytemuck::cast_slice(&mesh.positions), U::empty())?,
+            indices: ctx.storage_with("svo.mesh.indices", bytemuck::cast_slice(&mesh.triangles), U::empty())?,
+            colors: ctx.storage_with("svo.mesh.colors", bytemuck::cast_slice(&colors), U::empty())?,
+            tris: ctx.buffer("svo.voxelize.triangles", batch * TRI_BYTES, U::STORAGE)?,
+            bounds: ctx.buffer("svo.voxelize.bounds", batch * 4, U::STORAGE | U::COPY_SRC)?,
+            bounds_staging: ctx.buffer("svo.voxelize.bounds.readback", batch * 4, U::MAP_READ | U::COPY_DST)?,
+            view: attachment.create_view(&Default::default()),
+            triangles,
+        })
+    }
+}
+
+/// The rasterizer's pipelines.
+pub(crate) struct Raster {
+    ctx: Arc<Context>,
+    setup: wgpu::ComputePipeline,
+    raster: wgpu::RenderPipeline,
+    fragment_args: wgpu::ComputePipeline,
+}
+
+impl Raster {
+    pub fn new(ctx: &Arc<Context>) -> Raster {
+        // One pipeline for both modes: the fragment shader reads the mode from the grid. Its
+        // colour target only sets the viewport: nothing is written.
+        let target = wgpu::ColorTargetState {
+            format: ATTACHMENT_FORMAT,
+            blend: None,
+            write_mask: wgpu::ColorWrites::empty(),
+        };
+        let raster = shaders::VOXELIZE_RASTER.render_pipeline(ctx, Some(("fs_voxelize", &[Some(target)])), None);
+        Raster {
+            ctx: ctx.clone(),
+            setup: shaders::VOXELIZE_SETUP.compute_pipeline(ctx, "setup"),
+            raster,
+            fragment_args: shaders::INDIRECT_ARGS.compute_pipeline(ctx, "fragment_args"),
+        }
+    }
+
+    /// Sets up triangles `b0..b0 + n` of `input` and returns each one's fragment bound.
+    pub fn setup(
+        &self,
+        grid: &mut GridBuffers,
+        prof: &mut Profiler,
+        input: &RasterInput,
+        b0: u32,
+        n: u32,
+    ) -> Result<Vec<u32>> {
+        let ctx = &*self.ctx;
+        grid.params.tri_count = n;
+        grid.write_params(ctx);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        let bg = bind(
+            ctx,
+            &self.setup.get_bind_group_layout(0),
+            "svo.voxelize_setup",
+            &[
+                grid.uniform.as_entire_buffer_binding(),
+                input.positions.as_entire_buffer_binding(),
+                wgpu::BufferBinding {
+                    buffer: &input.indices,
+                    offset: b0 as u64 * 12,
+                    size: wgpu::BufferSize::new(n as u64 * 12),
+                },
+                input.colors.as_entire_buffer_binding(),
+                input.tris.as_entire_buffer_binding(),
+                input.bounds.as_entire_buffer_binding(),
+            ],
+        );
+        let timing = prof.compute("setup");
+        compute_pass(
+            &mut enc,
+            "svo.voxelize_setup",
+            timing,
+            &self.setup,
+            &[bg],
+            Size::Invocations(n),
+        );
+        enc.copy_buffer_to_buffer(&input.bounds, 0, &input.bounds_staging, 0, n as u64 * 4);
+        prof.resolve(&mut enc);
+        ctx.queue.submit([enc.finish()]);
+        let bounds = ctx.map_read_with(&input.bounds_staging, |b| {
+            bytemuck::pod_collect_to_vec(&b[..n as usize * 4])
+        })?;
+        prof.collect(ctx)?;
+        Ok(bounds)
+    }
+
+    /// Rasterizes the set-up triangles `range` of the batch into `fl` (the counters hold its
+    /// fragment count afterwards, and the overflow flag where it did not fit) and writes the
+    /// fragment dispatches' arguments.
+    pub fn rasterize(
+        &self,
+        grid: &mut GridBuffers,
+        prof: &mut Profiler,
+        input: &RasterInput,
+        fl: &FragmentList,
+        range: std::ops::Range<u32>,
+    ) -> Result<()> {
+        let ctx = &*self.ctx;
+        grid.params.frag_capacity = fl.cap;
+        grid.write_params(ctx);
+        grid.set_counters(ctx, C_FRAGS, &[0]);
+        grid.set_counters(ctx, C_FLAGS, &[0]);
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        let bg = bind(
+            ctx,
+            &self.raster.get_bind_group_layout(0),
+            "svo.voxelize_raster",
+            &[
+                grid.uniform.as_entire_buffer_binding(),
+                input.tris.as_entire_buffer_binding(),
+                fl.frags.as_entire_buffer_binding(),
+                grid.counters.as_entire_buffer_binding(),
+            ],
+        );
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("svo.voxelize_raster"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &input.view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    // SAFETY: nothing reads the attachment; it only sets the viewport.
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::DontCare(unsafe { wgpu::LoadOpDontCare::enabled() }),
+                        store: wgpu::StoreOp::Discard,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: prof.render("raster"),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.raster);
+            pass.set_bind_group(0, &bg, &[]);
+            pass.draw(range.start * 6..range.end * 6, 0..1);
+        }
+        self.record_fragment_args(&mut enc, grid);
+        grid.submit_and_read(ctx, enc, prof)
+    }
+
+    /// Records the fragment dispatches' workgroup counts, from the fragment counter.
+    pub fn record_fragment_args(&self, enc: &mut wgpu::CommandEncoder, grid: &GridBuffers) {
+        let bg = bind(
+            &self.ctx,
+            &self.fragment_args.get_bind_group_layout(0),
+            "svo.indirect_args",
+            &[
+                grid.uniform.as_entire_buffer_binding(),
+                grid.counters.as_entire_buffer_binding(),
+                grid.args.as_entire_buffer_binding(),
+            ],
+        );
+        // One invocation (workgroup size 1, so any invocation count gives one workgroup).
+        compute_pass(
+            enc,
+            "svo.indirect_args",
+            None,
+            &self.fragment_args,
+            &[bg],
+            Size::Invocations(1),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunks_cover_every_triangle_within_the_list() {
+        let bounds = [5, 5, 9, 1, 0, 10, 3];
+        let chunks = plan_chunks(&bounds, 10).unwrap();
+        let spans: Vec<_> = chunks.iter().map(|c| (c.start, c.end, c.bound)).collect();
+        assert_eq!(spans, vec![(0, 2, 10), (2, 5, 10), (5, 6, 10), (6, 7, 3)]);
+        assert!(plan_chunks(&[3, 11], 10).is_err());
+        assert_eq!(
+            plan_chunks(&[], 10).unwrap(),
+            vec![Chunk {
+                start: 0,
+                end: 0,
+                bound: 0
+            }]
+        );
+    }
+}
