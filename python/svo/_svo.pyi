@@ -55,9 +55,7 @@ def set_settings(
     trace: bool,
 ) -> None: ...
 def voxelize(
-    vertices: npt.NDArray[np.float32],
-    faces: npt.NDArray[np.uint32],
-    colors: npt.NDArray[np.uint8] | None,
+    mesh: object,
     resolution: int,
     mode: str,
     origin: tuple[float, float, float] | None = None,
@@ -94,9 +92,7 @@ class Octree:
     def save(self, path: str | PathLike[str]) -> None: ...
 
 def build_octree(
-    vertices: npt.NDArray[np.float32],
-    faces: npt.NDArray[np.uint32],
-    colors: npt.NDArray[np.uint8] | None,
+    mesh: object,
     levels: int,
     mode: str,
     origin: tuple[float, float, float] | None = None,
@@ -104,16 +100,7 @@ def build_octree(
     progress: Callable[[str, float], None] | None = None,
 ) -> Octree: ...
 def load_octree(path: str | PathLike[str]) -> Octree: ...
-def build_octree_from_voxels(
-    coords: npt.NDArray[np.uint32],
-    colors: npt.NDArray[np.uint8],
-    normals: npt.NDArray[np.float32],
-    coverage: npt.NDArray[np.float32],
-    resolution: int,
-    origin: tuple[float, float, float],
-    size: float,
-    levels: int,
-) -> Octree: ...
+def build_octree_from_voxels(voxels: object, levels: int) -> Octree: ...
 def release_scratch() -> None: ...
 
 @final

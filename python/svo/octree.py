@@ -138,21 +138,10 @@ def build_octree(
     if isinstance(mesh, Voxels):
         if origin is not None or size is not None:
             raise ArgumentError("the voxels define the grid: do not pass origin or size with Voxels")
-        v = mesh
-        handle = _svo.build_octree_from_voxels(
-            np.ascontiguousarray(v.coords, np.uint32),
-            np.ascontiguousarray(v.colors, np.uint8),
-            np.ascontiguousarray(v.normals, np.float32),
-            np.ascontiguousarray(v.coverage, np.float32),
-            v.resolution,
-            tuple(float(c) for c in v.origin),
-            v.size,
-            int(levels),
-        )
-        return Octree(handle)
+        return Octree(_svo.build_octree_from_voxels(mesh, int(levels)))
     mesh = as_mesh(mesh)
     mode, origin, size = grid_arguments(mode, origin, size)
-    handle = _svo.build_octree(mesh.vertices, mesh.faces, mesh.colors, int(levels), mode, origin, size, progress)
+    handle = _svo.build_octree(mesh, int(levels), mode, origin, size, progress)
     return Octree(handle)
 
 

@@ -31,10 +31,10 @@ class Voxels:
     """
 
     def __init__(self, coords, colors, normals, coverage, resolution, origin, size, mode, fragments=0, timings=None):
-        self.coords = np.asarray(coords, dtype=np.uint32).reshape(-1, 3)
-        self.colors = np.asarray(colors, dtype=np.uint8).reshape(-1, 4)
-        self.normals = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
-        self.coverage = np.asarray(coverage, dtype=np.float32).reshape(-1)
+        self.coords = np.ascontiguousarray(coords, dtype=np.uint32).reshape(-1, 3)
+        self.colors = np.ascontiguousarray(colors, dtype=np.uint8).reshape(-1, 4)
+        self.normals = np.ascontiguousarray(normals, dtype=np.float32).reshape(-1, 3)
+        self.coverage = np.ascontiguousarray(coverage, dtype=np.float32).reshape(-1)
         self.resolution = int(resolution)
         self.origin = np.asarray(origin, dtype=np.float32).reshape(3)
         self.size = float(size)
@@ -121,7 +121,7 @@ def voxelize(
     mode, origin, size = grid_arguments(mode, origin, size)
     if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
         raise ArgumentError(f"resolution must be an integer, not {resolution!r}")
-    out = _svo.voxelize(mesh.vertices, mesh.faces, mesh.colors, int(resolution), mode, origin, size, progress)
+    out = _svo.voxelize(mesh, int(resolution), mode, origin, size, progress)
     return Voxels(
         out["coords"],
         out["colors"],

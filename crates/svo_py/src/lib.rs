@@ -203,15 +203,49 @@ pub(crate) fn arg_rows<T: numpy::Element + Copy, const N: usize>(
     rows(a).map_err(|e| SvoError::InvalidArgument(format!("{what} {e}")))
 }
 
-/// Voxelizes a mesh; returns a dict of numpy arrays and metadata.
+/// `svo.Mesh`, read by attribute: float32 vertices, uint32 faces, RGBA8 colours or None.
+#[derive(FromPyObject)]
+pub(crate) struct PyMesh<'py> {
+    #[pyo3(attribute)]
+    vertices: PyReadonlyArray2<'py, f32>,
+    #[pyo3(attribute)]
+    faces: PyReadonlyArray2<'py, u32>,
+    #[pyo3(attribute)]
+    colors: Option<PyReadonlyArray2<'py, u8>>,
+}
+
+impl PyMesh<'_> {
+    /// The core mesh, checked.
+    pub(crate) fn core(&self) -> Result<Mesh, SvoError> {
+        mesh_from(&self.vertices, &self.faces, &self.colors)
+    }
+}
+
+/// `svo.Voxels`, read by attribute.
+#[derive(FromPyObject)]
+struct PyVoxels<'py> {
+    #[pyo3(attribute)]
+    coords: PyReadonlyArray2<'py, u32>,
+    #[pyo3(attribute)]
+    colors: PyReadonlyArray2<'py, u8>,
+    #[pyo3(attribute)]
+    normals: PyReadonlyArray2<'py, f32>,
+    #[pyo3(attribute)]
+    coverage: PyReadonlyArray1<'py, f32>,
+    #[pyo3(attribute)]
+    resolution: u32,
+    #[pyo3(attribute)]
+    origin: [f32; 3],
+    #[pyo3(attribute)]
+    size: f32,
+}
+
+/// Voxelizes a mesh (`svo.Mesh`); returns a dict of numpy arrays and metadata.
 #[pyfunction]
-#[pyo3(signature = (vertices, faces, colors, resolution, mode, origin=None, size=None, progress=None))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (mesh, resolution, mode, origin=None, size=None, progress=None))]
 fn voxelize<'py>(
     py: Python<'py>,
-    vertices: PyReadonlyArray2<'py, f32>,
-    faces: PyReadonlyArray2<'py, u32>,
-    colors: Option<PyReadonlyArray2<'py, u8>>,
+    mesh: Bound<'py, PyAny>,
     resolution: i64,
     mode: &str,
     origin: Option<[f32; 3]>,
@@ -229,7 +263,7 @@ fn voxelize<'py>(
             origin,
             size,
         };
-        Ok((mesh_from(&vertices, &faces, &colors)?, opts))
+        Ok((extract_arg::<PyMesh>(&mesh, "mesh")?.core()?, opts))
     })();
     let (mesh, opts) = prepared.map_err(|e| py_err(py, e))?;
     let vox = run_detached(py, progress, |report| voxelizer()?.voxelize(&mesh, &opts, report))?;
@@ -370,15 +404,12 @@ impl PyOctree {
     }
 }
 
-/// Builds an octree of 2^levels voxels a side on the GPU.
+/// Builds an octree of 2^levels voxels a side of a mesh (`svo.Mesh`) on the GPU.
 #[pyfunction]
-#[pyo3(signature = (vertices, faces, colors, levels, mode, origin=None, size=None, progress=None))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (mesh, levels, mode, origin=None, size=None, progress=None))]
 fn build_octree<'py>(
     py: Python<'py>,
-    vertices: PyReadonlyArray2<'py, f32>,
-    faces: PyReadonlyArray2<'py, u32>,
-    colors: Option<PyReadonlyArray2<'py, u8>>,
+    mesh: Bound<'py, PyAny>,
     levels: i64,
     mode: &str,
     origin: Option<[f32; 3]>,
@@ -396,42 +427,33 @@ fn build_octree<'py>(
             size,
             keep_leaves: false,
         };
-        Ok((mesh_from(&vertices, &faces, &colors)?, opts))
+        Ok((extract_arg::<PyMesh>(&mesh, "mesh")?.core()?, opts))
     })();
     let (mesh, opts) = prepared.map_err(|e| py_err(py, e))?;
     let inner = run_detached(py, progress, |report| builder()?.build(&mesh, &opts, report))?;
     Ok(PyOctree { inner })
 }
 
-/// Builds an octree from voxels (one fragment per voxel) of a 2^levels grid.
+/// Builds an octree from voxels (`svo.Voxels`: one fragment per voxel) of a 2^levels grid.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
-fn build_octree_from_voxels<'py>(
-    py: Python<'py>,
-    coords: PyReadonlyArray2<'py, u32>,
-    colors: PyReadonlyArray2<'py, u8>,
-    normals: PyReadonlyArray2<'py, f32>,
-    coverage: PyReadonlyArray1<'py, f32>,
-    resolution: u32,
-    origin: [f32; 3],
-    size: f32,
-    levels: i64,
-) -> PyResult<PyOctree> {
+fn build_octree_from_voxels<'py>(py: Python<'py>, voxels: Bound<'py, PyAny>, levels: i64) -> PyResult<PyOctree> {
     let prepared = (|| -> Result<(Voxels, u32), SvoError> {
         let levels = u32::try_from(levels)
             .map_err(|_| SvoError::InvalidArgument(format!("levels must be a positive integer, not {levels}")))?;
+        let v = extract_arg::<PyVoxels>(&voxels, "voxels")?;
         let voxels = Voxels {
-            coords: arg_rows::<u32, 3>(&coords, "coords")?,
-            colors: arg_rows::<u8, 4>(&colors, "colors")?,
-            normals: arg_rows::<f32, 3>(&normals, "normals")?,
-            coverage: coverage
+            coords: arg_rows::<u32, 3>(&v.coords, "coords")?,
+            colors: arg_rows::<u8, 4>(&v.colors, "colors")?,
+            normals: arg_rows::<f32, 3>(&v.normals, "normals")?,
+            coverage: v
+                .coverage
                 .as_slice()
                 .map_err(|_| SvoError::InvalidArgument("coverage must be a contiguous array".into()))?
                 .to_vec(),
             grid: Grid {
-                origin,
-                size,
-                resolution,
+                origin: v.origin,
+                size: v.size,
+                resolution: v.resolution,
             },
             ..Voxels::default()
         };

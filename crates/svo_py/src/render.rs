@@ -9,17 +9,6 @@ use std::sync::Mutex;
 use svo_core::render::OUTPUTS;
 use svo_core::{Camera, Light, Material, RadianceFilter, RenderOptions, Renderer, Scene, SvoError};
 
-/// `svo.Mesh`, read by attribute: float32 vertices, uint32 faces, RGBA8 colours or None.
-#[derive(FromPyObject)]
-struct PyMesh<'py> {
-    #[pyo3(attribute)]
-    vertices: PyReadonlyArray2<'py, f32>,
-    #[pyo3(attribute)]
-    faces: PyReadonlyArray2<'py, u32>,
-    #[pyo3(attribute)]
-    colors: Option<PyReadonlyArray2<'py, u8>>,
-}
-
 /// `svo.Material`, read by attribute.
 #[derive(FromPyObject)]
 pub(crate) struct PyMaterial {
@@ -111,7 +100,7 @@ impl PyCamera {
 #[derive(FromPyObject)]
 struct PyPart<'py> {
     #[pyo3(attribute)]
-    mesh: PyMesh<'py>,
+    mesh: crate::PyMesh<'py>,
     #[pyo3(attribute)]
     transform: PyReadonlyArray2<'py, f64>,
     #[pyo3(attribute)]
@@ -133,9 +122,7 @@ impl PyScene<'_> {
     fn core(&self) -> Result<Scene, SvoError> {
         let mut scene = Scene::default();
         for p in &self.parts {
-            let m = &p.mesh;
-            let mesh = crate::mesh_from(&m.vertices, &m.faces, &m.colors)?;
-            scene.add_transformed(&mesh, &matrix(&p.transform)?, p.material.core())?;
+            scene.add_transformed(&p.mesh.core()?, &matrix(&p.transform)?, p.material.core())?;
         }
         for l in &self.lights {
             scene.add_light(l.core()?)?;

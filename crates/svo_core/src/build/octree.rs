@@ -7,7 +7,7 @@ use super::voxelizer::{Built, Voxelizer};
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, Size};
 use crate::mesh::Mesh;
-use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, LevelLists, Values};
+use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, BrickTarget, LevelLists, ValuePass, Values};
 use crate::octree::{node_pages, BrickLayout, Leaves, NodePool, Octree, OctreePipelines, MAX_LEVELS};
 use crate::voxelize::{Mode, VoxelizeOptions, Voxels};
 use std::sync::Arc;
@@ -222,18 +222,14 @@ impl Builder {
         let page_entries = b.pools.nodes.page_entries();
         let vox = &self.voxelizer;
         let level = |l: u32| vox.level_uniform(l);
-        encode_mipmap(
-            ctx,
-            &mut enc,
-            &mut b.prof,
-            "mipmap",
-            &p.mipmap,
-            &build_lists,
-            levels,
-            &level,
+        let pass = |pipe, timing| ValuePass {
+            pipe,
+            lists: &build_lists,
             values,
-            &page_entries,
-        );
+            pages: &page_entries,
+            timing,
+        };
+        encode_mipmap(ctx, &mut enc, &mut b.prof, &pass(&p.mipmap, "mipmap"), levels, &level);
         // Both value stages are timed by the wall clock around their own submission as well:
         // lavapipe's timestamps under-report the brick pass several times over.
         enc.copy_buffer_to_buffer(&lists.info, 0, &info_staging, 0, 48 * 4);
@@ -246,19 +242,18 @@ impl Builder {
         b.prof.collect(ctx)?;
         ctx.trace(b.wall, "mipmap done");
         let bricks_start = std::time::Instant::now();
+        let target = BrickTarget {
+            layout: &layout,
+            texture: &bricks,
+            texel_bytes: 4,
+            staging: None,
+        };
         write_bricks(
             ctx,
             &mut enc,
             &mut b.prof,
-            "bricks",
-            &p.bricks,
-            &build_lists,
-            &layout,
-            &bricks,
-            4,
-            None,
-            values,
-            &page_entries,
+            &pass(&p.bricks, "bricks"),
+            &target,
             progress,
         )?;
         drop(page_entries);

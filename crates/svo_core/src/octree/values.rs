@@ -24,20 +24,41 @@ pub(crate) struct LevelLists {
 /// `common/radiance_values.wgsl`.
 pub(crate) type Values<'a> = [(u32, wgpu::BindingResource<'a>)];
 
+/// One value pass over a tree: its pipeline, the tree's level lists, the value bindings it
+/// reads and writes, the node pages, and the name its GPU time is summed under.
+pub(crate) struct ValuePass<'a> {
+    pub pipe: &'a wgpu::ComputePipeline,
+    pub lists: &'a LevelLists,
+    pub values: &'a Values<'a>,
+    pub pages: &'a [(u32, wgpu::BindingResource<'a>)],
+    pub timing: &'static str,
+}
+
+/// The brick pool a [`write_bricks`] fills: its layout and texture, texels of `texel_bytes` (4
+/// or 8), and a staging buffer from [`brick_staging`] to reuse (None: one is made).
+pub(crate) struct BrickTarget<'a> {
+    pub layout: &'a BrickLayout,
+    pub texture: &'a wgpu::Texture,
+    pub texel_bytes: u32,
+    pub staging: Option<&'a wgpu::Buffer>,
+}
+
 /// Records the MIP-map of levels `levels - 1` down to 0; `level(l)` is the uniform of level l.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn encode_mipmap<'a>(
     ctx: &Context,
     enc: &mut wgpu::CommandEncoder,
     prof: &mut Profiler,
-    timing: &'static str,
-    pipe: &wgpu::ComputePipeline,
-    lists: &LevelLists,
+    pass: &ValuePass<'_>,
     levels: u32,
     level: &dyn Fn(u32) -> &'a wgpu::Buffer,
-    values: &Values<'_>,
-    pages: &[(u32, wgpu::BindingResource<'_>)],
 ) {
+    let ValuePass {
+        pipe,
+        lists,
+        values,
+        pages,
+        timing,
+    } = *pass;
     for l in (0..levels).rev() {
         let mut entries = vec![
             (0, lists.layout.as_entire_binding()),
@@ -99,26 +120,30 @@ pub(crate) fn brick_staging(ctx: &Context, layout: &BrickLayout, texel_bytes: u3
     )
 }
 
-/// Writes every brick of `texture` (texels of `texel_bytes`, 4 or 8) from the node values,
-/// submitting `enc` and reporting `progress` after each range of slabs but the last, which is
-/// left recorded in `enc`. `staging` (from [`brick_staging`]; None: made here) is reused
-/// between ranges, and may be between calls: the commands run in order.
-#[allow(clippy::too_many_arguments)]
+/// Writes every brick of `target` from the node values, submitting `enc` and reporting
+/// `progress` after each range of slabs but the last, which is left recorded in `enc`. The
+/// staging buffer is reused between ranges, and may be between calls: the commands run in order.
 pub(crate) fn write_bricks(
     ctx: &Context,
     enc: &mut wgpu::CommandEncoder,
     prof: &mut Profiler,
-    timing: &'static str,
-    pipe: &wgpu::ComputePipeline,
-    lists: &LevelLists,
-    layout: &BrickLayout,
-    texture: &wgpu::Texture,
-    texel_bytes: u32,
-    staging: Option<&wgpu::Buffer>,
-    values: &Values<'_>,
-    pages: &[(u32, wgpu::BindingResource<'_>)],
+    pass: &ValuePass<'_>,
+    target: &BrickTarget<'_>,
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<()> {
+    let ValuePass {
+        pipe,
+        lists,
+        values,
+        pages,
+        timing,
+    } = *pass;
+    let BrickTarget {
+        layout,
+        texture,
+        texel_bytes,
+        staging,
+    } = *target;
     let tiles = layout.count;
     let [w, h, _] = layout.extent();
     let per_slab = layout.cols * layout.rows;

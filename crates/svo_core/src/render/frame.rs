@@ -45,6 +45,16 @@ pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
     ]
 }
 
+/// What a frame reads: the octree, the scene and its triangles, the light pass's radiance and
+/// the settings.
+pub(crate) struct SceneOnGpu<'a> {
+    pub octree: &'a Octree,
+    pub scene: &'a Scene,
+    pub geo: &'a Geometry,
+    pub light: &'a LightPass,
+    pub opts: &'a RenderOptions,
+}
+
 /// Mirrors `View` in `shaders/render_gbuffer.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
@@ -235,19 +245,22 @@ impl CameraPass {
         Ok(())
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// Renders a `width` x `height` frame of `scene` from `cam`; GPU milliseconds by pass.
     pub fn render(
         &mut self,
         ctx: &Context,
-        octree: &Octree,
-        scene: &Scene,
-        geo: &Geometry,
-        light: &LightPass,
-        opts: &RenderOptions,
+        scene: &SceneOnGpu<'_>,
         width: u32,
         height: u32,
         cam: &Camera,
     ) -> Result<(Frame, Vec<(String, f64)>)> {
+        let SceneOnGpu {
+            octree,
+            scene,
+            geo,
+            light,
+            opts,
+        } = *scene;
         let max = ctx.limits.max_texture_dimension_2d;
         if width == 0 || height == 0 || width > max || height > max {
             return Err(SvoError::InvalidArgument(format!(

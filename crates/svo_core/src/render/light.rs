@@ -10,7 +10,9 @@ use super::RenderOptions;
 use crate::build::Voxelizer;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
-use crate::octree::values::{brick_staging, brick_texture, encode_mipmap, write_bricks, Values};
+use crate::octree::values::{
+    brick_staging, brick_texture, encode_mipmap, write_bricks, BrickTarget, ValuePass, Values,
+};
 use crate::octree::NodePool;
 use crate::octree::Octree;
 use crate::shaders;
@@ -142,10 +144,8 @@ impl LightPass {
     }
 
     /// The filtering pass: `leaves`' radiance MIP-mapped into every pool.
-    #[allow(clippy::too_many_arguments)]
     fn filter(
         &self,
-        ctx: &Context,
         vox: &Voxelizer,
         octree: &Octree,
         enc: &mut wgpu::CommandEncoder,
@@ -153,6 +153,7 @@ impl LightPass {
         leaves: &wgpu::Buffer,
         pages: &[(u32, wgpu::BindingResource<'_>)],
     ) -> Result<()> {
+        let ctx = vox.context();
         let lists = &octree.leaves.as_ref().expect("checked by run").lists;
         let level = |l: u32| vox.level_uniform(l);
         // One staging buffer for every pool's bricks (their writes run in order).
@@ -164,24 +165,21 @@ impl LightPass {
                 (10, f.value_ba.as_entire_binding()),
                 (11, f.code.as_entire_binding()),
             ];
-            let (levels, pipe) = (octree.levels, &self.mipmap);
-            encode_mipmap(ctx, enc, prof, "filter", pipe, lists, levels, &level, values, pages);
-            let (layout, pipe) = (&octree.layout, &self.bricks);
-            write_bricks(
-                ctx,
-                enc,
-                prof,
-                "filter",
+            let pass = |pipe| ValuePass {
                 pipe,
                 lists,
-                layout,
-                &f.texture,
-                8,
-                Some(&staging),
                 values,
                 pages,
-                &mut |_, _| {},
-            )?;
+                timing: "filter",
+            };
+            encode_mipmap(ctx, enc, prof, &pass(&self.mipmap), octree.levels, &level);
+            let target = BrickTarget {
+                layout: &octree.layout,
+                texture: &f.texture,
+                texel_bytes: 8,
+                staging: Some(&staging),
+            };
+            write_bricks(ctx, enc, prof, &pass(&self.bricks), &target, &mut |_, _| {})?;
         }
         Ok(())
     }
@@ -218,15 +216,7 @@ impl LightPass {
         let lists = &leaves.lists;
         let mut prof = Profiler::new(ctx)?;
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        self.shadow.encode(
-            ctx,
-            &mut enc,
-            &mut prof,
-            &scene.lights,
-            &geo.positions,
-            &geo.indices,
-            geo.vertices,
-        );
+        self.shadow.encode(ctx, &mut enc, &mut prof, &scene.lights, geo);
         let params = InjectParams {
             origin: octree.grid.origin,
             voxel: octree.grid.size / octree.resolution() as f32,
@@ -280,7 +270,7 @@ impl LightPass {
                 Size::Invocations(*count),
             );
         }
-        self.filter(ctx, vox, octree, &mut enc, &mut prof, &self.leaf_radiance, &pages)?;
+        self.filter(vox, octree, &mut enc, &mut prof, &self.leaf_radiance, &pages)?;
         if let Some(bounced) = &self.leaf_bounced {
             let mut entries = self.cone_entries(octree);
             entries.extend([
@@ -301,7 +291,7 @@ impl LightPass {
                 &[g],
                 args,
             );
-            self.filter(ctx, vox, octree, &mut enc, &mut prof, bounced, &pages)?;
+            self.filter(vox, octree, &mut enc, &mut prof, bounced, &pages)?;
         }
         prof.resolve(&mut enc);
         ctx.queue.submit([enc.finish()]);

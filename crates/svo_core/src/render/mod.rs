@@ -328,17 +328,14 @@ impl Renderer {
             Some(c) => *c,
             None => self.octree.framing_camera()?,
         };
-        let (frame, timings) = self.camera.render(
-            self.vox.context(),
-            &self.octree,
-            &self.scene,
-            &self.geometry,
-            &self.light,
-            &self.opts,
-            width,
-            height,
-            &cam,
-        )?;
+        let on_gpu = frame::SceneOnGpu {
+            octree: &self.octree,
+            scene: &self.scene,
+            geo: &self.geometry,
+            light: &self.light,
+            opts: &self.opts,
+        };
+        let (frame, timings) = self.camera.render(self.vox.context(), &on_gpu, width, height, &cam)?;
         self.frame_timings = timings;
         Ok(frame)
     }

@@ -1,6 +1,7 @@
 //! Shadow maps: per light 6 depth layers of one 2D array texture, a cube around point and spot
 //! lights (90-degree faces), one orthographic map over the scene for directional lights.
 
+use super::geometry::Geometry;
 use super::projection::{look_at, orthographic, perspective};
 use super::scene::{Light, LightKind};
 use crate::error::Result;
@@ -95,18 +96,16 @@ impl ShadowMaps {
         })
     }
 
-    /// Records one depth pass per used layer.
-    #[allow(clippy::too_many_arguments)]
+    /// Records one depth pass per used layer of `lights`, drawing `geo`.
     pub fn encode(
         &self,
         ctx: &Context,
         enc: &mut wgpu::CommandEncoder,
         prof: &mut Profiler,
         lights: &[Light],
-        positions: &wgpu::Buffer,
-        indices: &wgpu::Buffer,
-        vertices: u32,
+        geo: &Geometry,
     ) {
+        let (positions, indices, vertices) = (&geo.positions, &geo.indices, geo.vertices);
         let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("svo.render_shadow"),
             layout: &self.pipeline.get_bind_group_layout(0),
