@@ -1,14 +1,13 @@
 """The exact CPU reference of conservative voxelization, in double precision, for tests and
 benchmarks (never used by the engine): every voxel whose closed box meets a triangle, found with
-the separating-axis test (Akenine-Moller) on candidate voxels near each triangle's plane."""
+the separating-axis test (Akenine-Moller) on candidate voxels near each triangle's plane (the
+core's ``svo_core::reference``, one copy for the Rust and the Python tests)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from . import _svo
-
-HALF = 0.5
 
 
 def to_voxel_space(vertices, faces, origin, size, resolution) -> np.ndarray:
@@ -25,111 +24,14 @@ def eps(resolution: int) -> float:
     return float(_svo.conservative_eps(int(resolution)))
 
 
-def _sat(v0, v1, v2, half=HALF) -> np.ndarray:
-    """Boolean overlap of triangles (corners relative to the box centres, (K, 3) each) with boxes
-    of half-size HALF. Zero axes (degenerate triangles) never separate, which keeps the test exact
-    for segments and points."""
-    ok = np.ones(len(v0), bool)
-    for a in range(3):
-        lo = np.minimum(np.minimum(v0[:, a], v1[:, a]), v2[:, a])
-        hi = np.maximum(np.maximum(v0[:, a], v1[:, a]), v2[:, a])
-        ok &= (lo <= half) & (hi >= -half)
-    e = (v1 - v0, v2 - v1, v0 - v2)
-    axes = [np.cross(e[0], e[1])]
-    for f in e:
-        zero = np.zeros(len(f))
-        axes += [
-            np.stack([zero, -f[:, 2], f[:, 1]], 1),
-            np.stack([f[:, 2], zero, -f[:, 0]], 1),
-            np.stack([-f[:, 1], f[:, 0], zero], 1),
-        ]
-    for ax in axes:
-        p0, p1, p2 = (np.einsum("ij,ij->i", ax, v) for v in (v0, v1, v2))
-        r = half * np.abs(ax).sum(axis=1)
-        ok &= (np.minimum(np.minimum(p0, p1), p2) <= r) & (np.maximum(np.maximum(p0, p1), p2) >= -r)
-    return ok
-
-
-def _spans(lo, hi, resolution, grow=0.0):
-    """First and last voxel index whose closed unit interval, grown by ``grow``, meets [lo, hi],
-    clipped to the grid."""
-    first = np.maximum(np.ceil(lo - grow) - 1, 0).astype(np.int64)
-    last = np.minimum(np.floor(hi + grow), resolution - 1).astype(np.int64)
-    return first, last
-
-
-def _expand(counts):
-    """Index of the owner of each of sum(counts) items, and each item's rank within its owner."""
-    owner = np.repeat(np.arange(len(counts)), counts)
-    starts = np.cumsum(counts) - counts
-    return owner, np.arange(counts.sum()) - starts[owner]
-
-
-def conservative_voxels(tris: np.ndarray, resolution: int, grow: float = 0.0, batch: int = 4_000_000) -> np.ndarray:
-    """(K, 3) int64 sorted unique voxel coordinates meeting any triangle of ``tris`` (voxel units),
-    each voxel's box grown by ``grow`` voxels on every side (0: the exact answer).
-
-    Candidates: for each triangle, the columns of its bounding box along its dominant axis, and in
-    each column only the voxels the triangle's plane can reach over that column."""
-    tris = np.asarray(tris, np.float64)
-    r = int(resolution)
-    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    degenerate = ~(np.abs(n).max(axis=1) > 0)
-    ext = tris.max(axis=1) - tris.min(axis=1)
-    axis = np.where(degenerate, np.argmin(ext, axis=1), np.argmax(np.abs(n), axis=1))
-    perm = np.array([[1, 2, 0], [2, 0, 1], [0, 1, 2]])[axis]  # (u, v, w) axes per triangle
-    lo, hi = tris.min(axis=1), tris.max(axis=1)
-    edges = np.stack([tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 1], tris[:, 0] - tris[:, 2]], axis=1)
-    emax2 = (edges**2).sum(axis=2).max(axis=1)
-    ulp = 8 * np.finfo(np.float64).eps * (np.abs(tris).max(axis=(1, 2)) + 1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        depth_err = np.where(degenerate, np.inf, 6.0 * emax2 * ulp / np.linalg.norm(n, axis=1))
-    take = lambda a, k: np.take_along_axis(a, perm[:, k : k + 1], axis=1)[:, 0]  # noqa: E731
-    u0, u1 = _spans(take(lo, 0), take(hi, 0), r, grow)
-    v0, v1 = _spans(take(lo, 1), take(hi, 1), r, grow)
-    nu, nv = np.maximum(u1 - u0 + 1, 0), np.maximum(v1 - v0 + 1, 0)
-    ncol = nu * nv
-    found = []
-    # Process triangles in groups whose column counts fit one batch.
-    csum = np.cumsum(ncol)
-    group_start = 0
-    while group_start < len(tris):
-        base = csum[group_start - 1] if group_start else 0
-        group_end = int(np.searchsorted(csum, base + batch, side="right"))
-        group_end = max(group_end, group_start + 1)
-        ids = np.arange(group_start, group_end)
-        owner, rank = _expand(ncol[ids])
-        t = ids[owner]
-        cu = u0[t] + rank % nu[t]
-        cv = v0[t] + rank // nu[t]
-        nn = np.take_along_axis(n[t], perm[t], axis=1)
-        p0 = np.take_along_axis(tris[t, 0], perm[t], axis=1)
-        wlo, whi = take(lo, 2)[t], take(hi, 2)[t]
-        plane = ~degenerate[t]
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            wc = p0[:, 2] - (nn[:, 0] * (cu + 0.5 - p0[:, 0]) + nn[:, 1] * (cv + 0.5 - p0[:, 1])) / nn[:, 2]
-            # Plus a bound of the depth error of a rounded normal (large only for slivers).
-            halfw = (0.5 + grow) * (np.abs(nn[:, 0]) + np.abs(nn[:, 1])) / np.abs(nn[:, 2]) + depth_err[t]
-        a = np.where(plane, np.maximum(wlo, wc - halfw), wlo)
-        b = np.where(plane, np.minimum(whi, wc + halfw), whi)
-        k0, k1 = _spans(a, b, r, grow)
-        nk = np.maximum(k1 - k0 + 1, 0)
-        col, kr = _expand(nk)
-        uvw = np.stack([cu[col], cv[col], k0[col] + kr], axis=1)
-        tt = t[col]
-        # Back from (u, v, w) to (x, y, z).
-        inv = np.argsort(perm[tt], axis=1)
-        xyz = np.take_along_axis(uvw, inv, axis=1)
-        c = xyz + 0.5
-        keep = _sat(tris[tt, 0] - c, tris[tt, 1] - c, tris[tt, 2] - c, HALF + grow)
-        found.append(xyz[keep])
-        group_start = group_end
-    if not found:
-        return np.zeros((0, 3), np.int64)
-    allv = np.concatenate(found)
-    key = allv[:, 0] * r * r + allv[:, 1] * r + allv[:, 2]
-    _, first = np.unique(key, return_index=True)
-    return allv[first]
+def conservative_voxels(tris: np.ndarray, resolution: int, grow: float = 0.0) -> np.ndarray:
+    """(K, 3) int64 sorted unique voxel coordinates meeting any triangle of ``tris`` ((M, 3, 3),
+    voxel units), each voxel's box grown by ``grow`` voxels on every side (0: the exact answer).
+    The core's reference (``svo_core::reference``, double precision): the separating-axis test
+    on the candidate voxels of each triangle's columns along its dominant axis that its plane
+    can reach."""
+    tris = np.ascontiguousarray(tris, np.float64).reshape(-1, 3, 3)
+    return _svo.reference_voxels(tris, int(resolution), float(grow))
 
 
 def mesh_reference(mesh, resolution: int, origin, size, grow: float = 0.0) -> np.ndarray:

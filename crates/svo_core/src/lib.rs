@@ -50,6 +50,7 @@ pub mod error;
 pub mod gpu;
 pub mod mesh;
 pub mod octree;
+pub mod reference;
 pub mod render;
 pub mod shaders;
 pub mod voxelize;

@@ -1,4 +1,5 @@
-//! GPU voxelization against an exact double-precision CPU reference, on random triangles.
+//! GPU voxelization against the exact double-precision CPU reference (`svo_core::reference`), on
+//! random triangles.
 
 use proptest::prelude::*;
 use std::collections::BTreeSet;
@@ -15,86 +16,13 @@ fn voxelizer() -> Arc<Voxelizer> {
     .clone()
 }
 
-type V3 = [f64; 3];
-
-fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: V3, b: V3) -> V3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: V3, b: V3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-/// Separating-axis test of a triangle (relative to a unit box's centre) with the closed box.
-fn overlaps(t: [V3; 3]) -> bool {
-    overlaps_within(t, 0.0)
-}
-
-/// As [`overlaps`], for the box grown by `eps` on every side.
-fn overlaps_within(t: [V3; 3], eps: f64) -> bool {
-    let e = [sub(t[1], t[0]), sub(t[2], t[1]), sub(t[0], t[2])];
-    let mut axes = vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], cross(e[0], e[1])];
-    for f in e {
-        for u in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] {
-            axes.push(cross(f, u));
-        }
-    }
-    axes.iter().all(|a| {
-        let p = t.map(|v| dot(*a, v));
-        let r = (0.5 + eps) * (a[0].abs() + a[1].abs() + a[2].abs());
-        p.iter().cloned().fold(f64::INFINITY, f64::min) <= r
-            && p.iter().cloned().fold(f64::NEG_INFINITY, f64::max) >= -r
-    })
-}
-
-/// Every voxel of an R^3 grid at (origin, size) whose closed box meets a triangle of `mesh`.
-fn reference(mesh: &Mesh, origin: [f32; 3], size: f32, r: u32) -> BTreeSet<[u32; 3]> {
-    let mut out = BTreeSet::new();
-    let scale = r as f64 / size as f64;
-    for tri in &mesh.triangles {
-        let t = tri.map(|i| {
-            let p = mesh.positions[i as usize];
-            std::array::from_fn(|a| (p[a] as f64 - origin[a] as f64) * scale)
-        });
-        let span = |a: usize| {
-            let lo = t.iter().map(|v: &V3| v[a]).fold(f64::INFINITY, f64::min);
-            let hi = t.iter().map(|v: &V3| v[a]).fold(f64::NEG_INFINITY, f64::max);
-            ((lo.ceil() - 1.0).max(0.0) as u32)..=(hi.floor().min(r as f64 - 1.0) as u32)
-        };
-        for i in span(0) {
-            for j in span(1) {
-                for k in span(2) {
-                    let c = [i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5];
-                    if overlaps(t.map(|v| sub(v, c))) {
-                        out.insert([i, j, k]);
-                    }
-                }
-            }
-        }
-    }
-    out
-}
-
-/// Whether voxel c, grown by `eps` voxels, meets a triangle of `mesh`.
-fn near(mesh: &Mesh, origin: [f32; 3], size: f32, r: u32, c: [u32; 3], eps: f64) -> bool {
-    let scale = r as f64 / size as f64;
-    let centre = c.map(|v| v as f64 + 0.5);
-    mesh.triangles.iter().any(|tri| {
-        let t = tri.map(|i| {
-            let p = mesh.positions[i as usize];
-            let q: V3 = std::array::from_fn(|a| (p[a] as f64 - origin[a] as f64) * scale);
-            sub(q, centre)
-        });
-        overlaps_within(t, eps)
-    })
+/// Every voxel of an R^3 grid at (origin, size) whose closed box, grown by `grow` voxels, meets a
+/// triangle of `mesh` (the crate's double-precision reference).
+fn reference(mesh: &Mesh, origin: [f32; 3], size: f32, r: u32, grow: f64) -> BTreeSet<[u32; 3]> {
+    let tris = svo_core::reference::to_voxel_space(&mesh.positions, &mesh.triangles, origin, size, r);
+    svo_core::reference::conservative_voxels(&tris, r, grow)
+        .into_iter()
+        .collect()
 }
 
 fn gpu(mesh: &Mesh, r: u32, mode: Mode) -> (BTreeSet<[u32; 3]>, [f32; 3], f32) {
@@ -108,16 +36,14 @@ fn gpu(mesh: &Mesh, r: u32, mode: Mode) -> (BTreeSet<[u32; 3]>, [f32; 3], f32) {
 /// float32 rounding of a triangle (the README's tolerance).
 fn check_conservative(mesh: &Mesh, r: u32) -> Result<(), String> {
     let (got, origin, size) = gpu(mesh, r, Mode::Conservative);
-    let want = reference(mesh, origin, size, r);
+    let want = reference(mesh, origin, size, r, 0.0);
     let missed: Vec<_> = want.difference(&got).collect();
     if !missed.is_empty() {
         return Err(format!("missed {missed:?}"));
     }
     let eps = 2.0 * svo_core::conservative_eps(r) as f64;
-    let far: Vec<_> = got
-        .difference(&want)
-        .filter(|c| !near(mesh, origin, size, r, **c, eps))
-        .collect();
+    let near = reference(mesh, origin, size, r, eps);
+    let far: Vec<_> = got.difference(&near).collect();
     if !far.is_empty() {
         return Err(format!(
             "{} extra voxels farther than {eps} voxels from a triangle: {far:?}",

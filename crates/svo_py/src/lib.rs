@@ -139,6 +139,34 @@ fn conservative_eps(resolution: u32) -> f32 {
     svo_core::conservative_eps(resolution)
 }
 
+/// The exact CPU reference of conservative voxelization (`svo_core::reference`): sorted unique
+/// (K, 3) int64 coordinates of the voxels whose box, grown by `grow`, meets a triangle of
+/// `tris` ((M, 3, 3) float64, voxel units).
+#[pyfunction]
+fn reference_voxels<'py>(
+    py: Python<'py>,
+    tris: PyReadonlyArray3<'py, f64>,
+    resolution: u32,
+    grow: f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let shape = tris.shape().to_vec();
+    let flat = match (shape[1..] == [3, 3], tris.as_slice()) {
+        (true, Ok(flat)) => flat.to_vec(),
+        _ => {
+            let e = SvoError::InvalidArgument(format!("tris must be a contiguous (m, 3, 3) array, not {shape:?}"));
+            return Err(py_err(py, e));
+        }
+    };
+    let tris: Vec<svo_core::reference::Triangle> = flat
+        .chunks_exact(9)
+        .map(|c| std::array::from_fn(|v| std::array::from_fn(|a| c[3 * v + a])))
+        .collect();
+    let voxels = py.detach(|| svo_core::reference::conservative_voxels(&tris, resolution, grow));
+    let k = voxels.len();
+    let flat: Vec<i64> = voxels.iter().flatten().map(|&c| c as i64).collect();
+    Ok(PyArray1::from_vec(py, flat).reshape([k, 3])?.into_any())
+}
+
 /// The wgpu objects alive, by kind (a leak check for long runs).
 #[pyfunction]
 fn gpu_objects(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
@@ -533,6 +561,7 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(device_info, m)?)?;
     m.add_function(wrap_pyfunction!(gpu_objects, m)?)?;
     m.add_function(wrap_pyfunction!(conservative_eps, m)?)?;
+    m.add_function(wrap_pyfunction!(reference_voxels, m)?)?;
     m.add_function(wrap_pyfunction!(settings, m)?)?;
     m.add_function(wrap_pyfunction!(set_settings, m)?)?;
     m.add_function(wrap_pyfunction!(voxelize, m)?)?;
