@@ -73,3 +73,23 @@ def test_the_defaults_are_the_cores():
         assert getattr(cones, f.name) == defaults[f.name], f.name
     assert defaults["radiance_filter"] in svo.RADIANCE_FILTERS
     assert defaults["levels"] == 8 and defaults["bounces"] == 1
+
+
+def test_bad_types_at_the_python_front_are_argument_errors():
+    mesh = svo.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0.3]], [[0, 1, 2]])
+    with pytest.raises(svo.ArgumentError, match="origin"):
+        svo.voxelize(mesh, 8, origin="here")
+    with pytest.raises(svo.ArgumentError, match="size"):
+        svo.voxelize(mesh, 8, size="big")
+    octree = svo.build_octree(mesh, 3)
+    with pytest.raises(svo.ArgumentError, match="points"):
+        octree.sample([["a", "b", "c"]])
+    with pytest.raises(svo.ArgumentError, match="lod"):
+        octree.sample(np.zeros((1, 3)), lod="fine")
+    renderer = svo.Renderer(svo.Scene.cornell_box(mesh=None), levels=4, shadow_size=128)
+    with pytest.raises(svo.ArgumentError, match="list"):
+        renderer.set_lights(svo.Light())
+    for bad in ({"fragment_limit": "64"}, {"fragment_limit": -1}, {"trace": 1}, {"shader_patch": 3}):
+        with pytest.raises(svo.ArgumentError, match="setting"):
+            with svo.override_settings(**bad):
+                pass

@@ -78,6 +78,15 @@ def override_settings(**changes):
     unknown = set(changes) - set(before)
     if unknown:
         raise ArgumentError(f"unknown settings {sorted(unknown)}; known: {sorted(before)}")
+    for name, value in changes.items():
+        if name == "trace":
+            ok = isinstance(value, bool)
+        elif name == "shader_patch":
+            ok = value is None or isinstance(value, str)
+        else:
+            ok = value is None or (isinstance(value, int) and not isinstance(value, bool) and value > 0)
+        if not ok:
+            raise ArgumentError(f"setting {name} cannot be {value!r}: see svo.override_settings")
     _svo.set_settings(**{**before, **changes})
     try:
         yield

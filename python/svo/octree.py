@@ -72,10 +72,13 @@ class Octree:
         hardware trilinear filter, in one GPU dispatch. ``lod`` 0 is the finest level, ``lod`` k
         the level ``levels - k``; a fractional lod blends the two levels around it. Points outside
         the grid or in empty nodes give zero."""
-        pts = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+        try:
+            pts = np.ascontiguousarray(np.asarray(points, np.float32).reshape(-1, 3))
+            lod = float(lod)
+        except (TypeError, ValueError):
+            raise ArgumentError("points must be (P, 3) numbers and lod a number") from None
         if not np.isfinite(pts).all():
             raise ArgumentError("points must be finite")
-        lod = float(lod)
         if not np.isfinite(lod) or lod < 0:
             raise ArgumentError(f"lod must be a finite number >= 0, not {lod}")
         return self._h.sample(pts, lod)

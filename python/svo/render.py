@@ -143,6 +143,8 @@ class Renderer:
 
     def set_lights(self, lights: list[Light]) -> None:
         """Replaces the lights and re-runs the light and filtering passes (the octree stays)."""
+        if not isinstance(lights, (list, tuple)):
+            raise ArgumentError(f"lights must be a list of svo.Light, not {type(lights).__name__}")
         bad = [type(li).__name__ for li in lights if not isinstance(li, Light)]
         if bad:
             raise ArgumentError(f"lights must be svo.Light objects, not {', '.join(bad)}")
@@ -196,7 +198,7 @@ def render(
     height: int = 512,
     camera: Camera | None = None,
     output: str = "color",
-    levels: int = 8,
+    levels: int = _DEFAULTS["levels"],
     supersample: int = 1,
     **kwargs,
 ) -> np.ndarray:

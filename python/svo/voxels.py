@@ -90,12 +90,18 @@ def grid_arguments(mode, origin, size):
     if mode not in MODES:
         raise ArgumentError(f"mode must be one of {MODES}, not {mode!r}")
     if origin is not None:
-        origin = np.asarray(origin, dtype=np.float64).reshape(-1)
+        try:
+            origin = np.asarray(origin, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"origin must be 3 numbers, not {origin!r}") from None
         if origin.shape != (3,):
             raise ArgumentError(f"origin must be 3 numbers, not {origin.shape[0]}")
         origin = tuple(float(c) for c in origin)
     if size is not None:
-        size = float(size)
+        try:
+            size = float(size)
+        except (TypeError, ValueError):
+            raise ArgumentError(f"size must be a number, not {size!r}") from None
     return mode, origin, size
 
 

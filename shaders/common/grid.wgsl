@@ -1,5 +1,5 @@
 // Shared by every voxelization stage: the grid parameters, the voxel-fragment record and the
-// node-pool encoding. Rust mirrors `GridParams` in `voxelize/pipelines.rs`.
+// node-pool encoding. Rust mirrors `GridParams` in `voxelize/grid.rs`.
 
 struct GridParams {
     origin: vec3<f32>,

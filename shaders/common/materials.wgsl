@@ -1,4 +1,4 @@
-// A scene material (mirrors `GpuMaterial` in crate::render::camera): glTF metallic-roughness
+// A scene material (mirrors `GpuMaterial` in crate::render::geometry): glTF metallic-roughness
 // factors, F0 = 0.08 * specular for dielectrics, emission as radiance.
 
 struct Material {

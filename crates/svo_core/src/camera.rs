@@ -13,7 +13,6 @@ pub struct Camera {
     pub fov_y: f32,
 }
 
-/// Mirrors `Camera` in `shaders/octree_raycast.wgsl`.
 impl Camera {
     /// Checks the camera (finite values, fov in [1, 179) degrees, eye and target apart, up not
     /// along the view) and returns its unit forward, right and up vectors.

@@ -221,7 +221,7 @@ impl Builder {
         };
         let page_entries = b.pools.nodes.page_entries();
         let vox = &self.voxelizer;
-        let level = |l: u32| vox.level_uniform(l);
+        let level = |l: u32| vox.level_buffer(l);
         let pass = |pipe, timing| ValuePass {
             pipe,
             lists: &build_lists,

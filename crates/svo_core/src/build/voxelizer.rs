@@ -75,7 +75,7 @@ impl Voxelizer {
     }
 
     /// A buffer holding `[l, 0, 0, 0]`: the level of a per-level dispatch.
-    pub(crate) fn level_uniform(&self, l: u32) -> &wgpu::Buffer {
+    pub(crate) fn level_buffer(&self, l: u32) -> &wgpu::Buffer {
         self.insert.level(l)
     }
 

@@ -34,7 +34,7 @@ impl InsertPools {
     }
 }
 
-/// The insertion's pipelines and a uniform per level.
+/// The insertion's pipelines and a parameter buffer per level.
 pub(crate) struct Insert {
     ctx: Arc<Context>,
     flag: wgpu::ComputePipeline,
@@ -54,7 +54,7 @@ impl Insert {
             init: shaders::OCTREE_INIT.compute_pipeline(ctx, "init"),
             create_args: shaders::INDIRECT_ARGS.compute_pipeline(ctx, "create_args"),
             init_args: shaders::INDIRECT_ARGS.compute_pipeline(ctx, "init_args"),
-            levels: level_uniforms(ctx),
+            levels: level_buffers(ctx),
         }
     }
 
@@ -132,7 +132,7 @@ impl Insert {
                 &pipe.get_bind_group_layout(0),
                 "svo.indirect_args",
                 &[
-                    grid.uniform.as_entire_buffer_binding(),
+                    grid.params_buffer.as_entire_buffer_binding(),
                     grid.counters.as_entire_buffer_binding(),
                     grid.args.as_entire_buffer_binding(),
                 ],
@@ -212,7 +212,7 @@ impl Insert {
 }
 
 /// Buffers holding `[l, 0, 0, 0]` for l < 32, one per level of the per-level dispatches.
-fn level_uniforms(ctx: &Context) -> Vec<wgpu::Buffer> {
+fn level_buffers(ctx: &Context) -> Vec<wgpu::Buffer> {
     (0..32u32)
         .map(|l| {
             let b = ctx.device.create_buffer(&wgpu::BufferDescriptor {

@@ -104,7 +104,7 @@ pub struct Octree {
     pub timings: Vec<(String, f64)>,
     pub(crate) layout: BrickLayout,
     pub(crate) layout_buf: wgpu::Buffer,
-    /// The node pool in pages (`voxelize::NodePool`), exactly sized; `dummy` binds unused pages.
+    /// The node pool in pages (`octree::NodePool`), exactly sized; `dummy` binds unused pages.
     pub(crate) nodes: Vec<wgpu::Buffer>,
     pub(crate) dummy: wgpu::Buffer,
     pub(crate) bricks: wgpu::Texture,

@@ -9,6 +9,7 @@ use crate::gpu::{compute_pass, Size};
 use glam::Vec3;
 use wgpu::BufferUsages as U;
 
+/// Mirrors `Camera` in `shaders/octree_raycast.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuCamera {

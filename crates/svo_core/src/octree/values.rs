@@ -43,7 +43,7 @@ pub(crate) struct BrickTarget<'a> {
     pub staging: Option<&'a wgpu::Buffer>,
 }
 
-/// Records the MIP-map of levels `levels - 1` down to 0; `level(l)` is the uniform of level l.
+/// Records the MIP-map of levels `levels - 1` down to 0; `level(l)` is the parameter buffer of level l.
 pub(crate) fn encode_mipmap<'a>(
     ctx: &Context,
     enc: &mut wgpu::CommandEncoder,

@@ -165,7 +165,7 @@ struct Targets {
     list_counts: wgpu::Buffer,
     lists: wgpu::Buffer,
     list_args: wgpu::Buffer,
-    /// The frame's uniforms (`GpuView`, `ShadeParams`), rewritten each frame.
+    /// The frame's parameters (`GpuView`, `ShadeParams`), rewritten each frame.
     view: wgpu::Buffer,
     params: wgpu::Buffer,
 }

@@ -155,7 +155,7 @@ impl LightPass {
     ) -> Result<()> {
         let ctx = vox.context();
         let lists = &octree.leaves.as_ref().expect("checked by run").lists;
-        let level = |l: u32| vox.level_uniform(l);
+        let level = |l: u32| vox.level_buffer(l);
         // One staging buffer for every pool's bricks (their writes run in order).
         let staging = brick_staging(ctx, &octree.layout, 8)?;
         for f in &self.filters {

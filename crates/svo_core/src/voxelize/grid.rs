@@ -159,7 +159,7 @@ pub(crate) fn constants() -> Vec<crate::shaders::SharedConstant> {
 /// read back.
 pub(crate) struct GridBuffers {
     pub params: GridParams,
-    pub uniform: wgpu::Buffer,
+    pub params_buffer: wgpu::Buffer,
     pub counters: wgpu::Buffer,
     pub args: wgpu::Buffer,
     staging: wgpu::Buffer,
@@ -172,7 +172,7 @@ impl GridBuffers {
         let start = [0u32, 1, 0, 0, 0, 0, 0, 0];
         let b = GridBuffers {
             params,
-            uniform: ctx.buffer(
+            params_buffer: ctx.buffer(
                 "svo.voxelize.grid",
                 std::mem::size_of::<GridParams>() as u64,
                 U::STORAGE | U::COPY_DST,
@@ -189,7 +189,7 @@ impl GridBuffers {
     /// Uploads `params` for the passes submitted next.
     pub fn write_params(&self, ctx: &Context) {
         ctx.queue
-            .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
+            .write_buffer(&self.params_buffer, 0, bytemuck::bytes_of(&self.params));
     }
 
     /// Sets counters `at..` to `values` for the passes submitted next.
@@ -201,7 +201,7 @@ impl GridBuffers {
     /// Binding entries 0 (parameters), then the counters and the arguments at the given bindings.
     pub fn entries(&self, counters: u32, args: Option<u32>) -> Vec<(u32, wgpu::BindingResource<'_>)> {
         let mut e = vec![
-            (0, self.uniform.as_entire_binding()),
+            (0, self.params_buffer.as_entire_binding()),
             (counters, self.counters.as_entire_binding()),
         ];
         e.extend(args.map(|a| (a, self.args.as_entire_binding())));

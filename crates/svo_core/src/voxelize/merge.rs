@@ -73,7 +73,7 @@ impl Merge {
         values: &VoxelValues,
     ) -> Result<()> {
         let mut entries = vec![
-            (0, grid.uniform.as_entire_binding()),
+            (0, grid.params_buffer.as_entire_binding()),
             (1, fl.frags.as_entire_binding()),
             (2, fl.node.as_entire_binding()),
             (4, grid.counters.as_entire_binding()),
@@ -113,7 +113,7 @@ impl Merge {
         let ctx = &*self.ctx;
         grid.params.voxel_count = count;
         grid.write_params(ctx);
-        let mut buffers = vec![grid.uniform.as_entire_buffer_binding()];
+        let mut buffers = vec![grid.params_buffer.as_entire_buffer_binding()];
         buffers.extend(
             store
                 .iter()

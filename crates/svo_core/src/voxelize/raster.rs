@@ -172,7 +172,7 @@ impl Raster {
             &self.setup.get_bind_group_layout(0),
             "svo.voxelize_setup",
             &[
-                grid.uniform.as_entire_buffer_binding(),
+                grid.params_buffer.as_entire_buffer_binding(),
                 input.positions.as_entire_buffer_binding(),
                 wgpu::BufferBinding {
                     buffer: &input.indices,
@@ -225,7 +225,7 @@ impl Raster {
             &self.raster.get_bind_group_layout(0),
             "svo.voxelize_raster",
             &[
-                grid.uniform.as_entire_buffer_binding(),
+                grid.params_buffer.as_entire_buffer_binding(),
                 input.tris.as_entire_buffer_binding(),
                 fl.frags.as_entire_buffer_binding(),
                 grid.counters.as_entire_buffer_binding(),
@@ -264,7 +264,7 @@ impl Raster {
             &self.fragment_args.get_bind_group_layout(0),
             "svo.indirect_args",
             &[
-                grid.uniform.as_entire_buffer_binding(),
+                grid.params_buffer.as_entire_buffer_binding(),
                 grid.counters.as_entire_buffer_binding(),
                 grid.args.as_entire_buffer_binding(),
             ],
