@@ -66,13 +66,22 @@ def test_wrong_types_name_the_argument():
         _svo.voxelize(object(), 8, "thin")
 
 
-def test_the_defaults_are_the_cores():
+def test_every_python_default_is_the_cores():
+    """The Python signatures take their defaults from the core's RenderOptions::default(): none
+    is written again (a hard-coded number in one of them fails here)."""
+    import inspect
+
     defaults = dict(_svo.RENDER_DEFAULTS)
-    cones = svo.ConeOptions()
-    for f in dataclasses.fields(cones):
-        assert getattr(cones, f.name) == defaults[f.name], f.name
-    assert defaults["radiance_filter"] in svo.RADIANCE_FILTERS
-    assert defaults["levels"] == 8 and defaults["bounces"] == 1
+    cones = {f.name: f.default for f in dataclasses.fields(svo.ConeOptions)}
+    renderer = inspect.signature(svo.Renderer.__init__).parameters
+    render = inspect.signature(svo.render).parameters
+    options = {"levels", "shadow_size", "radiance_filter", "bounces"}
+    assert set(cones) | options == set(defaults)
+    for name, value in cones.items():
+        assert value == defaults[name], name
+    for name in options:
+        assert renderer[name].default == defaults[name], name
+    assert render["levels"].default == defaults["levels"]
 
 
 def test_bad_types_at_the_python_front_are_argument_errors():

@@ -17,29 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from . import _svo
+from ._args import number as _number
+from ._args import vec3 as _vec3
 from .errors import ArgumentError, FileError
 from .mesh import Mesh, load_mesh
 
 Vec3 = tuple[float, float, float]
 LIGHT_KINDS = tuple(_svo.LIGHT_KINDS)
-
-
-def _vec3(v, name: str) -> Vec3:
-    """Three numbers as a tuple of floats (the values are checked by the core)."""
-    try:
-        a = np.asarray(v, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        a = np.zeros(0)
-    if a.shape != (3,):
-        raise ArgumentError(f"{name} must be three numbers, not {v!r}")
-    return (float(a[0]), float(a[1]), float(a[2]))
-
-
-def _number(v, name: str) -> float:
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        raise ArgumentError(f"{name} must be a number, not {v!r}") from None
 
 
 @dataclass(frozen=True)

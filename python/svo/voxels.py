@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _svo
+from ._args import number, vec3
 from .errors import ArgumentError
 from .mesh import Mesh, load_mesh
 
@@ -90,18 +91,9 @@ def grid_arguments(mode, origin, size):
     if mode not in MODES:
         raise ArgumentError(f"mode must be one of {MODES}, not {mode!r}")
     if origin is not None:
-        try:
-            origin = np.asarray(origin, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
-            raise ArgumentError(f"origin must be 3 numbers, not {origin!r}") from None
-        if origin.shape != (3,):
-            raise ArgumentError(f"origin must be 3 numbers, not {origin.shape[0]}")
-        origin = tuple(float(c) for c in origin)
+        origin = vec3(origin, "origin")
     if size is not None:
-        try:
-            size = float(size)
-        except (TypeError, ValueError):
-            raise ArgumentError(f"size must be a number, not {size!r}") from None
+        size = number(size, "size")
     return mode, origin, size
 
 

@@ -34,6 +34,25 @@ pub(crate) struct ValuePass<'a> {
     pub timing: &'static str,
 }
 
+impl ValuePass<'_> {
+    /// Records one dispatch of the pass: its `own` bindings, then the values and the node pages.
+    fn record(
+        &self,
+        ctx: &Context,
+        enc: &mut wgpu::CommandEncoder,
+        prof: &mut Profiler,
+        label: &str,
+        own: Vec<(u32, wgpu::BindingResource<'_>)>,
+        size: Size<'_>,
+    ) {
+        let mut entries = own;
+        entries.extend(self.values.iter().cloned());
+        entries.extend(self.pages.iter().cloned());
+        let g = bind_numbered(ctx, self.pipe, label, entries);
+        compute_pass(enc, label, prof.compute(self.timing), self.pipe, &[g], size);
+    }
+}
+
 /// The brick pool a [`write_bricks`] fills: its layout and texture, texels of `texel_bytes` (4
 /// or 8), and a staging buffer from [`brick_staging`] to reuse (None: one is made).
 pub(crate) struct BrickTarget<'a> {
@@ -52,31 +71,16 @@ pub(crate) fn encode_mipmap<'a>(
     levels: u32,
     level: &dyn Fn(u32) -> &'a wgpu::Buffer,
 ) {
-    let ValuePass {
-        pipe,
-        lists,
-        values,
-        pages,
-        timing,
-    } = *pass;
+    let lists = pass.lists;
     for l in (0..levels).rev() {
-        let mut entries = vec![
+        let own = vec![
             (0, lists.layout.as_entire_binding()),
             (1, level(l).as_entire_binding()),
             (4, lists.info.as_entire_binding()),
             (5, lists.level_tiles.as_entire_binding()),
         ];
-        entries.extend(values.iter().cloned());
-        entries.extend(pages.iter().cloned());
-        let g = bind_numbered(ctx, pipe, "svo.octree_mipmap", entries);
-        compute_pass(
-            enc,
-            "svo.octree_mipmap",
-            prof.compute(timing),
-            pipe,
-            &[g],
-            Size::Indirect(&lists.args, l as u64 * 16),
-        );
+        let size = Size::Indirect(&lists.args, l as u64 * 16);
+        pass.record(ctx, enc, prof, "svo.octree_mipmap", own, size);
     }
 }
 
@@ -131,13 +135,7 @@ pub(crate) fn write_bricks(
     target: &BrickTarget<'_>,
     progress: &mut dyn FnMut(&str, f64),
 ) -> Result<()> {
-    let ValuePass {
-        pipe,
-        lists,
-        values,
-        pages,
-        timing,
-    } = *pass;
+    let lists = pass.lists;
     let BrickTarget {
         layout,
         texture,
@@ -160,23 +158,14 @@ pub(crate) fn write_bricks(
         let n = step.min(slabs - s0);
         let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
         let range_buf = ctx.storage_with("svo.octree.bricks.range", bytemuck::cast_slice(&range), U::empty())?;
-        let mut entries = vec![
+        let own = vec![
             (0, lists.layout.as_entire_binding()),
             (2, lists.meta.as_entire_binding()),
             (6, range_buf.as_entire_binding()),
             (7, staging.as_entire_binding()),
         ];
-        entries.extend(values.iter().cloned());
-        entries.extend(pages.iter().cloned());
-        let g = bind_numbered(ctx, pipe, "svo.bricks_write", entries);
-        compute_pass(
-            enc,
-            "svo.bricks_write",
-            prof.compute(timing),
-            pipe,
-            &[g],
-            Size::Invocations(range[1] - range[0]),
-        );
+        let size = Size::Invocations(range[1] - range[0]);
+        pass.record(ctx, enc, prof, "svo.bricks_write", own, size);
         enc.copy_buffer_to_texture(
             wgpu::TexelCopyBufferInfo {
                 buffer: staging,

@@ -245,11 +245,12 @@ impl CameraPass {
         Ok(())
     }
 
-    /// Renders a `width` x `height` frame of `scene` from `cam`; GPU milliseconds by pass.
+    /// Renders a `width` x `height` frame of the scene `on_gpu` from `cam`; GPU milliseconds by
+    /// pass.
     pub fn render(
         &mut self,
         ctx: &Context,
-        scene: &SceneOnGpu<'_>,
+        on_gpu: &SceneOnGpu<'_>,
         width: u32,
         height: u32,
         cam: &Camera,
@@ -260,7 +261,7 @@ impl CameraPass {
             geo,
             light,
             opts,
-        } = *scene;
+        } = *on_gpu;
         let max = ctx.limits.max_texture_dimension_2d;
         if width == 0 || height == 0 || width > max || height > max {
             return Err(SvoError::InvalidArgument(format!(
