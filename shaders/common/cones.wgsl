@@ -28,7 +28,8 @@ struct Cones {
     diffuse: array<vec4<f32>, 128>,
 }
 
-@group(0) @binding(30) var<storage, read> cones: Cones;
+// Bound with the radiance pools (group 2, one bind group per light pass).
+@group(2) @binding(8) var<storage, read> cones: Cones;
 
 // Where cones from world point x with normal n start, in finest-voxel units.
 fn cone_origin(x: vec3<f32>, n: vec3<f32>) -> vec3<f32> {

@@ -3,7 +3,7 @@
 // facing it at distance d receives the irradiance rgb / d^2; a directional light's `rgb` is the
 // irradiance it gives a surface facing it. Each light owns 6 layers of the shadow map array from
 // `layer`: a cube (faces +x, -x, +y, -y, +z, -z) for point and spot lights, one orthographic map
-// for a directional light.
+// for a directional light. They are group 3, one bind group made when the lights change.
 
 struct Light {
     position: vec3<f32>,
@@ -18,10 +18,10 @@ struct Light {
     _pad1: u32,
 }
 
-@group(0) @binding(20) var<storage, read> lights: array<Light>;
-@group(0) @binding(21) var<storage, read> shadow_mats: array<mat4x4<f32>>;
-@group(0) @binding(22) var shadow_maps: texture_depth_2d_array;
-@group(0) @binding(23) var shadow_cmp: sampler_comparison;
+@group(3) @binding(0) var<storage, read> lights: array<Light>;
+@group(3) @binding(1) var<storage, read> shadow_mats: array<mat4x4<f32>>;
+@group(3) @binding(2) var shadow_maps: texture_depth_2d_array;
+@group(3) @binding(3) var shadow_cmp: sampler_comparison;
 
 struct Incident {
     dir: vec3<f32>,   // towards the light

@@ -1,8 +1,8 @@
 // Node pages with atomic access (with nodes_page.wgsl).
-@group(0) @binding(16) var<storage, read_write> nodes0: array<atomic<u32>>;
-@group(0) @binding(17) var<storage, read_write> nodes1: array<atomic<u32>>;
-@group(0) @binding(18) var<storage, read_write> nodes2: array<atomic<u32>>;
-@group(0) @binding(19) var<storage, read_write> nodes3: array<atomic<u32>>;
+@group(1) @binding(0) var<storage, read_write> nodes0: array<atomic<u32>>;
+@group(1) @binding(1) var<storage, read_write> nodes1: array<atomic<u32>>;
+@group(1) @binding(2) var<storage, read_write> nodes2: array<atomic<u32>>;
+@group(1) @binding(3) var<storage, read_write> nodes3: array<atomic<u32>>;
 
 fn node_load(i: u32) -> u32 {
     let j = node_page_index(i);

@@ -1,7 +1,7 @@
-// The node pool, paged: node word i lives in page i >> NODE_SHIFT (bindings 16-19, declared by
-// nodes_read / nodes_rw / nodes_atomic), so a pool may exceed one storage binding (128 MiB on
-// lavapipe). NODE_SHIFT is set per device at pipeline creation; unused pages are bound to a small
-// dummy buffer.
+// The node pool, paged: node word i lives in page i >> NODE_SHIFT (group 1, the node pool's own
+// bind group, declared by nodes_read / nodes_rw / nodes_atomic), so a pool may exceed one storage
+// binding (128 MiB on lavapipe). NODE_SHIFT is set per device at pipeline creation; unused pages
+// are bound to a small dummy buffer.
 
 override NODE_SHIFT: u32 = 24u;
 // Pages in use, where a pipeline is made for one built pool (the light and camera passes; the

@@ -1,11 +1,12 @@
-// Octree lookups shared by the stages that read a built octree: its layout and sampler at
-// bindings 12 and 14 (the node pool at 16-19, common/nodes_read.wgsl). Sampling level d descends
-// from the root to the node of level d - 1 holding the point and filters its brick with the
-// hardware trilinear sampler through `fetch_brick` (texel coordinates), which the including stage
-// takes from common/brick_fetch.wgsl (the albedo bricks) or common/radiance_fetch.wgsl.
+// Octree lookups shared by the stages that read a built octree, through the octree's bind group
+// (group 2: its layout and sampler here, its bricks from binding 2) and the node pool's (group 1,
+// common/nodes_read.wgsl). Sampling level d descends from the root to the node of level d - 1
+// holding the point and filters its brick with the hardware trilinear sampler through
+// `fetch_brick` (texel coordinates), which the including stage takes from common/brick_fetch.wgsl
+// (the albedo bricks) or common/radiance_fetch.wgsl.
 
-@group(0) @binding(12) var<storage, read> pool: BrickLayout;
-@group(0) @binding(14) var trilinear: sampler;
+@group(2) @binding(0) var<storage, read> pool: BrickLayout;
+@group(2) @binding(1) var trilinear: sampler;
 
 // The brick of `child` (the tile of the level-k node holding u) sampled at u: the level k + 1
 // field, hardware trilinear.

@@ -1,15 +1,15 @@
 // The radiance brick pools (rgba16float) for common/octree_lookup.wgsl, read as `CONE_FILTER`
-// says (common/radiance_values.wgsl fills them): FILTER_ISOTROPIC, the pool bound at 24;
+// says (common/radiance_values.wgsl fills them): FILTER_ISOTROPIC, the pool bound at 2;
 // FILTER_AXES, six directional pools (+x, -x, +y, -y, +z, -z: what rays travelling that way see)
 // blended by the squared components of `cone_dir` (Crassin et al.); FILTER_LOBE, a linear lobe
-// (24: constant, 25-27: the x, y, z terms) evaluated at `cone_dir`.
+// (2: constant, 3-5: the x, y, z terms) evaluated at `cone_dir`.
 
-@group(0) @binding(24) var rad_px: texture_3d<f32>;
-@group(0) @binding(25) var rad_nx: texture_3d<f32>;
-@group(0) @binding(26) var rad_py: texture_3d<f32>;
-@group(0) @binding(27) var rad_ny: texture_3d<f32>;
-@group(0) @binding(28) var rad_pz: texture_3d<f32>;
-@group(0) @binding(29) var rad_nz: texture_3d<f32>;
+@group(2) @binding(2) var rad_px: texture_3d<f32>;
+@group(2) @binding(3) var rad_nx: texture_3d<f32>;
+@group(2) @binding(4) var rad_py: texture_3d<f32>;
+@group(2) @binding(5) var rad_ny: texture_3d<f32>;
+@group(2) @binding(6) var rad_pz: texture_3d<f32>;
+@group(2) @binding(7) var rad_nz: texture_3d<f32>;
 
 var<private> cone_dir: vec3<f32>;
 

@@ -1,5 +1,9 @@
 //! WGSL sources. Each stage is one file in `shaders/`; the shared files in `shaders/common/` are
 //! prepended (WGSL has no imports), so every module is valid WGSL on its own and naga-checked.
+//! Pipelines have explicit layouts read from the WGSL (`gpu::layouts`): group 0 holds a stage's
+//! own bindings; groups 1-3 are the [`SharedGroup`]s, bound by the owners of their resources.
+
+use crate::gpu::{Context, Reflection};
 
 const GRID: &str = include_str!("../../../shaders/common/grid.wgsl");
 const TRIANGLE: &str = include_str!("../../../shaders/common/triangle.wgsl");
@@ -185,11 +189,39 @@ pub const RENDER_SHADE: Stage = Stage {
 };
 
 impl Stage {
+    /// This stage's source as the device compiles it (with the settings' shader patch).
+    fn patched(&self, ctx: &Context) -> String {
+        ctx.settings().patched(self.source())
+    }
+
     /// The shader module of a render (vertex + fragment) stage.
-    pub fn module(&self, ctx: &crate::gpu::Context) -> wgpu::ShaderModule {
+    pub fn module(&self, ctx: &Context) -> wgpu::ShaderModule {
         ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(&self.label()),
-            source: wgpu::ShaderSource::Wgsl(ctx.settings().patched(self.source()).into()),
+            source: wgpu::ShaderSource::Wgsl(self.patched(ctx).into()),
+        })
+    }
+
+    /// The explicit layout of a pipeline of `entries` (entry point, stage): group 0 the bindings
+    /// they use, every shared group they touch as the device's one layout of that group
+    /// ([`SharedGroup::layout`]), and no layout for groups they leave out.
+    fn pipeline_layout(&self, ctx: &Context, entries: &[(&str, wgpu::ShaderStages)]) -> wgpu::PipelineLayout {
+        let r = Reflection::new(ctx, &self.label(), &self.patched(ctx));
+        let mut groups: Vec<u32> = entries.iter().flat_map(|(e, _)| r.groups_used(e)).collect();
+        groups.sort_unstable();
+        groups.dedup();
+        let layouts: Vec<Option<wgpu::BindGroupLayout>> = (0..groups.last().map_or(0, |g| g + 1))
+            .map(|g| match g {
+                _ if !groups.contains(&g) => None,
+                0 => Some(ctx.group_layout(&r.used_entries(0, entries))),
+                _ => Some(ctx.group_layout(&r.declared_entries(g, wgpu::ShaderStages::COMPUTE))),
+            })
+            .collect();
+        let refs: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(Option::as_ref).collect();
+        ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(&self.label()),
+            bind_group_layouts: &refs,
+            immediate_size: 0,
         })
     }
 
@@ -197,14 +229,17 @@ impl Stage {
     /// its targets; vertex pulling (no vertex buffers), both faces drawn.
     pub fn render_pipeline(
         &self,
-        ctx: &crate::gpu::Context,
+        ctx: &Context,
         fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
         depth_stencil: Option<wgpu::DepthStencilState>,
     ) -> wgpu::RenderPipeline {
         let module = self.module(ctx);
+        let mut entries = vec![("vs", wgpu::ShaderStages::VERTEX)];
+        entries.extend(fragment.map(|f| (f.0, wgpu::ShaderStages::FRAGMENT)));
+        let layout = self.pipeline_layout(ctx, &entries);
         ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some(&self.label()),
-            layout: None,
+            layout: Some(&layout),
             vertex: wgpu::VertexState {
                 module: &module,
                 entry_point: Some("vs"),
@@ -229,7 +264,7 @@ impl Stage {
     /// test with depth writes in `depth`.
     pub fn depth_pipeline(
         &self,
-        ctx: &crate::gpu::Context,
+        ctx: &Context,
         depth: wgpu::TextureFormat,
         targets: Option<&[Option<wgpu::ColorTargetState>]>,
     ) -> wgpu::RenderPipeline {
@@ -244,26 +279,22 @@ impl Stage {
     }
 
     /// The compute pipeline of entry point `entry`, with the device's node-pool page size.
-    pub fn compute_pipeline(&self, ctx: &crate::gpu::Context, entry: &str) -> wgpu::ComputePipeline {
+    pub fn compute_pipeline(&self, ctx: &Context, entry: &str) -> wgpu::ComputePipeline {
         self.specialized_pipeline(ctx, entry, &[])
     }
 
     /// The same with these pipeline-overridable constants set (besides `NODE_SHIFT`, which
     /// every stage that reads the node pool gets).
-    pub fn specialized_pipeline(
-        &self,
-        ctx: &crate::gpu::Context,
-        entry: &str,
-        constants: &[(&str, f64)],
-    ) -> wgpu::ComputePipeline {
+    pub fn specialized_pipeline(&self, ctx: &Context, entry: &str, constants: &[(&str, f64)]) -> wgpu::ComputePipeline {
         let module = self.module(ctx);
         let mut constants = constants.to_vec();
         if self.common.contains(&NODES_PAGE) {
             constants.push(("NODE_SHIFT", ctx.node_page_tiles().trailing_zeros() as f64 + 3.0));
         }
+        let layout = self.pipeline_layout(ctx, &[(entry, wgpu::ShaderStages::COMPUTE)]);
         ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(&self.label()),
-            layout: None,
+            layout: Some(&layout),
             module: &module,
             entry_point: Some(entry),
             compilation_options: wgpu::PipelineCompilationOptions {
@@ -272,6 +303,81 @@ impl Stage {
             },
             cache: None,
         })
+    }
+}
+
+/// A bind group that stages share (groups 1 and up), made once by the owner of its resources
+/// and bound whole: the shared files that declare it (with what they need to parse), its index.
+pub struct SharedGroup {
+    pub name: &'static str,
+    pub index: u32,
+    declared_by: &'static [&'static str],
+}
+
+/// The node pool, read-only (group 1 of `common/nodes_read.wgsl`).
+pub const NODES_READ_GROUP: SharedGroup = SharedGroup {
+    name: "nodes_read",
+    index: 1,
+    declared_by: &[NODES_PAGE, NODES_READ],
+};
+/// The node pool, writable (`common/nodes_rw.wgsl`; `nodes_atomic.wgsl` binds alike).
+pub const NODES_WRITE_GROUP: SharedGroup = SharedGroup {
+    name: "nodes_write",
+    index: 1,
+    declared_by: &[NODES_PAGE, NODES_RW],
+};
+/// A built octree's layout, trilinear sampler and albedo bricks (group 2 of
+/// `common/octree_lookup.wgsl` and `common/brick_fetch.wgsl`).
+pub const ALBEDO_GROUP: SharedGroup = SharedGroup {
+    name: "albedo",
+    index: 2,
+    declared_by: ALBEDO_LOOKUP,
+};
+/// The same octree's radiance pools and the cone settings (`common/radiance_fetch.wgsl`,
+/// `common/cones.wgsl`), in place of its albedo: as the stages tracing cones include them.
+pub const RADIANCE_GROUP: SharedGroup = SharedGroup {
+    name: "radiance",
+    index: 2,
+    declared_by: LIGHT_BOUNCE.common,
+};
+/// The lights and their shadow maps (group 3 of `common/lights.wgsl`).
+pub const LIGHTS_GROUP: SharedGroup = SharedGroup {
+    name: "lights",
+    index: 3,
+    declared_by: &[LIGHTS],
+};
+
+/// Every shared group, for the layout test.
+pub const SHARED: &[&SharedGroup] = &[
+    &NODES_READ_GROUP,
+    &NODES_WRITE_GROUP,
+    &ALBEDO_GROUP,
+    &RADIANCE_GROUP,
+    &LIGHTS_GROUP,
+];
+
+impl SharedGroup {
+    fn source(&self) -> String {
+        self.declared_by.join("\n")
+    }
+
+    /// The device's one layout of this group, read from its declarations.
+    pub fn layout(&self, ctx: &Context) -> wgpu::BindGroupLayout {
+        let src = ctx.settings().patched(self.source());
+        ctx.shared_layout(&src, || {
+            Reflection::new(ctx, self.name, &src).declared_entries(self.index, wgpu::ShaderStages::COMPUTE)
+        })
+    }
+
+    /// This group holding `resources` at bindings 0, 1, ... in declaration order.
+    pub fn bind<'a>(
+        &self,
+        ctx: &Context,
+        resources: impl IntoIterator<Item = wgpu::BindingResource<'a>>,
+    ) -> wgpu::BindGroup {
+        let entries: Vec<(u32, wgpu::BindingResource)> =
+            resources.into_iter().enumerate().map(|(i, r)| (i as u32, r)).collect();
+        ctx.bind_group(&self.layout(ctx), &format!("svo.{}", self.name), &entries)
     }
 }
 
@@ -333,7 +439,11 @@ pub(crate) type SharedConstant = (&'static str, &'static Stage, f64);
 
 #[cfg(test)]
 mod tests {
-    use super::{Stage, ALL};
+    use super::{
+        SharedGroup, Stage, ALBEDO_GROUP, ALL, LIGHTS_GROUP, NODES_READ_GROUP, NODES_WRITE_GROUP, RADIANCE_GROUP,
+        RENDER_SHADE, SHARED,
+    };
+    use crate::gpu::Reflection;
     use naga::valid::{ValidationFlags, Validator};
     use std::path::Path;
 
@@ -507,6 +617,102 @@ mod tests {
             };
             assert_eq!(wgsl, value, "{name} in {}", stage.name);
         }
+    }
+
+    /// Every shared group (1 and up) a stage declares is one [`SharedGroup`]'s layout, so the
+    /// bind group its owner makes fits the stage's pipeline; no stage needs more than WebGPU's
+    /// four groups; every shared group is bound by some stage.
+    #[test]
+    fn every_shared_group_a_stage_declares_is_one_shared_group() {
+        let ctx = crate::Context::shared().expect("a GPU adapter (lavapipe in CI)");
+        let c = wgpu::ShaderStages::COMPUTE;
+        let shared: Vec<_> = SHARED
+            .iter()
+            .map(|g| {
+                (
+                    g,
+                    Reflection::new(&ctx, g.name, &g.source()).declared_entries(g.index, c),
+                )
+            })
+            .collect();
+        let mut bound = vec![false; shared.len()];
+        for stage in ALL {
+            let r = Reflection::new(&ctx, stage.name, &stage.source());
+            for group in 1..8 {
+                let e = r.declared_entries(group, c);
+                if e.is_empty() {
+                    continue;
+                }
+                assert!(group < 4, "{}: group {group}; WebGPU guarantees 4", stage.name);
+                let found = shared.iter().position(|(g, s)| g.index == group && *s == e);
+                let Some(i) = found else {
+                    panic!("{}: group {group} is no SharedGroup: {e:?}", stage.name)
+                };
+                bound[i] = true;
+            }
+        }
+        for ((g, _), b) in shared.iter().zip(bound) {
+            assert!(b, "no stage binds {}", g.name);
+        }
+    }
+
+    /// Binding types as WGSL declares them: storage access, filterable only where a filtering
+    /// sampler samples the texture, depth textures and comparison samplers, per-entry use.
+    #[test]
+    fn layouts_read_from_wgsl_have_the_declared_types() {
+        use wgpu::{BindingType as B, BufferBindingType as Bb, TextureSampleType as T, TextureViewDimension as D};
+        let ctx = crate::Context::shared().expect("a GPU adapter (lavapipe in CI)");
+        let c = wgpu::ShaderStages::COMPUTE;
+        let types = |g: &SharedGroup| -> Vec<B> {
+            Reflection::new(&ctx, g.name, &g.source())
+                .declared_entries(g.index, c)
+                .iter()
+                .map(|e| e.ty)
+                .collect()
+        };
+        let storage = |read_only| B::Buffer {
+            ty: Bb::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        };
+        let texture = |sample_type, view_dimension| B::Texture {
+            sample_type,
+            view_dimension,
+            multisampled: false,
+        };
+        assert_eq!(types(&NODES_READ_GROUP), vec![storage(true); 4]);
+        assert_eq!(types(&NODES_WRITE_GROUP), vec![storage(false); 4]);
+        assert_eq!(
+            types(&LIGHTS_GROUP),
+            vec![
+                storage(true),
+                storage(true),
+                texture(T::Depth, D::D2Array),
+                B::Sampler(wgpu::SamplerBindingType::Comparison)
+            ]
+        );
+        let filterable = T::Float { filterable: true };
+        assert_eq!(
+            types(&ALBEDO_GROUP),
+            vec![
+                storage(true),
+                B::Sampler(wgpu::SamplerBindingType::Filtering),
+                texture(filterable, D::D3)
+            ]
+        );
+        let radiance = types(&RADIANCE_GROUP);
+        assert_eq!(radiance.len(), 9);
+        assert!(radiance[2..8].iter().all(|t| *t == texture(filterable, D::D3)));
+        // The G-buffer (rgba32float) is loaded, never filtered; the diffuse entry point does not
+        // read the albedo target (binding 3) the shading one does.
+        let shade = Reflection::new(&ctx, "render_shade", &RENDER_SHADE.source());
+        let own = |entry| shade.used_entries(0, &[(entry, c)]);
+        let g_position = own("shade").into_iter().find(|e| e.binding == 1).expect("g_position");
+        assert_eq!(g_position.ty, texture(T::Float { filterable: false }, D::D2));
+        assert!(own("shade").iter().any(|e| e.binding == 3));
+        assert!(!own("diffuse").iter().any(|e| e.binding == 3));
+        assert_eq!(shade.groups_used("diffuse"), vec![0, 1, 2]);
+        assert_eq!(shade.groups_used("shade"), vec![0, 3]);
     }
 
     #[test]

@@ -5,10 +5,11 @@
 
 use super::voxelizer::{Built, Voxelizer};
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, Size};
+use crate::gpu::{bind, compute_pass, Size};
 use crate::mesh::Mesh;
 use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, BrickTarget, LevelLists, ValuePass, Values};
-use crate::octree::{node_pages, BrickLayout, Leaves, NodePool, Octree, OctreePipelines, MAX_LEVELS};
+use crate::octree::{node_pages, nodes_group, BrickLayout, Leaves, Octree, OctreeGroups, OctreePipelines, MAX_LEVELS};
+use crate::shaders::NODES_WRITE_GROUP;
 use crate::voxelize::{Mode, VoxelizeOptions, Voxels};
 use std::sync::Arc;
 use wgpu::BufferUsages as U;
@@ -176,8 +177,8 @@ impl Builder {
             lists.args.as_entire_binding(),
         ];
         let levels_group = |pipe: &wgpu::ComputePipeline, used: &[u32]| {
-            let entries = used.iter().map(|&i| (i, levels_res[i as usize].clone())).collect();
-            bind_numbered(ctx, pipe, "svo.octree_levels", entries)
+            let entries: Vec<_> = used.iter().map(|&i| (i, levels_res[i as usize].clone())).collect();
+            bind(ctx, pipe, "svo.octree_levels", &entries)
         };
         ctx.trace(b.wall, "octree buffers created");
         let mut enc = ctx.device.create_command_encoder(&Default::default());
@@ -188,7 +189,7 @@ impl Builder {
             "svo.octree_levels",
             t,
             &p.count,
-            &[g],
+            &[(0, &g)],
             Size::Invocations(tiles),
         );
         let g = levels_group(&p.offsets, &[2, 4]);
@@ -197,7 +198,7 @@ impl Builder {
             "svo.octree_levels",
             None,
             &p.offsets,
-            &[g],
+            &[(0, &g)],
             Size::Invocations(1),
         );
         let g = levels_group(&p.scatter, &[0, 1, 2, 3]);
@@ -207,7 +208,7 @@ impl Builder {
             "svo.octree_levels",
             t,
             &p.scatter,
-            &[g],
+            &[(0, &g)],
             Size::Invocations(tiles),
         );
         let values: &Values = &[
@@ -219,14 +220,13 @@ impl Builder {
             meta: meta.clone(),
             ..lists.clone()
         };
-        let page_entries = b.pools.nodes.page_entries();
         let vox = &self.voxelizer;
         let level = |l: u32| vox.level_buffer(l);
         let pass = |pipe, timing| ValuePass {
             pipe,
             lists: &build_lists,
             values,
-            pages: &page_entries,
+            nodes: b.pools.nodes.read_group(),
             timing,
         };
         encode_mipmap(ctx, &mut enc, &mut b.prof, &pass(&p.mipmap, "mipmap"), levels, &level);
@@ -256,7 +256,6 @@ impl Builder {
             &target,
             progress,
         )?;
-        drop(page_entries);
         // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
         for (from, to) in b.pools.nodes.pages.iter().zip(&nodes) {
             enc.copy_buffer_to_buffer(from, 0, to, 0, to.size());
@@ -266,7 +265,7 @@ impl Builder {
         }
         {
             let [nx, ny, nz] = b.values.normals();
-            let mut entries = vec![
+            let entries = [
                 (0, lists.layout.as_entire_binding()),
                 (2, meta.as_entire_binding()),
                 (3, nx.as_entire_binding()),
@@ -275,15 +274,15 @@ impl Builder {
                 (6, colors.as_entire_binding()),
                 (7, leaf_colors.as_entire_binding()),
             ];
-            entries.extend(NodePool::entries(&nodes, b.pools.nodes.dummy()));
-            let g = bind_numbered(ctx, &p.leaf_normals, "svo.octree_leaf_normals", entries);
+            let g = bind(ctx, &p.leaf_normals, "svo.octree_leaf_normals", &entries);
+            let pool = nodes_group(ctx, &NODES_WRITE_GROUP, &nodes, b.pools.nodes.dummy());
             let t = b.prof.compute("leaf_normals");
             compute_pass(
                 &mut enc,
                 "svo.octree_leaf_normals",
                 t,
                 &p.leaf_normals,
-                &[g],
+                &[(0, &g), (1, &pool)],
                 Size::Invocations(tiles),
             );
         }
@@ -305,6 +304,8 @@ impl Builder {
             colors: leaf_colors,
             lists,
         });
+        let dummy = b.pools.nodes.dummy().clone();
+        let groups = OctreeGroups::new(ctx, p, &layout_buf, &nodes, &dummy, &bricks);
         let octree = Octree {
             ctx: ctx.clone(),
             pipes: self.pipes.clone(),
@@ -316,8 +317,8 @@ impl Builder {
             layout,
             layout_buf,
             nodes,
-            dummy: b.pools.nodes.dummy().clone(),
             bricks,
+            groups,
             leaves,
         };
         self.voxelizer.recycle(b);

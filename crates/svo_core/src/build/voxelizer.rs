@@ -228,8 +228,8 @@ impl Voxelizer {
         let voxels = b.voxel_count();
         let hint = (voxels as f64 / share * 1.1).min(b.pools.store.cap as f64);
         b.values.ensure(&self.ctx, voxels, hint as u32)?;
-        let pages = b.pools.nodes.page_entries();
-        self.merge.merge(&mut b.gpu, &mut b.prof, fl, &pages, &b.values)?;
+        self.merge
+            .merge(&mut b.gpu, &mut b.prof, fl, b.pools.nodes.read_group(), &b.values)?;
         self.ctx.trace(b.wall, "merge done");
         Ok(())
     }

@@ -1,12 +1,14 @@
 //! The headless GPU context: adapter choice, device with captured errors, read-back helpers.
 
 mod growable;
+mod layouts;
 mod pass;
 mod profiler;
 mod settings;
 
 pub use growable::Growable;
-pub use pass::{bind, bind_numbered, compute_pass, numbered, Size};
+pub use layouts::Reflection;
+pub use pass::{bind, compute_pass, Size};
 pub use profiler::Profiler;
 pub use settings::Settings;
 
@@ -40,6 +42,7 @@ pub struct Context {
     /// Node tiles a page of the node pool holds (fixed: pipelines are specialised on it).
     page_tiles: u32,
     errors: Arc<Mutex<Vec<wgpu::Error>>>,
+    layouts: layouts::LayoutCache,
 }
 
 const INSTALL_HINT: &str = "install a Vulkan driver (on Debian: apt-get install mesa-vulkan-drivers \
@@ -127,6 +130,7 @@ impl Context {
             settings: RwLock::new(settings),
             page_tiles,
             errors,
+            layouts: Default::default(),
         })
     }
 

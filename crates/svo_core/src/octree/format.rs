@@ -18,7 +18,7 @@
 
 use super::pipelines::{node_pages, OctreePipelines};
 use super::values::brick_texture;
-use super::{BrickLayout, Octree, MAX_LEVELS};
+use super::{BrickLayout, Octree, OctreeGroups, MAX_LEVELS};
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
 use crate::voxelize::Grid;
@@ -180,6 +180,7 @@ impl Octree {
         let layout_buf = ctx.buffer("svo.octree.layout", 16, U::STORAGE | U::COPY_DST)?;
         ctx.queue.write_buffer(&layout_buf, 0, bytemuck::bytes_of(&layout));
         ctx.check()?;
+        let groups = OctreeGroups::new(ctx, pipes, &layout_buf, &nodes, &dummy, &bricks);
         Ok(Octree {
             ctx: ctx.clone(),
             pipes: pipes.clone(),
@@ -195,8 +196,8 @@ impl Octree {
             layout,
             layout_buf,
             nodes,
-            dummy,
             bricks,
+            groups,
             leaves: None,
         })
     }

@@ -7,7 +7,7 @@
 
 use super::nodes::NodePool;
 use crate::error::Result;
-use crate::gpu::{bind, bind_numbered, compute_pass, Context, Growable, Profiler, Size};
+use crate::gpu::{bind, compute_pass, Context, Growable, Profiler, Size};
 use crate::shaders;
 use crate::voxelize::{
     FragmentList, GridBuffers, C_FLAGS, C_NODE_TILES, C_VOXELS, FLAG_NODE_OVERFLOW, FLAG_VOXEL_OVERFLOW,
@@ -125,23 +125,13 @@ impl Insert {
         pools: &InsertPools,
     ) {
         let ctx = &*self.ctx;
-        let (nodes, store, flagged) = (&pools.nodes, &pools.store, &pools.flagged);
-        let args_group = |pipe: &wgpu::ComputePipeline| {
-            bind(
-                ctx,
-                &pipe.get_bind_group_layout(0),
-                "svo.indirect_args",
-                &[
-                    grid.params_buffer.as_entire_buffer_binding(),
-                    grid.counters.as_entire_buffer_binding(),
-                    grid.args.as_entire_buffer_binding(),
-                ],
-            )
-        };
-        let (create_args, init_args) = (args_group(&self.create_args), args_group(&self.init_args));
-        let mut entries = grid.entries(2, None);
-        entries.extend(nodes.page_entries());
-        let init = bind_numbered(ctx, &self.init, "svo.octree_init", entries);
+        let (store, flagged) = (&pools.store, &pools.flagged);
+        let nodes = pools.nodes.write_group();
+        let (create_args, init_args) = (
+            grid.args_group(ctx, &self.create_args),
+            grid.args_group(ctx, &self.init_args),
+        );
+        let init = bind(ctx, &self.init, "svo.octree_init", &grid.entries(2, None));
         for l in 0..=grid.params.levels {
             let level = self.level(l).as_entire_binding();
             let mut entries = grid.entries(5, None);
@@ -151,26 +141,24 @@ impl Insert {
                 (3, fl.node.as_entire_binding()),
                 (6, flagged.bufs[0].as_entire_binding()),
             ]);
-            entries.extend(nodes.page_entries());
-            let flag = bind_numbered(ctx, &self.flag, "svo.octree_flag", entries);
+            let flag = bind(ctx, &self.flag, "svo.octree_flag", &entries);
             let mut entries = grid.entries(4, None);
             entries.extend([
                 (1, level),
                 (2, fl.frags.as_entire_binding()),
                 (5, flagged.bufs[0].as_entire_binding()),
-                (6, nodes.meta.bufs[0].as_entire_binding()),
+                (6, pools.nodes.meta.bufs[0].as_entire_binding()),
                 (7, store.bufs[0].as_entire_binding()),
                 (8, store.bufs[1].as_entire_binding()),
             ]);
-            entries.extend(nodes.page_entries());
-            let create = bind_numbered(ctx, &self.create, "svo.octree_create", entries);
+            let create = bind(ctx, &self.create, "svo.octree_create", &entries);
             let t = prof.compute("flag");
             compute_pass(
                 enc,
                 "svo.octree_flag",
                 t,
                 &self.flag,
-                &[flag],
+                &[(0, &flag), (1, nodes)],
                 Size::Indirect(&grid.args, 0),
             );
             compute_pass(
@@ -178,7 +166,7 @@ impl Insert {
                 "svo.indirect_args",
                 None,
                 &self.create_args,
-                std::slice::from_ref(&create_args),
+                &[(0, &create_args)],
                 Size::Invocations(1),
             );
             let t = prof.compute("create");
@@ -187,7 +175,7 @@ impl Insert {
                 "svo.octree_create",
                 t,
                 &self.create,
-                &[create],
+                &[(0, &create), (1, nodes)],
                 Size::Indirect(&grid.args, 16),
             );
             compute_pass(
@@ -195,7 +183,7 @@ impl Insert {
                 "svo.indirect_args",
                 None,
                 &self.init_args,
-                std::slice::from_ref(&init_args),
+                &[(0, &init_args)],
                 Size::Invocations(1),
             );
             let t = prof.compute("init");
@@ -204,7 +192,7 @@ impl Insert {
                 "svo.octree_init",
                 t,
                 &self.init,
-                std::slice::from_ref(&init),
+                &[(0, &init), (1, nodes)],
                 Size::Indirect(&grid.args, 32),
             );
         }

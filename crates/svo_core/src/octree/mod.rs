@@ -17,7 +17,7 @@ pub(crate) mod values;
 
 pub use format::{FORMAT_VERSION, MAGIC};
 pub(crate) use insert::{Insert, InsertPools};
-pub use nodes::{NodePool, NODE_PAGES};
+pub use nodes::{nodes_group, NodePool, NODE_PAGES};
 pub(crate) use pipelines::{node_pages, OctreePipelines};
 
 use crate::error::{Result, SvoError};
@@ -104,12 +104,43 @@ pub struct Octree {
     pub timings: Vec<(String, f64)>,
     pub(crate) layout: BrickLayout,
     pub(crate) layout_buf: wgpu::Buffer,
-    /// The node pool in pages (`octree::NodePool`), exactly sized; `dummy` binds unused pages.
+    /// The node pool in pages (`octree::NodePool`), exactly sized.
     pub(crate) nodes: Vec<wgpu::Buffer>,
-    pub(crate) dummy: wgpu::Buffer,
     pub(crate) bricks: wgpu::Texture,
+    pub(crate) groups: OctreeGroups,
     /// What the renderer's light pass needs, kept where the build was asked to.
     pub(crate) leaves: Option<Leaves>,
+}
+
+/// The shared groups every reader of a built octree binds, made with it: its node pool
+/// (read-only) and its layout, sampler and albedo bricks.
+pub(crate) struct OctreeGroups {
+    pub nodes: wgpu::BindGroup,
+    pub albedo: wgpu::BindGroup,
+}
+
+impl OctreeGroups {
+    pub fn new(
+        ctx: &Context,
+        pipes: &OctreePipelines,
+        layout: &wgpu::Buffer,
+        nodes: &[wgpu::Buffer],
+        dummy: &wgpu::Buffer,
+        bricks: &wgpu::Texture,
+    ) -> OctreeGroups {
+        let view = bricks.create_view(&Default::default());
+        OctreeGroups {
+            nodes: nodes::nodes_group(ctx, &crate::shaders::NODES_READ_GROUP, nodes, dummy),
+            albedo: crate::shaders::ALBEDO_GROUP.bind(
+                ctx,
+                [
+                    layout.as_entire_binding(),
+                    wgpu::BindingResource::Sampler(&pipes.sampler),
+                    wgpu::BindingResource::TextureView(&view),
+                ],
+            ),
+        }
+    }
 }
 
 /// A leaf's colour per node word (tiles x 8, zero where empty) and the lists the value passes walk.

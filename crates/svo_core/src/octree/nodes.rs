@@ -3,20 +3,23 @@
 
 use crate::error::{Result, SvoError};
 use crate::gpu::{Context, Growable};
+use crate::shaders::{SharedGroup, NODES_READ_GROUP, NODES_WRITE_GROUP};
 use wgpu::BufferUsages as U;
 
-/// Node pages a shader binds (bindings 16-19, `shaders/common/nodes_*.wgsl`).
+/// Node pages a shader binds (group 1 of `shaders/common/nodes_*.wgsl`).
 pub const NODE_PAGES: usize = 4;
 
 /// The node pool: 2x2x2 tiles of node words (32 bytes a tile) in pages of `page_tiles` tiles,
 /// one storage binding each, so a pool may exceed one binding; and each tile's metadata (the
-/// coordinates and level of the node whose children it holds; 8 bytes) in one buffer.
+/// coordinates and level of the node whose children it holds; 8 bytes) in one buffer. Its bind
+/// groups (read-only and writable) are made when the pages change.
 pub struct NodePool {
     pub page_tiles: u32,
     pub cap: u32,
     pub pages: Vec<wgpu::Buffer>,
     pub meta: Growable,
     dummy: wgpu::Buffer,
+    groups: Option<[wgpu::BindGroup; 2]>,
 }
 
 impl NodePool {
@@ -27,6 +30,7 @@ impl NodePool {
             pages: Vec::new(),
             meta: Growable::new("octree tile metadata", &[8]),
             dummy: ctx.buffer("svo.octree.nodes.unused_page", 32, U::STORAGE)?,
+            groups: None,
         })
     }
 
@@ -70,23 +74,38 @@ impl NodePool {
         }
         ctx.queue.submit([enc.finish()]);
         self.meta.ensure(ctx, cap, cap)?;
+        let group = |g| nodes_group(ctx, g, &pages, &self.dummy);
+        self.groups = Some([group(&NODES_READ_GROUP), group(&NODES_WRITE_GROUP)]);
         self.pages = pages;
         self.cap = cap;
         Ok(())
     }
 
-    /// Bind group entries 16-19 for `pages` (unused ones bound to a dummy buffer).
-    pub fn entries<'a>(pages: &'a [wgpu::Buffer], dummy: &'a wgpu::Buffer) -> Vec<(u32, wgpu::BindingResource<'a>)> {
-        (0..NODE_PAGES)
-            .map(|i| (16 + i as u32, pages.get(i).unwrap_or(dummy).as_entire_binding()))
-            .collect()
+    /// The pool's read-only group 1 (after the first [`NodePool::ensure`]).
+    pub fn read_group(&self) -> &wgpu::BindGroup {
+        &self.groups.as_ref().expect("the pool holds pages")[0]
     }
 
-    pub fn page_entries(&self) -> Vec<(u32, wgpu::BindingResource<'_>)> {
-        Self::entries(&self.pages, &self.dummy)
+    /// The pool's writable group 1 (after the first [`NodePool::ensure`]).
+    pub fn write_group(&self) -> &wgpu::BindGroup {
+        &self.groups.as_ref().expect("the pool holds pages")[1]
     }
 
     pub fn dummy(&self) -> &wgpu::Buffer {
         &self.dummy
     }
+}
+
+/// Group 1 of the node pool (`group`: read-only or writable) over `pages`, unused ones bound to
+/// `dummy`.
+pub fn nodes_group(
+    ctx: &Context,
+    group: &SharedGroup,
+    pages: &[wgpu::Buffer],
+    dummy: &wgpu::Buffer,
+) -> wgpu::BindGroup {
+    group.bind(
+        ctx,
+        (0..NODE_PAGES).map(|i| pages.get(i).unwrap_or(dummy).as_entire_binding()),
+    )
 }

@@ -4,8 +4,7 @@
 use super::Octree;
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, numbered};
-use crate::gpu::{compute_pass, Size};
+use crate::gpu::{bind, compute_pass, Size};
 use glam::Vec3;
 use wgpu::BufferUsages as U;
 
@@ -81,17 +80,15 @@ impl Octree {
         let image = ctx.buffer("svo.raycast.image", n * 16, U::STORAGE | U::COPY_SRC)?;
         let staging = ctx.buffer("svo.raycast.readback", n * 16, U::MAP_READ | U::COPY_DST)?;
         let p = &self.pipes;
-        let view = self.bricks.create_view(&Default::default());
-        let own = [cam.as_entire_binding(), image.as_entire_binding()];
-        let entries = numbered(own, self.lookup_entries(&view));
-        let bg = bind_numbered(ctx, &p.raycast, "svo.octree_raycast", entries);
+        let own = [(0, cam.as_entire_binding()), (1, image.as_entire_binding())];
+        let bg = bind(ctx, &p.raycast, "svo.octree_raycast", &own);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         compute_pass(
             &mut enc,
             "svo.octree_raycast",
             None,
             &p.raycast,
-            &[bg],
+            &self.lookup_groups(&bg),
             Size::Invocations(n as u32),
         );
         enc.copy_buffer_to_buffer(&image, 0, &staging, 0, n * 16);

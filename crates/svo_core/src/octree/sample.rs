@@ -1,9 +1,8 @@
 //! Sampling the brick pool at points on the GPU, through the hardware trilinear filter.
 
-use super::NodePool;
 use super::Octree;
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, numbered, Size};
+use crate::gpu::{bind, compute_pass, Size};
 use wgpu::BufferUsages as U;
 
 /// Mirrors `SampleParams` in `shaders/octree_sample.wgsl`.
@@ -50,25 +49,19 @@ impl Octree {
         };
         let params = ctx.storage_with("svo.sample.params", bytemuck::bytes_of(&params), U::empty())?;
         let p = &self.pipes;
-        let view = self.bricks.create_view(&Default::default());
         let own = [
-            params.as_entire_binding(),
-            pts.as_entire_binding(),
-            out.as_entire_binding(),
+            (0, params.as_entire_binding()),
+            (1, pts.as_entire_binding()),
+            (2, out.as_entire_binding()),
         ];
-        let bg = bind_numbered(
-            ctx,
-            &p.sample,
-            "svo.octree_sample",
-            numbered(own, self.lookup_entries(&view)),
-        );
+        let bg = bind(ctx, &p.sample, "svo.octree_sample", &own);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         compute_pass(
             &mut enc,
             "svo.octree_sample",
             None,
             &p.sample,
-            &[bg],
+            &self.lookup_groups(&bg),
             Size::Invocations(n as u32),
         );
         enc.copy_buffer_to_buffer(&out, 0, &staging, 0, n as u64 * 16);
@@ -80,23 +73,8 @@ impl Octree {
 }
 
 impl Octree {
-    /// Bind group entries of the octree for the stages that sample it through
-    /// `shaders/common/octree_lookup.wgsl` (bindings 12, 14 and the node pages 16-19), whatever
-    /// brick pool they fetch from.
-    pub(crate) fn octree_entries(&self) -> Vec<(u32, wgpu::BindingResource<'_>)> {
-        let mut e = vec![
-            (12, self.layout_buf.as_entire_binding()),
-            (14, wgpu::BindingResource::Sampler(&self.pipes.sampler)),
-        ];
-        e.extend(NodePool::entries(&self.nodes, &self.dummy));
-        e
-    }
-
-    /// [`Octree::octree_entries`] with the albedo bricks' `view` at 13
-    /// (`shaders/common/brick_fetch.wgsl`).
-    pub(crate) fn lookup_entries<'a>(&'a self, view: &'a wgpu::TextureView) -> Vec<(u32, wgpu::BindingResource<'a>)> {
-        let mut e = self.octree_entries();
-        e.push((13, wgpu::BindingResource::TextureView(view)));
-        e
+    /// `own` at group 0 with the octree's node pool and albedo lookup (`common/octree_lookup.wgsl`).
+    pub(crate) fn lookup_groups<'a>(&'a self, own: &'a wgpu::BindGroup) -> [(u32, &'a wgpu::BindGroup); 3] {
+        [(0, own), (1, &self.groups.nodes), (2, &self.groups.albedo)]
     }
 }

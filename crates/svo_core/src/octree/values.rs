@@ -5,7 +5,7 @@
 
 use super::BrickLayout;
 use crate::error::Result;
-use crate::gpu::{bind_numbered, compute_pass, Context, Profiler, Size};
+use crate::gpu::{bind, compute_pass, Context, Profiler, Size};
 use wgpu::BufferUsages as U;
 
 /// The per-level tile lists of a tree (`octree_levels.wgsl`): `info` (tile counts per level at
@@ -25,17 +25,17 @@ pub(crate) struct LevelLists {
 pub(crate) type Values<'a> = [(u32, wgpu::BindingResource<'a>)];
 
 /// One value pass over a tree: its pipeline, the tree's level lists, the value bindings it
-/// reads and writes, the node pages, and the name its GPU time is summed under.
+/// reads and writes, the node pool's read-only group, and the name its GPU time is summed under.
 pub(crate) struct ValuePass<'a> {
     pub pipe: &'a wgpu::ComputePipeline,
     pub lists: &'a LevelLists,
     pub values: &'a Values<'a>,
-    pub pages: &'a [(u32, wgpu::BindingResource<'a>)],
+    pub nodes: &'a wgpu::BindGroup,
     pub timing: &'static str,
 }
 
 impl ValuePass<'_> {
-    /// Records one dispatch of the pass: its `own` bindings, then the values and the node pages.
+    /// Records one dispatch of the pass: its `own` bindings with the values, and the node pool.
     fn record(
         &self,
         ctx: &Context,
@@ -47,9 +47,9 @@ impl ValuePass<'_> {
     ) {
         let mut entries = own;
         entries.extend(self.values.iter().cloned());
-        entries.extend(self.pages.iter().cloned());
-        let g = bind_numbered(ctx, self.pipe, label, entries);
-        compute_pass(enc, label, prof.compute(self.timing), self.pipe, &[g], size);
+        let g = bind(ctx, self.pipe, label, &entries);
+        let groups = [(0, &g), (1, self.nodes)];
+        compute_pass(enc, label, prof.compute(self.timing), self.pipe, &groups, size);
     }
 }
 

@@ -10,7 +10,7 @@ use super::scene::Scene;
 use super::RenderOptions;
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, Context, Profiler, Size};
+use crate::gpu::{bind, compute_pass, Context, Profiler, Size};
 use crate::octree::Octree;
 use crate::shaders;
 use glam::Vec3;
@@ -325,19 +325,8 @@ impl CameraPass {
                 geo.tri_material.as_entire_binding(),
                 geo.materials.as_entire_binding(),
             ];
-            let entries: Vec<wgpu::BindGroupEntry> = res
-                .into_iter()
-                .enumerate()
-                .map(|(i, resource)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource,
-                })
-                .collect();
-            let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("svo.render_gbuffer"),
-                layout: &gbuffer.get_bind_group_layout(0),
-                entries: &entries,
-            });
+            let entries: Vec<_> = res.into_iter().enumerate().map(|(i, r)| (i as u32, r)).collect();
+            let group = ctx.bind_group(&gbuffer.get_bind_group_layout(0), "svo.render_gbuffer", &entries);
             let color: Vec<Option<wgpu::RenderPassColorAttachment>> = t
                 .views
                 .iter()
@@ -373,7 +362,8 @@ impl CameraPass {
             pass.draw(0..geo.vertices, 0..1);
         }
         // What the shading stages read: the G-buffer and materials; those tracing cones also the
-        // octree; those reading the indirect samples, them.
+        // octree's node pool and radiance (groups 1 and 2); those reading the indirect samples,
+        // them; the direct light, the lights (group 3).
         let surfaces = || {
             vec![
                 (0, params.as_entire_binding()),
@@ -382,15 +372,11 @@ impl CameraPass {
                 (4, geo.materials.as_entire_binding()),
             ]
         };
-        let traced = || {
-            let mut e = surfaces();
-            e.extend(light.cone_entries(octree));
-            e
-        };
+        let (nodes, radiance) = (&octree.groups.nodes, &light.radiance);
         let samples = || [(6, t.diffuse.as_entire_binding()), (7, t.specular.as_entire_binding())];
-        let mut entries = traced();
+        let mut entries = surfaces();
         entries.extend(samples());
-        let g = bind_numbered(ctx, diffuse, "svo.render_shade", entries);
+        let g = bind(ctx, diffuse, "svo.render_shade", &entries);
         let sample_count = width.div_ceil(t.step) * height.div_ceil(t.step);
         let timing = prof.compute("diffuse");
         compute_pass(
@@ -398,7 +384,7 @@ impl CameraPass {
             "svo.render_shade",
             timing,
             diffuse,
-            &[g],
+            &[(0, &g), (1, nodes), (2, radiance)],
             Size::Invocations(sample_count),
         );
         let mut entries = surfaces();
@@ -412,8 +398,7 @@ impl CameraPass {
             ]
         };
         entries.extend(shaded());
-        entries.extend(light.entries());
-        let g = bind_numbered(ctx, shade, "svo.render_shade", entries);
+        let g = bind(ctx, shade, "svo.render_shade", &entries);
         enc.clear_buffer(&t.list_counts, 0, None);
         let timing = prof.compute("shade");
         compute_pass(
@@ -421,34 +406,34 @@ impl CameraPass {
             "svo.render_shade",
             timing,
             shade,
-            &[g],
+            &[(0, &g), (3, &light.lights_group)],
             Size::Invocations(pixels as u32),
         );
-        let args = vec![
+        let args = [
             (8, t.list_counts.as_entire_binding()),
             (10, t.list_args.as_entire_binding()),
         ];
-        let g = bind_numbered(ctx, list_dispatch, "svo.render_shade", args);
+        let g = bind(ctx, list_dispatch, "svo.render_shade", &args);
         compute_pass(
             &mut enc,
             "svo.render_shade",
             None,
             list_dispatch,
-            &[g],
+            &[(0, &g)],
             Size::Invocations(1),
         );
         // Each list's traces, dispatched with the args `list_dispatch` wrote (12 bytes each).
         for (list, (pipeline, name)) in [(edges, "edges"), (speculars, "specular")].into_iter().enumerate() {
-            let mut entries = traced();
+            let mut entries = surfaces();
             entries.extend(shaded());
-            let g = bind_numbered(ctx, pipeline, "svo.render_shade", entries);
+            let g = bind(ctx, pipeline, "svo.render_shade", &entries);
             let timing = prof.compute(name);
             compute_pass(
                 &mut enc,
                 "svo.render_shade",
                 timing,
                 pipeline,
-                &[g],
+                &[(0, &g), (1, nodes), (2, radiance)],
                 Size::Indirect(&t.list_args, 12 * list as u64),
             );
         }

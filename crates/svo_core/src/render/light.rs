@@ -9,13 +9,12 @@ use super::shadow::ShadowMaps;
 use super::RenderOptions;
 use crate::build::Voxelizer;
 use crate::error::{Result, SvoError};
-use crate::gpu::{bind_numbered, compute_pass, numbered, Context, Profiler, Size};
+use crate::gpu::{bind, compute_pass, Context, Profiler, Size};
 use crate::octree::values::{
     brick_staging, brick_texture, encode_mipmap, write_bricks, BrickTarget, ValuePass, Values,
 };
-use crate::octree::NodePool;
 use crate::octree::Octree;
-use crate::shaders;
+use crate::shaders::{self, LIGHTS_GROUP, RADIANCE_GROUP};
 use crate::voxelize::{Mode, VoxelizeOptions};
 use wgpu::BufferUsages as U;
 
@@ -70,15 +69,18 @@ struct Filter {
 pub(crate) struct LightPass {
     pub lights: wgpu::Buffer,
     pub shadow: ShadowMaps,
+    /// The lights and shadow maps as group 3 (`common/lights.wgsl`), made with them.
+    pub lights_group: wgpu::BindGroup,
     /// World size of a directional light's map.
     pub shadow_extent: f32,
     leaf_radiance: wgpu::Buffer,
     /// The second bounce's leaf radiance, where `RenderOptions::bounces` is 2.
     leaf_bounced: Option<wgpu::Buffer>,
-    /// `common/cones.wgsl`'s settings, for the camera pass and the second bounce.
-    pub cones: wgpu::Buffer,
     /// The pools of `RenderOptions::filter`.
     filters: Vec<Filter>,
+    /// The octree's radiance lookup as group 2 (`common/radiance_fetch.wgsl`, `common/cones.wgsl`):
+    /// its layout, the sampler, the pools (repeated where there are fewer than six), the cones.
+    pub radiance: wgpu::BindGroup,
     /// The emissive voxels (`emit` in `shaders/light_inject.wgsl`) and their scale.
     emissive: Option<(wgpu::Buffer, u32, f32)>,
     inject: wgpu::ComputePipeline,
@@ -93,8 +95,40 @@ impl LightPass {
         let ctx = vox.context();
         let tiles = octree.layout.count as u64;
         let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts)?;
-        let (pool, cones) = (octree.node_constants(), cone_constants(octree, opts));
+        let (pool, cone_consts) = (octree.node_constants(), cone_constants(octree, opts));
+        let cones = ctx.storage_with(
+            "svo.render.cones",
+            bytemuck::bytes_of(&GpuCones::new(octree, opts)),
+            U::empty(),
+        )?;
+        let filters: Vec<Filter> = opts
+            .filter
+            .pools()
+            .iter()
+            .map(|&k| {
+                let texture = brick_texture(ctx, &octree.layout, wgpu::TextureFormat::Rgba16Float);
+                Ok(Filter {
+                    code: ctx.storage_with("svo.render.filter", bytemuck::bytes_of(&[k, 0, 0, 0u32]), U::empty())?,
+                    value_rg: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
+                    value_ba: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
+                    view: texture.create_view(&Default::default()),
+                    texture,
+                })
+            })
+            .collect::<Result<_>>()?;
+        let pools = (0..6).map(|i| wgpu::BindingResource::TextureView(&filters[i % filters.len()].view));
+        let radiance = RADIANCE_GROUP.bind(
+            ctx,
+            [
+                octree.layout_buf.as_entire_binding(),
+                wgpu::BindingResource::Sampler(&octree.pipes.sampler),
+            ]
+            .into_iter()
+            .chain(pools)
+            .chain([cones.as_entire_binding()]),
+        );
         Ok(LightPass {
+            lights_group: lights_group(ctx, &lights, &shadow),
             lights,
             shadow,
             shadow_extent,
@@ -103,34 +137,12 @@ impl LightPass {
                 2 => Some(ctx.buffer("svo.render.leaf_radiance", tiles * 8 * 8, U::STORAGE)?),
                 _ => None,
             },
-            cones: ctx.storage_with(
-                "svo.render.cones",
-                bytemuck::bytes_of(&GpuCones::new(octree, opts)),
-                U::empty(),
-            )?,
-            filters: opts
-                .filter
-                .pools()
-                .iter()
-                .map(|&k| {
-                    let texture = brick_texture(ctx, &octree.layout, wgpu::TextureFormat::Rgba16Float);
-                    Ok(Filter {
-                        code: ctx.storage_with(
-                            "svo.render.filter",
-                            bytemuck::bytes_of(&[k, 0, 0, 0u32]),
-                            U::empty(),
-                        )?,
-                        value_rg: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
-                        value_ba: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
-                        view: texture.create_view(&Default::default()),
-                        texture,
-                    })
-                })
-                .collect::<Result<_>>()?,
+            filters,
+            radiance,
             emissive: emissive_voxels(vox, octree, scene)?,
             inject: shaders::LIGHT_INJECT.specialized_pipeline(ctx, "inject", &pool),
             emit: shaders::LIGHT_INJECT.specialized_pipeline(ctx, "emit", &pool),
-            bounce: shaders::LIGHT_BOUNCE.specialized_pipeline(ctx, "bounce", &cones),
+            bounce: shaders::LIGHT_BOUNCE.specialized_pipeline(ctx, "bounce", &cone_consts),
             mipmap: shaders::RADIANCE_MIPMAP.specialized_pipeline(ctx, "mipmap", &pool),
             bricks: shaders::RADIANCE_BRICKS.specialized_pipeline(ctx, "write_bricks", &pool),
         })
@@ -140,6 +152,7 @@ impl LightPass {
     /// emissive voxels stay.
     pub fn set_lights(&mut self, ctx: &Context, scene: &Scene, opts: &RenderOptions) -> Result<()> {
         (self.lights, self.shadow, self.shadow_extent) = light_buffers(ctx, scene, opts)?;
+        self.lights_group = lights_group(ctx, &self.lights, &self.shadow);
         Ok(())
     }
 
@@ -151,7 +164,6 @@ impl LightPass {
         enc: &mut wgpu::CommandEncoder,
         prof: &mut Profiler,
         leaves: &wgpu::Buffer,
-        pages: &[(u32, wgpu::BindingResource<'_>)],
     ) -> Result<()> {
         let ctx = vox.context();
         let lists = &octree.leaves.as_ref().expect("checked by run").lists;
@@ -169,7 +181,7 @@ impl LightPass {
                 pipe,
                 lists,
                 values,
-                pages,
+                nodes: &octree.groups.nodes,
                 timing: "filter",
             };
             encode_mipmap(ctx, enc, prof, &pass(&self.mipmap), octree.levels, &level);
@@ -182,29 +194,6 @@ impl LightPass {
             write_bricks(ctx, enc, prof, &pass(&self.bricks), &target, &mut |_, _| {})?;
         }
         Ok(())
-    }
-
-    /// What a stage tracing cones binds (`common/cones.wgsl`): the octree's lookup entries, the
-    /// radiance pools (24-29 of `common/radiance_fetch.wgsl`, repeated where there are fewer)
-    /// and the cone settings (30).
-    pub fn cone_entries<'a>(&'a self, octree: &'a Octree) -> Vec<(u32, wgpu::BindingResource<'a>)> {
-        let mut e = octree.octree_entries();
-        e.extend((0..6).map(|i| {
-            let f = &self.filters[i % self.filters.len()];
-            (24 + i as u32, wgpu::BindingResource::TextureView(&f.view))
-        }));
-        e.push((30, self.cones.as_entire_binding()));
-        e
-    }
-
-    /// The light bindings (20-23) of `common/lights.wgsl`.
-    pub fn entries(&self) -> Vec<(u32, wgpu::BindingResource<'_>)> {
-        vec![
-            (20, self.lights.as_entire_binding()),
-            (21, self.shadow.matrices.as_entire_binding()),
-            (22, wgpu::BindingResource::TextureView(&self.shadow.view)),
-            (23, wgpu::BindingResource::Sampler(&self.shadow.sampler)),
-        ]
     }
 
     /// Shadow maps, injection and filtering; GPU milliseconds by pass.
@@ -226,26 +215,24 @@ impl LightPass {
             emission_scale: self.emissive.as_ref().map_or(0.0, |e| e.2),
         };
         let params = ctx.storage_with("svo.render.inject", bytemuck::bytes_of(&params), U::empty())?;
-        let pages = NodePool::entries(&octree.nodes, &octree.dummy);
+        let nodes = &octree.groups.nodes;
         let own = [
-            octree.layout_buf.as_entire_binding(),
-            params.as_entire_binding(),
-            lists.meta.as_entire_binding(),
-            lists.info.as_entire_binding(),
-            lists.level_tiles.as_entire_binding(),
-            leaves.colors.as_entire_binding(),
-            self.leaf_radiance.as_entire_binding(),
+            (0, octree.layout_buf.as_entire_binding()),
+            (1, params.as_entire_binding()),
+            (2, lists.meta.as_entire_binding()),
+            (3, lists.info.as_entire_binding()),
+            (4, lists.level_tiles.as_entire_binding()),
+            (5, leaves.colors.as_entire_binding()),
+            (6, self.leaf_radiance.as_entire_binding()),
         ];
-        let mut entries = numbered(own, pages.clone());
-        entries.extend(self.entries());
-        let g = bind_numbered(ctx, &self.inject, "svo.light_inject", entries);
+        let g = bind(ctx, &self.inject, "svo.light_inject", &own);
         let leaf_level = octree.levels as u64 - 1;
         compute_pass(
             &mut enc,
             "svo.light_inject",
             prof.compute("inject"),
             &self.inject,
-            &[g],
+            &[(0, &g), (1, nodes), (3, &self.lights_group)],
             Size::Indirect(&lists.args, leaf_level * 16),
         );
         if let Some((buf, count, _)) = &self.emissive {
@@ -255,43 +242,37 @@ impl LightPass {
                 (6, self.leaf_radiance.as_entire_binding()),
                 (7, buf.as_entire_binding()),
             ];
-            let g = bind_numbered(
-                ctx,
-                &self.emit,
-                "svo.light_inject",
-                own.into_iter().chain(pages.clone()).collect(),
-            );
+            let g = bind(ctx, &self.emit, "svo.light_inject", &own);
             compute_pass(
                 &mut enc,
                 "svo.light_inject",
                 prof.compute("inject"),
                 &self.emit,
-                &[g],
+                &[(0, &g), (1, nodes)],
                 Size::Invocations(*count),
             );
         }
-        self.filter(vox, octree, &mut enc, &mut prof, &self.leaf_radiance, &pages)?;
+        self.filter(vox, octree, &mut enc, &mut prof, &self.leaf_radiance)?;
         if let Some(bounced) = &self.leaf_bounced {
-            let mut entries = self.cone_entries(octree);
-            entries.extend([
+            let own = [
                 (2, lists.meta.as_entire_binding()),
                 (3, lists.info.as_entire_binding()),
                 (4, lists.level_tiles.as_entire_binding()),
                 (5, leaves.colors.as_entire_binding()),
                 (6, self.leaf_radiance.as_entire_binding()),
                 (7, bounced.as_entire_binding()),
-            ]);
-            let g = bind_numbered(ctx, &self.bounce, "svo.light_bounce", entries);
+            ];
+            let g = bind(ctx, &self.bounce, "svo.light_bounce", &own);
             let args = Size::Indirect(&lists.args, leaf_level * 16);
             compute_pass(
                 &mut enc,
                 "svo.light_bounce",
                 prof.compute("bounce"),
                 &self.bounce,
-                &[g],
+                &[(0, &g), (1, nodes), (2, &self.radiance)],
                 args,
             );
-            self.filter(vox, octree, &mut enc, &mut prof, bounced, &pages)?;
+            self.filter(vox, octree, &mut enc, &mut prof, bounced)?;
         }
         prof.resolve(&mut enc);
         ctx.queue.submit([enc.finish()]);
@@ -336,6 +317,19 @@ fn light_buffers(ctx: &Context, scene: &Scene, opts: &RenderOptions) -> Result<(
         ShadowMaps::new(ctx, &scene.lights, centre, radius, opts.shadow_size)?,
         2.0 * radius,
     ))
+}
+
+/// The lights' group 3 (`common/lights.wgsl`).
+fn lights_group(ctx: &Context, lights: &wgpu::Buffer, shadow: &ShadowMaps) -> wgpu::BindGroup {
+    LIGHTS_GROUP.bind(
+        ctx,
+        [
+            lights.as_entire_binding(),
+            shadow.matrices.as_entire_binding(),
+            wgpu::BindingResource::TextureView(&shadow.view),
+            wgpu::BindingResource::Sampler(&shadow.sampler),
+        ],
+    )
 }
 
 /// The scene's glowing triangles voxelized on the octree's grid (conservative, as the octree),

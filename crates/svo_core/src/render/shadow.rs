@@ -106,24 +106,12 @@ impl ShadowMaps {
         geo: &Geometry,
     ) {
         let (positions, indices, vertices) = (&geo.positions, &geo.indices, geo.vertices);
-        let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("svo.render_shadow"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: positions.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: indices.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: self.matrices.as_entire_binding(),
-                },
-            ],
-        });
+        let entries = [
+            (0, positions.as_entire_binding()),
+            (1, indices.as_entire_binding()),
+            (2, self.matrices.as_entire_binding()),
+        ];
+        let group = ctx.bind_group(&self.pipeline.get_bind_group_layout(0), "svo.render_shadow", &entries);
         for (i, light) in lights.iter().enumerate() {
             let faces = if light.kind == LightKind::Directional { 1 } else { 6 };
             for f in 0..faces {

@@ -208,6 +208,16 @@ impl GridBuffers {
         e
     }
 
+    /// The own group of an `indirect_args.wgsl` pipeline: parameters, counters, arguments.
+    pub fn args_group(&self, ctx: &Context, pipe: &wgpu::ComputePipeline) -> wgpu::BindGroup {
+        let entries = [
+            (0, self.params_buffer.as_entire_binding()),
+            (1, self.counters.as_entire_binding()),
+            (2, self.args.as_entire_binding()),
+        ];
+        crate::gpu::bind(ctx, pipe, "svo.indirect_args", &entries)
+    }
+
     /// Submits `enc` with a copy of the counters, waits, and keeps them in `last`.
     pub fn submit_and_read(&mut self, ctx: &Context, mut enc: wgpu::CommandEncoder, prof: &mut Profiler) -> Result<()> {
         enc.copy_buffer_to_buffer(&self.counters, 0, &self.staging, 0, 32);

@@ -5,7 +5,7 @@
 use super::grid::GridBuffers;
 use super::raster::FragmentList;
 use crate::error::Result;
-use crate::gpu::{bind, bind_numbered, compute_pass, Context, Growable, Profiler, Size};
+use crate::gpu::{bind, compute_pass, Context, Growable, Profiler, Size};
 use crate::shaders;
 use std::sync::Arc;
 
@@ -62,14 +62,14 @@ impl Merge {
         }
     }
 
-    /// Adds the fragments of `fl` (their voxels found through the node pool's `pages`) to the
-    /// sums in `values`.
+    /// Adds the fragments of `fl` (their voxels found through the node pool's read-only group
+    /// `nodes`) to the sums in `values`.
     pub fn merge(
         &self,
         grid: &mut GridBuffers,
         prof: &mut Profiler,
         fl: &FragmentList,
-        pages: &[(u32, wgpu::BindingResource<'_>)],
+        nodes: &wgpu::BindGroup,
         values: &VoxelValues,
     ) -> Result<()> {
         let mut entries = vec![
@@ -85,8 +85,7 @@ impl Merge {
                 .enumerate()
                 .map(|(i, b)| (5 + i as u32, b.as_entire_binding())),
         );
-        entries.extend(pages.iter().cloned());
-        let bg = bind_numbered(&self.ctx, &self.merge, "svo.voxels_merge", entries);
+        let bg = bind(&self.ctx, &self.merge, "svo.voxels_merge", &entries);
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         let timing = prof.compute("merge");
         compute_pass(
@@ -94,7 +93,7 @@ impl Merge {
             "svo.voxels_merge",
             timing,
             &self.merge,
-            &[bg],
+            &[(0, &bg), (1, nodes)],
             Size::Indirect(&grid.args, 0),
         );
         grid.submit_and_read(&self.ctx, enc, prof)
@@ -113,19 +112,14 @@ impl Merge {
         let ctx = &*self.ctx;
         grid.params.voxel_count = count;
         grid.write_params(ctx);
-        let mut buffers = vec![grid.params_buffer.as_entire_buffer_binding()];
-        buffers.extend(
-            store
-                .iter()
-                .chain(values.buffers())
-                .map(|b| b.as_entire_buffer_binding()),
-        );
-        let bg = bind(
-            ctx,
-            &self.compact.get_bind_group_layout(0),
-            "svo.voxels_compact",
-            &buffers,
-        );
+        let buffers = std::iter::once(&grid.params_buffer)
+            .chain(store)
+            .chain(values.buffers());
+        let entries: Vec<_> = buffers
+            .enumerate()
+            .map(|(i, b)| (i as u32, b.as_entire_binding()))
+            .collect();
+        let bg = bind(ctx, &self.compact, "svo.voxels_compact", &entries);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         let timing = prof.compute("compact");
         compute_pass(
@@ -133,7 +127,7 @@ impl Merge {
             "svo.voxels_compact",
             timing,
             &self.compact,
-            &[bg],
+            &[(0, &bg)],
             Size::Invocations(count),
         );
         prof.resolve(&mut enc);

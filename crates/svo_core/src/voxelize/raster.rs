@@ -167,30 +167,27 @@ impl Raster {
         grid.params.tri_count = n;
         grid.write_params(ctx);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        let bg = bind(
-            ctx,
-            &self.setup.get_bind_group_layout(0),
-            "svo.voxelize_setup",
-            &[
-                grid.params_buffer.as_entire_buffer_binding(),
-                input.positions.as_entire_buffer_binding(),
-                wgpu::BufferBinding {
-                    buffer: &input.indices,
-                    offset: b0 as u64 * 12,
-                    size: wgpu::BufferSize::new(n as u64 * 12),
-                },
-                input.colors.as_entire_buffer_binding(),
-                input.tris.as_entire_buffer_binding(),
-                input.bounds.as_entire_buffer_binding(),
-            ],
-        );
+        let indices = wgpu::BufferBinding {
+            buffer: &input.indices,
+            offset: b0 as u64 * 12,
+            size: wgpu::BufferSize::new(n as u64 * 12),
+        };
+        let entries = [
+            (0, grid.params_buffer.as_entire_binding()),
+            (1, input.positions.as_entire_binding()),
+            (2, wgpu::BindingResource::Buffer(indices)),
+            (3, input.colors.as_entire_binding()),
+            (4, input.tris.as_entire_binding()),
+            (5, input.bounds.as_entire_binding()),
+        ];
+        let bg = bind(ctx, &self.setup, "svo.voxelize_setup", &entries);
         let timing = prof.compute("setup");
         compute_pass(
             &mut enc,
             "svo.voxelize_setup",
             timing,
             &self.setup,
-            &[bg],
+            &[(0, &bg)],
             Size::Invocations(n),
         );
         enc.copy_buffer_to_buffer(&input.bounds, 0, &input.bounds_staging, 0, n as u64 * 4);
@@ -220,17 +217,13 @@ impl Raster {
         grid.set_counters(ctx, C_FRAGS, &[0]);
         grid.set_counters(ctx, C_FLAGS, &[0]);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        let bg = bind(
-            ctx,
-            &self.raster.get_bind_group_layout(0),
-            "svo.voxelize_raster",
-            &[
-                grid.params_buffer.as_entire_buffer_binding(),
-                input.tris.as_entire_buffer_binding(),
-                fl.frags.as_entire_buffer_binding(),
-                grid.counters.as_entire_buffer_binding(),
-            ],
-        );
+        let entries = [
+            (0, grid.params_buffer.as_entire_binding()),
+            (1, input.tris.as_entire_binding()),
+            (2, fl.frags.as_entire_binding()),
+            (3, grid.counters.as_entire_binding()),
+        ];
+        let bg = ctx.bind_group(&self.raster.get_bind_group_layout(0), "svo.voxelize_raster", &entries);
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("svo.voxelize_raster"),
@@ -259,23 +252,14 @@ impl Raster {
 
     /// Records the fragment dispatches' workgroup counts, from the fragment counter.
     pub fn record_fragment_args(&self, enc: &mut wgpu::CommandEncoder, grid: &GridBuffers) {
-        let bg = bind(
-            &self.ctx,
-            &self.fragment_args.get_bind_group_layout(0),
-            "svo.indirect_args",
-            &[
-                grid.params_buffer.as_entire_buffer_binding(),
-                grid.counters.as_entire_buffer_binding(),
-                grid.args.as_entire_buffer_binding(),
-            ],
-        );
+        let bg = grid.args_group(&self.ctx, &self.fragment_args);
         // One invocation (workgroup size 1, so any invocation count gives one workgroup).
         compute_pass(
             enc,
             "svo.indirect_args",
             None,
             &self.fragment_args,
-            &[bg],
+            &[(0, &bg)],
             Size::Invocations(1),
         );
     }
