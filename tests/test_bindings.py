@@ -75,7 +75,7 @@ def test_every_python_default_is_the_cores():
     cones = {f.name: f.default for f in dataclasses.fields(svo.ConeOptions)}
     renderer = inspect.signature(svo.Renderer.__init__).parameters
     render = inspect.signature(svo.render).parameters
-    options = {"levels", "shadow_size", "radiance_filter", "bounces"}
+    options = {"levels", "shadow_size", "radiance_filter", "bounces", "origin", "size"}
     assert set(cones) | options == set(defaults)
     for name, value in cones.items():
         assert value == defaults[name], name

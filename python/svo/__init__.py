@@ -26,6 +26,7 @@ from __future__ import annotations
 import contextlib
 
 from . import _svo
+from .animation import frame_times, render_animation
 from .errors import (
     ArgumentError,
     DeviceError,
@@ -105,6 +106,8 @@ __all__ = [
     "Scene",
     "load_scene",
     "render",
+    "render_animation",
+    "frame_times",
     "DeviceError",
     "FileError",
     "FormatError",

@@ -17,11 +17,13 @@ EPILOG = """examples:
   svo voxelize dragon.obj -r 1024 --mode thin -o dragon.binvox
   svo render -o cornell.png                  the built-in Cornell box, global illumination
   svo render scene.glb --output indirect_diffuse -o gi.exr --size 1920x1080
+  svo render scene.glb --orbit --frames 0:4:24 -o turn.mp4   a turn around the scene (also .gif, f/%04d.png)
   svo render --mode voxels -o octree.png     the built-in scene's octree, ray-cast on the GPU
   svo render dragon.obj --mode voxels --levels 10 -o dragon.png --size 1024x768
   svo bench voxelize                         speed against Open3D and trimesh
   svo bench octree                           the seed paper's octree build table
   svo bench render --levels 8                renderer passes; error and speed against Mitsuba 3
+  svo bench dynamic                          moving parts and lights: each update against a rebuild
 
 Adapter choice: WGPU_BACKEND=vulkan, WGPU_ADAPTER_NAME=<substring of the adapter's name>."""
 
@@ -109,6 +111,8 @@ def _render(args) -> int:
 
         changes = {k: v for k, v in (("eye", args.eye), ("target", args.target), ("fov", args.fov)) if v is not None}
         camera = replace(camera, **changes)
+    if args.frames is not None or args.orbit:
+        return _render_animation(args, renderer, camera)
     image = renderer.render(width, height, camera, output=args.output, supersample=args.supersample)
     stages = ", ".join(f"{k} {v:.1f}" for k, v in renderer.timings.items())
     print(f"render ms (GPU): {stages}", file=sys.stderr)
@@ -116,6 +120,45 @@ def _render(args) -> int:
         image = image * 0.5 + 0.5
     tone = "clip" if args.output in ("ao", "albedo", "normal") else "aces"
     out = save_image(image, args.image, tonemap_kind=tone, exposure=args.exposure)
+    print(out)
+    return 0
+
+
+def _frames(text: str) -> tuple[float, float, float]:
+    try:
+        start, end, fps = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"frames must look like START:END:FPS (0:4:24), not {text!r}") from None
+    return start, end, fps
+
+
+def _render_animation(args, renderer, camera) -> int:
+    from .animation import frame_times, render_animation
+    from .progress import Progress
+
+    animations = renderer.scene.animations
+    if not args.orbit and not animations:
+        print("svo: the scene has no animations: add --orbit to turn the camera around it", file=sys.stderr)
+        return 2
+    longest = max((d for _, d in animations), default=0.0)
+    start, end, fps = args.frames or (0.0, longest if longest > 0 and not args.orbit else 4.0, 24.0)
+    times = frame_times(start, end, fps)
+    width, height = args.size
+    bar = Progress(f"{len(times)} frames of {width}x{height}")
+    out = render_animation(
+        renderer,
+        args.image,
+        times,
+        width=width,
+        height=height,
+        camera=None if camera is renderer.scene.camera else camera,  # None: the posed camera
+        pose=(lambda r, t: r.set_time(t)) if animations else None,
+        orbit_period=end - start if args.orbit else None,
+        output=args.output,
+        exposure=args.exposure,
+        progress=bar,
+    )
+    bar.finish(str(out))
     print(out)
     return 0
 
@@ -253,10 +296,21 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--eye", type=float, nargs=3, metavar=("X", "Y", "Z"), help="camera position (default: outside)")
     r.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"), help="point looked at (default: centre)")
     r.add_argument("--fov", type=float, help="vertical field of view in degrees (default 40)")
+    r.add_argument(
+        "--frames",
+        type=_frames,
+        metavar="START:END:FPS",
+        help="render an animation from START to END seconds at FPS frames a second, playing the scene's "
+        "glTF animations (default: all of them at 24 fps) and/or turning the camera (--orbit; default "
+        "0:4:24); -o names a .mp4, a .gif or a PNG sequence such as frames/%%04d.png",
+    )
+    r.add_argument(
+        "--orbit", action="store_true", help="turn the camera once around its target over the animation's frames"
+    )
     r.set_defaults(run=_render)
 
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
-    b.add_argument("what", choices=("voxelize", "octree", "render"), help="what to benchmark")
+    b.add_argument("what", choices=("voxelize", "octree", "render", "dynamic"), help="what to benchmark")
     b.add_argument(
         "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"
     )

@@ -3,13 +3,16 @@ scene's octree and its lights' radiance on the GPU and renders frames as linear 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import _svo
+from ._args import number as _number
+from ._args import vec3 as _vec3
 from .errors import ArgumentError
-from .scene import LIGHT_KINDS, Camera, Light, Scene
+from .mesh import Mesh
+from .scene import LIGHT_KINDS, Camera, Light, Material, Scene, _part, _transform
 
 OUTPUTS = tuple(_svo.OUTPUTS)  # a frame's images, by name
 RADIANCE_FILTERS = tuple(_svo.RADIANCE_FILTERS)  # how radiance is pre-integrated for the cones
@@ -82,7 +85,15 @@ class Renderer:
     pre-integration: nothing edge on) or ``"isotropic"`` (one pool, a quarter of the lobe's memory);
     ``bounces`` is 1 (direct light, and what the cones gather of it) or 2 (the light pass also
     gathers, per leaf voxel, what cones see of the first bounce: the paper's two bounces, at the
-    cost of the leaves' cones at each light change); ``cones`` is a :class:`ConeOptions`."""
+    cost of the leaves' cones at each light change); ``cones`` is a :class:`ConeOptions`.
+
+    The octree's grid is the cube at ``origin`` with edge ``size`` (None: the scene's bounding
+    cube with a margin), fixed for the renderer's life. Dynamic parts (``Scene.add_mesh(...,
+    dynamic=True)``) move with :meth:`set_transform`, come with :meth:`add_part` and go with
+    :meth:`remove_part`; the next :meth:`render` (or :meth:`update`) voxelizes them into the kept
+    static voxels and re-runs the light pass, giving the octree a new renderer would build. Only
+    what lies inside the grid is voxelized: give ``origin`` and ``size`` for the room parts move
+    in."""
 
     def __init__(
         self,
@@ -93,6 +104,8 @@ class Renderer:
         bounces: int = _DEFAULTS["bounces"],
         cones: ConeOptions | None = None,
         progress=None,
+        origin=_DEFAULTS["origin"],
+        size: float | None = _DEFAULTS["size"],
     ):
         if not isinstance(scene, Scene):
             raise ArgumentError(f"Renderer needs an svo.Scene, not {type(scene).__name__}")
@@ -104,6 +117,8 @@ class Renderer:
         self.radiance_filter = radiance_filter
         self.bounces = bounces
         self.cones = cones or ConeOptions()
+        self.origin = None if origin is None else _vec3(origin, "origin")
+        self.size = None if size is None else _number(size, "size")
         # The core reads the scene and these settings by attribute and checks every value.
         self._inner = _svo.Renderer(scene, self, progress)
 
@@ -152,6 +167,65 @@ class Renderer:
         self._inner.set_lights(scene.lights)
         self.scene = scene
 
+    def set_transform(self, part: str | int, transform) -> None:
+        """Places the dynamic part ``part`` (its name or index) by ``transform`` (4x4, column
+        vectors, as :meth:`Scene.add_mesh`); the next frame shows it."""
+        t = _transform(transform, dynamic=True)
+        self._inner.set_transform(part, t)  # refuses unknown and static parts
+        names = [n for n, _ in self._inner.parts]
+        i = names.index(part) if isinstance(part, str) else int(part)
+        self.scene.parts[i] = replace(self.scene.parts[i], transform=t)
+
+    def add_part(self, mesh: Mesh, transform=None, material: Material | None = None, name: str | None = None) -> int:
+        """Adds a dynamic part (as :meth:`Scene.add_mesh` with ``dynamic=True``); its index."""
+        part = _part(mesh, transform, material, True, name)
+        index = self._inner.add_part(part.mesh, part.transform, part.material, name)
+        self.scene.parts.append(part)
+        return index
+
+    def remove_part(self, part: str | int) -> None:
+        """Removes the dynamic part ``part`` (its name or index); later parts move down one index."""
+        before = [n for n, _ in self._inner.parts]
+        self._inner.remove_part(part)  # refuses unknown and static parts
+        del self.scene.parts[before.index(part) if isinstance(part, str) else int(part)]
+
+    def set_time(self, t: float) -> None:
+        """Poses the scene at ``t`` seconds of its glTF animations (every clip playing; before a
+        channel's first keyframe it holds its first value, after its last its last): animated
+        parts move (the next frame updates them), animated lights and the camera follow their
+        nodes; :attr:`scene` is posed too."""
+        self._inner.set_time(_number(t, "t"))
+        pose = self._inner.pose()
+        parts = self.scene.parts
+        for i, (name, _) in enumerate(self._inner.parts):
+            t4 = np.asarray(pose["transforms"][name], np.float64)
+            if not np.array_equal(t4, parts[i].transform):
+                parts[i] = replace(parts[i], transform=t4)
+        lights = [replace(li, position=p, direction=d) for li, (p, d) in zip(self.scene.lights, pose["lights"])]
+        camera = self.scene.camera
+        if pose["camera"] is not None and camera is not None:
+            eye, target, up, fov = pose["camera"]
+            camera = Camera(eye, target, up, fov)
+        self.scene = replace(self.scene, parts=parts, lights=lights, camera=camera)
+
+    def update(self, progress=None) -> None:
+        """Brings the octree and the light up to the dynamic parts now (:meth:`render` does it
+        where they changed): their voxels into the kept static ones, the light pass again."""
+        self._inner.update(progress)
+
+    @property
+    def parts(self) -> list[tuple[str, bool]]:
+        """The scene's parts as ``(name, dynamic)``, by index."""
+        return list(self._inner.parts)
+
+    @property
+    def update_timings(self) -> dict[str, float]:
+        """Wall milliseconds of the last :meth:`update`'s stages: ``octree`` (the dynamic parts
+        voxelized into the static voxels and the octree's values finished), ``light`` (geometry
+        and the light pass), ``static_octree`` where the static parts were voxelized first, and
+        ``update`` (all of it)."""
+        return dict(self._inner.update_timings)
+
     @property
     def timings(self) -> dict[str, float]:
         """GPU milliseconds by pass: ``shadow``, ``inject``, ``filter``, ``bounce`` (the last light pass),
@@ -164,7 +238,8 @@ class Renderer:
     @property
     def octree(self) -> dict:
         """The octree's ``levels``, ``origin``, ``size``, ``level_nodes``, ``memory_bytes`` and
-        build ``timings``."""
+        build ``timings``, with the dynamic parts as they are now (an :meth:`update` first)."""
+        self._inner.update(None)
         return dict(self._inner.octree_info)
 
 

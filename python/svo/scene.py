@@ -97,11 +97,15 @@ class Camera:
 
 @dataclass(frozen=True)
 class Part:
-    """One mesh of a scene, in world space once ``transform`` (4x4, column vectors) is applied."""
+    """One mesh of a scene, in world space once ``transform`` (4x4, column vectors) is applied;
+    a ``dynamic`` part may move (:meth:`svo.Renderer.set_transform`); ``name`` addresses it
+    (None: ``part<index>``)."""
 
     mesh: Mesh
     transform: np.ndarray
     material: Material
+    dynamic: bool = False
+    name: str | None = None
 
     def world_vertices(self) -> np.ndarray:
         v = self.mesh.vertices.astype(np.float64)
@@ -109,13 +113,18 @@ class Part:
         return (v @ t[:3, :3].T + t[:3, 3]).astype(np.float32)
 
 
-def _transform(m) -> np.ndarray:
+def _transform(m, dynamic: bool = False) -> np.ndarray:
+    """``m`` as a (4, 4) float64 array, checked as the core will: finite; a dynamic part's also
+    affine and invertible (it is placed again from its own vertices)."""
     if m is None:
         return np.eye(4)
-    t = np.ascontiguousarray(m, dtype=np.float64)
+    try:
+        t = np.ascontiguousarray(m, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ArgumentError(f"transform must be a 4x4 matrix of numbers: {e}") from None
     if t.shape != (4, 4):
         raise ArgumentError(f"transform must be a 4x4 matrix, not shape {t.shape}")
-    _svo.check_transform(t)
+    (_svo.check_pose if dynamic else _svo.check_transform)(t)
     return t
 
 
@@ -123,17 +132,34 @@ def _transform(m) -> np.ndarray:
 class Scene:
     """Meshes with materials, lights and a camera. Build one with :meth:`add_mesh`,
     :meth:`add_light` and :attr:`camera`, load one with :func:`load_scene`, or start from
-    :meth:`cornell_box`."""
+    :meth:`cornell_box`. ``animation`` holds a loaded glTF file's animations (opaque; see
+    :attr:`animations` and :meth:`svo.Renderer.set_time`)."""
 
     parts: list[Part] = field(default_factory=list)
     lights: list[Light] = field(default_factory=list)
     camera: Camera | None = None
+    animation: _svo.Animations | None = field(default=None, repr=False)
 
-    def add_mesh(self, mesh: Mesh, transform=None, material: Material | None = None) -> Scene:
-        """Adds ``mesh`` (a :class:`svo.Mesh`) placed by ``transform`` (4x4) with ``material``."""
-        if not isinstance(mesh, Mesh):
-            raise ArgumentError(f"add_mesh needs an svo.Mesh, not {type(mesh).__name__}")
-        self.parts.append(Part(mesh, _transform(transform), material or Material()))
+    @property
+    def animations(self) -> list[tuple[str, float]]:
+        """The glTF animations as (name, duration in seconds); :meth:`svo.Renderer.set_time`
+        plays them all."""
+        return [] if self.animation is None else list(self.animation.clips)
+
+    def add_mesh(
+        self,
+        mesh: Mesh,
+        transform=None,
+        material: Material | None = None,
+        *,
+        dynamic: bool = False,
+        name: str | None = None,
+    ) -> Scene:
+        """Adds ``mesh`` (a :class:`svo.Mesh`) placed by ``transform`` (4x4, column vectors) with
+        ``material``. A ``dynamic`` part may move, be removed, or come later, in a
+        :class:`svo.Renderer` without rebuilding the rest (static is the default). ``name`` (each
+        part its own; None: ``part<index>``) or the index addresses the part."""
+        self.parts.append(_part(mesh, transform, material, dynamic, name))
         return self
 
     def add_light(self, light: Light) -> Scene:
@@ -215,6 +241,19 @@ def _fit_on_floor(mesh: Mesh, height: float) -> np.ndarray:
     return t
 
 
+def _part(mesh, transform, material, dynamic, name) -> Part:
+    """A checked :class:`Part`."""
+    if not isinstance(mesh, Mesh):
+        raise ArgumentError(f"a part needs an svo.Mesh, not {type(mesh).__name__}")
+    if material is not None and not isinstance(material, Material):
+        raise ArgumentError(f"material must be an svo.Material, not {type(material).__name__}")
+    if not isinstance(dynamic, bool):
+        raise ArgumentError(f"dynamic must be True or False, not {dynamic!r}")
+    if name is not None and not isinstance(name, str):
+        raise ArgumentError(f"name must be a string or None, not {type(name).__name__}")
+    return Part(mesh, _transform(transform, dynamic), material or Material(), dynamic, name)
+
+
 def _bunny() -> Mesh:
     """The shared Stanford bunny, or (without the shared data) a sphere on a rounded box."""
     try:
@@ -247,14 +286,20 @@ def load_scene(path: str | os.PathLike) -> Scene:
     materials, emission, cameras, KHR_lights_punctual lights) or an OBJ + MTL file (Kd, Ke).
     Materials are per primitive: the base-colour texture is sampled at each vertex (into the
     vertex colours), the metallic-roughness and emissive textures scale their factors by their
-    mean over the primitive's surface."""
+    mean over the primitive's surface. Parts are named by their glTF nodes (``#k`` for a mesh's
+    k-th primitive where it has several, ``~n`` where a name repeats). Animated nodes (translation,
+    rotation and scale channels; STEP, LINEAR and CUBICSPLINE samplers) make their meshes dynamic
+    parts and move their lights and camera (:meth:`svo.Renderer.set_time`); skins and morph
+    targets are not animated: those meshes keep their rest pose."""
     p = Path(path)
     raw = _svo.load_scene(str(p))
     scene = Scene()
-    for positions, faces, colors, material in raw["parts"]:
-        scene.add_mesh(Mesh(positions, faces, colors), material=Material(**material))
+    for positions, faces, colors, material, name, transform, dynamic in raw["parts"]:
+        mesh = Mesh(positions, faces, colors)
+        scene.add_mesh(mesh, transform, Material(**material), dynamic=dynamic, name=name)
     for light in raw["lights"]:
         scene.add_light(Light(**light))
     if raw["camera"] is not None:
         scene.camera = Camera(**raw["camera"])
+    scene.animation = raw["animation"]
     return scene

@@ -55,7 +55,7 @@ pub mod render;
 pub mod shaders;
 pub mod voxelize;
 
-pub use build::{Builder, OctreeOptions, Voxelizer};
+pub use build::{Builder, OctreeOptions, StaticOctree, Voxelizer};
 pub use camera::Camera;
 pub use error::{Result, SvoError};
 pub use gpu::{Context, DeviceInfo};

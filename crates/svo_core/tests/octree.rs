@@ -4,35 +4,12 @@
 use std::sync::Arc;
 use svo_core::{Builder, Context, Mesh, Mode, OctreeOptions, SvoError, VoxelizeOptions, Voxelizer};
 
+mod common;
+
 /// A closed, two-coloured octahedron.
 fn octahedron() -> Mesh {
-    let v = vec![
-        [1.0, 0.0, 0.0],
-        [-1.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0],
-        [0.0, -1.0, 0.0],
-        [0.0, 0.0, 1.0],
-        [0.0, 0.0, -1.0],
-    ];
-    let t = vec![
-        [0, 2, 4],
-        [2, 1, 4],
-        [1, 3, 4],
-        [3, 0, 4],
-        [2, 0, 5],
-        [1, 2, 5],
-        [3, 1, 5],
-        [0, 3, 5],
-    ];
-    let c = vec![
-        [200, 40, 40, 255],
-        [200, 40, 40, 255],
-        [40, 40, 200, 255],
-        [40, 40, 200, 255],
-        [200, 40, 40, 255],
-        [40, 40, 200, 255],
-    ];
-    Mesh::new(v, t, Some(c)).unwrap()
+    let (red, blue) = ([200, 40, 40, 255], [40, 40, 200, 255]);
+    common::octahedron([0.0; 3], 1.0, [red, red, blue, blue, red, blue])
 }
 
 fn builder() -> Builder {

@@ -578,11 +578,13 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render::check_light, m)?)?;
     m.add_function(wrap_pyfunction!(render::check_camera, m)?)?;
     m.add_function(wrap_pyfunction!(render::check_transform, m)?)?;
+    m.add_function(wrap_pyfunction!(render::check_pose, m)?)?;
     m.add("RENDER_DEFAULTS", render::render_defaults(m.py())?)?;
     let kinds: Vec<&str> = svo_core::LightKind::NAMES.iter().map(|(n, _)| *n).collect();
     m.add("LIGHT_KINDS", kinds)?;
     m.add_class::<PyOctree>()?;
     m.add_class::<render::PyRenderer>()?;
+    m.add_class::<render::PyAnimations>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // The names the renderer takes, from the core, so that Python validates against the same list.
     m.add("OUTPUTS", svo_core::render::OUTPUTS.to_vec())?;

@@ -6,6 +6,7 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUnty
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Mutex;
+use svo_core::render::PartKey;
 use svo_core::render::OUTPUTS;
 use svo_core::{Camera, Light, Material, RadianceFilter, RenderOptions, Renderer, Scene, SvoError};
 
@@ -105,9 +106,13 @@ struct PyPart<'py> {
     transform: PyReadonlyArray2<'py, f64>,
     #[pyo3(attribute)]
     material: PyMaterial,
+    #[pyo3(attribute)]
+    dynamic: bool,
+    #[pyo3(attribute)]
+    name: Option<String>,
 }
 
-/// `svo.Scene`: parts, lights, camera.
+/// `svo.Scene`: parts, lights, camera, and the animations of the file it came from.
 #[derive(FromPyObject)]
 struct PyScene<'py> {
     #[pyo3(attribute)]
@@ -116,18 +121,43 @@ struct PyScene<'py> {
     lights: Vec<PyLight>,
     #[pyo3(attribute)]
     camera: Option<PyCamera>,
+    #[pyo3(attribute)]
+    animation: Option<PyRef<'py, PyAnimations>>,
+}
+
+/// A loaded scene's glTF animations, kept opaque by `svo.Scene.animation`.
+#[pyclass(name = "Animations", module = "svo._svo", frozen)]
+pub struct PyAnimations {
+    inner: svo_core::render::animation::Animations,
+}
+
+#[pymethods]
+impl PyAnimations {
+    /// (name, duration in seconds) of each clip.
+    #[getter]
+    fn clips(&self) -> Vec<(String, f64)> {
+        self.inner
+            .clips
+            .iter()
+            .map(|c| (c.name.clone(), c.duration()))
+            .collect()
+    }
 }
 
 impl PyScene<'_> {
     fn core(&self) -> Result<Scene, SvoError> {
         let mut scene = Scene::default();
         for p in &self.parts {
-            scene.add_transformed(&p.mesh.core()?, &matrix(&p.transform)?, p.material.core())?;
+            let (mesh, t) = (p.mesh.core()?, matrix(&p.transform)?);
+            scene.add_part(&mesh, &t, p.material.core(), p.dynamic, p.name.as_deref())?;
         }
         for l in &self.lights {
             scene.add_light(l.core()?)?;
         }
         scene.camera = self.camera.as_ref().map(PyCamera::core);
+        if let Some(a) = &self.animation {
+            scene.animations = a.inner.clone();
+        }
         Ok(scene)
     }
 }
@@ -168,6 +198,10 @@ struct PyRenderOptions {
     bounces: u32,
     #[pyo3(attribute)]
     cones: PyCones,
+    #[pyo3(attribute)]
+    origin: Option<[f32; 3]>,
+    #[pyo3(attribute)]
+    size: Option<f32>,
 }
 
 impl PyRenderOptions {
@@ -187,6 +221,8 @@ impl PyRenderOptions {
             indirect_step: c.indirect_step,
             bounces: self.bounces,
             filter: RadianceFilter::from_name(&self.radiance_filter)?,
+            origin: self.origin,
+            size: self.size,
         })
     }
 }
@@ -204,6 +240,30 @@ pub fn check_transform(py: Python<'_>, transform: PyReadonlyArray2<'_, f64>) -> 
     matrix(&transform)
         .and_then(|t| svo_core::render::check_transform(&t).map(|_| ()))
         .map_err(|e| py_err(py, e))
+}
+
+/// Checks a moving part's transform as the renderer will (raises ArgumentError).
+#[pyfunction]
+pub fn check_pose(py: Python<'_>, transform: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+    matrix(&transform)
+        .and_then(|t| svo_core::render::check_pose(&t).map(|_| ()))
+        .map_err(|e| py_err(py, e))
+}
+
+/// A part named by a string or an index.
+#[derive(FromPyObject)]
+enum PyPartKey {
+    Name(String),
+    Index(usize),
+}
+
+impl PyPartKey {
+    fn core(&self) -> PartKey<'_> {
+        match self {
+            PyPartKey::Name(n) => PartKey::Name(n),
+            PyPartKey::Index(i) => PartKey::Index(*i),
+        }
+    }
 }
 
 /// Checks a material as the renderer will (raises ArgumentError).
@@ -249,6 +309,8 @@ pub fn render_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("specular", o.specular)?;
     d.set_item("indirect_step", o.indirect_step)?;
     d.set_item("bounces", o.bounces)?;
+    d.set_item("origin", o.origin)?;
+    d.set_item("size", o.size)?;
     let filter = RadianceFilter::NAMES
         .iter()
         .find(|(_, f)| *f == o.filter)
@@ -318,6 +380,94 @@ impl PyRenderer {
         Ok(out)
     }
 
+    /// Places the dynamic part `part` (name or index) by `transform`; the next frame shows it.
+    fn set_transform(
+        &self,
+        py: Python<'_>,
+        part: Bound<'_, PyAny>,
+        transform: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<()> {
+        let key = extract_arg::<PyPartKey>(&part, "part (a name or an index)").map_err(|e| py_err(py, e))?;
+        let t = matrix(&transform).map_err(|e| py_err(py, e))?;
+        self.with(|r| r.set_transform(key.core(), &t))
+            .map_err(|e| py_err(py, e))
+    }
+
+    /// Adds a dynamic part; its index.
+    #[pyo3(signature = (mesh, transform, material, name=None))]
+    fn add_part(
+        &self,
+        py: Python<'_>,
+        mesh: Bound<'_, PyAny>,
+        transform: PyReadonlyArray2<'_, f64>,
+        material: Bound<'_, PyAny>,
+        name: Option<String>,
+    ) -> PyResult<usize> {
+        let prepared = (|| {
+            let mesh = extract_arg::<crate::PyMesh>(&mesh, "mesh")?.core()?;
+            let material = extract_arg::<PyMaterial>(&material, "material")?.core();
+            Ok::<_, SvoError>((mesh, matrix(&transform)?, material))
+        })();
+        let (mesh, t, material) = prepared.map_err(|e| py_err(py, e))?;
+        self.with(|r| r.add_part(&mesh, &t, material, name.as_deref()))
+            .map_err(|e| py_err(py, e))
+    }
+
+    /// Removes the dynamic part `part` (name or index).
+    fn remove_part(&self, py: Python<'_>, part: Bound<'_, PyAny>) -> PyResult<()> {
+        let key = extract_arg::<PyPartKey>(&part, "part (a name or an index)").map_err(|e| py_err(py, e))?;
+        self.with(|r| r.remove_part(key.core())).map_err(|e| py_err(py, e))
+    }
+
+    /// Brings the octree and the light up to the dynamic parts (render does it where needed).
+    #[pyo3(signature = (progress=None))]
+    fn update(&self, py: Python<'_>, progress: Option<Py<PyAny>>) -> PyResult<()> {
+        run_detached(py, progress, |report| self.with(|r| r.update(report)))
+    }
+
+    /// Poses the scene at `t` seconds of its glTF animations.
+    fn set_time(&self, py: Python<'_>, t: f64) -> PyResult<()> {
+        run_detached(py, None, |_| self.with(|r| r.set_time(t)))
+    }
+
+    /// The scene as posed now: {"transforms": {part name: 4x4 rows}, "lights": [(position,
+    /// direction)], "camera": (eye, target, up, fov) or None}.
+    fn pose<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (transforms, lights, camera) = self
+            .with(|r| {
+                let s = r.scene();
+                let t: Vec<(String, [[f64; 4]; 4])> = s.parts.iter().map(|p| (p.name.clone(), p.transform)).collect();
+                let l: Vec<([f32; 3], [f32; 3])> = s.lights.iter().map(|l| (l.position, l.direction)).collect();
+                Ok((t, l, s.camera.map(|c| (c.eye, c.target, c.up, c.fov_y))))
+            })
+            .map_err(|e| py_err(py, e))?;
+        let d = PyDict::new(py);
+        let t = PyDict::new(py);
+        for (name, m) in transforms {
+            t.set_item(name, m.to_vec())?;
+        }
+        d.set_item("transforms", t)?;
+        d.set_item("lights", lights)?;
+        d.set_item("camera", camera)?;
+        Ok(d)
+    }
+
+    /// Wall milliseconds of the last update's stages.
+    #[getter]
+    fn update_timings<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let t = self
+            .with(|r| Ok(r.update_timings().to_vec()))
+            .map_err(|e| py_err(py, e))?;
+        timings_dict(py, &t)
+    }
+
+    /// The scene's parts as the renderer holds them: (name, dynamic) each.
+    #[getter]
+    fn parts(&self, py: Python<'_>) -> PyResult<Vec<(String, bool)>> {
+        self.with(|r| Ok(r.scene().parts.iter().map(|p| (p.name.clone(), p.dynamic)).collect()))
+            .map_err(|e| py_err(py, e))
+    }
+
     /// Replaces the lights and re-runs the light pass.
     fn set_lights(&self, py: Python<'_>, lights: Bound<'_, PyAny>) -> PyResult<()> {
         let lights: Vec<Light> = extract_arg::<Vec<PyLight>>(&lights, "lights")
@@ -361,14 +511,18 @@ impl PyRenderer {
     }
 }
 
-/// Loads a glTF / GLB or OBJ scene: {"parts": [(vertices, faces, colors, material)], "lights":
+/// Loads a glTF / GLB or OBJ scene: {"parts": [(vertices, faces, colors, material, name,
+/// transform, dynamic)], "lights":
 /// [light], "camera": camera or None}, materials, lights and the camera as dicts of the keywords
 /// of `svo.Material`, `svo.Light` and `svo.Camera`.
 #[pyfunction]
 pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let scene = py.detach(|| svo_core::load_scene(&path)).map_err(|e| py_err(py, e))?;
     let parts = pyo3::types::PyList::empty(py);
-    for (mesh, m) in scene.parts() {
+    for ((mut mesh, m), part) in scene.part_meshes().into_iter().zip(&scene.parts) {
+        if let Some(local) = part.local_positions() {
+            mesh.positions = local.to_vec();
+        }
         let mat = PyDict::new(py);
         mat.set_item("base_color", m.base_color)?;
         mat.set_item("metallic", m.metallic)?;
@@ -376,7 +530,8 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
         mat.set_item("specular", m.specular)?;
         mat.set_item("emissive", m.emissive)?;
         let (v, f, c) = crate::mesh_tuple(py, mesh)?.extract::<(Bound<PyAny>, Bound<PyAny>, Bound<PyAny>)>()?;
-        parts.append((v, f, c, mat))?;
+        let transform = PyArray1::from_vec(py, part.transform.concat()).reshape([4, 4])?;
+        parts.append((v, f, c, mat, &part.name, transform, part.dynamic))?;
     }
     let lights = pyo3::types::PyList::empty(py);
     for l in &scene.lights {
@@ -407,6 +562,17 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
         None => py.None().into_bound(py),
     };
     d.set_item("camera", camera)?;
+    let animation = match scene.animations.is_empty() {
+        true => py.None().into_bound(py),
+        false => Bound::new(
+            py,
+            PyAnimations {
+                inner: scene.animations,
+            },
+        )?
+        .into_any(),
+    };
+    d.set_item("animation", animation)?;
     Ok(d)
 }
 

@@ -1,5 +1,6 @@
-"""``svo bench voxelize|octree|render``: svo against its peers in one run (see BENCHMARKS.md).
-:mod:`.build` has the voxelization and octree tables, :mod:`.render` the renderer's."""
+"""``svo bench voxelize|octree|render|dynamic``: svo against its peers in one run (see
+BENCHMARKS.md). :mod:`.build` has the voxelization and octree tables, :mod:`.render` the
+renderer's, :mod:`.dynamic` the dynamic scenes' updates against full rebuilds."""
 
 from __future__ import annotations
 
@@ -15,6 +16,10 @@ def main(args) -> int:
         from .render import run as run_render
 
         table = run_render(args)
+    elif args.what == "dynamic":
+        from .dynamic import run as run_dynamic
+
+        table = run_dynamic(args)
     else:
         from .build import markdown, octree_markdown, run, run_octree
 

@@ -5,5 +5,5 @@
 mod octree;
 mod voxelizer;
 
-pub use octree::{Builder, OctreeOptions};
+pub use octree::{Builder, OctreeOptions, StaticOctree};
 pub use voxelizer::Voxelizer;

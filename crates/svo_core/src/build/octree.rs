@@ -3,14 +3,14 @@
 //! of node values and the brick pool written from them (`crate::octree::values`), and the leaves'
 //! normals, all on the GPU.
 
-use super::voxelizer::{Built, Voxelizer};
+use super::voxelizer::{Built, Snapshot, Voxelizer};
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind, compute_pass, Size};
 use crate::mesh::Mesh;
 use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, BrickTarget, LevelLists, ValuePass, Values};
 use crate::octree::{node_pages, nodes_group, BrickLayout, Leaves, Octree, OctreeGroups, OctreePipelines, MAX_LEVELS};
 use crate::shaders::NODES_WRITE_GROUP;
-use crate::voxelize::{Mode, VoxelizeOptions, Voxels};
+use crate::voxelize::{Grid, Mode, VoxelizeOptions, Voxels};
 use std::sync::Arc;
 use wgpu::BufferUsages as U;
 
@@ -26,7 +26,23 @@ pub struct OctreeOptions {
     pub keep_leaves: bool,
 }
 
+/// A static scene voxelized on a fixed grid, its state kept before its values are finished, so
+/// that each update of a dynamic scene only voxelizes the parts that move
+/// ([`Builder::build_over`]).
+pub struct StaticOctree {
+    snapshot: Snapshot,
+    levels: u32,
+    keep_leaves: bool,
+}
+
+impl StaticOctree {
+    pub fn grid(&self) -> Grid {
+        self.snapshot.grid
+    }
+}
+
 /// Builds octrees on one voxelizer's context; pipelines are compiled once.
+#[derive(Clone)]
 pub struct Builder {
     voxelizer: Arc<Voxelizer>,
     pipes: Arc<OctreePipelines>,
@@ -125,7 +141,41 @@ impl Builder {
         self.finish(b, levels, false, &mut |_, _| {})
     }
 
-    fn check_levels(&self, levels: u32) -> Result<()> {
+    /// Voxelizes the static part of a dynamic scene (`mesh`, which may be empty) on `grid` and
+    /// keeps it for [`Builder::build_over`].
+    pub fn build_static(
+        &self,
+        mesh: &Mesh,
+        grid: Grid,
+        keep_leaves: bool,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<StaticOctree> {
+        let levels = grid.levels();
+        self.check_levels(levels)?;
+        let vox = &self.voxelizer;
+        let mut b = vox.begin(grid, Mode::Conservative)?;
+        vox.add_mesh(&mut b, mesh, progress)?;
+        let snapshot = vox.snapshot(&b)?;
+        vox.recycle(b);
+        Ok(StaticOctree {
+            snapshot,
+            levels,
+            keep_leaves,
+        })
+    }
+
+    /// The octree of the static scene `s` with `dynamic` (triangles on its grid) added: the
+    /// octree a build of both together gives, their fragments merged exactly (integer sums),
+    /// whatever `dynamic` was before.
+    pub fn build_over(&self, s: &StaticOctree, dynamic: &Mesh, progress: &mut dyn FnMut(&str, f64)) -> Result<Octree> {
+        let vox = &self.voxelizer;
+        let mut b = vox.resume(&s.snapshot)?;
+        vox.add_mesh(&mut b, dynamic, progress)?;
+        vox.compact(&mut b)?;
+        self.finish(b, s.levels, s.keep_leaves, progress)
+    }
+
+    pub(crate) fn check_levels(&self, levels: u32) -> Result<()> {
         let max = self.max_levels();
         if levels < 1 || levels > max {
             return Err(SvoError::InvalidArgument(format!(

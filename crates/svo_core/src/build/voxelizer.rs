@@ -27,6 +27,19 @@ pub struct Voxelizer {
     pools: Mutex<Option<(InsertPools, VoxelValues)>>,
 }
 
+/// A copy of a [`Built`] taken before its sums become values (a static scene's, in a dynamic
+/// renderer): the used node tiles, their metadata, the voxel store and the sums, the counters.
+pub(crate) struct Snapshot {
+    pub grid: Grid,
+    params: GridParams,
+    last: [u32; 8],
+    fragments: u64,
+    nodes: Vec<wgpu::Buffer>,
+    meta: wgpu::Buffer,
+    store: Vec<wgpu::Buffer>,
+    sums: Vec<wgpu::Buffer>,
+}
+
 /// A voxelization left on the GPU: the octree's node pool (with each tile's metadata), the voxel
 /// store and the voxels' values, handed from the voxelizer to the octree build.
 pub(crate) struct Built {
@@ -117,18 +130,32 @@ impl Voxelizer {
         opts: &VoxelizeOptions,
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<Built> {
-        let wall = Instant::now();
         mesh.validate()?;
         let grid = Grid::resolve(mesh, opts.resolution, opts.origin, opts.size, self.max_resolution())?;
+        let mut b = self.begin(grid, opts.mode)?;
+        self.add_mesh(&mut b, mesh, progress)?;
+        self.compact(&mut b)?;
+        self.ctx.trace(b.wall, "compacted");
+        Ok(b)
+    }
+
+    /// An empty build on `grid`.
+    pub(crate) fn begin(&self, grid: Grid, mode: Mode) -> Result<Built> {
+        self.start(grid, GridParams::new(&grid, mode), Instant::now())
+    }
+
+    /// Rasterizes `mesh` on the build's grid and adds its fragments: inserted into the octree
+    /// and merged into the voxels' sums (they stay sums until [`Voxelizer::compact`]).
+    pub(crate) fn add_mesh(&self, b: &mut Built, mesh: &Mesh, progress: &mut dyn FnMut(&str, f64)) -> Result<()> {
+        if mesh.triangles.is_empty() {
+            return Ok(());
+        }
         let ctx = &*self.ctx;
+        let wall = b.wall;
         let max_frags = self.fragment_limit();
-        let mesh = split_large(mesh, &grid, max_frags as u64 / 2);
-        let params = GridParams {
-            has_colors: mesh.colors.is_some() as u32,
-            ..GridParams::new(&grid, opts.mode)
-        };
-        let input = RasterInput::new(ctx, &mesh, grid.resolution)?;
-        let mut b = self.start(grid, params, wall)?;
+        let mesh = split_large(mesh, &b.grid, max_frags as u64 / 2);
+        b.gpu.params.has_colors = mesh.colors.is_some() as u32;
+        let input = RasterInput::new(ctx, &mesh, b.grid.resolution)?;
         ctx.trace(wall, "uploaded");
         let ntri = input.triangles;
         let mut frags: Option<FragmentList> = None;
@@ -166,13 +193,91 @@ impl Voxelizer {
                 // Share of all the work done after this chunk (it sizes the value buffers once).
                 bound_done += bound;
                 let share = ((b0 as f64 + bound_done as f64 / all as f64 * n as f64) / ntri as f64).clamp(1e-3, 1.0);
-                self.insert_and_merge(&mut b, frags.as_ref().expect("fragments"), share)?;
+                self.insert_and_merge(b, frags.as_ref().expect("fragments"), share)?;
                 progress("voxelize", (b0 + end) as f64 / ntri as f64);
             }
         }
-        drop(frags);
-        self.compact(&mut b)?;
-        ctx.trace(wall, "compacted");
+        Ok(())
+    }
+
+    /// A copy of a build whose fragments are all added (its sums not yet values), to resume
+    /// from with [`Voxelizer::resume`].
+    pub(crate) fn snapshot(&self, b: &Built) -> Result<Snapshot> {
+        let ctx = &*self.ctx;
+        let (tiles, voxels) = (b.tile_count(), b.voxel_count());
+        let copy = |label: &str, from: &wgpu::Buffer, bytes: u64, enc: &mut wgpu::CommandEncoder| {
+            let to = ctx.buffer(label, bytes.max(4), U::COPY_SRC | U::COPY_DST)?;
+            enc.copy_buffer_to_buffer(from, 0, &to, 0, bytes);
+            Ok::<_, SvoError>(to)
+        };
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        let page = b.pools.nodes.page_tiles;
+        let mut nodes = Vec::new();
+        for (p, from) in b.pools.nodes.pages.iter().enumerate() {
+            let used = tiles.saturating_sub(p as u32 * page).min(page) as u64;
+            if used > 0 {
+                nodes.push(copy("svo.dynamic.static_nodes", from, used * 32, &mut enc)?);
+            }
+        }
+        let meta = copy(
+            "svo.dynamic.static_meta",
+            &b.pools.nodes.meta.bufs[0],
+            tiles as u64 * 8,
+            &mut enc,
+        )?;
+        let words = voxels as u64 * 4;
+        let store = b
+            .pools
+            .store
+            .bufs
+            .iter()
+            .map(|s| copy("svo.dynamic.static_store", s, words, &mut enc));
+        let store = store.collect::<Result<Vec<_>>>()?;
+        let sums = b
+            .values
+            .buffers()
+            .iter()
+            .map(|s| copy("svo.dynamic.static_sums", s, words, &mut enc));
+        let sums = sums.collect::<Result<Vec<_>>>()?;
+        ctx.queue.submit([enc.finish()]);
+        ctx.check()?;
+        Ok(Snapshot {
+            grid: b.grid,
+            params: b.gpu.params,
+            last: b.gpu.last,
+            fragments: b.fragments,
+            nodes,
+            meta,
+            store,
+            sums,
+        })
+    }
+
+    /// A build in the state `s` was taken in, in this voxelizer's pools: more fragments may be
+    /// added to it as to the original.
+    pub(crate) fn resume(&self, s: &Snapshot) -> Result<Built> {
+        let ctx = &*self.ctx;
+        let mut b = self.start(s.grid, s.params, Instant::now())?;
+        let (tiles, voxels) = (s.last[C_NODE_TILES], s.last[C_VOXELS]);
+        b.pools.nodes.ensure(ctx, tiles, 1024)?;
+        b.pools.store.ensure(ctx, voxels.max(1), 0)?;
+        b.values.ensure(ctx, voxels.max(1), 0)?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        for (from, to) in s.nodes.iter().zip(&b.pools.nodes.pages) {
+            enc.copy_buffer_to_buffer(from, 0, to, 0, from.size());
+        }
+        let words = voxels as u64 * 4;
+        let pairs = std::iter::once((&s.meta, &b.pools.nodes.meta.bufs[0], tiles as u64 * 8))
+            .chain(s.store.iter().zip(&b.pools.store.bufs).map(|(f, t)| (f, t, words)))
+            .chain(s.sums.iter().zip(b.values.buffers()).map(|(f, t)| (f, t, words)));
+        for (from, to, bytes) in pairs {
+            enc.copy_buffer_to_buffer(from, 0, to, 0, bytes);
+        }
+        // `start` cleared every sum; the voxels added from here on start from zero.
+        ctx.queue.submit([enc.finish()]);
+        b.gpu.set_counters(ctx, 0, &s.last);
+        b.gpu.last = s.last;
+        b.fragments = s.fragments;
         Ok(b)
     }
 
@@ -270,7 +375,7 @@ impl Voxelizer {
     }
 
     /// Turns the sums into voxel values in place.
-    fn compact(&self, b: &mut Built) -> Result<()> {
+    pub(crate) fn compact(&self, b: &mut Built) -> Result<()> {
         let count = b.voxel_count();
         self.merge
             .compact(&mut b.gpu, &mut b.prof, count, &b.pools.store.bufs, &b.values)

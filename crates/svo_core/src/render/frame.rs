@@ -178,6 +178,8 @@ pub(crate) struct CameraPass {
     edges: wgpu::ComputePipeline,
     speculars: wgpu::ComputePipeline,
     targets: Option<Targets>,
+    /// The node pages the cone pipelines were specialised on.
+    pages: f64,
 }
 
 fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::TextureView {
@@ -214,7 +216,13 @@ impl CameraPass {
             edges: shade("edges"),
             speculars: shade("speculars"),
             targets: None,
+            pages: octree.node_constants()[0].1,
         }
+    }
+
+    /// Whether the pipelines serve `octree` (another build on the same grid) as well.
+    pub fn serves(&self, octree: &Octree) -> bool {
+        self.pages == octree.node_constants()[0].1
     }
 
     fn ensure_targets(&mut self, ctx: &Context, w: u32, h: u32, step: u32) -> Result<()> {

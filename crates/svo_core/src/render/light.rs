@@ -83,6 +83,13 @@ pub(crate) struct LightPass {
     pub radiance: wgpu::BindGroup,
     /// The emissive voxels (`emit` in `shaders/light_inject.wgsl`) and their scale.
     emissive: Option<(wgpu::Buffer, u32, f32)>,
+    pipes: LightPipelines,
+}
+
+/// The light pass's pipelines, specialised on an octree's node pages and the cone settings.
+#[derive(Clone)]
+struct LightPipelines {
+    pages: f64,
     inject: wgpu::ComputePipeline,
     emit: wgpu::ComputePipeline,
     bounce: wgpu::ComputePipeline,
@@ -90,12 +97,52 @@ pub(crate) struct LightPass {
     bricks: wgpu::ComputePipeline,
 }
 
+impl LightPipelines {
+    fn new(ctx: &Context, octree: &Octree, opts: &RenderOptions) -> LightPipelines {
+        let (pool, cones) = (octree.node_constants(), cone_constants(octree, opts));
+        LightPipelines {
+            pages: pool[0].1,
+            inject: shaders::LIGHT_INJECT.specialized_pipeline(ctx, "inject", &pool),
+            emit: shaders::LIGHT_INJECT.specialized_pipeline(ctx, "emit", &pool),
+            bounce: shaders::LIGHT_BOUNCE.specialized_pipeline(ctx, "bounce", &cones),
+            mipmap: shaders::RADIANCE_MIPMAP.specialized_pipeline(ctx, "mipmap", &pool),
+            bricks: shaders::RADIANCE_BRICKS.specialized_pipeline(ctx, "write_bricks", &pool),
+        }
+    }
+}
+
 impl LightPass {
     pub fn new(vox: &Voxelizer, octree: &Octree, scene: &Scene, opts: &RenderOptions) -> Result<LightPass> {
+        let pipes = LightPipelines::new(vox.context(), octree, opts);
+        Self::with_pipelines(vox, octree, scene, opts, pipes)
+    }
+
+    /// A light pass for another octree on the same grid (a dynamic scene's update) and the
+    /// scene as it is now; the pipelines are kept where the node pool has as many pages.
+    pub fn for_octree(
+        &self,
+        vox: &Voxelizer,
+        octree: &Octree,
+        scene: &Scene,
+        opts: &RenderOptions,
+    ) -> Result<LightPass> {
+        let pipes = match self.pipes.pages == octree.node_constants()[0].1 {
+            true => self.pipes.clone(),
+            false => LightPipelines::new(vox.context(), octree, opts),
+        };
+        Self::with_pipelines(vox, octree, scene, opts, pipes)
+    }
+
+    fn with_pipelines(
+        vox: &Voxelizer,
+        octree: &Octree,
+        scene: &Scene,
+        opts: &RenderOptions,
+        pipes: LightPipelines,
+    ) -> Result<LightPass> {
         let ctx = vox.context();
         let tiles = octree.layout.count as u64;
         let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts)?;
-        let (pool, cone_consts) = (octree.node_constants(), cone_constants(octree, opts));
         let cones = ctx.storage_with(
             "svo.render.cones",
             bytemuck::bytes_of(&GpuCones::new(octree, opts)),
@@ -140,11 +187,7 @@ impl LightPass {
             filters,
             radiance,
             emissive: emissive_voxels(vox, octree, scene)?,
-            inject: shaders::LIGHT_INJECT.specialized_pipeline(ctx, "inject", &pool),
-            emit: shaders::LIGHT_INJECT.specialized_pipeline(ctx, "emit", &pool),
-            bounce: shaders::LIGHT_BOUNCE.specialized_pipeline(ctx, "bounce", &cone_consts),
-            mipmap: shaders::RADIANCE_MIPMAP.specialized_pipeline(ctx, "mipmap", &pool),
-            bricks: shaders::RADIANCE_BRICKS.specialized_pipeline(ctx, "write_bricks", &pool),
+            pipes,
         })
     }
 
@@ -184,14 +227,14 @@ impl LightPass {
                 nodes: &octree.groups.nodes,
                 timing: "filter",
             };
-            encode_mipmap(ctx, enc, prof, &pass(&self.mipmap), octree.levels, &level);
+            encode_mipmap(ctx, enc, prof, &pass(&self.pipes.mipmap), octree.levels, &level);
             let target = BrickTarget {
                 layout: &octree.layout,
                 texture: &f.texture,
                 texel_bytes: 8,
                 staging: Some(&staging),
             };
-            write_bricks(ctx, enc, prof, &pass(&self.bricks), &target, &mut |_, _| {})?;
+            write_bricks(ctx, enc, prof, &pass(&self.pipes.bricks), &target, &mut |_, _| {})?;
         }
         Ok(())
     }
@@ -225,13 +268,13 @@ impl LightPass {
             (5, leaves.colors.as_entire_binding()),
             (6, self.leaf_radiance.as_entire_binding()),
         ];
-        let g = bind(ctx, &self.inject, "svo.light_inject", &own);
+        let g = bind(ctx, &self.pipes.inject, "svo.light_inject", &own);
         let leaf_level = octree.levels as u64 - 1;
         compute_pass(
             &mut enc,
             "svo.light_inject",
             prof.compute("inject"),
-            &self.inject,
+            &self.pipes.inject,
             &[(0, &g), (1, nodes), (3, &self.lights_group)],
             Size::Indirect(&lists.args, leaf_level * 16),
         );
@@ -242,12 +285,12 @@ impl LightPass {
                 (6, self.leaf_radiance.as_entire_binding()),
                 (7, buf.as_entire_binding()),
             ];
-            let g = bind(ctx, &self.emit, "svo.light_inject", &own);
+            let g = bind(ctx, &self.pipes.emit, "svo.light_inject", &own);
             compute_pass(
                 &mut enc,
                 "svo.light_inject",
                 prof.compute("inject"),
-                &self.emit,
+                &self.pipes.emit,
                 &[(0, &g), (1, nodes)],
                 Size::Invocations(*count),
             );
@@ -262,13 +305,13 @@ impl LightPass {
                 (6, self.leaf_radiance.as_entire_binding()),
                 (7, bounced.as_entire_binding()),
             ];
-            let g = bind(ctx, &self.bounce, "svo.light_bounce", &own);
+            let g = bind(ctx, &self.pipes.bounce, "svo.light_bounce", &own);
             let args = Size::Indirect(&lists.args, leaf_level * 16);
             compute_pass(
                 &mut enc,
                 "svo.light_bounce",
                 prof.compute("bounce"),
-                &self.bounce,
+                &self.pipes.bounce,
                 &[(0, &g), (1, nodes), (2, &self.radiance)],
                 args,
             );

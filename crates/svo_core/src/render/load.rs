@@ -4,7 +4,8 @@
 //! texture is sampled per vertex), the first camera, KHR_lights_punctual lights) and OBJ + MTL
 //! (Kd and map_Kd as colours, Ks / Ns as specular and roughness, Ke as emission).
 
-use super::scene::{Light, LightKind, Material, Scene};
+use super::animation::{self, rows, Animations};
+use super::scene::{check_pose, Light, LightKind, Material, Scene, IDENTITY};
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::{gltf_load, obj_load};
@@ -35,10 +36,25 @@ pub fn load_scene(path: impl AsRef<Path>) -> Result<Scene> {
 fn load_gltf_scene(path: &Path) -> Result<Scene> {
     let (doc, buffers, images) = gltf_load::import(path)?;
     let mut scene = Scene::default();
+    let mut anim = Animations {
+        nodes: animation::read_nodes(&doc),
+        clips: animation::read_clips(&doc, &buffers)?,
+        ..Animations::default()
+    };
     gltf_load::walk(&doc, &mut |node, world| {
+        // Animated nodes' meshes are dynamic parts in their node's space, placed by its world
+        // matrix (a rest pose that flattens them stays baked, and static).
+        let rest = rows(&world.as_dmat4());
+        let moving = animation::moves(&anim.nodes, &anim.clips, node.index()) && check_pose(&rest).is_ok();
         if let Some(m) = node.mesh() {
-            for prim in m.primitives().filter(|p| p.mode() == gltf::mesh::Mode::Triangles) {
-                let mesh = gltf_load::primitive(&prim, &buffers, &images, world)?;
+            let prims: Vec<_> = m
+                .primitives()
+                .filter(|p| p.mode() == gltf::mesh::Mode::Triangles)
+                .collect();
+            let many = prims.len() > 1;
+            for (k, prim) in prims.into_iter().enumerate() {
+                let space = if moving { glam::Mat4::IDENTITY } else { world };
+                let mesh = gltf_load::primitive(&prim, &buffers, &images, space)?;
                 let mat = prim.material();
                 let mean = |info: Option<gltf::texture::Info>, srgb| {
                     info.and_then(|i| gltf_load::texture_mean(&prim, &buffers, &images, &mesh, &i, srgb))
@@ -46,7 +62,12 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
                 let mr = mean(mat.pbr_metallic_roughness().metallic_roughness_texture(), false);
                 let glows = mat.emissive_factor().iter().any(|&e| e > 0.0);
                 let glow = mean(mat.emissive_texture().filter(|_| glows), true);
-                scene.add(&mesh, material(&mat, mr, glow))?;
+                let name = part_name(&scene, node.name(), m.name(), many.then_some(k));
+                let placed = if moving { &rest } else { &IDENTITY };
+                scene.add_part(&mesh, placed, material(&mat, mr, glow), moving, Some(&name))?;
+                if moving {
+                    anim.parts.push((name, node.index()));
+                }
             }
         }
         let origin = world.transform_point3(Vec3::ZERO);
@@ -70,6 +91,9 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
                 outer_cone: outer.min(std::f32::consts::FRAC_PI_2),
                 range: light.range().unwrap_or(0.0),
             })?;
+            if animation::moves(&anim.nodes, &anim.clips, node.index()) {
+                anim.lights.push((scene.lights.len() - 1, node.index()));
+            }
         }
         if let (Some(cam), None) = (node.camera(), &scene.camera) {
             if let gltf::camera::Projection::Perspective(p) = cam.projection() {
@@ -80,6 +104,9 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
                     up: up.into(),
                     fov_y: p.yfov().to_degrees(),
                 });
+                if animation::moves(&anim.nodes, &anim.clips, node.index()) {
+                    anim.camera = Some(node.index());
+                }
             }
         }
         Ok(())
@@ -90,7 +117,22 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
             path.display()
         )));
     }
+    scene.animations = anim;
     Ok(scene)
+}
+
+/// A glTF part's name: its node's (else its mesh's, else `part<index>`), `#k` for the k-th of a
+/// mesh's primitives, and `~n` where that is taken already (names need not be unique in glTF).
+fn part_name(scene: &Scene, node: Option<&str>, mesh: Option<&str>, primitive: Option<usize>) -> String {
+    let base = node
+        .or(mesh)
+        .map_or_else(|| format!("part{}", scene.parts.len()), str::to_string);
+    let base = primitive.map_or(base.clone(), |k| format!("{base}#{k}"));
+    let taken = |n: &str| scene.parts.iter().any(|p| p.name == n);
+    (0..)
+        .map(|n| if n == 0 { base.clone() } else { format!("{base}~{n}") })
+        .find(|n| !taken(n))
+        .expect("unbounded")
 }
 
 /// A primitive's material: its factors times the means of its metallic-roughness texture

@@ -4,6 +4,7 @@
 //! per frame, the camera pass (G-buffer, direct light with shadows, cones for ambient occlusion,
 //! indirect diffuse and indirect specular light). Output is linear radiance.
 
+pub mod animation;
 pub mod cone_set;
 mod frame;
 mod geometry;
@@ -15,13 +16,14 @@ mod shadow;
 
 pub use frame::{Frame, OUTPUTS};
 pub use load::load_scene;
-pub use scene::{check_transform, Light, LightKind, Material, Scene};
+pub use scene::{check_pose, check_transform, Light, LightKind, Material, Part, PartKey, Scene, IDENTITY};
 
-use crate::build::{Builder, OctreeOptions, Voxelizer};
+use crate::build::{Builder, OctreeOptions, StaticOctree, Voxelizer};
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
+use crate::mesh::Mesh;
 use crate::octree::Octree;
-use crate::voxelize::Mode;
+use crate::voxelize::{Grid, Mode};
 use std::sync::Arc;
 
 /// The renderer's structs that mirror WGSL ones.
@@ -104,6 +106,11 @@ pub struct RenderOptions {
     pub bounces: u32,
     /// How the filtering pass pre-integrates radiance for the cones.
     pub filter: RadianceFilter,
+    /// The octree's grid cube, fixed for the renderer's life: its corner and edge (None: the
+    /// scene's bounding cube with a margin). Dynamic parts are voxelized only inside it, so give
+    /// the room they move in.
+    pub origin: Option<[f32; 3]>,
+    pub size: Option<f32>,
 }
 
 /// How radiance is pre-integrated into the octree for cones (`shaders/common/radiance_values.wgsl`).
@@ -183,6 +190,8 @@ impl Default for RenderOptions {
             indirect_step: None,
             bounces: 1,
             filter: RadianceFilter::Lobe,
+            origin: None,
+            size: None,
         }
     }
 }
@@ -238,8 +247,13 @@ impl RenderOptions {
     }
 }
 
-/// A scene's octree kept on the GPU with its lights' radiance, rendering many frames.
+/// A scene's octree kept on the GPU with its lights' radiance, rendering many frames. Dynamic
+/// parts move, come and go between frames: the static parts' voxelization is kept, and the next
+/// frame voxelizes only the dynamic parts into it and re-runs the light pass
+/// ([`Renderer::update`]). The grid is fixed when the renderer is made (the scene's bounding
+/// cube then): what moves outside it is not voxelized, though it is still drawn.
 pub struct Renderer {
+    builder: Builder,
     vox: Arc<Voxelizer>,
     scene: Scene,
     opts: RenderOptions,
@@ -247,9 +261,15 @@ pub struct Renderer {
     geometry: geometry::Geometry,
     light: light::LightPass,
     camera: frame::CameraPass,
-    /// GPU milliseconds of the last light pass and the last frame, by pass.
+    /// The static parts voxelized, where the scene has had dynamic parts.
+    statics: Option<StaticOctree>,
+    /// The dynamic parts changed since the octree was built.
+    stale: bool,
+    /// GPU milliseconds of the last light pass and the last frame, by pass; wall milliseconds
+    /// of the last update's stages.
     light_timings: Vec<(String, f64)>,
     frame_timings: Vec<(String, f64)>,
+    update_timings: Vec<(String, f64)>,
 }
 
 impl Renderer {
@@ -263,23 +283,33 @@ impl Renderer {
     ) -> Result<Renderer> {
         opts.validate()?;
         scene.validate()?;
-        let octree = builder.build(
-            &scene.albedo_mesh(),
-            &OctreeOptions {
-                levels: opts.levels,
-                mode: Mode::Conservative,
-                origin: None,
-                size: None,
-                keep_leaves: true,
-            },
-            progress,
-        )?;
+        builder.check_levels(opts.levels)?;
         let vox = builder.voxelizer().clone();
+        let all = scene.albedo_mesh();
+        let grid = Grid::resolve(&all, 1 << opts.levels, opts.origin, opts.size, vox.max_resolution())?;
+        let (statics, octree) = match scene.has_dynamic_parts() {
+            true => {
+                let statics = builder.build_static(&scene.albedo_mesh_of(false), grid, true, progress)?;
+                let octree = builder.build_over(&statics, &scene.albedo_mesh_of(true), progress)?;
+                (Some(statics), octree)
+            }
+            false => {
+                let opts = OctreeOptions {
+                    levels: opts.levels,
+                    mode: Mode::Conservative,
+                    origin: Some(grid.origin),
+                    size: Some(grid.size),
+                    keep_leaves: true,
+                };
+                (None, builder.build(&all, &opts, progress)?)
+            }
+        };
         let ctx = vox.context().clone();
         let geometry = geometry::Geometry::new(&ctx, &scene)?;
         let light = light::LightPass::new(&vox, &octree, &scene, &opts)?;
         let camera = frame::CameraPass::new(&ctx, &octree, &opts);
         let mut r = Renderer {
+            builder: builder.clone(),
             vox,
             scene,
             opts,
@@ -287,13 +317,122 @@ impl Renderer {
             geometry,
             light,
             camera,
+            statics,
+            stale: false,
             light_timings: Vec::new(),
             frame_timings: Vec::new(),
+            update_timings: Vec::new(),
         };
         r.relight()?;
         Ok(r)
     }
 
+    /// Places the dynamic part `key` by `transform` (4x4, column vectors); the next frame shows it.
+    pub fn set_transform(&mut self, key: PartKey<'_>, transform: &[[f64; 4]; 4]) -> Result<()> {
+        let i = self.scene.part_index(key)?;
+        self.scene.set_transform(i, transform)?;
+        self.stale = true;
+        Ok(())
+    }
+
+    /// Adds a dynamic part (see [`Scene::add_part`]); its index.
+    pub fn add_part(
+        &mut self,
+        mesh: &Mesh,
+        transform: &[[f64; 4]; 4],
+        material: Material,
+        name: Option<&str>,
+    ) -> Result<usize> {
+        let i = self.scene.add_part(mesh, transform, material, true, name)?;
+        self.stale = true;
+        Ok(i)
+    }
+
+    /// Poses the scene at `t` seconds of its glTF animations (every clip playing): animated
+    /// parts move (the next frame updates them), animated lights and the camera follow their
+    /// nodes. Nothing changes on an error.
+    pub fn set_time(&mut self, t: f64) -> Result<()> {
+        let mut scene = self.scene.clone();
+        self.scene.animations.pose(&mut scene, t)?;
+        let moved = scene
+            .parts
+            .iter()
+            .zip(&self.scene.parts)
+            .any(|(a, b)| a.transform != b.transform);
+        let relit = scene.lights != self.scene.lights;
+        if relit {
+            self.light.set_lights(self.vox.context(), &scene, &self.opts)?;
+        }
+        self.scene = scene;
+        self.stale |= moved;
+        match relit && !self.stale {
+            true => self.relight(),
+            false => Ok(()),
+        }
+    }
+
+    /// Removes the dynamic part `key`.
+    pub fn remove_part(&mut self, key: PartKey<'_>) -> Result<()> {
+        let i = self.scene.part_index(key)?;
+        if self.scene.parts.len() == 1 {
+            return Err(SvoError::InvalidArgument(format!(
+                "part {:?} is the scene's last: a scene needs triangles",
+                self.scene.parts[i].name
+            )));
+        }
+        self.scene.remove_part(i)?;
+        self.stale = true;
+        Ok(())
+    }
+
+    /// Brings the octree and the light up to the dynamic parts as they are now (the next
+    /// [`Renderer::render`] does it where needed): the dynamic parts voxelized into the static
+    /// parts' kept voxelization, the geometry uploaded again, and the whole light pass re-run, as
+    /// a moving part changes shadows and bounced light anywhere. On an error nothing changes and
+    /// the update is tried again at the next call.
+    pub fn update(&mut self, progress: &mut dyn FnMut(&str, f64)) -> Result<()> {
+        if !self.stale {
+            return Ok(());
+        }
+        let clock = std::time::Instant::now();
+        let mut lap = {
+            let mut last = clock;
+            move |name: &str, timings: &mut Vec<(String, f64)>| {
+                let now = std::time::Instant::now();
+                timings.push((name.to_string(), (now - last).as_secs_f64() * 1e3));
+                last = now;
+            }
+        };
+        let mut timings = Vec::new();
+        if self.statics.is_none() {
+            let grid = self.octree.grid;
+            let statics = self
+                .builder
+                .build_static(&self.scene.albedo_mesh_of(false), grid, true, progress)?;
+            self.statics = Some(statics);
+            lap("static_octree", &mut timings);
+        }
+        let statics = self.statics.as_ref().expect("made above");
+        let octree = self
+            .builder
+            .build_over(statics, &self.scene.albedo_mesh_of(true), progress)?;
+        lap("octree", &mut timings);
+        let ctx = self.vox.context().clone();
+        let geometry = geometry::Geometry::new(&ctx, &self.scene)?;
+        let light = self.light.for_octree(&self.vox, &octree, &self.scene, &self.opts)?;
+        let light_timings = light.run(&self.vox, &octree, &self.scene, &geometry)?;
+        lap("light", &mut timings);
+        if !self.camera.serves(&octree) {
+            self.camera = frame::CameraPass::new(&ctx, &octree, &self.opts);
+        }
+        (self.octree, self.geometry, self.light, self.light_timings) = (octree, geometry, light, light_timings);
+        self.stale = false;
+        timings.push(("update".into(), clock.elapsed().as_secs_f64() * 1e3));
+        self.update_timings = timings;
+        Ok(())
+    }
+
+    /// The octree as of the last [`Renderer::update`] (or render).
     pub fn octree(&self) -> &Octree {
         &self.octree
     }
@@ -314,7 +453,11 @@ impl Renderer {
             self.scene.lights = old;
             return Err(e);
         }
-        self.relight()
+        // A pending update re-runs the light pass anyway.
+        match self.stale {
+            true => Ok(()),
+            false => self.relight(),
+        }
     }
 
     fn relight(&mut self) -> Result<()> {
@@ -322,8 +465,10 @@ impl Renderer {
         Ok(())
     }
 
-    /// Renders a `width` x `height` frame from `camera` (default: the scene's, else a framing one).
+    /// Renders a `width` x `height` frame from `camera` (default: the scene's, else a framing one),
+    /// after an [`Renderer::update`] where dynamic parts changed.
     pub fn render(&mut self, width: u32, height: u32, camera: Option<&Camera>) -> Result<Frame> {
+        self.update(&mut |_, _| {})?;
         let cam = match camera.or(self.scene.camera.as_ref()) {
             Some(c) => *c,
             None => self.octree.framing_camera()?,
@@ -349,6 +494,13 @@ impl Renderer {
         out.push(("light_total".into(), sum(&self.light_timings)));
         out.push(("frame_total".into(), sum(&self.frame_timings)));
         out
+    }
+
+    /// Wall milliseconds of the last [`Renderer::update`]'s stages (`octree`: the dynamic parts
+    /// voxelized into the static octree and its values finished; `light`: the geometry and the
+    /// light pass; `static_octree` where the static parts were voxelized first) and `update`.
+    pub fn update_timings(&self) -> &[(String, f64)] {
+        &self.update_timings
     }
 }
 

@@ -168,8 +168,82 @@ pub fn check_transform(transform: &[[f64; 4]; 4]) -> Result<&[[f64; 4]; 4]> {
     Ok(transform)
 }
 
+/// A moving part's placement checked: finite, an affine map (last row 0 0 0 1) that keeps volume
+/// (its 3x3 part invertible), so that the part can be posed again from its own vertices.
+pub fn check_pose(transform: &[[f64; 4]; 4]) -> Result<&[[f64; 4]; 4]> {
+    let t = check_transform(transform)?;
+    let m = glam::DMat3::from_cols_array_2d(&[
+        [t[0][0], t[1][0], t[2][0]],
+        [t[0][1], t[1][1], t[2][1]],
+        [t[0][2], t[1][2], t[2][2]],
+    ]);
+    let scale = m.to_cols_array().iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    if t[3] != [0.0, 0.0, 0.0, 1.0] {
+        return Err(SvoError::InvalidArgument(format!(
+            "a part's transform must be affine (last row 0 0 0 1), not {:?}",
+            t[3]
+        )));
+    }
+    if m.determinant().abs() <= 1e-12 * scale.powi(3) {
+        return Err(SvoError::InvalidArgument(format!(
+            "a part's transform must be invertible; {t:?} flattens it (determinant {})",
+            m.determinant()
+        )));
+    }
+    Ok(t)
+}
+
+/// The identity placement.
+pub const IDENTITY: [[f64; 4]; 4] = [
+    [1.0, 0.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0, 0.0],
+    [0.0, 0.0, 1.0, 0.0],
+    [0.0, 0.0, 0.0, 1.0],
+];
+
+/// `positions` placed by `t` (column vectors), in double precision.
+fn place(positions: &[[f32; 3]], t: &[[f64; 4]; 4]) -> Vec<[f32; 3]> {
+    positions
+        .iter()
+        .map(|p| {
+            std::array::from_fn(|r| {
+                let v = t[r][0] * p[0] as f64 + t[r][1] * p[1] as f64 + t[r][2] * p[2] as f64;
+                (v + t[r][3]) as f32
+            })
+        })
+        .collect()
+}
+
+/// One part of a scene as added: its name, whether it moves, its material, where its triangles
+/// and vertices lie in the scene's mesh and its placement; a dynamic part keeps its own vertices
+/// to be placed again.
+#[derive(Clone, Debug)]
+pub struct Part {
+    pub name: String,
+    pub dynamic: bool,
+    pub material: u32,
+    pub triangles: std::ops::Range<usize>,
+    pub vertices: std::ops::Range<usize>,
+    pub transform: [[f64; 4]; 4],
+    local: Vec<[f32; 3]>,
+}
+
+impl Part {
+    /// A dynamic part's own vertices (before its transform), None for a static part.
+    pub fn local_positions(&self) -> Option<&[[f32; 3]]> {
+        self.dynamic.then_some(&self.local[..])
+    }
+}
+
+/// How a call names a part: by its name or its index in [`Scene::parts`].
+#[derive(Clone, Copy, Debug)]
+pub enum PartKey<'a> {
+    Name(&'a str),
+    Index(usize),
+}
+
 /// Triangles in world space; `mesh.colors` are the vertex colours (white where a part has none),
-/// which multiply the material's base colour.
+/// which multiply the material's base colour. The parts say which triangles are whose.
 #[derive(Clone, Debug, Default)]
 pub struct Scene {
     pub mesh: Mesh,
@@ -177,66 +251,175 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub lights: Vec<Light>,
     pub camera: Option<Camera>,
+    pub parts: Vec<Part>,
+    /// The glTF animations that pose the parts, lights and camera (`Renderer::set_time`).
+    pub animations: super::animation::Animations,
 }
 
 impl Scene {
-    /// Appends a part: its (world-space) mesh and its material.
+    /// Appends a static part: its (world-space) mesh and its material.
     pub fn add(&mut self, mesh: &Mesh, material: Material) -> Result<()> {
+        self.add_part(mesh, &IDENTITY, material, false, None).map(|_| ())
+    }
+
+    /// Appends a static part placed by `transform` (4x4, column vectors, rows as written: the last
+    /// column translates), its vertices transformed in double precision.
+    pub fn add_transformed(&mut self, mesh: &Mesh, transform: &[[f64; 4]; 4], material: Material) -> Result<()> {
+        self.add_part(mesh, transform, material, false, None).map(|_| ())
+    }
+
+    /// Appends a part placed by `transform`; a `dynamic` part may move later
+    /// ([`Scene::set_transform`]). `name` (default `part<index>`) must be new. Its index.
+    pub fn add_part(
+        &mut self,
+        mesh: &Mesh,
+        transform: &[[f64; 4]; 4],
+        material: Material,
+        dynamic: bool,
+        name: Option<&str>,
+    ) -> Result<usize> {
         mesh.validate()?;
         let material = material.validated()?;
+        let t = match dynamic {
+            true => check_pose(transform)?,
+            false => check_transform(transform)?,
+        };
+        let index = self.parts.len();
+        let name = name.map_or_else(|| format!("part{index}"), str::to_string);
+        if self.parts.iter().any(|p| p.name == name) {
+            return Err(SvoError::InvalidArgument(format!(
+                "the scene has a part named {name:?} already: give each part its own name"
+            )));
+        }
         let id = self.materials.len() as u32;
         self.materials.push(material);
-        let mut part = mesh.clone();
+        let mut part = Mesh {
+            positions: place(&mesh.positions, t),
+            ..mesh.clone()
+        };
         part.colors.get_or_insert_with(|| vec![[255; 4]; mesh.positions.len()]);
         if self.mesh.colors.is_none() {
             self.mesh.colors = Some(Vec::new());
         }
+        let (v0, t0) = (self.mesh.positions.len(), self.mesh.triangles.len());
         self.mesh.append(&part);
         self.tri_material.extend(std::iter::repeat_n(id, mesh.triangles.len()));
+        self.parts.push(Part {
+            name,
+            dynamic,
+            material: id,
+            triangles: t0..self.mesh.triangles.len(),
+            vertices: v0..self.mesh.positions.len(),
+            transform: *t,
+            local: if dynamic { mesh.positions.clone() } else { Vec::new() },
+        });
+        Ok(index)
+    }
+
+    /// The index of the part `key` names.
+    pub fn part_index(&self, key: PartKey<'_>) -> Result<usize> {
+        let found = match key {
+            PartKey::Name(n) => self.parts.iter().position(|p| p.name == n),
+            PartKey::Index(i) => (i < self.parts.len()).then_some(i),
+        };
+        found.ok_or_else(|| {
+            let names: Vec<&str> = self.parts.iter().map(|p| p.name.as_str()).collect();
+            SvoError::InvalidArgument(format!(
+                "no part {key:?} in the scene; its parts are {names:?} (indices 0 to {})",
+                self.parts.len() as i64 - 1
+            ))
+        })
+    }
+
+    /// Places the dynamic part `index` by `transform` (as [`Scene::add_part`] did).
+    pub fn set_transform(&mut self, index: usize, transform: &[[f64; 4]; 4]) -> Result<()> {
+        let part = self.dynamic_part(index, "move")?;
+        let t = *check_pose(transform)?;
+        let placed = place(&part.local, &t);
+        let range = part.vertices.clone();
+        self.mesh.positions[range].copy_from_slice(&placed);
+        self.parts[index].transform = t;
         Ok(())
     }
 
-    /// Appends a part placed by `transform` (4x4, column vectors, rows as written: the last
-    /// column translates), its vertices transformed in double precision.
-    pub fn add_transformed(&mut self, mesh: &Mesh, transform: &[[f64; 4]; 4], material: Material) -> Result<()> {
-        let t = check_transform(transform)?;
-        let placed = Mesh {
-            positions: mesh
-                .positions
-                .iter()
-                .map(|p| {
-                    std::array::from_fn(|r| {
-                        let v = t[r][0] * p[0] as f64 + t[r][1] * p[1] as f64 + t[r][2] * p[2] as f64;
-                        (v + t[r][3]) as f32
-                    })
-                })
-                .collect(),
-            ..mesh.clone()
-        };
-        self.add(&placed, material)
+    /// Removes the dynamic part `index` (its triangles and vertices; later parts keep their
+    /// names and move down one index).
+    pub fn remove_part(&mut self, index: usize) -> Result<Part> {
+        self.dynamic_part(index, "be removed")?;
+        let part = self.parts.remove(index);
+        let (nv, nt) = (part.vertices.len(), part.triangles.len());
+        self.mesh.positions.drain(part.vertices.clone());
+        if let Some(c) = &mut self.mesh.colors {
+            c.drain(part.vertices.clone());
+        }
+        self.mesh.triangles.drain(part.triangles.clone());
+        self.tri_material.drain(part.triangles.clone());
+        for tri in &mut self.mesh.triangles[part.triangles.start..] {
+            *tri = tri.map(|v| v - nv as u32);
+        }
+        for p in &mut self.parts[index..] {
+            p.vertices = p.vertices.start - nv..p.vertices.end - nv;
+            p.triangles = p.triangles.start - nt..p.triangles.end - nt;
+        }
+        Ok(part)
     }
 
-    /// The parts as [`Scene::add`] appended them: each material's triangles with the vertices
-    /// they use (vertex colours white where a part had none).
-    pub fn parts(&self) -> Vec<(Mesh, Material)> {
-        let mut parts = Vec::new();
-        let mut t0 = 0usize;
-        while t0 < self.tri_material.len() {
-            let id = self.tri_material[t0];
-            let t1 = t0 + self.tri_material[t0..].iter().take_while(|&&m| m == id).count();
-            let tris = &self.mesh.triangles[t0..t1];
-            // `add` appends a part's vertices and triangles contiguously.
-            let lo = tris.iter().flatten().min().copied().unwrap_or(0) as usize;
-            let hi = tris.iter().flatten().max().copied().unwrap_or(0) as usize + 1;
-            let mesh = Mesh {
-                positions: self.mesh.positions[lo..hi].to_vec(),
-                triangles: tris.iter().map(|t| t.map(|i| i - lo as u32)).collect(),
-                colors: self.mesh.colors.as_ref().map(|c| c[lo..hi].to_vec()),
-            };
-            parts.push((mesh, self.materials[id as usize]));
-            t0 = t1;
+    /// Part `index`, refused where it is static (it cannot `what`).
+    fn dynamic_part(&self, index: usize, what: &str) -> Result<&Part> {
+        let part = self
+            .parts
+            .get(index)
+            .ok_or_else(|| SvoError::InvalidArgument(format!("no part {index}")))?;
+        match part.dynamic {
+            true => Ok(part),
+            false => Err(SvoError::InvalidArgument(format!(
+                "part {:?} is static, so it cannot {what}: add it with dynamic=True",
+                part.name
+            ))),
         }
-        parts
+    }
+
+    /// Whether any part may move.
+    pub fn has_dynamic_parts(&self) -> bool {
+        self.parts.iter().any(|p| p.dynamic)
+    }
+
+    /// The parts in world space with their materials (vertex colours white where a part had none).
+    pub fn part_meshes(&self) -> Vec<(Mesh, Material)> {
+        self.parts
+            .iter()
+            .map(|p| {
+                (
+                    self.submesh(&self.mesh, |q| std::ptr::eq(q, p)),
+                    self.materials[p.material as usize],
+                )
+            })
+            .collect()
+    }
+
+    /// The triangles of the parts `keep` selects, from `mesh` (the scene's, or one with the same
+    /// vertices and triangles such as [`Scene::albedo_mesh`]), with only the vertices they use.
+    fn submesh(&self, mesh: &Mesh, keep: impl Fn(&Part) -> bool) -> Mesh {
+        let mut out = Mesh {
+            colors: mesh.colors.as_ref().map(|_| Vec::new()),
+            ..Mesh::default()
+        };
+        for p in self.parts.iter().filter(|p| keep(p)) {
+            let base = (out.positions.len() - p.vertices.start) as i64;
+            out.positions.extend_from_slice(&mesh.positions[p.vertices.clone()]);
+            if let (Some(o), Some(c)) = (&mut out.colors, &mesh.colors) {
+                o.extend_from_slice(&c[p.vertices.clone()]);
+            }
+            let shift = |v: u32| (v as i64 + base) as u32;
+            out.triangles
+                .extend(mesh.triangles[p.triangles.clone()].iter().map(|t| t.map(shift)));
+        }
+        out
+    }
+
+    /// [`Scene::albedo_mesh`] of the static parts, or of the dynamic ones.
+    pub fn albedo_mesh_of(&self, dynamic: bool) -> Mesh {
+        self.submesh(&self.albedo_mesh(), |p| p.dynamic == dynamic)
     }
 
     pub fn add_light(&mut self, light: Light) -> Result<()> {
@@ -331,7 +514,7 @@ mod tests {
         ];
         scene.add(&triangle(0.0), Material::default()).unwrap();
         scene.add_transformed(&triangle(1.0), &t, red).unwrap();
-        let parts = scene.parts();
+        let parts = scene.part_meshes();
         assert_eq!(parts.len(), 2);
         assert_eq!(parts[0].0.positions, triangle(0.0).positions);
         assert_eq!(
@@ -371,6 +554,79 @@ mod tests {
             assert_eq!(name.parse::<LightKind>().unwrap(), kind);
             assert_eq!(kind.name(), name);
         }
+    }
+
+    fn moved(x: f64) -> [[f64; 4]; 4] {
+        let mut t = IDENTITY;
+        t[0][3] = x;
+        t[1][0] = 0.5; // a shear: placement is a general affine map
+        t
+    }
+
+    #[test]
+    fn dynamic_parts_move_and_go_as_if_added_there() {
+        let mut scene = Scene::default();
+        scene.add(&triangle(0.0), Material::default()).unwrap();
+        scene
+            .add_part(&triangle(1.0), &moved(1.0), Material::default(), true, Some("ball"))
+            .unwrap();
+        scene.add(&triangle(2.0), Material::default()).unwrap();
+        let i = scene.part_index(PartKey::Name("ball")).unwrap();
+        assert_eq!(i, 1);
+        scene.set_transform(i, &moved(-3.0)).unwrap();
+        // The same as a scene built with the part there to begin with.
+        let mut there = Scene::default();
+        there.add(&triangle(0.0), Material::default()).unwrap();
+        there
+            .add_transformed(&triangle(1.0), &moved(-3.0), Material::default())
+            .unwrap();
+        there.add(&triangle(2.0), Material::default()).unwrap();
+        assert_eq!(scene.mesh.positions, there.mesh.positions);
+        assert_eq!(scene.mesh.triangles, there.mesh.triangles);
+        assert_eq!(scene.albedo_mesh_of(true).positions, there.part_meshes()[1].0.positions);
+        assert_eq!(scene.albedo_mesh_of(false).triangles.len(), 2);
+        // Removed: the scene of the others, their names and indices shifted down.
+        scene.remove_part(i).unwrap();
+        let mut without = Scene::default();
+        without.add(&triangle(0.0), Material::default()).unwrap();
+        without.add(&triangle(2.0), Material::default()).unwrap();
+        assert_eq!(scene.mesh.positions, without.mesh.positions);
+        assert_eq!(scene.mesh.triangles, without.mesh.triangles);
+        assert_eq!(scene.tri_material.len(), 2);
+        assert_eq!(scene.parts[1].name, "part2");
+        assert_eq!(scene.parts[1].triangles, 1..2);
+        assert!(!scene.has_dynamic_parts());
+    }
+
+    #[test]
+    fn bad_moves_are_refused_and_change_nothing() {
+        let mut scene = Scene::default();
+        scene.add(&triangle(0.0), Material::default()).unwrap();
+        scene
+            .add_part(&triangle(1.0), &IDENTITY, Material::default(), true, Some("ball"))
+            .unwrap();
+        let before = scene.mesh.positions.clone();
+        let mut flat = IDENTITY;
+        flat[2][2] = 0.0;
+        let mut projective = IDENTITY;
+        projective[3][0] = 1.0;
+        let mut nan = IDENTITY;
+        nan[0][3] = f64::NAN;
+        for t in [flat, projective, nan] {
+            assert!(
+                matches!(scene.set_transform(1, &t), Err(SvoError::InvalidArgument(_))),
+                "{t:?}"
+            );
+        }
+        let static_move = scene.set_transform(0, &moved(1.0)).unwrap_err().to_string();
+        assert!(static_move.contains("dynamic=True"), "{static_move}");
+        assert!(scene.remove_part(0).is_err());
+        assert!(scene.part_index(PartKey::Name("nope")).is_err());
+        assert!(scene.part_index(PartKey::Index(2)).is_err());
+        let twice = scene.add_part(&triangle(3.0), &IDENTITY, Material::default(), true, Some("ball"));
+        assert!(twice.is_err());
+        assert_eq!(scene.mesh.positions, before);
+        assert_eq!((scene.parts.len(), scene.materials.len()), (2, 2));
     }
 
     #[test]
