@@ -102,6 +102,7 @@ def bench_scene(name, scene, part, pose) -> list[str]:
                 "raster": octree.get("fragment_list", 0.0),
                 "insert": octree.get("octree", 0.0),
                 "values": octree.get("write", 0.0) + octree.get("mipmap", 0.0),
+                "bricks": octree.get("bricks_wall", 0.0),
                 "octree": update["octree"],
                 "light_gpu": gpu["light_total"],
                 "light": update["light"],
@@ -111,11 +112,14 @@ def bench_scene(name, scene, part, pose) -> list[str]:
         )
     med = {k: statistics.median(row[k] for row in rows) for k in rows[0]}
     o = r.octree
-    t = time.perf_counter()
-    fresh = svo.Renderer(r.scene, origin=o["origin"], size=o["size"])
-    rebuild = (time.perf_counter() - t) * 1e3
-    rebuild_frame = _frame_ms(fresh)
-    full_octree = fresh.octree["timings"]["wall"]
+    rebuilds = []
+    for _ in range(3):
+        t = time.perf_counter()
+        fresh = svo.Renderer(r.scene, origin=o["origin"], size=o["size"])
+        rebuilds.append(((time.perf_counter() - t) * 1e3 + _frame_ms(fresh), fresh.octree["timings"]["wall"]))
+        del fresh
+    rebuild_total = statistics.median(t for t, _ in rebuilds)
+    full_octree = statistics.median(w for _, w in rebuilds)
     dyn_tris = sum(len(p.mesh) for p in r.scene.parts if p.dynamic)
     total = med["octree"] + med["light"] + med["frame"]
     return [
@@ -124,15 +128,16 @@ def bench_scene(name, scene, part, pose) -> list[str]:
         f"{med['raster']:.1f}",
         f"{med['insert']:.1f}",
         f"{med['values']:.1f}",
+        f"{med['bricks']:.0f}",
         f"{med['octree']:.0f}",
         f"{med['light_gpu']:.0f}",
         f"{med['light']:.0f}",
         f"{med['frame']:.0f}",
         f"{total:.0f}",
         f"{full_octree:.0f}",
-        f"{rebuild + rebuild_frame:.0f}",
+        f"{rebuild_total:.0f}",
         f"{med['octree'] / full_octree:.2f}" if part else "-",
-        f"{total / (rebuild + rebuild_frame):.2f}",
+        f"{total / rebuild_total:.2f}",
         f"{med['memory']:.1f}",
     ]
 
@@ -157,11 +162,11 @@ def run(args) -> str:
         print(" | ".join(rows[-1]), flush=True)
     head = (
         "| scene | dynamic / all triangles | raster GPU ms | insert GPU ms | values + MIP-map GPU ms "
-        "| octree update ms | light GPU ms | light pass ms | 512x512 frame ms | frame total ms "
+        "| bricks wall ms | octree update ms | light GPU ms | light pass ms | 512x512 frame ms | frame total ms "
         "| full octree build ms | full rebuild + frame ms | update / build | frame / rebuild | octree MiB |"
     )
     return (
         header(device) + f"Default renderer ({_DEFAULTS['levels']} levels); medians of {FRAMES} frames, "
-        "wall-clock unless GPU; the rebuild is a new Renderer of the last pose on the same grid.\n\n"
-        + md_table(head, rows)
+        "wall-clock unless GPU; the rebuild (median of 3) is a new Renderer of the last pose on the same grid "
+        "and its first frame.\n\n" + md_table(head, rows)
     )
