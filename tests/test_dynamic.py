@@ -217,3 +217,15 @@ def test_gltf_parts_are_named_by_their_nodes(tmp_path):
     with pytest.raises(svo.ArgumentError, match="static"):
         r.set_transform("crate", at(0, 1, 0))
     r.set_transform("moving", at(1, 2, 0))
+
+
+def test_the_callers_scene_is_left_as_it_was():
+    """The renderer poses its own copy of the scene: the one it was given keeps its parts."""
+    scene = room_with_ball()
+    before, count = scene.parts[-1].transform.copy(), len(scene.parts)
+    r = renderer(scene)
+    r.set_transform("ball", at(0.3, 0.5, 0.0))
+    r.add_part(sphere(0.1, 1), at(0.0, 1.0, 0.0), RED, name="extra")
+    assert np.array_equal(scene.parts[-1].transform, before) and len(scene.parts) == count
+    assert np.array_equal(r.scene.parts[-2].transform, at(0.3, 0.5, 0.0))
+    assert [p.name for p in r.scene.parts[-2:]] == ["ball", "extra"]

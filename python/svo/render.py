@@ -174,20 +174,24 @@ class Renderer:
         self._inner.set_transform(part, t)  # refuses unknown and static parts
         names = [n for n, _ in self._inner.parts]
         i = names.index(part) if isinstance(part, str) else int(part)
-        self.scene.parts[i] = replace(self.scene.parts[i], transform=t)
+        parts = list(self.scene.parts)  # the caller's scene is left as it was
+        parts[i] = replace(parts[i], transform=t)
+        self.scene = replace(self.scene, parts=parts)
 
     def add_part(self, mesh: Mesh, transform=None, material: Material | None = None, name: str | None = None) -> int:
         """Adds a dynamic part (as :meth:`Scene.add_mesh` with ``dynamic=True``); its index."""
         part = _part(mesh, transform, material, True, name)
         index = self._inner.add_part(part.mesh, part.transform, part.material, name)
-        self.scene.parts.append(part)
+        self.scene = replace(self.scene, parts=[*self.scene.parts, part])
         return index
 
     def remove_part(self, part: str | int) -> None:
         """Removes the dynamic part ``part`` (its name or index); later parts move down one index."""
         before = [n for n, _ in self._inner.parts]
         self._inner.remove_part(part)  # refuses unknown and static parts
-        del self.scene.parts[before.index(part) if isinstance(part, str) else int(part)]
+        parts = list(self.scene.parts)
+        del parts[before.index(part) if isinstance(part, str) else int(part)]
+        self.scene = replace(self.scene, parts=parts)
 
     def set_time(self, t: float) -> None:
         """Poses the scene at ``t`` seconds of its glTF animations (every clip playing; before a
@@ -196,7 +200,7 @@ class Renderer:
         nodes; :attr:`scene` is posed too."""
         self._inner.set_time(_number(t, "t"))
         pose = self._inner.pose()
-        parts = self.scene.parts
+        parts = list(self.scene.parts)
         for i, (name, _) in enumerate(self._inner.parts):
             t4 = np.asarray(pose["transforms"][name], np.float64)
             if not np.array_equal(t4, parts[i].transform):
