@@ -204,9 +204,10 @@ impl Stage {
 
     /// The explicit layout of a pipeline of `entries` (entry point, stage): group 0 the bindings
     /// they use, every shared group they touch as the device's one layout of that group
-    /// ([`SharedGroup::layout`]), and no layout for groups they leave out.
-    fn pipeline_layout(&self, ctx: &Context, entries: &[(&str, wgpu::ShaderStages)]) -> wgpu::PipelineLayout {
-        let r = Reflection::new(ctx, &self.label(), &self.patched(ctx));
+    /// ([`SharedGroup::layout`]), and no layout for groups they leave out. None where the WGSL
+    /// does not validate (a shader patch): the module's creation then reports the error.
+    fn pipeline_layout(&self, ctx: &Context, entries: &[(&str, wgpu::ShaderStages)]) -> Option<wgpu::PipelineLayout> {
+        let r = Reflection::new(ctx, &self.label(), &self.patched(ctx)).ok()?;
         let mut groups: Vec<u32> = entries.iter().flat_map(|(e, _)| r.groups_used(e)).collect();
         groups.sort_unstable();
         groups.dedup();
@@ -218,11 +219,11 @@ impl Stage {
             })
             .collect();
         let refs: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(Option::as_ref).collect();
-        ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        Some(ctx.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(&self.label()),
             bind_group_layouts: &refs,
             immediate_size: 0,
-        })
+        }))
     }
 
     /// A render pipeline of this stage's `vs` and, where given, a fragment entry point writing
@@ -239,7 +240,7 @@ impl Stage {
         let layout = self.pipeline_layout(ctx, &entries);
         ctx.device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some(&self.label()),
-            layout: Some(&layout),
+            layout: layout.as_ref(),
             vertex: wgpu::VertexState {
                 module: &module,
                 entry_point: Some("vs"),
@@ -294,7 +295,7 @@ impl Stage {
         let layout = self.pipeline_layout(ctx, &[(entry, wgpu::ShaderStages::COMPUTE)]);
         ctx.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(&self.label()),
-            layout: Some(&layout),
+            layout: layout.as_ref(),
             module: &module,
             entry_point: Some(entry),
             compilation_options: wgpu::PipelineCompilationOptions {
@@ -365,7 +366,11 @@ impl SharedGroup {
     pub fn layout(&self, ctx: &Context) -> wgpu::BindGroupLayout {
         let src = ctx.settings().patched(self.source());
         ctx.shared_layout(&src, || {
-            Reflection::new(ctx, self.name, &src).declared_entries(self.index, wgpu::ShaderStages::COMPUTE)
+            // Invalid declarations (a shader patch) give an empty layout: binding to it fails
+            // with wgpu's error, as the stages' modules do.
+            Reflection::new(ctx, self.name, &src)
+                .map(|r| r.declared_entries(self.index, wgpu::ShaderStages::COMPUTE))
+                .unwrap_or_default()
         })
     }
 
@@ -631,13 +636,15 @@ mod tests {
             .map(|g| {
                 (
                     g,
-                    Reflection::new(&ctx, g.name, &g.source()).declared_entries(g.index, c),
+                    Reflection::new(&ctx, g.name, &g.source())
+                        .unwrap()
+                        .declared_entries(g.index, c),
                 )
             })
             .collect();
         let mut bound = vec![false; shared.len()];
         for stage in ALL {
-            let r = Reflection::new(&ctx, stage.name, &stage.source());
+            let r = Reflection::new(&ctx, stage.name, &stage.source()).unwrap();
             for group in 1..8 {
                 let e = r.declared_entries(group, c);
                 if e.is_empty() {
@@ -665,6 +672,7 @@ mod tests {
         let c = wgpu::ShaderStages::COMPUTE;
         let types = |g: &SharedGroup| -> Vec<B> {
             Reflection::new(&ctx, g.name, &g.source())
+                .unwrap()
                 .declared_entries(g.index, c)
                 .iter()
                 .map(|e| e.ty)
@@ -705,7 +713,7 @@ mod tests {
         assert!(radiance[2..8].iter().all(|t| *t == texture(filterable, D::D3)));
         // The G-buffer (rgba32float) is loaded, never filtered; the diffuse entry point does not
         // read the albedo target (binding 3) the shading one does.
-        let shade = Reflection::new(&ctx, "render_shade", &RENDER_SHADE.source());
+        let shade = Reflection::new(&ctx, "render_shade", &RENDER_SHADE.source()).unwrap();
         let own = |entry| shade.used_entries(0, &[(entry, c)]);
         let g_position = own("shade").into_iter().find(|e| e.binding == 1).expect("g_position");
         assert_eq!(g_position.ty, texture(T::Float { filterable: false }, D::D2));

@@ -7,7 +7,7 @@
 use crate::error::{Result, SvoError};
 use crate::gpu::{Context, Profiler};
 use crate::mesh::Mesh;
-use crate::octree::{Insert, InsertPools};
+use crate::octree::{node_pages, Insert, InsertPools};
 use crate::voxelize::{
     plan_chunks, sort, split_large, Chunk, FragmentList, Grid, GridBuffers, GridParams, Merge, Mode, Raster,
     RasterInput, VoxelValues, VoxelizeOptions, Voxels, BATCH, C_FLAGS, C_FRAGS, C_NODE_TILES, C_VOXELS,
@@ -211,13 +211,10 @@ impl Voxelizer {
             Ok::<_, SvoError>(to)
         };
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        let page = b.pools.nodes.page_tiles;
-        let mut nodes = Vec::new();
-        for (p, from) in b.pools.nodes.pages.iter().enumerate() {
-            let used = tiles.saturating_sub(p as u32 * page).min(page) as u64;
-            if used > 0 {
-                nodes.push(copy("svo.dynamic.static_nodes", from, used * 32, &mut enc)?);
-            }
+        // The used tiles, in exactly sized pages as a finished octree keeps them.
+        let nodes = node_pages(ctx, tiles)?;
+        for (from, to) in b.pools.nodes.pages.iter().zip(&nodes) {
+            enc.copy_buffer_to_buffer(from, 0, to, 0, to.size());
         }
         let meta = copy(
             "svo.dynamic.static_meta",

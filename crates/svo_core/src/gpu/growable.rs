@@ -43,10 +43,7 @@ impl Growable {
                 self.label
             )));
         }
-        let cap = (need as u64 * 5 / 4)
-            .max(self.cap as u64 * 2)
-            .max(hint as u64)
-            .clamp(1, max as u64) as u32;
+        let cap = grown_capacity(need, self.cap, hint, max);
         let bufs: Vec<wgpu::Buffer> = self
             .widths
             .iter()
@@ -63,4 +60,14 @@ impl Growable {
         self.bufs = bufs;
         Ok(())
     }
+}
+
+/// The capacity a pool of `cap` grows to when it must hold `need` entries: a quarter more than
+/// needed, at least double the old and at least `hint` (the expected total), so repeated growth
+/// stays rare; at most `max`.
+pub fn grown_capacity(need: u32, cap: u32, hint: u32, max: u32) -> u32 {
+    (need as u64 * 5 / 4)
+        .max(cap as u64 * 2)
+        .max(hint as u64)
+        .clamp(1, max as u64) as u32
 }

@@ -19,13 +19,14 @@ pub struct Reflection {
 
 impl Reflection {
     /// Parses and validates `src` as `ctx`'s device will (its features and downlevel flags).
-    /// Panics on invalid WGSL: every stage is validated by the crate's tests, so that is a bug.
-    pub fn new(ctx: &Context, label: &str, src: &str) -> Reflection {
-        let module = naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{label}: {}", e.emit_to_string(src)));
+    /// The crate's tests validate every stage; invalid WGSL (a test's shader patch) is the error
+    /// message, which wgpu then reports as the module's error.
+    pub fn new(ctx: &Context, label: &str, src: &str) -> std::result::Result<Reflection, String> {
+        let module = naga::front::wgsl::parse_str(src).map_err(|e| format!("{label}: {}", e.emit_to_string(src)))?;
         let info =
             wgpu_naga_bridge::create_validator(ctx.device.features(), ctx.downlevel_flags(), ValidationFlags::all())
                 .validate(&module)
-                .unwrap_or_else(|e| panic!("{label}: {}", e.emit_to_string(src)));
+                .map_err(|e| format!("{label}: {}", e.emit_to_string(src)))?;
         let mut filtered = HashSet::new();
         let functions = module.functions.iter().map(|(h, _)| &info[h]);
         let entries = (0..module.entry_points.len()).map(|i| info.get_entry_point(i));
@@ -37,7 +38,7 @@ impl Reflection {
                 }
             }
         }
-        Reflection { module, info, filtered }
+        Ok(Reflection { module, info, filtered })
     }
 
     /// The groups that entry point `entry` uses, ascending.

@@ -6,7 +6,7 @@ mod pass;
 mod profiler;
 mod settings;
 
-pub use growable::Growable;
+pub use growable::{grown_capacity, Growable};
 pub use layouts::Reflection;
 pub use pass::{bind, compute_pass, Size};
 pub use profiler::Profiler;

@@ -2,7 +2,7 @@
 //! tiles that grow as insertion needs, and each tile's metadata.
 
 use crate::error::{Result, SvoError};
-use crate::gpu::{Context, Growable};
+use crate::gpu::{grown_capacity, Context, Growable};
 use crate::shaders::{SharedGroup, NODES_READ_GROUP, NODES_WRITE_GROUP};
 use wgpu::BufferUsages as U;
 
@@ -52,10 +52,7 @@ impl NodePool {
                 self.page_tiles
             )));
         }
-        let cap = (need as u64 * 5 / 4)
-            .max(self.cap as u64 * 2)
-            .max(hint as u64)
-            .clamp(1, max as u64) as u32;
+        let cap = grown_capacity(need, self.cap, hint, max);
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         let mut pages = Vec::new();
         for p in 0..cap.div_ceil(self.page_tiles) {

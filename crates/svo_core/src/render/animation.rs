@@ -124,9 +124,9 @@ impl Animations {
         Ok(world.into_iter().map(|m| m.expect("resolved")).collect())
     }
 
-    /// Poses `scene` at time `t`: its animated parts' transforms, lights and camera. Nothing
-    /// changes on an error (a pose that flattens a part).
-    pub fn pose(&self, scene: &mut Scene, t: f64) -> Result<()> {
+    /// `scene` posed at time `t`: its animated parts' transforms, lights and camera (an error
+    /// where a pose flattens a part).
+    pub fn posed(&self, scene: &Scene, t: f64) -> Result<Scene> {
         let world = self.world_matrices(t)?;
         let mut posed = scene.clone();
         for (name, node) in &self.parts {
@@ -155,8 +155,7 @@ impl Animations {
                 ..cam
             });
         }
-        *scene = posed;
-        Ok(())
+        Ok(posed)
     }
 }
 

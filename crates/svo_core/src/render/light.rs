@@ -81,8 +81,12 @@ pub(crate) struct LightPass {
     /// The octree's radiance lookup as group 2 (`common/radiance_fetch.wgsl`, `common/cones.wgsl`):
     /// its layout, the sampler, the pools (repeated where there are fewer than six), the cones.
     pub radiance: wgpu::BindGroup,
-    /// The emissive voxels (`emit` in `shaders/light_inject.wgsl`) and their scale.
+    /// `common/cones.wgsl`'s settings (they depend on the grid only).
+    cones: wgpu::Buffer,
+    /// The emissive voxels (`emit` in `shaders/light_inject.wgsl`) and their scale; whether a
+    /// dynamic part glows (then they are voxelized again at each update).
     emissive: Option<(wgpu::Buffer, u32, f32)>,
+    emissive_moves: bool,
     pipes: LightPipelines,
 }
 
@@ -113,12 +117,13 @@ impl LightPipelines {
 
 impl LightPass {
     pub fn new(vox: &Voxelizer, octree: &Octree, scene: &Scene, opts: &RenderOptions) -> Result<LightPass> {
-        let pipes = LightPipelines::new(vox.context(), octree, opts);
-        Self::with_pipelines(vox, octree, scene, opts, pipes)
+        Self::build(vox, octree, scene, opts, None)
     }
 
     /// A light pass for another octree on the same grid (a dynamic scene's update) and the
-    /// scene as it is now; the pipelines are kept where the node pool has as many pages.
+    /// scene as it is now. It keeps what does not depend on the tree: the pipelines (where the
+    /// node pool has as many pages), the shadow maps' pipeline and texture, the cone settings,
+    /// and the emissive voxels where no dynamic part glows.
     pub fn for_octree(
         &self,
         vox: &Voxelizer,
@@ -126,28 +131,39 @@ impl LightPass {
         scene: &Scene,
         opts: &RenderOptions,
     ) -> Result<LightPass> {
-        let pipes = match self.pipes.pages == octree.node_constants()[0].1 {
-            true => self.pipes.clone(),
-            false => LightPipelines::new(vox.context(), octree, opts),
-        };
-        Self::with_pipelines(vox, octree, scene, opts, pipes)
+        Self::build(vox, octree, scene, opts, Some(self))
     }
 
-    fn with_pipelines(
+    fn build(
         vox: &Voxelizer,
         octree: &Octree,
         scene: &Scene,
         opts: &RenderOptions,
-        pipes: LightPipelines,
+        previous: Option<&LightPass>,
     ) -> Result<LightPass> {
         let ctx = vox.context();
         let tiles = octree.layout.count as u64;
-        let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts)?;
-        let cones = ctx.storage_with(
-            "svo.render.cones",
-            bytemuck::bytes_of(&GpuCones::new(octree, opts)),
-            U::empty(),
-        )?;
+        let pipes = match previous.filter(|p| p.pipes.pages == octree.node_constants()[0].1) {
+            Some(p) => p.pipes.clone(),
+            None => LightPipelines::new(ctx, octree, opts),
+        };
+        let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts, previous.map(|p| &p.shadow))?;
+        let cones = match previous {
+            Some(p) => p.cones.clone(),
+            None => ctx.storage_with(
+                "svo.render.cones",
+                bytemuck::bytes_of(&GpuCones::new(octree, opts)),
+                U::empty(),
+            )?,
+        };
+        let emissive_moves = scene
+            .parts
+            .iter()
+            .any(|p| p.dynamic && scene.materials[p.material as usize].glows());
+        let emissive = match previous.filter(|p| !p.emissive_moves && !emissive_moves) {
+            Some(p) => p.emissive.clone(),
+            None => emissive_voxels(vox, octree, scene)?,
+        };
         let filters: Vec<Filter> = opts
             .filter
             .pools()
@@ -186,7 +202,9 @@ impl LightPass {
             },
             filters,
             radiance,
-            emissive: emissive_voxels(vox, octree, scene)?,
+            cones,
+            emissive,
+            emissive_moves,
             pipes,
         })
     }
@@ -194,7 +212,7 @@ impl LightPass {
     /// New lights (and their shadow maps) for the next [`LightPass::run`]; the pools, pipelines and
     /// emissive voxels stay.
     pub fn set_lights(&mut self, ctx: &Context, scene: &Scene, opts: &RenderOptions) -> Result<()> {
-        (self.lights, self.shadow, self.shadow_extent) = light_buffers(ctx, scene, opts)?;
+        (self.lights, self.shadow, self.shadow_extent) = light_buffers(ctx, scene, opts, Some(&self.shadow))?;
         self.lights_group = lights_group(ctx, &self.lights, &self.shadow);
         Ok(())
     }
@@ -325,9 +343,14 @@ impl LightPass {
     }
 }
 
-/// The scene's lights on the GPU, their shadow maps (6 layers a light) and the world size of a
-/// directional light's map.
-fn light_buffers(ctx: &Context, scene: &Scene, opts: &RenderOptions) -> Result<(wgpu::Buffer, ShadowMaps, f32)> {
+/// The scene's lights on the GPU, their shadow maps (6 layers a light; what fits reused from
+/// `previous`) and the world size of a directional light's map.
+fn light_buffers(
+    ctx: &Context,
+    scene: &Scene,
+    opts: &RenderOptions,
+    previous: Option<&ShadowMaps>,
+) -> Result<(wgpu::Buffer, ShadowMaps, f32)> {
     let max_layers = ctx.limits.max_texture_array_layers;
     if 6 * scene.lights.len() as u32 > max_layers {
         return Err(SvoError::InvalidArgument(format!(
@@ -357,7 +380,7 @@ fn light_buffers(ctx: &Context, scene: &Scene, opts: &RenderOptions) -> Result<(
     let (centre, radius) = scene.bounding_sphere();
     Ok((
         ctx.storage_with("svo.render.lights", bytemuck::cast_slice(&gpu), U::empty())?,
-        ShadowMaps::new(ctx, &scene.lights, centre, radius, opts.shadow_size)?,
+        ShadowMaps::new(ctx, &scene.lights, centre, radius, opts.shadow_size, previous)?,
         2.0 * radius,
     ))
 }

@@ -285,8 +285,13 @@ impl Renderer {
         scene.validate()?;
         builder.check_levels(opts.levels)?;
         let vox = builder.voxelizer().clone();
-        let all = scene.albedo_mesh();
-        let grid = Grid::resolve(&all, 1 << opts.levels, opts.origin, opts.size, vox.max_resolution())?;
+        let grid = Grid::resolve(
+            &scene.mesh,
+            1 << opts.levels,
+            opts.origin,
+            opts.size,
+            vox.max_resolution(),
+        )?;
         let (statics, octree) = match scene.has_dynamic_parts() {
             true => {
                 let statics = builder.build_static(&scene.albedo_mesh_of(false), grid, true, progress)?;
@@ -301,7 +306,7 @@ impl Renderer {
                     size: Some(grid.size),
                     keep_leaves: true,
                 };
-                (None, builder.build(&all, &opts, progress)?)
+                (None, builder.build(&scene.albedo_mesh(), &opts, progress)?)
             }
         };
         let ctx = vox.context().clone();
@@ -352,8 +357,7 @@ impl Renderer {
     /// parts move (the next frame updates them), animated lights and the camera follow their
     /// nodes. Nothing changes on an error.
     pub fn set_time(&mut self, t: f64) -> Result<()> {
-        let mut scene = self.scene.clone();
-        self.scene.animations.pose(&mut scene, t)?;
+        let scene = self.scene.animations.posed(&self.scene, t)?;
         let moved = scene
             .parts
             .iter()
@@ -394,40 +398,34 @@ impl Renderer {
         if !self.stale {
             return Ok(());
         }
-        let clock = std::time::Instant::now();
-        let mut lap = {
-            let mut last = clock;
-            move |name: &str, timings: &mut Vec<(String, f64)>| {
-                let now = std::time::Instant::now();
-                timings.push((name.to_string(), (now - last).as_secs_f64() * 1e3));
-                last = now;
-            }
-        };
-        let mut timings = Vec::new();
+        let ms = |since: std::time::Instant| since.elapsed().as_secs_f64() * 1e3;
+        let (start, mut timings) = (std::time::Instant::now(), Vec::new());
         if self.statics.is_none() {
             let grid = self.octree.grid;
             let statics = self
                 .builder
                 .build_static(&self.scene.albedo_mesh_of(false), grid, true, progress)?;
             self.statics = Some(statics);
-            lap("static_octree", &mut timings);
+            timings.push(("static_octree".to_string(), ms(start)));
         }
         let statics = self.statics.as_ref().expect("made above");
+        let t = std::time::Instant::now();
         let octree = self
             .builder
             .build_over(statics, &self.scene.albedo_mesh_of(true), progress)?;
-        lap("octree", &mut timings);
+        timings.push(("octree".to_string(), ms(t)));
+        let t = std::time::Instant::now();
         let ctx = self.vox.context().clone();
         let geometry = geometry::Geometry::new(&ctx, &self.scene)?;
         let light = self.light.for_octree(&self.vox, &octree, &self.scene, &self.opts)?;
         let light_timings = light.run(&self.vox, &octree, &self.scene, &geometry)?;
-        lap("light", &mut timings);
+        timings.push(("light".to_string(), ms(t)));
         if !self.camera.serves(&octree) {
             self.camera = frame::CameraPass::new(&ctx, &octree, &self.opts);
         }
         (self.octree, self.geometry, self.light, self.light_timings) = (octree, geometry, light, light_timings);
         self.stale = false;
-        timings.push(("update".into(), clock.elapsed().as_secs_f64() * 1e3));
+        timings.push(("update".to_string(), ms(start)));
         self.update_timings = timings;
         Ok(())
     }

@@ -17,6 +17,11 @@ pub struct Material {
 }
 
 impl Material {
+    /// Whether it emits light.
+    pub fn glows(&self) -> bool {
+        self.emissive.iter().any(|&v| v > 0.0)
+    }
+
     /// The material checked: colours finite and not negative; metallic, roughness and specular
     /// in [0, 1].
     pub fn validated(self) -> Result<Material> {
@@ -191,6 +196,17 @@ pub fn check_pose(transform: &[[f64; 4]; 4]) -> Result<&[[f64; 4]; 4]> {
         )));
     }
     Ok(t)
+}
+
+/// A vertex colour times a material's diffuse albedo, base colour x (1 - metallic), in linear
+/// RGBA8 (alpha kept).
+fn albedo(src: [u8; 4], m: &Material) -> [u8; 4] {
+    let diffuse = 1.0 - m.metallic; // validated to 0..=1
+    let mut c = src;
+    for a in 0..3 {
+        c[a] = (src[a] as f32 * m.base_color[a].min(1.0) * diffuse).round() as u8;
+    }
+    c
 }
 
 /// The identity placement.
@@ -417,9 +433,21 @@ impl Scene {
         out
     }
 
-    /// [`Scene::albedo_mesh`] of the static parts, or of the dynamic ones.
+    /// [`Scene::albedo_mesh`] of the static parts, or of the dynamic ones (only their vertices
+    /// are coloured: an update of a small part does not recolour the whole scene).
     pub fn albedo_mesh_of(&self, dynamic: bool) -> Mesh {
-        self.submesh(&self.albedo_mesh(), |p| p.dynamic == dynamic)
+        let keep = |p: &Part| p.dynamic == dynamic;
+        let mut mesh = self.submesh(&self.mesh, keep);
+        let colors = mesh.colors.get_or_insert_with(|| vec![[255; 4]; mesh.positions.len()]);
+        let mut at = 0;
+        for p in self.parts.iter().filter(|p| keep(p)) {
+            let m = &self.materials[p.material as usize];
+            for c in &mut colors[at..at + p.vertices.len()] {
+                *c = albedo(*c, m);
+            }
+            at += p.vertices.len();
+        }
+        mesh
     }
 
     pub fn add_light(&mut self, light: Light) -> Result<()> {
@@ -437,13 +465,9 @@ impl Scene {
             .get_or_insert_with(|| vec![[255; 4]; self.mesh.positions.len()]);
         for (t, tri) in self.mesh.triangles.iter().enumerate() {
             let m = &self.materials[self.tri_material[t] as usize];
-            let diffuse = 1.0 - m.metallic; // validated to 0..=1
             for &v in tri {
-                let c = &mut colors[v as usize];
                 let src = self.mesh.colors.as_ref().map_or([255; 4], |s| s[v as usize]);
-                for a in 0..3 {
-                    c[a] = (src[a] as f32 * m.base_color[a].min(1.0) * diffuse).round() as u8;
-                }
+                colors[v as usize] = albedo(src, m);
             }
         }
         mesh
@@ -458,10 +482,11 @@ impl Scene {
         }
         let mut mesh = Mesh::default();
         for (t, tri) in self.mesh.triangles.iter().enumerate() {
-            let e = self.materials[self.tri_material[t] as usize].emissive;
-            if e.iter().all(|&v| v <= 0.0) {
+            let m = &self.materials[self.tri_material[t] as usize];
+            if !m.glows() {
                 continue;
             }
+            let e = m.emissive;
             let c = [e[0], e[1], e[2]].map(|v| (v / scale * 255.0).round() as u8);
             let base = mesh.positions.len() as u32;
             mesh.positions

@@ -50,7 +50,16 @@ pub(crate) struct ShadowMaps {
 }
 
 impl ShadowMaps {
-    pub fn new(ctx: &Context, lights: &[Light], centre: Vec3, radius: f32, size: u32) -> Result<ShadowMaps> {
+    /// The maps of `lights` around the scene's bounding sphere; the depth pipeline and sampler,
+    /// and the texture where it has as many layers of this size, are `previous`'s.
+    pub fn new(
+        ctx: &Context,
+        lights: &[Light],
+        centre: Vec3,
+        radius: f32,
+        size: u32,
+        previous: Option<&ShadowMaps>,
+    ) -> Result<ShadowMaps> {
         let layers = 6 * lights.len().max(1) as u32;
         let mats: Vec<[f32; 16]> = lights
             .iter()
@@ -60,32 +69,44 @@ impl ShadowMaps {
             .map(|m| m.to_cols_array())
             .collect();
         let matrices = ctx.storage_with("svo.render.shadow_matrices", bytemuck::cast_slice(&mats), U::empty())?;
-        let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("svo.render.shadow_maps"),
-            size: wgpu::Extent3d {
-                width: size,
-                height: size,
-                depth_or_array_layers: layers,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        });
-        let view = texture.create_view(&wgpu::TextureViewDescriptor {
-            dimension: Some(wgpu::TextureViewDimension::D2Array),
-            ..Default::default()
-        });
-        let sampler = ctx.device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("svo.render.shadow_cmp"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            compare: Some(wgpu::CompareFunction::LessEqual),
-            ..Default::default()
-        });
-        let pipeline = shaders::RENDER_SHADOW.depth_pipeline(ctx, FORMAT, None);
+        let fits = |p: &&ShadowMaps| p.size == size && p.texture.depth_or_array_layers() == layers;
+        let (texture, view) = match previous.filter(fits) {
+            Some(p) => (p.texture.clone(), p.view.clone()),
+            None => {
+                let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
+                    label: Some("svo.render.shadow_maps"),
+                    size: wgpu::Extent3d {
+                        width: size,
+                        height: size,
+                        depth_or_array_layers: layers,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: FORMAT,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+                    view_formats: &[],
+                });
+                let view = texture.create_view(&wgpu::TextureViewDescriptor {
+                    dimension: Some(wgpu::TextureViewDimension::D2Array),
+                    ..Default::default()
+                });
+                (texture, view)
+            }
+        };
+        let (sampler, pipeline) = match previous {
+            Some(p) => (p.sampler.clone(), p.pipeline.clone()),
+            None => (
+                ctx.device.create_sampler(&wgpu::SamplerDescriptor {
+                    label: Some("svo.render.shadow_cmp"),
+                    mag_filter: wgpu::FilterMode::Linear,
+                    min_filter: wgpu::FilterMode::Linear,
+                    compare: Some(wgpu::CompareFunction::LessEqual),
+                    ..Default::default()
+                }),
+                shaders::RENDER_SHADOW.depth_pipeline(ctx, FORMAT, None),
+            ),
+        };
         Ok(ShadowMaps {
             size,
             texture,
