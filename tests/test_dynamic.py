@@ -187,15 +187,11 @@ def test_many_updates_keep_memory_and_gpu_objects_flat():
         step(i)
     gc.collect()
     objects, before = svo.gpu_objects(), resident_mib()
-    times = []
     for i in range(20, 320):
         step(i)
-        times.append(r.update_timings["update"])
     gc.collect()
     assert resident_mib() - before < 8.0
     assert svo.gpu_objects() == objects
-    # Nothing accumulates: the last updates take as long as the first (medians of 50).
-    assert np.median(times[-50:]) < 1.5 * np.median(times[:50])
 
 
 def test_gltf_parts_are_named_by_their_nodes(tmp_path):

@@ -55,6 +55,16 @@ def test_a_shader_patch_changes_the_pipelines_made_inside_the_block():
     np.testing.assert_array_equal(after, plain)
 
 
+def test_a_shader_patch_that_breaks_a_shader_is_a_gpu_error():
+    """Invalid WGSL from a patch is wgpu's error, raised as GpuError (no panic), and the device
+    serves the next renderer."""
+    scene = svo.Scene.cornell_box(mesh=None)
+    with svo.override_settings(shader_patch="fn shade(\n----\nfn shade( }"):
+        with pytest.raises(svo.GpuError):
+            svo.Renderer(scene, levels=4, shadow_size=64).render(8, 8)
+    assert svo.Renderer(scene, levels=4, shadow_size=64).render(8, 8).max() > 0
+
+
 def test_a_bad_environment_value_names_the_variable():
     code = "import svo\ntry:\n    svo.device_info()\nexcept svo.SvoError as e:\n    print('refused:', e)\n"
     env = dict(os.environ, SVO_FRAGMENT_LIMIT="lots")

@@ -128,10 +128,12 @@ def render_animation(
     fps = 1.0 / float(np.median(np.diff(times))) if len(times) > 1 else 24.0
     writer = _Writer(path, fps)
     tone = "clip" if output in ("ao", "albedo", "normal") else "aces"
+    # A scene without a camera gets one framing it, once; a scene's own camera may be animated.
+    fixed = camera or (None if renderer.scene.camera is not None else renderer.scene.default_camera())
     for i, t in enumerate(times):
         if pose is not None:
             pose(renderer, float(t))
-        base = camera or renderer.scene.default_camera()
+        base = fixed or renderer.scene.camera
         cam = orbit(base, float(t - times[0]), orbit_period) if orbit_period else base
         image = renderer.render(width, height, cam, output=output)
         if output == "normal":

@@ -141,7 +141,7 @@ def _render_animation(args, renderer, camera) -> int:
         print("svo: the scene has no animations: add --orbit to turn the camera around it", file=sys.stderr)
         return 2
     longest = max((d for _, d in animations), default=0.0)
-    start, end, fps = args.frames or (0.0, longest if longest > 0 and not args.orbit else 4.0, 24.0)
+    start, end, fps = args.frames or (0.0, longest or 4.0, 24.0)  # the animations' length, else 4 s
     times = frame_times(start, end, fps)
     width, height = args.size
     bar = Progress(f"{len(times)} frames of {width}x{height}")
@@ -301,8 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_frames,
         metavar="START:END:FPS",
         help="render an animation from START to END seconds at FPS frames a second, playing the scene's "
-        "glTF animations (default: all of them at 24 fps) and/or turning the camera (--orbit; default "
-        "0:4:24); -o names a .mp4, a .gif or a PNG sequence such as frames/%%04d.png",
+        "glTF animations and/or turning the camera (--orbit); default: the animations' length, else 4 s, at "
+        "24 fps; -o names a .mp4, a .gif or a PNG sequence such as frames/%%04d.png",
     )
     r.add_argument(
         "--orbit", action="store_true", help="turn the camera once around its target over the animation's frames"

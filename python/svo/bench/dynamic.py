@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import statistics
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -59,9 +60,8 @@ def _scenes(data: Path):
     yield "Cornell, ball moving", ball, "ball", lambda i: _at(-0.5 + 0.2 * i, 0.6, 0.4)
 
     bunny = svo.Scene.cornell_box()
-    b = bunny.parts[-1]
-    bunny.parts[-1] = type(b)(b.mesh, b.transform, b.material, True, "bunny")
-    t0 = b.transform
+    bunny.parts[-1] = replace(bunny.parts[-1], dynamic=True, name="bunny")
+    t0 = bunny.parts[-1].transform
     yield "Cornell, bunny moving", bunny, "bunny", lambda i: _at(0.08 * i - 0.2, 0.0, 0.0, 0.3 * i) @ t0
 
     hall = sponza(data)
@@ -144,8 +144,6 @@ def bench_scene(name, scene, part, pose) -> list[str]:
 
 def replace_light(light, i: int):
     """``light`` moved along a circle under the ceiling, a step per frame."""
-    from dataclasses import replace
-
     p = light.position
     a = 0.6 * i
     return replace(light, position=(0.5 * math.cos(a), p[1], 0.5 * math.sin(a)))
