@@ -12,6 +12,8 @@ struct Slabs {
     end_tile: u32,
     row_words: u32,    // texture row pitch in the buffer, in texels (256-byte aligned)
     height: u32,       // texture height in texels
+    pools: u32,        // brick pools written (the renderer's radiance pools share the descent)
+    pool_texels: u32,  // texels of one pool's range in the buffer
 }
 @group(0) @binding(6) var<storage, read> slabs: Slabs;
 
@@ -52,14 +54,8 @@ fn tile_of(m: u32) -> u32 {
     return select(0u, w & NODE_CHILD, (w & NODE_FLAG) != 0u);
 }
 
-// Value of child o of tile t, a node of level d (zero where there is no tile).
-fn child_value(t: u32, o: u32, d: u32) -> vec4<f32> {
-    if t == 0u { return vec4<f32>(0.0); }
-    return node_value(t * 8u + o, d);
-}
-
-fn store_texel(x: vec3<u32>, v: vec4<f32>) {
-    store_texel_sum((x.z * slabs.height + x.y) * slabs.row_words + x.x, v);
+fn store_texel(x: vec3<u32>, v: vec4<f32>, k: u32) {
+    store_texel_sum(k * slabs.pool_texels + (x.z * slabs.height + x.y) * slabs.row_words + x.x, v);
 }
 
 @compute @workgroup_size(256)
@@ -132,97 +128,100 @@ fn write_bricks(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     let t022 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(-1, 1, 1), l)), 0u, l == 0u);
     let t122 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(0, 1, 1), l)), 0u, l == 0u);
     let t222 = select(tile_of(from_ancestors(a0, a1, a2, a3, a4, a5, a6, a7, lo, p + vec3<i32>(1, 1, 1), l)), 0u, l == 0u);
-    // Child values at 2p - 1 + (x, y, z).
-    let v000 = child_value(t000, 7u, d);
-    let v100 = child_value(t100, 6u, d);
-    let v200 = child_value(t100, 7u, d);
-    let v300 = child_value(t200, 6u, d);
-    let v010 = child_value(t010, 5u, d);
-    let v110 = child_value(t110, 4u, d);
-    let v210 = child_value(t110, 5u, d);
-    let v310 = child_value(t210, 4u, d);
-    let v020 = child_value(t010, 7u, d);
-    let v120 = child_value(t110, 6u, d);
-    let v220 = child_value(t110, 7u, d);
-    let v320 = child_value(t210, 6u, d);
-    let v030 = child_value(t020, 5u, d);
-    let v130 = child_value(t120, 4u, d);
-    let v230 = child_value(t120, 5u, d);
-    let v330 = child_value(t220, 4u, d);
-    let v001 = child_value(t001, 3u, d);
-    let v101 = child_value(t101, 2u, d);
-    let v201 = child_value(t101, 3u, d);
-    let v301 = child_value(t201, 2u, d);
-    let v011 = child_value(t011, 1u, d);
-    let v111 = child_value(t111, 0u, d);
-    let v211 = child_value(t111, 1u, d);
-    let v311 = child_value(t211, 0u, d);
-    let v021 = child_value(t011, 3u, d);
-    let v121 = child_value(t111, 2u, d);
-    let v221 = child_value(t111, 3u, d);
-    let v321 = child_value(t211, 2u, d);
-    let v031 = child_value(t021, 1u, d);
-    let v131 = child_value(t121, 0u, d);
-    let v231 = child_value(t121, 1u, d);
-    let v331 = child_value(t221, 0u, d);
-    let v002 = child_value(t001, 7u, d);
-    let v102 = child_value(t101, 6u, d);
-    let v202 = child_value(t101, 7u, d);
-    let v302 = child_value(t201, 6u, d);
-    let v012 = child_value(t011, 5u, d);
-    let v112 = child_value(t111, 4u, d);
-    let v212 = child_value(t111, 5u, d);
-    let v312 = child_value(t211, 4u, d);
-    let v022 = child_value(t011, 7u, d);
-    let v122 = child_value(t111, 6u, d);
-    let v222 = child_value(t111, 7u, d);
-    let v322 = child_value(t211, 6u, d);
-    let v032 = child_value(t021, 5u, d);
-    let v132 = child_value(t121, 4u, d);
-    let v232 = child_value(t121, 5u, d);
-    let v332 = child_value(t221, 4u, d);
-    let v003 = child_value(t002, 3u, d);
-    let v103 = child_value(t102, 2u, d);
-    let v203 = child_value(t102, 3u, d);
-    let v303 = child_value(t202, 2u, d);
-    let v013 = child_value(t012, 1u, d);
-    let v113 = child_value(t112, 0u, d);
-    let v213 = child_value(t112, 1u, d);
-    let v313 = child_value(t212, 0u, d);
-    let v023 = child_value(t012, 3u, d);
-    let v123 = child_value(t112, 2u, d);
-    let v223 = child_value(t112, 3u, d);
-    let v323 = child_value(t212, 2u, d);
-    let v033 = child_value(t022, 1u, d);
-    let v133 = child_value(t122, 0u, d);
-    let v233 = child_value(t122, 1u, d);
-    let v333 = child_value(t222, 0u, d);
     let base = brick_origin(t, pool) - vec3<u32>(0u, 0u, 3u * (slabs.first_tile / (pool.cols * pool.rows)));
-    store_texel(base + vec3<u32>(0u, 0u, 0u), v000 + v100 + v010 + v110 + v001 + v101 + v011 + v111);
-    store_texel(base + vec3<u32>(1u, 0u, 0u), v100 + v200 + v110 + v210 + v101 + v201 + v111 + v211);
-    store_texel(base + vec3<u32>(2u, 0u, 0u), v200 + v300 + v210 + v310 + v201 + v301 + v211 + v311);
-    store_texel(base + vec3<u32>(0u, 1u, 0u), v010 + v110 + v020 + v120 + v011 + v111 + v021 + v121);
-    store_texel(base + vec3<u32>(1u, 1u, 0u), v110 + v210 + v120 + v220 + v111 + v211 + v121 + v221);
-    store_texel(base + vec3<u32>(2u, 1u, 0u), v210 + v310 + v220 + v320 + v211 + v311 + v221 + v321);
-    store_texel(base + vec3<u32>(0u, 2u, 0u), v020 + v120 + v030 + v130 + v021 + v121 + v031 + v131);
-    store_texel(base + vec3<u32>(1u, 2u, 0u), v120 + v220 + v130 + v230 + v121 + v221 + v131 + v231);
-    store_texel(base + vec3<u32>(2u, 2u, 0u), v220 + v320 + v230 + v330 + v221 + v321 + v231 + v331);
-    store_texel(base + vec3<u32>(0u, 0u, 1u), v001 + v101 + v011 + v111 + v002 + v102 + v012 + v112);
-    store_texel(base + vec3<u32>(1u, 0u, 1u), v101 + v201 + v111 + v211 + v102 + v202 + v112 + v212);
-    store_texel(base + vec3<u32>(2u, 0u, 1u), v201 + v301 + v211 + v311 + v202 + v302 + v212 + v312);
-    store_texel(base + vec3<u32>(0u, 1u, 1u), v011 + v111 + v021 + v121 + v012 + v112 + v022 + v122);
-    store_texel(base + vec3<u32>(1u, 1u, 1u), v111 + v211 + v121 + v221 + v112 + v212 + v122 + v222);
-    store_texel(base + vec3<u32>(2u, 1u, 1u), v211 + v311 + v221 + v321 + v212 + v312 + v222 + v322);
-    store_texel(base + vec3<u32>(0u, 2u, 1u), v021 + v121 + v031 + v131 + v022 + v122 + v032 + v132);
-    store_texel(base + vec3<u32>(1u, 2u, 1u), v121 + v221 + v131 + v231 + v122 + v222 + v132 + v232);
-    store_texel(base + vec3<u32>(2u, 2u, 1u), v221 + v321 + v231 + v331 + v222 + v322 + v232 + v332);
-    store_texel(base + vec3<u32>(0u, 0u, 2u), v002 + v102 + v012 + v112 + v003 + v103 + v013 + v113);
-    store_texel(base + vec3<u32>(1u, 0u, 2u), v102 + v202 + v112 + v212 + v103 + v203 + v113 + v213);
-    store_texel(base + vec3<u32>(2u, 0u, 2u), v202 + v302 + v212 + v312 + v203 + v303 + v213 + v313);
-    store_texel(base + vec3<u32>(0u, 1u, 2u), v012 + v112 + v022 + v122 + v013 + v113 + v023 + v123);
-    store_texel(base + vec3<u32>(1u, 1u, 2u), v112 + v212 + v122 + v222 + v113 + v213 + v123 + v223);
-    store_texel(base + vec3<u32>(2u, 1u, 2u), v212 + v312 + v222 + v322 + v213 + v313 + v223 + v323);
-    store_texel(base + vec3<u32>(0u, 2u, 2u), v022 + v122 + v032 + v132 + v023 + v123 + v033 + v133);
-    store_texel(base + vec3<u32>(1u, 2u, 2u), v122 + v222 + v132 + v232 + v123 + v223 + v133 + v233);
-    store_texel(base + vec3<u32>(2u, 2u, 2u), v222 + v322 + v232 + v332 + v223 + v323 + v233 + v333);
+    // The descent and the tiles above are shared by every pool.
+    for (var k = 0u; k < slabs.pools; k++) {
+        // Child values at 2p - 1 + (x, y, z).
+        let v000 = child_value(t000, 7u, d, k);
+        let v100 = child_value(t100, 6u, d, k);
+        let v200 = child_value(t100, 7u, d, k);
+        let v300 = child_value(t200, 6u, d, k);
+        let v010 = child_value(t010, 5u, d, k);
+        let v110 = child_value(t110, 4u, d, k);
+        let v210 = child_value(t110, 5u, d, k);
+        let v310 = child_value(t210, 4u, d, k);
+        let v020 = child_value(t010, 7u, d, k);
+        let v120 = child_value(t110, 6u, d, k);
+        let v220 = child_value(t110, 7u, d, k);
+        let v320 = child_value(t210, 6u, d, k);
+        let v030 = child_value(t020, 5u, d, k);
+        let v130 = child_value(t120, 4u, d, k);
+        let v230 = child_value(t120, 5u, d, k);
+        let v330 = child_value(t220, 4u, d, k);
+        let v001 = child_value(t001, 3u, d, k);
+        let v101 = child_value(t101, 2u, d, k);
+        let v201 = child_value(t101, 3u, d, k);
+        let v301 = child_value(t201, 2u, d, k);
+        let v011 = child_value(t011, 1u, d, k);
+        let v111 = child_value(t111, 0u, d, k);
+        let v211 = child_value(t111, 1u, d, k);
+        let v311 = child_value(t211, 0u, d, k);
+        let v021 = child_value(t011, 3u, d, k);
+        let v121 = child_value(t111, 2u, d, k);
+        let v221 = child_value(t111, 3u, d, k);
+        let v321 = child_value(t211, 2u, d, k);
+        let v031 = child_value(t021, 1u, d, k);
+        let v131 = child_value(t121, 0u, d, k);
+        let v231 = child_value(t121, 1u, d, k);
+        let v331 = child_value(t221, 0u, d, k);
+        let v002 = child_value(t001, 7u, d, k);
+        let v102 = child_value(t101, 6u, d, k);
+        let v202 = child_value(t101, 7u, d, k);
+        let v302 = child_value(t201, 6u, d, k);
+        let v012 = child_value(t011, 5u, d, k);
+        let v112 = child_value(t111, 4u, d, k);
+        let v212 = child_value(t111, 5u, d, k);
+        let v312 = child_value(t211, 4u, d, k);
+        let v022 = child_value(t011, 7u, d, k);
+        let v122 = child_value(t111, 6u, d, k);
+        let v222 = child_value(t111, 7u, d, k);
+        let v322 = child_value(t211, 6u, d, k);
+        let v032 = child_value(t021, 5u, d, k);
+        let v132 = child_value(t121, 4u, d, k);
+        let v232 = child_value(t121, 5u, d, k);
+        let v332 = child_value(t221, 4u, d, k);
+        let v003 = child_value(t002, 3u, d, k);
+        let v103 = child_value(t102, 2u, d, k);
+        let v203 = child_value(t102, 3u, d, k);
+        let v303 = child_value(t202, 2u, d, k);
+        let v013 = child_value(t012, 1u, d, k);
+        let v113 = child_value(t112, 0u, d, k);
+        let v213 = child_value(t112, 1u, d, k);
+        let v313 = child_value(t212, 0u, d, k);
+        let v023 = child_value(t012, 3u, d, k);
+        let v123 = child_value(t112, 2u, d, k);
+        let v223 = child_value(t112, 3u, d, k);
+        let v323 = child_value(t212, 2u, d, k);
+        let v033 = child_value(t022, 1u, d, k);
+        let v133 = child_value(t122, 0u, d, k);
+        let v233 = child_value(t122, 1u, d, k);
+        let v333 = child_value(t222, 0u, d, k);
+        store_texel(base + vec3<u32>(0u, 0u, 0u), v000 + v100 + v010 + v110 + v001 + v101 + v011 + v111, k);
+        store_texel(base + vec3<u32>(1u, 0u, 0u), v100 + v200 + v110 + v210 + v101 + v201 + v111 + v211, k);
+        store_texel(base + vec3<u32>(2u, 0u, 0u), v200 + v300 + v210 + v310 + v201 + v301 + v211 + v311, k);
+        store_texel(base + vec3<u32>(0u, 1u, 0u), v010 + v110 + v020 + v120 + v011 + v111 + v021 + v121, k);
+        store_texel(base + vec3<u32>(1u, 1u, 0u), v110 + v210 + v120 + v220 + v111 + v211 + v121 + v221, k);
+        store_texel(base + vec3<u32>(2u, 1u, 0u), v210 + v310 + v220 + v320 + v211 + v311 + v221 + v321, k);
+        store_texel(base + vec3<u32>(0u, 2u, 0u), v020 + v120 + v030 + v130 + v021 + v121 + v031 + v131, k);
+        store_texel(base + vec3<u32>(1u, 2u, 0u), v120 + v220 + v130 + v230 + v121 + v221 + v131 + v231, k);
+        store_texel(base + vec3<u32>(2u, 2u, 0u), v220 + v320 + v230 + v330 + v221 + v321 + v231 + v331, k);
+        store_texel(base + vec3<u32>(0u, 0u, 1u), v001 + v101 + v011 + v111 + v002 + v102 + v012 + v112, k);
+        store_texel(base + vec3<u32>(1u, 0u, 1u), v101 + v201 + v111 + v211 + v102 + v202 + v112 + v212, k);
+        store_texel(base + vec3<u32>(2u, 0u, 1u), v201 + v301 + v211 + v311 + v202 + v302 + v212 + v312, k);
+        store_texel(base + vec3<u32>(0u, 1u, 1u), v011 + v111 + v021 + v121 + v012 + v112 + v022 + v122, k);
+        store_texel(base + vec3<u32>(1u, 1u, 1u), v111 + v211 + v121 + v221 + v112 + v212 + v122 + v222, k);
+        store_texel(base + vec3<u32>(2u, 1u, 1u), v211 + v311 + v221 + v321 + v212 + v312 + v222 + v322, k);
+        store_texel(base + vec3<u32>(0u, 2u, 1u), v021 + v121 + v031 + v131 + v022 + v122 + v032 + v132, k);
+        store_texel(base + vec3<u32>(1u, 2u, 1u), v121 + v221 + v131 + v231 + v122 + v222 + v132 + v232, k);
+        store_texel(base + vec3<u32>(2u, 2u, 1u), v221 + v321 + v231 + v331 + v222 + v322 + v232 + v332, k);
+        store_texel(base + vec3<u32>(0u, 0u, 2u), v002 + v102 + v012 + v112 + v003 + v103 + v013 + v113, k);
+        store_texel(base + vec3<u32>(1u, 0u, 2u), v102 + v202 + v112 + v212 + v103 + v203 + v113 + v213, k);
+        store_texel(base + vec3<u32>(2u, 0u, 2u), v202 + v302 + v212 + v312 + v203 + v303 + v213 + v313, k);
+        store_texel(base + vec3<u32>(0u, 1u, 2u), v012 + v112 + v022 + v122 + v013 + v113 + v023 + v123, k);
+        store_texel(base + vec3<u32>(1u, 1u, 2u), v112 + v212 + v122 + v222 + v113 + v213 + v123 + v223, k);
+        store_texel(base + vec3<u32>(2u, 1u, 2u), v212 + v312 + v222 + v322 + v213 + v313 + v223 + v323, k);
+        store_texel(base + vec3<u32>(0u, 2u, 2u), v022 + v122 + v032 + v132 + v023 + v123 + v033 + v133, k);
+        store_texel(base + vec3<u32>(1u, 2u, 2u), v122 + v222 + v132 + v232 + v123 + v223 + v133 + v233, k);
+        store_texel(base + vec3<u32>(2u, 2u, 2u), v222 + v322 + v232 + v332 + v223 + v323 + v233 + v333, k);
+    }
 }

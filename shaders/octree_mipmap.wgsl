@@ -15,5 +15,5 @@ fn mipmap(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     let l = level.x;
     if i >= info[l] { return; }
     let t = level_tiles[info[16u + l] + i];
-    store_tile_value(t, filter_tile(t, l + 1u));
+    mipmap_tile(t, l + 1u);
 }

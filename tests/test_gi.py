@@ -133,6 +133,19 @@ def test_radiance_is_linear_in_light_intensity(cornell, cornell_frame):
     np.testing.assert_array_equal(f2["ao"], cornell_frame["ao"])
 
 
+@pytest.mark.parametrize("radiance_filter", ["lobe", "axes"])
+def test_radiance_pools_written_in_groups_and_ranges(radiance_filter):
+    """A brick pass limited to one slab a range writes the radiance pools one at a time, as for
+    an octree whose pools' node values outgrow one binding: the frames must not change."""
+    scene = svo.Scene.cornell_box()
+    whole = svo.Renderer(scene, levels=5, radiance_filter=radiance_filter).render_all(48, 48)
+    with svo.override_settings(brick_staging_bytes=1):
+        split = svo.Renderer(scene, levels=5, radiance_filter=radiance_filter).render_all(48, 48)
+    for output in ("indirect_diffuse", "indirect_specular", "color"):
+        np.testing.assert_array_equal(split[output], whole[output])
+    assert whole["indirect_diffuse"].mean() > 0.01
+
+
 def test_colour_bleeding(cornell_frame):
     ind = cornell_frame["indirect_diffuse"]
     near_red = region(ind, 0.85, 0.95, 0.12, 0.22)

@@ -69,7 +69,8 @@ def gpu_objects() -> dict[str, int]:
 def override_settings(**changes):
     """Overrides the GPU context's development and test settings inside a ``with`` block, then
     restores them: ``fragment_limit`` (fragments one list holds, at least 64: exercises chunking
-    on small meshes), ``brick_staging_bytes`` (bytes one range of the brick pass stages),
+    on small meshes), ``brick_staging_bytes`` (bytes one range of the brick pass stages, and the node values of
+    the radiance pools one brick pass writes),
     ``shader_patch`` (text replacements applied to the WGSL of pipelines made inside the block:
     pairs ``old\\n----\\nnew`` separated by ``\\n====\\n``) and ``trace`` (print build steps'
     wall times). Outside a block they are what the environment gave when the GPU was first used

@@ -15,16 +15,21 @@ fn node_value(m: u32, d: u32) -> vec4<f32> {
     return vec4<f32>(unpack2x16unorm(value_rg[c]), unpack2x16unorm(value_ba[c]));
 }
 
-// The box filter of tile t's 2x2x2 nodes (level d): the value of its parent node.
-fn filter_tile(t: u32, d: u32) -> vec4<f32> {
+// The MIP-map of tile t, nodes of level d: the box filter of its 2x2x2 nodes, the value of its
+// parent node.
+fn mipmap_tile(t: u32, d: u32) {
     var sum = vec4<f32>(0.0);
     for (var o = 0u; o < 8u; o++) { sum += node_value(t * 8u + o, d); }
-    return sum * 0.125;
-}
-
-fn store_tile_value(t: u32, v: vec4<f32>) {
+    let v = sum * 0.125;
     value_rg[t] = pack2x16unorm(v.xy);
     value_ba[t] = pack2x16unorm(v.zw);
+}
+
+// The value of child o of tile t, a node of level d (zero where there is no tile, t = 0); one
+// pool (k = 0).
+fn child_value(t: u32, o: u32, d: u32, k: u32) -> vec4<f32> {
+    if t == 0u { return vec4<f32>(0.0); }
+    return node_value(t * 8u + o, d);
 }
 
 // Brick texels are rgba8unorm; `sum` is the sum of the 8 values around the texel.

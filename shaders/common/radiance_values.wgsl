@@ -7,7 +7,8 @@
 // and a coarse voxel a surface crosses in part holds that part's share, where averaging opacity
 // would let a coarse level leak the light behind it.
 //
-// `value_filter.x` picks the pool (the filter's codes are in common/radiance_fetch.wgsl):
+// `value_filter.x` picks the pool (the filter's codes are in common/radiance_fetch.wgsl), and
+// `value_filter.y` is where its range of `node_values` starts:
 // - 6: isotropic, one pool.
 // - 0..5: six directional pools (Crassin et al.'s anisotropic pre-integration), what rays
 //   travelling along +x, -x, +y, -y, +z, -z see: a leaf's density is scaled by its surface's
@@ -21,8 +22,11 @@
 
 @group(0) @binding(7) var<storage, read_write> texels: array<vec2<u32>>;
 @group(0) @binding(8) var<storage, read> leaf_radiance: array<vec2<u32>>;
-@group(0) @binding(9) var<storage, read_write> value_rg: array<u32>;
-@group(0) @binding(10) var<storage, read_write> value_ba: array<u32>;
+// Every node's value (zero for an empty node) by node word, one range of the pool's node words
+// (8 per tile) a pool: the brick pass reads a tile's eight children with eight loads in a row,
+// instead of looking each node up and computing a leaf's value again for each of the eight
+// bricks that read it, and writes the pools of one dispatch from one descent.
+@group(0) @binding(9) var<storage, read_write> node_values: array<vec2<u32>>;
 @group(0) @binding(11) var<storage, read> value_filter: vec4<u32>;
 
 const ISOTROPIC: u32 = 6u;
@@ -45,7 +49,7 @@ fn filter_direction(k: u32) -> vec3<f32> {
     return d;
 }
 
-// The value of node word m, a node of level d.
+// The value of node word m, a node of level d, from its leaf data or its children's values.
 fn node_value(m: u32, d: u32) -> vec4<f32> {
     let w = node_get(m);
     if (w & NODE_FLAG) == 0u { return vec4<f32>(0.0); }
@@ -70,21 +74,23 @@ fn node_value(m: u32, d: u32) -> vec4<f32> {
         }
         return vec4<f32>(radiance * density, density);
     }
-    let c = w & NODE_CHILD;
-    return unpack_rgba16f(vec2<u32>(value_rg[c], value_ba[c]));
-}
-
-// The box filter of tile t's 2x2x2 nodes (level d): the value of its parent node.
-fn filter_tile(t: u32, d: u32) -> vec4<f32> {
+    // An interior node: the box filter of its child tile's values (empty children count as zero).
+    let c = value_filter.y + (w & NODE_CHILD) * 8u;
     var sum = vec4<f32>(0.0);
-    for (var o = 0u; o < 8u; o++) { sum += node_value(t * 8u + o, d); }
+    for (var o = 0u; o < 8u; o++) { sum += unpack_rgba16f(node_values[c + o]); }
     return sum * 0.125;
 }
 
-fn store_tile_value(t: u32, v: vec4<f32>) {
-    let p = pack_rgba16f(v);
-    value_rg[t] = p.x;
-    value_ba[t] = p.y;
+// The MIP-map of tile t, nodes of level d (their children done): each node's value.
+fn mipmap_tile(t: u32, d: u32) {
+    let base = value_filter.y + t * 8u;
+    for (var o = 0u; o < 8u; o++) { node_values[base + o] = pack_rgba16f(node_value(t * 8u + o, d)); }
+}
+
+// The value in pool k of child o of tile t, a node of level d (zero where there is no tile, t = 0).
+fn child_value(t: u32, o: u32, d: u32, k: u32) -> vec4<f32> {
+    let v = unpack_rgba16f(node_values[(k * pool.count + t) * 8u + o]);
+    return select(vec4<f32>(0.0), v, t != 0u);
 }
 
 // `sum` is the sum of the 8 values around the texel.

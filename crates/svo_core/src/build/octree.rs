@@ -294,7 +294,7 @@ impl Builder {
         let bricks_start = std::time::Instant::now();
         let target = BrickTarget {
             layout: &layout,
-            texture: &bricks,
+            textures: &[&bricks],
             texel_bytes: 4,
             staging: None,
         };

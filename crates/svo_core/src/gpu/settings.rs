@@ -15,8 +15,9 @@ pub struct Settings {
     /// (`SVO_NODE_PAGE_TILES`; None: what one binding holds). Pipelines are specialised on the page
     /// size, so it is fixed when the context is made.
     pub node_page_tiles: Option<u32>,
-    /// Bytes one range of the brick pass's staging buffer holds, at most
-    /// (`SVO_BRICK_STAGING_BYTES`; None: one binding).
+    /// Bytes one range of the brick pass's staging buffer holds, at most, and the node values of
+    /// the radiance pools the renderer's brick pass writes at once (`SVO_BRICK_STAGING_BYTES`;
+    /// None: one binding).
     pub brick_staging_bytes: Option<u64>,
     /// Text replacements applied to every stage's WGSL as pipelines are made: pairs `old`
     /// `\n----\n` `new`, separated by `\n====\n` (`SVO_SHADER_PATCH` names a file holding them).

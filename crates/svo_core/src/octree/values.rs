@@ -53,11 +53,12 @@ impl ValuePass<'_> {
     }
 }
 
-/// The brick pool a [`write_bricks`] fills: its layout and texture, texels of `texel_bytes` (4
-/// or 8), and a staging buffer from [`brick_staging`] to reuse (None: one is made).
+/// The brick pools a [`write_bricks`] fills from one descent of the tree: their layout and
+/// textures (pool k's values at k in the pass's values), texels of `texel_bytes` (4 or 8), and a
+/// staging buffer from [`brick_staging`] for as many pools to reuse (None: one is made).
 pub(crate) struct BrickTarget<'a> {
     pub layout: &'a BrickLayout,
-    pub texture: &'a wgpu::Texture,
+    pub textures: &'a [&'a wgpu::Texture],
     pub texel_bytes: u32,
     pub staging: Option<&'a wgpu::Buffer>,
 }
@@ -84,47 +85,60 @@ pub(crate) fn encode_mipmap<'a>(
     }
 }
 
-/// How `write_bricks` stages a brick pool with texels of `texel_bytes`: texels a staging row,
-/// bytes a slab (one layer of bricks), slabs in all and slabs a range (what the staging buffer,
-/// at most one binding, holds).
+/// How `write_bricks` stages `pools` brick pools with texels of `texel_bytes`: texels a staging
+/// row, bytes a slab (one layer of bricks), slabs in all and slabs a range (what the staging
+/// buffer, at most one binding, holds for every pool).
 struct StagingPlan {
     row: u32,
     slab_bytes: u64,
     slabs: u32,
     step: u32,
+    pools: u32,
 }
 
-fn staging_plan(ctx: &Context, layout: &BrickLayout, texel_bytes: u32) -> StagingPlan {
+impl StagingPlan {
+    /// Bytes of one pool's range in the staging buffer.
+    fn pool_bytes(&self) -> u64 {
+        self.step as u64 * self.slab_bytes
+    }
+}
+
+fn staging_plan(ctx: &Context, layout: &BrickLayout, texel_bytes: u32, pools: u32) -> StagingPlan {
     let [w, h, _] = layout.extent();
     let row = w.next_multiple_of(256 / texel_bytes);
     let slab_bytes = 3 * h as u64 * row as u64 * texel_bytes as u64;
     let slabs = layout.count.div_ceil(layout.cols * layout.rows);
-    // Settings::brick_staging_bytes (tests) makes the ranges smaller.
-    let max_binding = ctx
-        .settings()
-        .brick_staging_bytes
-        .map_or(ctx.max_binding(), |e| e.min(ctx.max_binding()));
-    let step = ((max_binding / slab_bytes).max(1) as u32).min(slabs);
+    let max_binding = brick_binding_limit(ctx);
+    let step = ((max_binding / (pools as u64 * slab_bytes)).max(1) as u32).min(slabs);
     StagingPlan {
         row,
         slab_bytes,
         slabs,
         step,
+        pools,
     }
 }
 
-/// A staging buffer for `write_bricks` of `layout` with texels of `texel_bytes`, for callers that
-/// write the same pool layout many times.
-pub(crate) fn brick_staging(ctx: &Context, layout: &BrickLayout, texel_bytes: u32) -> Result<wgpu::Buffer> {
-    let plan = staging_plan(ctx, layout, texel_bytes);
+/// The bytes a brick pass binds in one buffer, at most: one binding, or less where
+/// `Settings::brick_staging_bytes` says (tests make the ranges and pool groups small).
+pub(crate) fn brick_binding_limit(ctx: &Context) -> u64 {
+    ctx.settings()
+        .brick_staging_bytes
+        .map_or(ctx.max_binding(), |e| e.min(ctx.max_binding()))
+}
+
+/// A staging buffer for `write_bricks` of `pools` pools of `layout` with texels of
+/// `texel_bytes`, for callers that write the same pool layout many times.
+pub(crate) fn brick_staging(ctx: &Context, layout: &BrickLayout, texel_bytes: u32, pools: u32) -> Result<wgpu::Buffer> {
+    let plan = staging_plan(ctx, layout, texel_bytes, pools);
     ctx.buffer(
         "svo.octree.bricks.staging",
-        plan.step as u64 * plan.slab_bytes,
+        plan.pools as u64 * plan.pool_bytes(),
         U::STORAGE | U::COPY_SRC,
     )
 }
 
-/// Writes every brick of `target` from the node values, submitting `enc` and reporting
+/// Writes every brick of `target`'s pools from the node values, submitting `enc` and reporting
 /// `progress` after each range of slabs but the last, which is left recorded in `enc`. The
 /// staging buffer is reused between ranges, and may be between calls: the commands run in order.
 pub(crate) fn write_bricks(
@@ -138,25 +152,35 @@ pub(crate) fn write_bricks(
     let lists = pass.lists;
     let BrickTarget {
         layout,
-        texture,
+        textures,
         texel_bytes,
         staging,
     } = *target;
     let tiles = layout.count;
     let [w, h, _] = layout.extent();
     let per_slab = layout.cols * layout.rows;
-    let StagingPlan { row, slabs, step, .. } = staging_plan(ctx, layout, texel_bytes);
+    let pools = textures.len() as u32;
+    let plan = staging_plan(ctx, layout, texel_bytes, pools);
+    let StagingPlan { row, slabs, step, .. } = plan;
     let owned;
     let staging = match staging {
         Some(b) => b,
         None => {
-            owned = brick_staging(ctx, layout, texel_bytes)?;
+            owned = brick_staging(ctx, layout, texel_bytes, pools)?;
             &owned
         }
     };
+    let pool_texels = (plan.pool_bytes() / texel_bytes as u64) as u32;
     for s0 in (0..slabs).step_by(step as usize) {
         let n = step.min(slabs - s0);
-        let range = [s0 * per_slab, ((s0 + n) * per_slab).min(tiles), row, h];
+        let range = [
+            s0 * per_slab,
+            ((s0 + n) * per_slab).min(tiles),
+            row,
+            h,
+            pools,
+            pool_texels,
+        ];
         let range_buf = ctx.storage_with("svo.octree.bricks.range", bytemuck::cast_slice(&range), U::empty())?;
         let own = vec![
             (0, lists.layout.as_entire_binding()),
@@ -166,27 +190,29 @@ pub(crate) fn write_bricks(
         ];
         let size = Size::Invocations(range[1] - range[0]);
         pass.record(ctx, enc, prof, "svo.bricks_write", own, size);
-        enc.copy_buffer_to_texture(
-            wgpu::TexelCopyBufferInfo {
-                buffer: staging,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(row * texel_bytes),
-                    rows_per_image: Some(h),
+        for (k, texture) in textures.iter().enumerate() {
+            enc.copy_buffer_to_texture(
+                wgpu::TexelCopyBufferInfo {
+                    buffer: staging,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: k as u64 * plan.pool_bytes(),
+                        bytes_per_row: Some(row * texel_bytes),
+                        rows_per_image: Some(h),
+                    },
                 },
-            },
-            wgpu::TexelCopyTextureInfo {
-                texture,
-                mip_level: 0,
-                origin: wgpu::Origin3d { x: 0, y: 0, z: 3 * s0 },
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 3 * n,
-            },
-        );
+                wgpu::TexelCopyTextureInfo {
+                    texture,
+                    mip_level: 0,
+                    origin: wgpu::Origin3d { x: 0, y: 0, z: 3 * s0 },
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 3 * n,
+                },
+            );
+        }
         // One submission a range of slabs, so that progress can be reported.
         if s0 + n < slabs {
             let e = std::mem::replace(enc, ctx.device.create_command_encoder(&Default::default()));

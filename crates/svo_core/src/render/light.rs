@@ -11,7 +11,7 @@ use crate::build::Voxelizer;
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind, compute_pass, Context, Profiler, Size};
 use crate::octree::values::{
-    brick_staging, brick_texture, encode_mipmap, write_bricks, BrickTarget, ValuePass, Values,
+    brick_binding_limit, brick_staging, brick_texture, encode_mipmap, write_bricks, BrickTarget, ValuePass, Values,
 };
 use crate::octree::Octree;
 use crate::shaders::{self, LIGHTS_GROUP, RADIANCE_GROUP};
@@ -60,8 +60,6 @@ pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
 /// and bricks.
 struct Filter {
     code: wgpu::Buffer,
-    value_rg: wgpu::Buffer,
-    value_ba: wgpu::Buffer,
     texture: wgpu::Texture,
     view: wgpu::TextureView,
 }
@@ -76,6 +74,13 @@ pub(crate) struct LightPass {
     leaf_radiance: wgpu::Buffer,
     /// The second bounce's leaf radiance, where `RenderOptions::bounces` is 2.
     leaf_bounced: Option<wgpu::Buffer>,
+    /// Pools filtered together: their MIP-maps, then one brick pass for all of them (as many as
+    /// one binding holds the node values of).
+    pools_at_once: usize,
+    /// Every node's radiance value in each of those pools (`common/radiance_values.wgsl`).
+    node_values: wgpu::Buffer,
+    /// The brick pass's staging buffer, for as many pools.
+    staging: wgpu::Buffer,
     /// The pools of `RenderOptions::filter`.
     filters: Vec<Filter>,
     /// The octree's radiance lookup as group 2 (`common/radiance_fetch.wgsl`, `common/cones.wgsl`):
@@ -164,16 +169,22 @@ impl LightPass {
             Some(p) => p.emissive.clone(),
             None => emissive_voxels(vox, octree, scene)?,
         };
-        let filters: Vec<Filter> = opts
-            .filter
-            .pools()
+        let node_bytes = tiles * 8 * 8;
+        let codes = opts.filter.pools();
+        let pools_at_once = ((brick_binding_limit(ctx) / node_bytes).max(1) as usize).min(codes.len());
+        let filters: Vec<Filter> = codes
             .iter()
-            .map(|&k| {
+            .enumerate()
+            .map(|(i, &k)| {
                 let texture = brick_texture(ctx, &octree.layout, wgpu::TextureFormat::Rgba16Float);
+                // The pool's range of the node values (its place among the pools filtered with it).
+                let values_at = ((i % pools_at_once) as u64 * tiles * 8) as u32;
                 Ok(Filter {
-                    code: ctx.storage_with("svo.render.filter", bytemuck::bytes_of(&[k, 0, 0, 0u32]), U::empty())?,
-                    value_rg: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
-                    value_ba: ctx.buffer("svo.render.radiance_values", tiles * 4, U::STORAGE)?,
+                    code: ctx.storage_with(
+                        "svo.render.filter",
+                        bytemuck::bytes_of(&[k, values_at, 0, 0u32]),
+                        U::empty(),
+                    )?,
                     view: texture.create_view(&Default::default()),
                     texture,
                 })
@@ -200,6 +211,13 @@ impl LightPass {
                 2 => Some(ctx.buffer("svo.render.leaf_radiance", tiles * 8 * 8, U::STORAGE)?),
                 _ => None,
             },
+            pools_at_once,
+            node_values: ctx.buffer(
+                "svo.render.radiance_values",
+                pools_at_once as u64 * node_bytes,
+                U::STORAGE,
+            )?,
+            staging: brick_staging(ctx, &octree.layout, 8, pools_at_once as u32)?,
             filters,
             radiance,
             cones,
@@ -229,30 +247,43 @@ impl LightPass {
         let ctx = vox.context();
         let lists = &octree.leaves.as_ref().expect("checked by run").lists;
         let level = |l: u32| vox.level_buffer(l);
-        // One staging buffer for every pool's bricks (their writes run in order).
-        let staging = brick_staging(ctx, &octree.layout, 8)?;
-        for f in &self.filters {
-            let values: &Values = &[
-                (8, leaves.as_entire_binding()),
-                (9, f.value_rg.as_entire_binding()),
-                (10, f.value_ba.as_entire_binding()),
-                (11, f.code.as_entire_binding()),
-            ];
-            let pass = |pipe| ValuePass {
-                pipe,
-                lists,
-                values,
-                nodes: &octree.groups.nodes,
-                timing: "filter",
-            };
-            encode_mipmap(ctx, enc, prof, &pass(&self.pipes.mipmap), octree.levels, &level);
+        // The bricks read only the node values the MIP-maps leave.
+        let brick_values: &Values = &[(9, self.node_values.as_entire_binding())];
+        let pass = |pipe, values| ValuePass {
+            pipe,
+            lists,
+            values,
+            nodes: &octree.groups.nodes,
+            timing: "filter",
+        };
+        for group in self.filters.chunks(self.pools_at_once) {
+            for f in group {
+                let values = [
+                    (8, leaves.as_entire_binding()),
+                    (9, self.node_values.as_entire_binding()),
+                    (11, f.code.as_entire_binding()),
+                ];
+                let mipmap = ValuePass {
+                    values: &values,
+                    ..pass(&self.pipes.mipmap, brick_values)
+                };
+                encode_mipmap(ctx, enc, prof, &mipmap, octree.levels, &level);
+            }
+            let textures: Vec<&wgpu::Texture> = group.iter().map(|f| &f.texture).collect();
             let target = BrickTarget {
                 layout: &octree.layout,
-                texture: &f.texture,
+                textures: &textures,
                 texel_bytes: 8,
-                staging: Some(&staging),
+                staging: Some(&self.staging),
             };
-            write_bricks(ctx, enc, prof, &pass(&self.pipes.bricks), &target, &mut |_, _| {})?;
+            write_bricks(
+                ctx,
+                enc,
+                prof,
+                &pass(&self.pipes.bricks, brick_values),
+                &target,
+                &mut |_, _| {},
+            )?;
         }
         Ok(())
     }
