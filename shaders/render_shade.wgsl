@@ -25,6 +25,7 @@ struct Shade {
     min_specular_tan: f32,
     indirect_step: u32,    // the diffuse cones run on one pixel in step x step
     _pad1: u32,
+    inv_view_proj: mat4x4<f32>,  // clip space to world: the background's view rays
 }
 
 @group(0) @binding(0) var<storage, read> params: Shade;
@@ -207,7 +208,12 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     if i >= params.width * params.height { return; }
     let px = pixel_of(i);
     if textureLoad(g_position, px, 0).w == 0.0 {
-        frame[2u * i] = vec4<u32>(0u);
+        // No surface: the camera sees the sky (its "direct" light), at the map's full resolution.
+        let ndc = vec2<f32>(2.0 * (f32(px.x) + 0.5) / f32(params.width) - 1.0,
+                            1.0 - 2.0 * (f32(px.y) + 0.5) / f32(params.height));
+        let far = params.inv_view_proj * vec4<f32>(ndc, 0.5, 1.0);
+        let sky = sky_radiance(normalize(far.xyz / far.w - params.eye), 0.0);
+        frame[2u * i] = vec4<u32>(pack3(sky, 0.0), 0u, 0u);
         frame[2u * i + 1u] = vec4<u32>(0u);
         return;
     }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -70,19 +71,25 @@ def _size(text: str) -> tuple[int, int]:
 SCENE_SUFFIXES = (".gltf", ".glb", ".obj")
 
 
-def _scene(path):
+def _scene(path, sky=None, environment=None, rotation=0.0):
     """The scene to render: a glTF / OBJ scene file, any other mesh file with a default light, or
-    the built-in Cornell box; lights and camera defaulted where the file has none (said on stderr)."""
+    the built-in Cornell box, under the ``environment`` map (tinted by ``sky``) or the uniform
+    ``sky`` (RGB radiance) if given; lights and camera defaulted where the file has none (said on
+    stderr), except that a sky alone lights a scene."""
     from .mesh import load_mesh
-    from .scene import Light, Scene, load_scene
+    from .scene import Environment, Light, Scene, load_scene
 
     if path is None:
-        return Scene.cornell_box(), "the Cornell box"
-    if Path(path).suffix.lower() in SCENE_SUFFIXES:
+        scene, path = Scene.cornell_box(), "the Cornell box"
+    elif Path(path).suffix.lower() in SCENE_SUFFIXES:
         scene = load_scene(path)
     else:
         scene = Scene().add_mesh(load_mesh(path))
-    if not scene.lights:
+    if environment is not None:
+        scene.environment = Environment.load(environment, rotation=rotation, color=sky or (1.0, 1.0, 1.0))
+    elif sky is not None:
+        scene.environment = Environment(color=sky)
+    if not scene.lights and scene.environment is None:
         print("the scene has no lights: adding a directional light of irradiance 3 from above", file=sys.stderr)
         scene.add_light(Light("directional", intensity=3.0, direction=(-0.3, -1.0, -0.45)))
     if scene.camera is None:
@@ -98,7 +105,7 @@ def _render(args) -> int:
     from .progress import Progress
     from .render import Renderer
 
-    scene, name = _scene(args.mesh)
+    scene, name = _scene(args.mesh, args.sky, args.environment, args.environment_rotation)
     bar = Progress(f"octree of {name} ({scene.triangle_count()} triangles), {args.levels} levels")
     cones = ConeOptions(diffuse_cones=args.cones)
     renderer = Renderer(scene, levels=args.levels, radiance_filter=args.filter, cones=cones, progress=bar)
@@ -122,6 +129,16 @@ def _render(args) -> int:
     out = save_image(image, args.image, tonemap_kind=tone, exposure=args.exposure)
     print(out)
     return 0
+
+
+def _rgb(text: str) -> tuple[float, float, float]:
+    try:
+        r, g, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a colour must look like R,G,B (0.6,0.7,1.0), not {text!r}") from None
+    if not all(math.isfinite(c) and c >= 0.0 for c in (r, g, b)):
+        raise argparse.ArgumentTypeError(f"a colour's components must be finite and not negative, not {text!r}")
+    return r, g, b
 
 
 def _frames(text: str) -> tuple[float, float, float]:
@@ -296,6 +313,26 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--eye", type=float, nargs=3, metavar=("X", "Y", "Z"), help="camera position (default: outside)")
     r.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"), help="point looked at (default: centre)")
     r.add_argument("--fov", type=float, help="vertical field of view in degrees (default 40)")
+    r.add_argument(
+        "--sky",
+        type=_rgb,
+        metavar="R,G,B",
+        help="a uniform sky of this linear radiance (with --environment: its tint): the background, and "
+        "light wherever the scene is open (a scene it lights gets no default light); default: black",
+    )
+    r.add_argument(
+        "--environment",
+        metavar="SKY.hdr",
+        help="an equirectangular HDR sky (.hdr or .exr, linear; top row up, left column along -z): the "
+        "background and the light from beyond the scene, as --sky",
+    )
+    r.add_argument(
+        "--environment-rotation",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="turn the --environment sky by DEG degrees about +y (default 0)",
+    )
     r.add_argument(
         "--frames",
         type=_frames,

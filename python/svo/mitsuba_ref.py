@@ -269,6 +269,17 @@ def to_mitsuba(
         emitter = _light(mi, light)
         if emitter is not None:
             d[f"light{i}"] = emitter
+    env = scene.environment
+    if env is not None and env.path is None:
+        d["sky"] = {"type": "constant", "radiance": _rgb(env.radiance)}
+    elif env is not None:
+        # Mitsuba's envmap reads the file with the renderer's convention; a tint multiplies it.
+        image = np.asarray(mi.Bitmap(env.path).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32))
+        d["sky"] = {
+            "type": "envmap",
+            "bitmap": mi.Bitmap(np.ascontiguousarray(image * np.asarray(env.radiance, np.float32))),
+            "to_world": mi.ScalarTransform4f().rotate([0.0, 1.0, 0.0], float(env.rotation)),
+        }
     return d
 
 

@@ -12,7 +12,7 @@ from ._args import number as _number
 from ._args import vec3 as _vec3
 from .errors import ArgumentError
 from .mesh import Mesh
-from .scene import LIGHT_KINDS, Camera, Light, Material, Scene, _part, _transform
+from .scene import LIGHT_KINDS, Camera, Environment, Light, Material, Scene, _part, _transform
 
 OUTPUTS = tuple(_svo.OUTPUTS)  # a frame's images, by name
 RADIANCE_FILTERS = tuple(_svo.RADIANCE_FILTERS)  # how radiance is pre-integrated for the cones
@@ -109,6 +109,10 @@ class Renderer:
     ):
         if not isinstance(scene, Scene):
             raise ArgumentError(f"Renderer needs an svo.Scene, not {type(scene).__name__}")
+        if scene.environment is not None and not isinstance(scene.environment, Environment):
+            raise ArgumentError(
+                f"scene.environment must be an svo.Environment or None, not {type(scene.environment).__name__}"
+            )
         if cones is not None and not isinstance(cones, ConeOptions):
             raise ArgumentError(f"cones must be an svo.ConeOptions, not {type(cones).__name__}")
         self.scene = scene

@@ -53,6 +53,46 @@ class Material:
 
 
 @dataclass(frozen=True)
+class Environment:
+    """The sky: radiance ``color`` times ``intensity`` (linear RGB, W/(sr m^2)) from every
+    direction, times an equirectangular image's where ``path`` names one (see :meth:`load`). It
+    is the background, and the cones gather it where they leave the scene without meeting a
+    surface, so an open scene is lit by its sky (in the ``indirect_diffuse`` and
+    ``indirect_specular`` outputs; the background is ``direct``) and a closed room is not."""
+
+    color: Vec3 = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+    path: str | None = None
+    rotation: float = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "color", _vec3(self.color, "color"))
+        object.__setattr__(self, "intensity", _number(self.intensity, "intensity"))
+        object.__setattr__(self, "rotation", _number(self.rotation, "rotation"))
+        if self.path is not None:
+            if not isinstance(self.path, (str, os.PathLike)):
+                raise ArgumentError(f"path must be a file path, not {type(self.path).__name__}")
+            object.__setattr__(self, "path", os.fspath(self.path))
+        _svo.check_environment(self)
+
+    @classmethod
+    def load(
+        cls, path: str | os.PathLike, intensity: float = 1.0, rotation: float = 0.0, color: Vec3 = (1.0, 1.0, 1.0)
+    ) -> Environment:
+        """The sky of an equirectangular HDR image (``.hdr`` or ``.exr``, linear RGB): its top row
+        looks up (+y), its left column along -z, and its columns turn through +x (as Mitsuba's
+        ``envmap`` reads it); ``rotation`` turns it by that many degrees about +y (right-handed,
+        as Mitsuba's ``rotate``). The cones
+        read it box-filtered to their aperture (a mip chain)."""
+        return cls(color=color, intensity=intensity, path=os.fspath(path), rotation=rotation)
+
+    @property
+    def radiance(self) -> Vec3:
+        """``color`` times ``intensity``."""
+        return tuple(c * self.intensity for c in self.color)
+
+
+@dataclass(frozen=True)
 class Light:
     """A punctual light (glTF KHR_lights_punctual): ``kind`` is ``point``, ``spot`` or
     ``directional``; ``direction`` is where the light travels (spot, directional); spot cones are
@@ -132,12 +172,14 @@ def _transform(m, dynamic: bool = False) -> np.ndarray:
 class Scene:
     """Meshes with materials, lights and a camera. Build one with :meth:`add_mesh`,
     :meth:`add_light` and :attr:`camera`, load one with :func:`load_scene`, or start from
-    :meth:`cornell_box`. ``animation`` holds a loaded glTF file's animations (opaque; see
-    :attr:`animations` and :meth:`svo.Renderer.set_time`)."""
+    :meth:`cornell_box`. ``environment`` is the sky (an :class:`svo.Environment`; None: black).
+    ``animation`` holds a loaded glTF file's animations (opaque; see :attr:`animations` and
+    :meth:`svo.Renderer.set_time`)."""
 
     parts: list[Part] = field(default_factory=list)
     lights: list[Light] = field(default_factory=list)
     camera: Camera | None = None
+    environment: Environment | None = None
     animation: _svo.Animations | None = field(default=None, repr=False)
 
     @property

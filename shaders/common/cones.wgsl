@@ -22,6 +22,8 @@ struct Cones {
     ao_distance: f32,      // in finest voxels
     resolution: f32,       // finest voxels a side
     lod_bias: f32,         // added to log2(diameter) to pick the level a sample reads
+    sky: vec3<f32>,        // the sky's radiance (times its map), gathered where a cone leaves the cube
+    sky_turn: f32,         // added to the map's u: its rotation about +y, in turns
     // The diffuse cones: direction in the normal's frame (z along the normal) and weight, their
     // share of the cosine-weighted hemisphere; LAYOUTS interleaved variants of 32 slots each
     // (render/cone_set.rs).
@@ -30,6 +32,24 @@ struct Cones {
 
 // Bound with the radiance pools (group 2, one bind group per light pass).
 @group(2) @binding(8) var<storage, read> cones: Cones;
+// The sky's equirectangular map (render/environment.rs), box-filtered down a mip chain.
+@group(2) @binding(9) var sky_map: texture_2d<f32>;
+@group(2) @binding(10) var sky_sampler: sampler;
+
+// How far sky_radiance follows a column's narrowing towards the poles: further blurs the sky
+// about them (measured against Mitsuba on a sun-and-sky map: 0.5 best of 1, 0.5, 0.2 and 0.05).
+const SKY_MIN_SINE: f32 = 0.5;
+
+// The sky's radiance along world direction d, averaged over a cone of half-angle tan_half: the
+// map's level whose texels are as wide as the cone (row 0 looks up, column 0 along -z), across
+// the rows too, where a column spans less than its angle by the sine of the polar angle.
+fn sky_radiance(d: vec3<f32>, tan_half: f32) -> vec3<f32> {
+    let polar = acos(clamp(d.y, -1.0, 1.0));
+    let uv = vec2<f32>(atan2(d.x, -d.z) * (0.5 / PI) + cones.sky_turn, polar / PI);
+    let rows = f32(textureDimensions(sky_map, 0).y);
+    let lod = log2(max(1.0, 2.0 * atan(tan_half) * rows / (PI * max(sin(polar), SKY_MIN_SINE))));
+    return cones.sky * textureSampleLevel(sky_map, sky_sampler, uv, lod).rgb;
+}
 
 // Where cones from world point x with normal n start, in finest-voxel units.
 fn cone_origin(x: vec3<f32>, n: vec3<f32>) -> vec3<f32> {
@@ -56,11 +76,17 @@ fn trace_cone_from(u: vec3<f32>, d: vec3<f32>, tan_half: f32, start: f32) -> Con
     var occ = 0.0;
     var t = start;
     let k = cones.step;
+    var escaped = false;
     loop {
         if t > cones.max_distance || a > 0.97 { break; }
         let p = u + d * t;
-        // Past the octree's cube there is nothing, and a ray that left a cube does not return.
-        if any(p < vec3<f32>(0.0)) || any(p >= vec3<f32>(cones.resolution)) { break; }
+        // Past the octree's cube there is only the sky, and a ray that left the cube does not
+        // return: what the cone did not meet sees the sky. (A cone that ends inside the cube, at
+        // its maximum distance, sees nothing more.)
+        if any(p < vec3<f32>(0.0)) || any(p >= vec3<f32>(cones.resolution)) {
+            escaped = true;
+            break;
+        }
         let dia = max(1.0, 2.0 * tan_half * t);
         let s = sample_lod(p, log2(dia) + cones.lod_bias);
         if s.a > 1e-6 {
@@ -74,6 +100,8 @@ fn trace_cone_from(u: vec3<f32>, d: vec3<f32>, tan_half: f32, start: f32) -> Con
         }
         t += k * dia;
     }
+    // Looked up once, after the loop: lavapipe would run a lookup in the loop at every step.
+    if escaped { c += (1.0 - a) * sky_radiance(d, tan_half); }
     return Cone(c, occ);
 }
 

@@ -709,8 +709,16 @@ mod tests {
             ]
         );
         let radiance = types(&RADIANCE_GROUP);
-        assert_eq!(radiance.len(), 9);
+        assert_eq!(radiance.len(), 11);
         assert!(radiance[2..8].iter().all(|t| *t == texture(filterable, D::D3)));
+        // The sky's map and its sampler, after the cone settings.
+        assert_eq!(
+            radiance[9..],
+            [
+                texture(filterable, D::D2),
+                B::Sampler(wgpu::SamplerBindingType::Filtering)
+            ]
+        );
         // The G-buffer (rgba32float) is loaded, never filtered; the diffuse entry point does not
         // read the albedo target (binding 3) the shading one does.
         let shade = Reflection::new(&ctx, "render_shade", &RENDER_SHADE.source()).unwrap();
@@ -720,7 +728,8 @@ mod tests {
         assert!(own("shade").iter().any(|e| e.binding == 3));
         assert!(!own("diffuse").iter().any(|e| e.binding == 3));
         assert_eq!(shade.groups_used("diffuse"), vec![0, 1, 2]);
-        assert_eq!(shade.groups_used("shade"), vec![0, 3]);
+        // The shading entry point reads the sky (group 2) for the background.
+        assert_eq!(shade.groups_used("shade"), vec![0, 2, 3]);
     }
 
     #[test]

@@ -576,6 +576,7 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render::write_exr, m)?)?;
     m.add_function(wrap_pyfunction!(render::check_material, m)?)?;
     m.add_function(wrap_pyfunction!(render::check_light, m)?)?;
+    m.add_function(wrap_pyfunction!(render::check_environment, m)?)?;
     m.add_function(wrap_pyfunction!(render::check_camera, m)?)?;
     m.add_function(wrap_pyfunction!(render::check_transform, m)?)?;
     m.add_function(wrap_pyfunction!(render::check_pose, m)?)?;

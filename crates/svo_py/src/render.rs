@@ -6,8 +6,8 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUnty
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Mutex;
-use svo_core::render::PartKey;
 use svo_core::render::OUTPUTS;
+use svo_core::render::{Environment, PartKey};
 use svo_core::{Camera, Light, Material, RadianceFilter, RenderOptions, Renderer, Scene, SvoError};
 
 /// `svo.Material`, read by attribute.
@@ -112,7 +112,29 @@ struct PyPart<'py> {
     name: Option<String>,
 }
 
-/// `svo.Scene`: parts, lights, camera, and the animations of the file it came from.
+/// `svo.Environment`: a uniform sky, or an equirectangular map's.
+#[derive(FromPyObject)]
+struct PyEnvironment {
+    #[pyo3(attribute)]
+    color: [f32; 3],
+    #[pyo3(attribute)]
+    intensity: f32,
+    #[pyo3(attribute)]
+    path: Option<std::path::PathBuf>,
+    #[pyo3(attribute)]
+    rotation: f32,
+}
+
+impl PyEnvironment {
+    fn core(&self) -> Result<Environment, SvoError> {
+        match &self.path {
+            Some(p) => Environment::load(p, self.color, self.intensity, self.rotation),
+            None => Environment::uniform(self.color, self.intensity),
+        }
+    }
+}
+
+/// `svo.Scene`: parts, lights, camera, sky, and the animations of the file it came from.
 #[derive(FromPyObject)]
 struct PyScene<'py> {
     #[pyo3(attribute)]
@@ -121,6 +143,8 @@ struct PyScene<'py> {
     lights: Vec<PyLight>,
     #[pyo3(attribute)]
     camera: Option<PyCamera>,
+    #[pyo3(attribute)]
+    environment: Option<PyEnvironment>,
     #[pyo3(attribute)]
     animation: Option<PyRef<'py, PyAnimations>>,
 }
@@ -155,6 +179,9 @@ impl PyScene<'_> {
             scene.add_light(l.core()?)?;
         }
         scene.camera = self.camera.as_ref().map(PyCamera::core);
+        if let Some(e) = &self.environment {
+            scene.environment = e.core()?;
+        }
         if let Some(a) = &self.animation {
             scene.animations = a.inner.clone();
         }
@@ -271,6 +298,15 @@ impl PyPartKey {
 pub fn check_material(py: Python<'_>, material: Bound<'_, PyAny>) -> PyResult<()> {
     extract_arg::<PyMaterial>(&material, "material")
         .and_then(|m| m.core().validated())
+        .map(|_| ())
+        .map_err(|e| py_err(py, e))
+}
+
+/// Checks an environment as the renderer will (raises ArgumentError).
+#[pyfunction]
+pub fn check_environment(py: Python<'_>, environment: Bound<'_, PyAny>) -> PyResult<()> {
+    extract_arg::<PyEnvironment>(&environment, "environment")
+        .and_then(|e| e.core())
         .map(|_| ())
         .map_err(|e| py_err(py, e))
 }

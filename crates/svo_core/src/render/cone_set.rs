@@ -2,7 +2,7 @@
 //! around it, each weighted by its share of the cosine-weighted hemisphere, so that their weighted
 //! mean radiance estimates the irradiance / pi.
 
-use super::RenderOptions;
+use super::{Environment, RenderOptions};
 use crate::octree::Octree;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -124,15 +124,18 @@ pub(crate) struct GpuCones {
     ao_distance: f32,
     resolution: f32,
     lod_bias: f32,
+    sky: [f32; 3],
+    sky_turn: f32,
     diffuse: [[f32; 4]; MAX_DIFFUSE_CONES * LAYOUTS],
 }
 
-// 48 bytes of settings, then the WGSL `array<vec4<f32>, 128>`.
-const _: () = assert!(std::mem::size_of::<GpuCones>() == 48 + 16 * 128 && LAYOUTS * MAX_DIFFUSE_CONES == 128);
+// 64 bytes of settings, then the WGSL `array<vec4<f32>, 128>`.
+const _: () = assert!(std::mem::size_of::<GpuCones>() == 64 + 16 * 128 && LAYOUTS * MAX_DIFFUSE_CONES == 128);
 
 impl GpuCones {
-    /// Distances in finest voxels; the diffuse cones' layout from [`diffuse_cones`].
-    pub(crate) fn new(octree: &Octree, opts: &RenderOptions) -> GpuCones {
+    /// Distances in finest voxels; the diffuse cones' layout from [`diffuse_cones`]; the sky what
+    /// cones gather where they leave the octree's cube.
+    pub(crate) fn new(octree: &Octree, opts: &RenderOptions, sky: &Environment) -> GpuCones {
         let size = octree.grid.size;
         let h = size / octree.resolution() as f32;
         let aperture = opts
@@ -158,6 +161,10 @@ impl GpuCones {
             ao_distance: opts.ao_distance.unwrap_or(size * 0.25) / h,
             resolution: octree.resolution() as f32,
             lod_bias: opts.lod_bias,
+            sky: sky.radiance,
+            // A sky turned r degrees about +y (right-handed) shows at azimuth phi what its map
+            // holds at phi + r.
+            sky_turn: sky.map.as_ref().map_or(0.0, |m| m.rotation) / 360.0,
             diffuse,
         }
     }
@@ -167,7 +174,7 @@ impl GpuCones {
 pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
     use crate::shaders::{mirror, RENDER_SHADE};
     vec![mirror!(GpuCones => "Cones" in RENDER_SHADE;
-        origin, voxel, diffuse_tan, step, max_distance, offset, ao_distance, resolution, lod_bias, diffuse)]
+        origin, voxel, diffuse_tan, step, max_distance, offset, ao_distance, resolution, lod_bias, sky, sky_turn, diffuse)]
 }
 
 /// The pipeline constants of a stage that traces cones through `octree` as `opts` say: the node

@@ -41,7 +41,7 @@ pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
         mirror!(GpuView => "View" in RENDER_GBUFFER; view_proj, eye),
         mirror!(ShadeParams => "Shade" in RENDER_SHADE;
             eye, width, origin, height, voxel, light_count, shadow_size, shadow_extent, specular_cone,
-            min_specular_tan, indirect_step),
+            min_specular_tan, indirect_step, inv_view_proj),
     ]
 }
 
@@ -80,6 +80,7 @@ struct ShadeParams {
     min_specular_tan: f32,
     indirect_step: u32,
     _pad: u32,
+    inv_view_proj: [f32; 16],
 }
 
 /// A rendered frame: per pixel, eight words (direct + AO, indirect diffuse, indirect specular as
@@ -293,9 +294,9 @@ impl CameraPass {
             (reach * 1e-4).max(1e-6),
             reach * 1.01,
         );
-        let view = proj * look_at(eye, Vec3::from(cam.target), Vec3::from(cam.up));
+        let view_proj = proj * look_at(eye, Vec3::from(cam.target), Vec3::from(cam.up));
         let view = GpuView {
-            view_proj: view.to_cols_array(),
+            view_proj: view_proj.to_cols_array(),
             eye: cam.eye,
             _pad: 0.0,
         };
@@ -314,6 +315,7 @@ impl CameraPass {
             min_specular_tan: 0.02,
             indirect_step,
             _pad: 0,
+            inv_view_proj: view_proj.inverse().to_cols_array(),
         };
         self.ensure_targets(ctx, width, height, indirect_step)?;
         let (gbuffer, diffuse, shade) = (&self.gbuffer, &self.diffuse, &self.shade);
@@ -414,7 +416,7 @@ impl CameraPass {
             "svo.render_shade",
             timing,
             shade,
-            &[(0, &g), (3, &light.lights_group)],
+            &[(0, &g), (2, radiance), (3, &light.lights_group)],
             Size::Invocations(pixels as u32),
         );
         let args = [

@@ -3,6 +3,7 @@
 //! re-run when the lights change.
 
 use super::cone_set::{cone_constants, GpuCones};
+use super::environment::Sky;
 use super::geometry::Geometry;
 use super::scene::Scene;
 use super::shadow::ShadowMaps;
@@ -84,10 +85,13 @@ pub(crate) struct LightPass {
     /// The pools of `RenderOptions::filter`.
     filters: Vec<Filter>,
     /// The octree's radiance lookup as group 2 (`common/radiance_fetch.wgsl`, `common/cones.wgsl`):
-    /// its layout, the sampler, the pools (repeated where there are fewer than six), the cones.
+    /// its layout, the sampler, the pools (repeated where there are fewer than six), the cones,
+    /// the sky's map and its sampler.
     pub radiance: wgpu::BindGroup,
-    /// `common/cones.wgsl`'s settings (they depend on the grid only).
+    /// `common/cones.wgsl`'s settings (they depend on the grid and the sky only).
     cones: wgpu::Buffer,
+    /// The sky's map (a renderer's scene keeps its environment).
+    sky: Sky,
     /// The emissive voxels (`emit` in `shaders/light_inject.wgsl`) and their scale; whether a
     /// dynamic part glows (then they are voxelized again at each update).
     emissive: Option<(wgpu::Buffer, u32, f32)>,
@@ -153,11 +157,15 @@ impl LightPass {
             None => LightPipelines::new(ctx, octree, opts),
         };
         let (lights, shadow, shadow_extent) = light_buffers(ctx, scene, opts, previous.map(|p| &p.shadow))?;
+        let sky = match previous {
+            Some(p) => p.sky.clone(),
+            None => Sky::new(ctx, &scene.environment)?,
+        };
         let cones = match previous {
             Some(p) => p.cones.clone(),
             None => ctx.storage_with(
                 "svo.render.cones",
-                bytemuck::bytes_of(&GpuCones::new(octree, opts)),
+                bytemuck::bytes_of(&GpuCones::new(octree, opts, &scene.environment)),
                 U::empty(),
             )?,
         };
@@ -199,7 +207,11 @@ impl LightPass {
             ]
             .into_iter()
             .chain(pools)
-            .chain([cones.as_entire_binding()]),
+            .chain([
+                cones.as_entire_binding(),
+                wgpu::BindingResource::TextureView(&sky.view),
+                wgpu::BindingResource::Sampler(&sky.sampler),
+            ]),
         );
         Ok(LightPass {
             lights_group: lights_group(ctx, &lights, &shadow),
@@ -221,6 +233,7 @@ impl LightPass {
             filters,
             radiance,
             cones,
+            sky,
             emissive,
             emissive_moves,
             pipes,

@@ -6,6 +6,7 @@
 
 pub mod animation;
 pub mod cone_set;
+mod environment;
 mod frame;
 mod geometry;
 mod light;
@@ -16,7 +17,10 @@ mod shadow;
 
 pub use frame::{Frame, OUTPUTS};
 pub use load::load_scene;
-pub use scene::{check_pose, check_transform, Light, LightKind, Material, Part, PartKey, Scene, IDENTITY};
+pub use scene::{
+    check_pose, check_transform, Environment, EnvironmentMap, Light, LightKind, Material, Part, PartKey, Scene,
+    IDENTITY,
+};
 
 use crate::build::{Builder, OctreeOptions, StaticOctree, Voxelizer};
 use crate::camera::Camera;

@@ -4,6 +4,8 @@
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::Mesh;
+use std::path::Path;
+use std::sync::Arc;
 
 /// glTF's metallic-roughness model (factors only); `specular` scales the dielectric reflectance
 /// F0 = 0.08 * specular (glTF's 0.04 is 0.5); `emissive` is radiance.
@@ -86,6 +88,88 @@ impl std::str::FromStr for LightKind {
                 let names: Vec<_> = Self::NAMES.iter().map(|(n, _)| *n).collect();
                 SvoError::InvalidArgument(format!("light kind must be one of {}, not {s:?}", names.join(", ")))
             })
+    }
+}
+
+/// The light from beyond the scene: the sky's radiance (linear RGB, W/(m^2 sr)) in every
+/// direction, `radiance` times the `map` where there is one, else uniform. It is the background,
+/// and cones gather it where they leave the octree's cube without meeting a surface (so an open
+/// scene is lit by its sky; a closed room is not). The default is black: no sky.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Environment {
+    pub radiance: [f32; 3],
+    pub map: Option<Arc<EnvironmentMap>>,
+}
+
+/// An equirectangular sky image: row 0 looks up (+y), the last row down; column 0 looks along
+/// -z, and the columns turn through +x (Mitsuba's convention), the whole turned by `rotation`
+/// degrees about +y (right-handed, as Mitsuba's `rotate`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvironmentMap {
+    pub width: u32,
+    pub height: u32,
+    /// Linear RGB, row-major from the top.
+    pub texels: Vec<[f32; 3]>,
+    pub rotation: f32,
+}
+
+impl Environment {
+    /// A uniform sky of `color` times `intensity`: finite and not negative.
+    pub fn uniform(color: [f32; 3], intensity: f32) -> Result<Environment> {
+        let radiance = color.map(|c| c * intensity);
+        if !color.iter().chain([&intensity]).all(|v| v.is_finite() && *v >= 0.0)
+            || !radiance.iter().all(|v| v.is_finite())
+        {
+            return Err(SvoError::InvalidArgument(format!(
+                "an environment's color and intensity must be finite and not negative, not {color:?} x {intensity}"
+            )));
+        }
+        Ok(Environment { radiance, map: None })
+    }
+
+    /// The equirectangular image at `path` (Radiance `.hdr` or OpenEXR `.exr`, linear), times
+    /// `color` and `intensity`, turned `rotation` degrees about +y.
+    pub fn load(path: &Path, color: [f32; 3], intensity: f32, rotation: f32) -> Result<Environment> {
+        let uniform = Environment::uniform(color, intensity)?;
+        if !rotation.is_finite() {
+            return Err(SvoError::InvalidArgument(format!(
+                "an environment's rotation must be finite degrees, not {rotation}"
+            )));
+        }
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        if !matches!(ext.as_deref(), Some("hdr" | "exr")) {
+            return Err(SvoError::InvalidArgument(format!(
+                "{}: an environment map must be an equirectangular .hdr or .exr image",
+                path.display()
+            )));
+        }
+        let reader = image::ImageReader::open(path).map_err(|e| SvoError::io(path, e))?;
+        let not_readable =
+            |e: image::ImageError| SvoError::Format(format!("{}: not a readable image: {e}", path.display()));
+        let img = reader
+            .with_guessed_format()
+            .map_err(|e| SvoError::io(path, e))?
+            .decode()
+            .map_err(not_readable)?
+            .into_rgb32f();
+        let (width, height) = img.dimensions();
+        let texels: Vec<[f32; 3]> = img.pixels().map(|p| p.0).collect();
+        if width < 2 || texels.iter().flatten().any(|v| !v.is_finite() || *v < 0.0) {
+            return Err(SvoError::Format(format!(
+                "{}: an environment map needs at least 2x1 finite, non-negative texels",
+                path.display()
+            )));
+        }
+        let map = EnvironmentMap {
+            width,
+            height,
+            texels,
+            rotation,
+        };
+        Ok(Environment {
+            map: Some(Arc::new(map)),
+            ..uniform
+        })
     }
 }
 
@@ -268,6 +352,8 @@ pub struct Scene {
     pub lights: Vec<Light>,
     pub camera: Option<Camera>,
     pub parts: Vec<Part>,
+    /// The sky: the background and the light from beyond the scene.
+    pub environment: Environment,
     /// The glTF animations that pose the parts, lights and camera (`Renderer::set_time`).
     pub animations: super::animation::Animations,
 }
