@@ -10,6 +10,7 @@ import numpy.typing as npt
 __all__ = [
     "Animations",
     "LIGHT_KINDS",
+    "GLTF_EXTENSIONS",
     "OUTPUTS",
     "Octree",
     "RADIANCE_FILTERS",
@@ -44,6 +45,7 @@ __version__: str
 OUTPUTS: list[str]
 RADIANCE_FILTERS: list[str]
 LIGHT_KINDS: list[str]
+GLTF_EXTENSIONS: list[str]
 RENDER_DEFAULTS: dict[str, object]
 
 def device_info() -> dict[str, object]: ...

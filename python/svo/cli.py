@@ -30,10 +30,11 @@ Adapter choice: WGPU_BACKEND=vulkan, WGPU_ADAPTER_NAME=<substring of the adapter
 
 
 def _info(args) -> int:
-    from . import device_info
+    from . import _svo, device_info
 
     for key, value in device_info().items():
         print(f"{key:>20}: {value}")
+    print(f"{'glTF extensions':>20}: {', '.join(_svo.GLTF_EXTENSIONS)}")
     return 0
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -325,7 +326,9 @@ def shared_data() -> Path:
 
 def load_scene(path: str | os.PathLike) -> Scene:
     """Loads a glTF 2.0 / GLB scene (meshes with their node transforms, metallic-roughness
-    materials, emission, cameras, KHR_lights_punctual lights) or an OBJ + MTL file (Kd, Ke).
+    materials, emission, cameras, KHR_lights_punctual lights; the extensions it reads are
+    ``svo._svo.GLTF_EXTENSIONS``, also in ``svo info``: one a file only uses is left out with a
+    warning naming it, one it requires raises FormatError) or an OBJ + MTL file (Kd, Ke).
     Materials are per primitive: the base-colour texture is sampled at each vertex (into the
     vertex colours), the metallic-roughness and emissive textures scale their factors by their
     mean over the primitive's surface. Parts are named by their glTF nodes (``#k`` for a mesh's
@@ -344,4 +347,6 @@ def load_scene(path: str | os.PathLike) -> Scene:
     if raw["camera"] is not None:
         scene.camera = Camera(**raw["camera"])
     scene.animation = raw["animation"]
+    for message in raw["warnings"]:
+        warnings.warn(message, stacklevel=2)
     return scene

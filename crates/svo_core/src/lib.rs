@@ -59,7 +59,7 @@ pub use build::{Builder, OctreeOptions, StaticOctree, Voxelizer};
 pub use camera::Camera;
 pub use error::{Result, SvoError};
 pub use gpu::{Context, DeviceInfo};
-pub use mesh::{load_gltf, load_obj, Mesh};
+pub use mesh::{load_gltf, load_obj, Mesh, GLTF_EXTENSIONS};
 pub use octree::Octree;
 pub use render::{load_scene, Frame, Light, LightKind, Material, RadianceFilter, RenderOptions, Renderer, Scene};
 pub use voxelize::{conservative_eps, Grid, Mode, VoxelizeOptions, Voxels};

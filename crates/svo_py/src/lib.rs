@@ -583,6 +583,7 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RENDER_DEFAULTS", render::render_defaults(m.py())?)?;
     let kinds: Vec<&str> = svo_core::LightKind::NAMES.iter().map(|(n, _)| *n).collect();
     m.add("LIGHT_KINDS", kinds)?;
+    m.add("GLTF_EXTENSIONS", svo_core::GLTF_EXTENSIONS.to_vec())?;
     m.add_class::<PyOctree>()?;
     m.add_class::<render::PyRenderer>()?;
     m.add_class::<render::PyAnimations>()?;

@@ -585,6 +585,7 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
     }
     let d = PyDict::new(py);
     d.set_item("parts", parts)?;
+    d.set_item("warnings", &scene.warnings)?;
     d.set_item("lights", lights)?;
     let camera = match scene.camera {
         Some(c) => {

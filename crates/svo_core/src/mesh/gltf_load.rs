@@ -36,15 +36,52 @@ pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// The glTF extensions svo reads (`load_scene`); a file that uses others loads without them (with
+/// a warning), one that requires others is refused.
+pub const GLTF_EXTENSIONS: &[&str] = &[
+    "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_ior",
+    "KHR_materials_specular",
+];
+
+/// The extensions in `names` that svo does not read.
+pub(crate) fn unsupported<'a>(names: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
+    names.filter(|n| !GLTF_EXTENSIONS.contains(n)).collect()
+}
+
 /// Reads a glTF / GLB file with its buffers and images.
 pub(crate) fn import(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::Data>, Vec<gltf::image::Data>)> {
     if !path.exists() {
         return Err(SvoError::io(path, "no such file"));
     }
-    gltf::import(path).map_err(|e| match e {
+    let refused = |required: Vec<&str>| {
+        SvoError::Format(format!(
+            "{}: the file requires the glTF extension{} {}, which svo does not read (it reads {})",
+            path.display(),
+            if required.len() > 1 { "s" } else { "" },
+            required.join(", "),
+            GLTF_EXTENSIONS.join(", ")
+        ))
+    };
+    let imported = gltf::import(path).map_err(|e| match e {
         gltf::Error::Io(io) => SvoError::io(path, io),
-        other => SvoError::Format(format!("{}: not a valid glTF file: {other}", path.display())),
-    })
+        other => {
+            // The validation refuses required extensions the gltf crate does not know: name them.
+            let doc = std::fs::read(path)
+                .ok()
+                .and_then(|b| gltf::Gltf::from_slice_without_validation(&b).ok());
+            match doc.map(|d| unsupported(d.extensions_required()).join("\n")) {
+                Some(names) if !names.is_empty() => refused(names.split('\n').collect()),
+                _ => SvoError::Format(format!("{}: not a valid glTF file: {other}", path.display())),
+            }
+        }
+    })?;
+    let required = unsupported(imported.0.extensions_required());
+    if !required.is_empty() {
+        return Err(refused(required));
+    }
+    Ok(imported)
 }
 
 /// Calls `f` on every node of the default scene (else of the first, else every node) with its

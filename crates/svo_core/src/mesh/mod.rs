@@ -4,7 +4,7 @@ pub(crate) mod gltf_load;
 pub(crate) mod obj_load;
 mod texture;
 
-pub use gltf_load::load_gltf;
+pub use gltf_load::{load_gltf, GLTF_EXTENSIONS};
 pub use obj_load::load_obj;
 
 use crate::error::{Result, SvoError};

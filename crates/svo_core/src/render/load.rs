@@ -36,6 +36,12 @@ pub fn load_scene(path: impl AsRef<Path>) -> Result<Scene> {
 fn load_gltf_scene(path: &Path) -> Result<Scene> {
     let (doc, buffers, images) = gltf_load::import(path)?;
     let mut scene = Scene::default();
+    for name in gltf_load::unsupported(doc.extensions_used()) {
+        scene.warnings.push(format!(
+            "{}: the glTF extension {name} is not read: the scene loads without it",
+            path.display()
+        ));
+    }
     let mut anim = Animations {
         nodes: animation::read_nodes(&doc),
         clips: animation::read_clips(&doc, &buffers)?,
@@ -137,17 +143,25 @@ fn part_name(scene: &Scene, node: Option<&str>, mesh: Option<&str>, primitive: O
 
 /// A primitive's material: its factors times the means of its metallic-roughness texture
 /// (`mr`: roughness in green, metallic in blue) and emissive texture (`glow`, linear RGB).
+/// KHR_materials_ior and KHR_materials_specular give a dielectric's reflectance at normal
+/// incidence, ((ior - 1) / (ior + 1))^2 times the specular factor and the mean of the specular
+/// colour factor (their textures are not read): svo's `specular` is it over 0.08, at most 1.
 fn material(m: &gltf::Material, mr: Option<Vec4>, glow: Option<Vec4>) -> Material {
     let pbr = m.pbr_metallic_roughness();
     let f = pbr.base_color_factor();
     let strength = m.emissive_strength().unwrap_or(1.0);
     let (mr, glow) = (mr.unwrap_or(Vec4::ONE), glow.unwrap_or(Vec4::ONE));
     let e = m.emissive_factor();
+    let ior = m.ior().unwrap_or(1.5);
+    let (factor, color) = m
+        .specular()
+        .map_or((1.0, [1.0; 3]), |s| (s.specular_factor(), s.specular_color_factor()));
+    let f0 = ((ior - 1.0) / (ior + 1.0)).powi(2) * factor * (color.iter().sum::<f32>() / 3.0);
     Material {
         base_color: [f[0], f[1], f[2]],
         metallic: (pbr.metallic_factor() * mr.z).clamp(0.0, 1.0),
         roughness: (pbr.roughness_factor() * mr.y).clamp(0.0, 1.0),
-        specular: 0.5,
+        specular: (f0 / 0.08).clamp(0.0, 1.0),
         emissive: [0, 1, 2].map(|k| e[k] * glow[k] * strength),
     }
 }

@@ -354,6 +354,8 @@ pub struct Scene {
     pub parts: Vec<Part>,
     /// The sky: the background and the light from beyond the scene.
     pub environment: Environment,
+    /// What loading the scene's file left out (glTF extensions it does not read).
+    pub warnings: Vec<String>,
     /// The glTF animations that pose the parts, lights and camera (`Renderer::set_time`).
     pub animations: super::animation::Animations,
 }
