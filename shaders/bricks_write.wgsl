@@ -1,6 +1,7 @@
-// Writes every brick of the brick pool (layout in common/octree.wgsl): per tile, the child tiles of
-// the 3x3x3 block of nodes around its parent (one shared descent of their ancestors), the 4x4x4 child
-// values around the parent's cube, and each of the 27 texels as the mean of its 2x2x2. Written
+// Writes every brick of the brick pools (layout in common/octree.wgsl): per tile, the child tiles of
+// the 3x3x3 block of nodes around its parent (one shared descent of their ancestors), then for each
+// pool the 4x4x4 child values around the parent's cube and each of the 27 texels as the mean of its
+// 2x2x2. Written
 // out with scalars only: lavapipe runs per-invocation arrays (and loops over them) slowly. For
 // child offset s in 0..4 along an axis (coordinate 2p - 1 + s), the block index is [0, 1, 1, 2][s]
 // and the octant bit [1, 0, 1, 0][s].

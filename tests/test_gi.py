@@ -136,13 +136,16 @@ def test_radiance_is_linear_in_light_intensity(cornell, cornell_frame):
 @pytest.mark.parametrize("radiance_filter", ["lobe", "axes"])
 def test_radiance_pools_written_in_groups_and_ranges(radiance_filter):
     """A brick pass limited to one slab a range writes the radiance pools one at a time, as for
-    an octree whose pools' node values outgrow one binding: the frames must not change."""
+    an octree whose pools' node values outgrow one binding: the frames must not change. (Two
+    builds place their tiles in other orders, the atomic allocator's, so the bricks' texture
+    coordinates round differently: a pixel may differ in its last half-float bit.)"""
     scene = svo.Scene.cornell_box()
     whole = svo.Renderer(scene, levels=5, radiance_filter=radiance_filter).render_all(48, 48)
     with svo.override_settings(brick_staging_bytes=1):
         split = svo.Renderer(scene, levels=5, radiance_filter=radiance_filter).render_all(48, 48)
     for output in ("indirect_diffuse", "indirect_specular", "color"):
-        np.testing.assert_array_equal(split[output], whole[output])
+        np.testing.assert_allclose(split[output], whole[output], rtol=2e-3, atol=1e-4)
+        assert np.abs(split[output] - whole[output]).mean() < 1e-5
     assert whole["indirect_diffuse"].mean() > 0.01
 
 

@@ -1,5 +1,5 @@
 """glTF extensions: the material ones svo reads (KHR_materials_ior, KHR_materials_specular,
-KHR_materials_emissive_strength) against the specification's formulas, a warning for one a file
+KHR_materials_emissive_strength, KHR_texture_transform) against the specification, a warning for one a file
 only uses, a named error for one it requires."""
 
 import base64
@@ -100,3 +100,67 @@ def test_the_extensions_are_listed(tmp_path):
     assert set(_svo.GLTF_EXTENSIONS) >= {"KHR_lights_punctual", "KHR_materials_specular", "KHR_materials_ior"}
     done = subprocess.run([sys.executable, "-m", "svo", "info"], capture_output=True, text=True)
     assert done.returncode == 0 and "KHR_materials_specular" in done.stdout
+
+
+def textured_triangle(path, transform=None, uv_sets=((0.25, 0.5), (0.75, 0.5))):
+    """A triangle whose corners all sit at one UV (TEXCOORD_0 at uv_sets[0], TEXCOORD_1 at
+    uv_sets[1]) on a 2x1 base-colour texture, red on the left, blue on the right."""
+    import io
+
+    from PIL import Image
+
+    png = io.BytesIO()
+    Image.fromarray(np.array([[[255, 0, 0], [0, 0, 255]]], np.uint8)).save(png, format="PNG")
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    uvs = [np.array([uv] * 3, np.float32) for uv in uv_sets]
+    blob = positions.tobytes() + b"".join(u.tobytes() for u in uvs)
+    data = base64.b64encode(blob).decode()
+    info = {"index": 0}
+    if transform is not None:
+        info["extensions"] = {"KHR_texture_transform": transform}
+    doc = {
+        "asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_texture_transform"],
+        "buffers": [{"byteLength": len(blob), "uri": f"data:application/octet-stream;base64,{data}"}],
+        "bufferViews": [
+            {"buffer": 0, "byteLength": 36},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 24},
+            {"buffer": 0, "byteOffset": 60, "byteLength": 24},
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"},
+            {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC2"},
+        ],
+        "images": [{"uri": "data:image/png;base64," + base64.b64encode(png.getvalue()).decode()}],
+        "samplers": [{"magFilter": 9728, "minFilter": 9728}],
+        "textures": [{"source": 0, "sampler": 0}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": info}}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1, "TEXCOORD_1": 2}, "material": 0}]}],
+        "nodes": [{"mesh": 0}],
+        "scenes": [{"nodes": [0]}],
+        "scene": 0,
+    }
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("transform", "expected"),
+    [
+        (None, "red"),
+        ({"offset": [0.5, 0.0]}, "blue"),
+        ({"scale": [3.0, 1.0]}, "blue"),  # 0.75
+        ({"rotation": np.pi, "offset": [1.0, 1.0]}, "blue"),  # (1 - u, 1 - v)
+        ({"texCoord": 1}, "blue"),
+        ({"texCoord": 1, "offset": [0.5, 0.0]}, "red"),  # 1.25 wraps to 0.25
+    ],
+)
+def test_texture_transform(tmp_path, transform, expected):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scene = svo.load_scene(textured_triangle(tmp_path / "t.gltf", transform))
+    colors = np.asarray(scene.parts[0].mesh.colors, np.float64)
+    colors = colors / 255.0 if colors.max() > 1.0 else colors
+    want = {"red": [1.0, 0.0, 0.0], "blue": [0.0, 0.0, 1.0]}[expected]
+    np.testing.assert_allclose(colors[:, :3], np.broadcast_to(want, (3, 3)), atol=0.02)

@@ -43,7 +43,23 @@ pub const GLTF_EXTENSIONS: &[&str] = &[
     "KHR_materials_emissive_strength",
     "KHR_materials_ior",
     "KHR_materials_specular",
+    "KHR_texture_transform",
 ];
+
+/// A texture reference's UV set and its UVs as KHR_texture_transform maps them (offset, then
+/// rotation, then scale, applied as the specification's matrix T * R * S; its `texCoord` replaces
+/// the reference's).
+fn uv_map(info: &gltf::texture::Info) -> (u32, impl Fn([f32; 2]) -> [f32; 2]) {
+    let t = info.texture_transform();
+    let set = t.as_ref().and_then(|t| t.tex_coord()).unwrap_or(info.tex_coord());
+    let (offset, rotation, scale) = t.map_or(([0.0; 2], 0.0, [1.0; 2]), |t| (t.offset(), t.rotation(), t.scale()));
+    let (s, c) = rotation.sin_cos();
+    let map = move |uv: [f32; 2]| {
+        let (x, y) = (uv[0] * scale[0], uv[1] * scale[1]);
+        [c * x + s * y + offset[0], -s * x + c * y + offset[1]]
+    };
+    (set, map)
+}
 
 /// The extensions in `names` that svo does not read.
 pub(crate) fn unsupported<'a>(names: impl Iterator<Item = &'a str>) -> Vec<&'a str> {
@@ -127,12 +143,13 @@ pub(crate) fn primitive(
         None => vec![Vec4::ONE; positions.len()],
     };
     if let Some(info) = prim.material().pbr_metallic_roughness().base_color_texture() {
+        let (set, map) = uv_map(&info);
         if let (Some(tex), Some(uvs)) = (
             images.get(info.texture().source().index()).and_then(texture),
-            reader.read_tex_coords(info.tex_coord()),
+            reader.read_tex_coords(set),
         ) {
             for (c, uv) in colors.iter_mut().zip(uvs.into_f32()) {
-                *c *= tex.sample(uv);
+                *c *= tex.sample(map(uv));
             }
         }
     }
@@ -147,7 +164,7 @@ pub(crate) fn primitive(
 /// The mean of a texture over a primitive's surface (`mesh`: the primitive from [`primitive`]):
 /// per triangle, the texels at its corners' UVs and at their mean, decoded as sRGB colour or as
 /// data (`srgb`), averaged and weighted by the triangle's area (repeat wrapping, as the base
-/// colour's samples; samplers and KHR_texture_transform are not read). None where the image or
+/// colour's samples, through KHR_texture_transform; samplers are not read). None where the image or
 /// the UVs are missing (or the surface has no area); triangles with bad indices are skipped here
 /// (`Scene::add` refuses the mesh).
 pub(crate) fn texture_mean(
@@ -161,7 +178,8 @@ pub(crate) fn texture_mean(
     let tex = images.get(info.texture().source().index()).and_then(texture)?;
     let sample = |uv| if srgb { tex.sample(uv) } else { tex.sample_data(uv) };
     let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-    let uvs: Vec<[f32; 2]> = reader.read_tex_coords(info.tex_coord())?.into_f32().collect();
+    let (set, map) = uv_map(info);
+    let uvs: Vec<[f32; 2]> = reader.read_tex_coords(set)?.into_f32().map(map).collect();
     let (mut sum, mut area) = (Vec4::ZERO, 0.0f32);
     for t in &mesh.triangles {
         let corner = |k: usize| mesh.positions.get(t[k] as usize).copied().map(Vec3::from);
