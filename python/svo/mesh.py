@@ -40,10 +40,12 @@ class Mesh:
 
     ``vertices``: (N, 3) float (stored as float32); ``faces``: (M, 3) integer indices into
     ``vertices``; ``colors``: optional (N, 3|4) per-vertex colours, uint8 0..255 or float 0..1,
-    linear RGB(A).
+    linear RGB(A); ``normals``: optional (N, 3) per-vertex shading normals, which the renderer
+    interpolates across each triangle (a triangle with a zero one is shaded flat, as is a mesh
+    without them). Voxelization does not read them.
     """
 
-    def __init__(self, vertices, faces, colors=None):
+    def __init__(self, vertices, faces, colors=None, normals=None):
         v = np.asarray(vertices)
         if v.ndim != 2 or v.shape[1] != 3:
             raise MeshError(f"vertices must have shape (n, 3), not {v.shape}")
@@ -65,6 +67,15 @@ class Mesh:
             raise MeshError(f"vertex {bad} is not finite ({v[bad]}): remove or fix NaN/infinite vertices")
         self.faces = np.ascontiguousarray(f, dtype=np.uint32)
         self.colors = None if colors is None else _rgba8(colors, len(v))
+        self.normals = None
+        if normals is not None:
+            n = np.asarray(normals)
+            if n.shape != (len(v), 3) or not np.issubdtype(n.dtype, np.number):
+                raise MeshError(f"normals must have shape ({len(v)}, 3), one per vertex, not {n.shape}")
+            self.normals = np.ascontiguousarray(n, dtype=np.float32)
+            if not np.all(np.isfinite(self.normals)):
+                bad = int(np.flatnonzero(~np.isfinite(self.normals).all(axis=1))[0])
+                raise MeshError(f"normal {bad} is not finite ({n[bad]}): fix it or give no normals")
 
     @property
     def bounds(self) -> np.ndarray:
@@ -76,8 +87,8 @@ class Mesh:
         return len(self.faces)
 
     def __repr__(self) -> str:
-        colors = self.colors is not None
-        return f"Mesh({len(self.vertices)} vertices, {len(self.faces)} triangles, colors={colors})"
+        colors, normals = self.colors is not None, self.normals is not None
+        return f"Mesh({len(self.vertices)} vertices, {len(self.faces)} triangles, colors={colors}, normals={normals})"
 
     @classmethod
     def from_trimesh(cls, tm) -> Mesh:
@@ -138,7 +149,8 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
 
 
 def concatenate(meshes: list[Mesh]) -> Mesh:
-    """One mesh holding all of ``meshes`` (white where a part has no colours)."""
+    """One mesh holding all of ``meshes`` (white where a part has no colours, flat where it has no
+    normals)."""
     offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
     vertices = np.concatenate([m.vertices for m in meshes])
     faces = np.concatenate([m.faces.astype(np.int64) + o for m, o in zip(meshes, offsets)])
@@ -147,7 +159,12 @@ def concatenate(meshes: list[Mesh]) -> Mesh:
         colors = np.concatenate(
             [m.colors if m.colors is not None else np.full((len(m.vertices), 4), 255, np.uint8) for m in meshes]
         )
-    return Mesh(vertices, faces, colors)
+    normals = None
+    if any(m.normals is not None for m in meshes):
+        normals = np.concatenate(
+            [m.normals if m.normals is not None else np.zeros((len(m.vertices), 3)) for m in meshes]
+        )
+    return Mesh(vertices, faces, colors, normals)
 
 
 def demo_scene() -> Mesh:

@@ -125,8 +125,9 @@ def _bsdf(mi, material: Material, colored: bool):
     return mi.load_dict({"type": "twosided", "bsdf": inner})
 
 
-def _mesh(mi, name: str, vertices: np.ndarray, faces: np.ndarray, colors, bsdf, emissive=None):
-    """A Mitsuba mesh from arrays, with ``bsdf`` and an optional area emitter of radiance ``emissive``."""
+def _mesh(mi, name: str, vertices: np.ndarray, faces: np.ndarray, colors, bsdf, emissive=None, normals=None):
+    """A Mitsuba mesh from arrays, with ``bsdf``, an optional area emitter of radiance ``emissive``
+    and optional shading ``normals`` (per vertex; without them Mitsuba shades it flat)."""
     props = mi.Properties()
     props["bsdf"] = bsdf
     if emissive is not None:
@@ -135,6 +136,8 @@ def _mesh(mi, name: str, vertices: np.ndarray, faces: np.ndarray, colors, bsdf, 
     params = mi.traverse(mesh)
     params["vertex_positions"] = type(params["vertex_positions"])(np.ascontiguousarray(vertices, np.float32).ravel())
     params["faces"] = type(params["faces"])(np.ascontiguousarray(faces, np.uint32).ravel())
+    if normals is not None:
+        params["vertex_normals"] = type(params["vertex_positions"])(np.ascontiguousarray(normals, np.float32).ravel())
     params.update()
     if colors is not None:
         mesh.add_attribute("vertex_color", 3, np.ascontiguousarray(colors, np.float32).ravel())
@@ -164,7 +167,14 @@ def _part_shapes(mi, i: int, part: Part, offset: float) -> dict:
         colors = part.mesh.colors[:, :3].astype(np.float32) / 255.0 * np.asarray(m.base_color, np.float32)
     bsdf = _bsdf(mi, m, colors is not None)
     emissive = m.emissive if max(m.emissive) > 0.0 else None
-    shapes = {f"part{i}": _mesh(mi, f"part{i}", v, f, colors, bsdf, emissive)}
+    normals = None
+    if part.mesh.normals is not None:
+        # Turned as the renderer turns them; a mesh with a zero normal stays flat in both.
+        linear = np.asarray(part.transform, np.float64)[:3, :3]
+        n = part.mesh.normals.astype(np.float64) @ np.linalg.inv(linear)
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        normals = n / length if (length > 1e-12).all() else None
+    shapes = {f"part{i}": _mesh(mi, f"part{i}", v, f, colors, bsdf, emissive, normals)}
     if emissive is not None:
         back = v - (_vertex_normals(v, f) * offset).astype(np.float32)
         shapes[f"part{i}_back"] = _mesh(mi, f"part{i}_back", back, f[:, ::-1], colors, bsdf, emissive)

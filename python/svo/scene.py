@@ -329,7 +329,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
     materials, emission, cameras, KHR_lights_punctual lights; the extensions it reads are
     ``svo._svo.GLTF_EXTENSIONS``, also in ``svo info``: one a file only uses is left out with a
     warning naming it, one it requires raises FormatError) or an OBJ + MTL file (Kd, Ke).
-    Materials are per primitive: the base-colour texture is sampled at each vertex (into the
+    Materials are per primitive: ``NORMAL`` attributes are the shading normals (interpolated; a
+    primitive without them is shaded flat), the base-colour texture is sampled at each vertex (into the
     vertex colours), the metallic-roughness and emissive textures scale their factors by their
     mean over the primitive's surface. Parts are named by their glTF nodes (``#k`` for a mesh's
     k-th primitive where it has several, ``~n`` where a name repeats). Animated nodes (translation,
@@ -339,8 +340,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
     p = Path(path)
     raw = _svo.load_scene(str(p))
     scene = Scene()
-    for positions, faces, colors, material, name, transform, dynamic in raw["parts"]:
-        mesh = Mesh(positions, faces, colors)
+    for positions, faces, colors, normals, material, name, transform, dynamic in raw["parts"]:
+        mesh = Mesh(positions, faces, colors, normals)
         scene.add_mesh(mesh, transform, Material(**material), dynamic=dynamic, name=name)
     for light in raw["lights"]:
         scene.add_light(Light(**light))

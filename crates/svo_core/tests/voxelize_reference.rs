@@ -102,6 +102,7 @@ fn bad_meshes_are_refused_with_a_reason() {
         positions: vec![[0.0, f32::NAN, 0.0], [1.0; 3], [0.0; 3]],
         triangles: vec![[0, 1, 2]],
         colors: None,
+        normals: None,
     };
     let err = voxelizer()
         .voxelize(&nan, &VoxelizeOptions::new(8, Mode::Thin), &mut |_, _| {})
@@ -111,8 +112,15 @@ fn bad_meshes_are_refused_with_a_reason() {
         positions: vec![[0.0; 3]; 3],
         triangles: vec![[0, 1, 3]],
         colors: None,
+        normals: None,
     };
     assert!(matches!(oob.validate(), Err(svo_core::SvoError::InvalidMesh(_))));
+    // Normals: one per vertex, finite.
+    let mut normals = Mesh::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], vec![[0, 1, 2]], None).unwrap();
+    normals.normals = Some(vec![[0.0, 0.0, 1.0]; 2]);
+    assert!(matches!(normals.validate(), Err(svo_core::SvoError::InvalidMesh(m)) if m.contains("2 normals for 3")));
+    normals.normals = Some(vec![[0.0, 0.0, f32::INFINITY]; 3]);
+    assert!(matches!(normals.validate(), Err(svo_core::SvoError::InvalidMesh(m)) if m.contains("not finite")));
     let ok = Mesh::new(vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], vec![[0, 1, 2]], None).unwrap();
     let err = voxelizer()
         .voxelize(&ok, &VoxelizeOptions::new(0, Mode::Thin), &mut |_, _| {})

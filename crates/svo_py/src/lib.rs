@@ -240,12 +240,19 @@ pub(crate) struct PyMesh<'py> {
     faces: PyReadonlyArray2<'py, u32>,
     #[pyo3(attribute)]
     colors: Option<PyReadonlyArray2<'py, u8>>,
+    #[pyo3(attribute)]
+    normals: Option<PyReadonlyArray2<'py, f32>>,
 }
 
 impl PyMesh<'_> {
     /// The core mesh, checked.
     pub(crate) fn core(&self) -> Result<Mesh, SvoError> {
-        mesh_from(&self.vertices, &self.faces, &self.colors)
+        let mut mesh = mesh_from(&self.vertices, &self.faces, &self.colors)?;
+        if let Some(n) = &self.normals {
+            mesh.normals = Some(rows::<f32, 3>(n).map_err(|e| SvoError::InvalidMesh(format!("normals {e}")))?);
+            mesh.validate()?;
+        }
+        Ok(mesh)
     }
 }
 

@@ -558,7 +558,14 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
     for ((mut mesh, m), part) in scene.part_meshes().into_iter().zip(&scene.parts) {
         if let Some(local) = part.local_positions() {
             mesh.positions = local.to_vec();
+            mesh.normals = part.local_normals().map(<[_]>::to_vec);
         }
+        let normals = match mesh.normals.take() {
+            Some(n) => PyArray1::from_vec(py, n.concat())
+                .reshape([mesh.positions.len(), 3])?
+                .into_any(),
+            None => py.None().into_bound(py),
+        };
         let mat = PyDict::new(py);
         mat.set_item("base_color", m.base_color)?;
         mat.set_item("metallic", m.metallic)?;
@@ -567,7 +574,7 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
         mat.set_item("emissive", m.emissive)?;
         let (v, f, c) = crate::mesh_tuple(py, mesh)?.extract::<(Bound<PyAny>, Bound<PyAny>, Bound<PyAny>)>()?;
         let transform = PyArray1::from_vec(py, part.transform.concat()).reshape([4, 4])?;
-        parts.append((v, f, c, mat, &part.name, transform, part.dynamic))?;
+        parts.append((v, f, c, normals, mat, &part.name, transform, part.dynamic))?;
     }
     let lights = pyo3::types::PyList::empty(py);
     for l in &scene.lights {

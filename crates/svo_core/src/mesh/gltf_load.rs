@@ -117,7 +117,8 @@ pub(crate) fn walk(doc: &gltf::Document, f: &mut dyn FnMut(&gltf::Node, Mat4) ->
 }
 
 /// A triangle primitive in world space; its colours are the vertex colours times the base-colour
-/// texture sampled at each vertex's UV (the material's factor is left to the caller).
+/// texture sampled at each vertex's UV (the material's factor is left to the caller), its normals
+/// the `NORMAL` attribute's (turned by the inverse transpose, unit length) where it has one.
 pub(crate) fn primitive(
     prim: &gltf::Primitive,
     buffers: &[gltf::buffer::Data],
@@ -154,10 +155,16 @@ pub(crate) fn primitive(
         }
     }
     let colors = colors.into_iter().map(to_rgba8).collect();
+    let normal_matrix = glam::Mat3::from_mat4(world).inverse().transpose();
+    let normals = reader.read_normals().map(|ns| {
+        ns.map(|v| (normal_matrix * Vec3::from(v)).normalize_or_zero().to_array())
+            .collect()
+    });
     Ok(Mesh {
         positions,
         triangles,
         colors: Some(colors),
+        normals,
     })
 }
 

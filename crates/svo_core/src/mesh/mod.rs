@@ -1,4 +1,5 @@
-//! Triangle meshes: positions, triangles and optional per-vertex colours, validated once.
+//! Triangle meshes: positions, triangles and optional per-vertex colours and normals, validated
+//! once.
 
 pub(crate) mod gltf_load;
 pub(crate) mod obj_load;
@@ -9,12 +10,15 @@ pub use obj_load::load_obj;
 
 use crate::error::{Result, SvoError};
 
-/// An indexed triangle mesh. Colours are linear RGBA8 per vertex (white where absent).
+/// An indexed triangle mesh. Colours are linear RGBA8 per vertex (white where absent). Normals
+/// (per vertex, the file's shading normals) are what the renderer interpolates across a
+/// triangle; where absent, or zero at a vertex, its triangles are shaded flat (glTF's rule).
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
     pub positions: Vec<[f32; 3]>,
     pub triangles: Vec<[u32; 3]>,
     pub colors: Option<Vec<[u8; 4]>>,
+    pub normals: Option<Vec<[f32; 3]>>,
 }
 
 impl Mesh {
@@ -25,6 +29,7 @@ impl Mesh {
             positions,
             triangles,
             colors,
+            normals: None,
         };
         mesh.validate()?;
         Ok(mesh)
@@ -62,6 +67,21 @@ impl Mesh {
                 )));
             }
         }
+        if let Some(nv) = &self.normals {
+            if nv.len() != self.positions.len() {
+                return Err(SvoError::InvalidMesh(format!(
+                    "{} normals for {} vertices: give one normal per vertex",
+                    nv.len(),
+                    self.positions.len()
+                )));
+            }
+            if let Some(i) = nv.iter().position(|v| !v.iter().all(|c| c.is_finite())) {
+                return Err(SvoError::InvalidMesh(format!(
+                    "normal {i} is not finite ({:?}): fix it or give no normals",
+                    nv[i]
+                )));
+            }
+        }
         Ok(())
     }
 
@@ -90,6 +110,15 @@ impl Mesh {
             match &other.colors {
                 Some(c) => mine.extend_from_slice(c),
                 None => mine.extend(std::iter::repeat_n([255u8; 4], other.positions.len())),
+            }
+        }
+        if self.normals.is_some() || other.normals.is_some() {
+            // Zero normals: the other mesh's triangles stay flat.
+            let n = self.positions.len();
+            let mine = self.normals.get_or_insert_with(|| vec![[0.0; 3]; n]);
+            match &other.normals {
+                Some(v) => mine.extend_from_slice(v),
+                None => mine.extend(std::iter::repeat_n([0.0f32; 3], other.positions.len())),
             }
         }
         self.positions.extend_from_slice(&other.positions);

@@ -90,6 +90,7 @@ pub(crate) fn load_obj_parts(path: &Path) -> Result<(ObjParts, bool)> {
             positions,
             triangles,
             colors: Some(colors.into_iter().map(to_rgba8).collect()),
+            normals: None,
         };
         if !part.triangles.is_empty() {
             parts.push((part, material.cloned()));

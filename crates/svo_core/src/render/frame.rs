@@ -334,6 +334,7 @@ impl CameraPass {
                 geo.colors.as_entire_binding(),
                 geo.tri_material.as_entire_binding(),
                 geo.materials.as_entire_binding(),
+                geo.normals.as_entire_binding(),
             ];
             let entries: Vec<_> = res.into_iter().enumerate().map(|(i, r)| (i as u32, r)).collect();
             let group = ctx.bind_group(&gbuffer.get_bind_group_layout(0), "svo.render_gbuffer", &entries);

@@ -42,6 +42,8 @@ pub(crate) struct Geometry {
     pub positions: wgpu::Buffer,
     pub indices: wgpu::Buffer,
     pub colors: wgpu::Buffer,
+    /// Shading normals per vertex (zero: the triangle's face normal).
+    pub normals: wgpu::Buffer,
     pub tri_material: wgpu::Buffer,
     pub materials: wgpu::Buffer,
     pub vertices: u32,
@@ -52,6 +54,8 @@ impl Geometry {
         let m = &scene.mesh;
         let white = vec![[255u8; 4]; m.positions.len()];
         let colors = m.colors.as_ref().unwrap_or(&white);
+        let flat = vec![[0.0f32; 3]; m.positions.len().max(1)];
+        let normals = m.normals.as_ref().filter(|n| !n.is_empty()).unwrap_or(&flat);
         let mats: Vec<GpuMaterial> = scene.materials.iter().map(GpuMaterial::from).collect();
         let vertices = m.triangles.len() as u64 * 3;
         if vertices > u32::MAX as u64 {
@@ -63,6 +67,7 @@ impl Geometry {
             positions: ctx.storage_with("svo.render.positions", bytemuck::cast_slice(&m.positions), U::empty())?,
             indices: ctx.storage_with("svo.render.indices", bytemuck::cast_slice(&m.triangles), U::empty())?,
             colors: ctx.storage_with("svo.render.colors", bytemuck::cast_slice(colors), U::empty())?,
+            normals: ctx.storage_with("svo.render.normals", bytemuck::cast_slice(normals), U::empty())?,
             tri_material: ctx.storage_with(
                 "svo.render.tri_material",
                 bytemuck::cast_slice(&scene.tri_material),

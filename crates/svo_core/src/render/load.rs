@@ -1,8 +1,9 @@
-//! Scenes from files: glTF 2.0 / GLB (meshes with their node transforms, metallic-roughness
-//! factors, emission with KHR_materials_emissive_strength, the metallic-roughness and emissive
-//! textures as their mean over each primitive (materials are per primitive; the base-colour
-//! texture is sampled per vertex), the first camera, KHR_lights_punctual lights) and OBJ + MTL
-//! (Kd and map_Kd as colours, Ks / Ns as specular and roughness, Ke as emission).
+//! Scenes from files: glTF 2.0 / GLB (meshes with their node transforms and shading normals,
+//! metallic-roughness factors, emission with KHR_materials_emissive_strength, the
+//! metallic-roughness and emissive textures as their mean over each primitive (materials are per
+//! primitive; the base-colour texture is sampled per vertex), the first camera,
+//! KHR_lights_punctual lights) and OBJ + MTL (Kd and map_Kd as colours, Ks / Ns as specular and
+//! roughness, Ke as emission; flat shaded: `vn` is not read yet).
 
 use super::animation::{self, rows, Animations};
 use super::scene::{check_pose, Light, LightKind, Material, Scene, IDENTITY};

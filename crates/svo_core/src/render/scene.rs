@@ -314,6 +314,26 @@ fn place(positions: &[[f32; 3]], t: &[[f64; 4]; 4]) -> Vec<[f32; 3]> {
         .collect()
 }
 
+/// `normals` turned by the inverse transpose of `t`'s linear part, unit length (zero stays
+/// zero: flat).
+fn place_normals(normals: &[[f32; 3]], t: &[[f64; 4]; 4]) -> Vec<[f32; 3]> {
+    let m = glam::DMat3::from_cols_array_2d(&[
+        [t[0][0], t[1][0], t[2][0]],
+        [t[0][1], t[1][1], t[2][1]],
+        [t[0][2], t[1][2], t[2][2]],
+    ]);
+    let n = m.inverse().transpose();
+    normals
+        .iter()
+        .map(|v| {
+            (n * glam::DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64))
+                .normalize_or_zero()
+                .as_vec3()
+                .to_array()
+        })
+        .collect()
+}
+
 /// One part of a scene as added: its name, whether it moves, its material, where its triangles
 /// and vertices lie in the scene's mesh and its placement; a dynamic part keeps its own vertices
 /// to be placed again.
@@ -326,9 +346,15 @@ pub struct Part {
     pub vertices: std::ops::Range<usize>,
     pub transform: [[f64; 4]; 4],
     local: Vec<[f32; 3]>,
+    local_normals: Option<Vec<[f32; 3]>>,
 }
 
 impl Part {
+    /// A dynamic part's own normals (before its transform), None for a static part or none.
+    pub fn local_normals(&self) -> Option<&[[f32; 3]]> {
+        self.local_normals.as_deref().filter(|_| self.dynamic)
+    }
+
     /// A dynamic part's own vertices (before its transform), None for a static part.
     pub fn local_positions(&self) -> Option<&[[f32; 3]]> {
         self.dynamic.then_some(&self.local[..])
@@ -399,6 +425,7 @@ impl Scene {
         self.materials.push(material);
         let mut part = Mesh {
             positions: place(&mesh.positions, t),
+            normals: mesh.normals.as_ref().map(|n| place_normals(n, t)),
             ..mesh.clone()
         };
         part.colors.get_or_insert_with(|| vec![[255; 4]; mesh.positions.len()]);
@@ -416,6 +443,7 @@ impl Scene {
             vertices: v0..self.mesh.positions.len(),
             transform: *t,
             local: if dynamic { mesh.positions.clone() } else { Vec::new() },
+            local_normals: mesh.normals.clone().filter(|_| dynamic),
         });
         Ok(index)
     }
@@ -440,7 +468,11 @@ impl Scene {
         let part = self.dynamic_part(index, "move")?;
         let t = *check_pose(transform)?;
         let placed = place(&part.local, &t);
+        let normals = part.local_normals.as_ref().map(|n| place_normals(n, &t));
         let range = part.vertices.clone();
+        if let (Some(all), Some(n)) = (&mut self.mesh.normals, normals) {
+            all[range.clone()].copy_from_slice(&n);
+        }
         self.mesh.positions[range].copy_from_slice(&placed);
         self.parts[index].transform = t;
         Ok(())
@@ -455,6 +487,9 @@ impl Scene {
         self.mesh.positions.drain(part.vertices.clone());
         if let Some(c) = &mut self.mesh.colors {
             c.drain(part.vertices.clone());
+        }
+        if let Some(n) = &mut self.mesh.normals {
+            n.drain(part.vertices.clone());
         }
         self.mesh.triangles.drain(part.triangles.clone());
         self.tri_material.drain(part.triangles.clone());
@@ -506,6 +541,7 @@ impl Scene {
     fn submesh(&self, mesh: &Mesh, keep: impl Fn(&Part) -> bool) -> Mesh {
         let mut out = Mesh {
             colors: mesh.colors.as_ref().map(|_| Vec::new()),
+            normals: mesh.normals.as_ref().map(|_| Vec::new()),
             ..Mesh::default()
         };
         for p in self.parts.iter().filter(|p| keep(p)) {
@@ -513,6 +549,9 @@ impl Scene {
             out.positions.extend_from_slice(&mesh.positions[p.vertices.clone()]);
             if let (Some(o), Some(c)) = (&mut out.colors, &mesh.colors) {
                 o.extend_from_slice(&c[p.vertices.clone()]);
+            }
+            if let (Some(o), Some(n)) = (&mut out.normals, &mesh.normals) {
+                o.extend_from_slice(&n[p.vertices.clone()]);
             }
             let shift = |v: u32| (v as i64 + base) as u32;
             out.triangles
