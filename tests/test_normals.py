@@ -142,3 +142,19 @@ def test_bad_normals(normals, message):
     s = trimesh.creation.icosahedron()
     with pytest.raises(svo.MeshError, match=message):
         svo.Mesh(s.vertices, s.faces, normals=normals)
+
+
+def test_obj_normals_are_read(tmp_path):
+    """OBJ `vn` through load_scene: the sphere shades smooth; without them, flat."""
+    mesh = sphere(True)
+    lines = [f"v {x} {y} {z}" for x, y, z in mesh.vertices] + [f"vn {x} {y} {z}" for x, y, z in 2.0 * mesh.normals]
+    smooth = lines + [f"f {a + 1}//{a + 1} {b + 1}//{b + 1} {c + 1}//{c + 1}" for a, b, c in mesh.faces]
+    flat = lines + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces]
+    (tmp_path / "smooth.obj").write_text("\n".join(smooth) + "\n")
+    (tmp_path / "flat.obj").write_text("\n".join(flat) + "\n")
+    loaded = svo.load_scene(tmp_path / "smooth.obj").parts[0].mesh
+    order = np.lexsort(loaded.vertices.T)
+    expected = mesh.normals[np.lexsort(mesh.vertices.T)]
+    np.testing.assert_allclose(loaded.normals[order], expected, atol=1e-5)  # unit length again
+    assert svo.load_scene(tmp_path / "flat.obj").parts[0].mesh.normals is None
+    assert normal_error_degrees(loaded).mean() < 0.4 * normal_error_degrees(sphere(False)).mean()

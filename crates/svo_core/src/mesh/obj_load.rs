@@ -24,7 +24,8 @@ pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
     Ok(mesh)
 }
 
-/// Each OBJ model as a mesh with its vertex colours (Kd times map_Kd times vertex colours) and its
+/// Each OBJ model as a mesh with its vertex colours (Kd times map_Kd times vertex colours), its
+/// `vn` normals where every vertex has one, and its
 /// material; whether any model had a colour.
 pub(crate) type ObjParts = Vec<(Mesh, Option<tobj::Material>)>;
 
@@ -90,7 +91,13 @@ pub(crate) fn load_obj_parts(path: &Path) -> Result<(ObjParts, bool)> {
             positions,
             triangles,
             colors: Some(colors.into_iter().map(to_rgba8).collect()),
-            normals: None,
+            // `vn`, one per vertex (single_index splits vertices whose normals differ).
+            normals: (m.normals.len() == 3 * n).then(|| {
+                m.normals
+                    .chunks_exact(3)
+                    .map(|v| glam::Vec3::new(v[0], v[1], v[2]).normalize_or_zero().to_array())
+                    .collect()
+            }),
         };
         if !part.triangles.is_empty() {
             parts.push((part, material.cloned()));

@@ -3,7 +3,7 @@
 //! metallic-roughness and emissive textures as their mean over each primitive (materials are per
 //! primitive; the base-colour texture is sampled per vertex), the first camera,
 //! KHR_lights_punctual lights) and OBJ + MTL (Kd and map_Kd as colours, Ks / Ns as specular and
-//! roughness, Ke as emission; flat shaded: `vn` is not read yet).
+//! roughness, Ke as emission, `vn` as shading normals).
 
 use super::animation::{self, rows, Animations};
 use super::scene::{check_pose, Light, LightKind, Material, Scene, IDENTITY};
