@@ -68,8 +68,11 @@ struct Targets {
 
 @fragment
 fn fs(in: Varyings) -> Targets {
-    // The side facing the camera: the face normal decides, the shading normal follows it.
-    let flip = select(1.0, -1.0, dot(in.normal, view.eye - in.world) < 0.0);
+    // The side facing the camera: the face normal decides, the shading normal follows it. A
+    // single-sided surface seen from behind is not there.
+    let behind = dot(in.normal, view.eye - in.world) < 0.0;
+    if behind && materials[in.material].double_sided == 0u { discard; }
+    let flip = select(1.0, -1.0, behind);
     var n = in.normal * flip;
     if in.shaded_smooth == 1u {
         let s = in.smooth_normal * flip;

@@ -164,3 +164,23 @@ def test_texture_transform(tmp_path, transform, expected):
     colors = colors / 255.0 if colors.max() > 1.0 else colors
     want = {"red": [1.0, 0.0, 0.0], "blue": [0.0, 0.0, 1.0]}[expected]
     np.testing.assert_allclose(colors[:, :3], np.broadcast_to(want, (3, 3)), atol=0.02)
+
+
+def test_double_sided_as_the_file_says(tmp_path):
+    """glTF's doubleSided (false by default): a single-sided surface is not seen from behind."""
+    for flag, expected in ((None, False), (False, False), (True, True)):
+        material = {} if flag is None else {"doubleSided": flag}
+        path = write_gltf(tmp_path / f"d{flag}.gltf", material)
+        assert svo.load_scene(path).parts[0].material.double_sided is expected
+    # A square whose front faces away from the camera (-z), seen from +z.
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
+    away = svo.Mesh(v, [[0, 2, 1], [0, 3, 2]])
+    seen = {}
+    for double in (True, False):
+        scene = svo.Scene().add_mesh(away, material=svo.Material((0.8, 0.2, 0.2), double_sided=double))
+        scene.add_light(svo.Light("directional", 2.0, direction=(0.0, 0.0, -1.0)))
+        scene.camera = svo.Camera((0.0, 0.0, 3.0), (0.0, 0.0, 0.0), fov=40)
+        seen[double] = svo.Renderer(scene, levels=4).render(32, 32, output="albedo")
+    assert seen[True][16, 16, 0] > 0.5 and (seen[False] == 0).all()
+    with pytest.raises(svo.ArgumentError, match="double_sided"):
+        svo.Material(double_sided="no")

@@ -31,16 +31,22 @@ LIGHT_KINDS = tuple(_svo.LIGHT_KINDS)
 class Material:
     """glTF's metallic-roughness model: ``base_color`` (linear RGB, multiplies the mesh's vertex
     colours), ``metallic`` and ``roughness`` in [0, 1], ``specular`` in [0, 1] (dielectric
-    reflectance F0 = 0.08 * specular; glTF's 0.04 is 0.5, 0 is a pure Lambertian surface) and
-    ``emissive`` radiance (linear RGB, W/(sr m^2))."""
+    reflectance F0 = 0.08 * specular; glTF's 0.04 is 0.5, 0 is a pure Lambertian surface),
+    ``emissive`` radiance (linear RGB, W/(sr m^2)) and ``double_sided`` (False: the camera does
+    not see the surface from behind, as glTF's ``doubleSided: false``; its shadows and voxels
+    stay two-sided)."""
 
     base_color: Vec3 = (0.8, 0.8, 0.8)
     metallic: float = 0.0
     roughness: float = 0.5
     specular: float = 0.5
     emissive: Vec3 = (0.0, 0.0, 0.0)
+    double_sided: bool = True
 
     def __post_init__(self):
+        if not isinstance(self.double_sided, (bool, np.bool_)):
+            raise ArgumentError(f"double_sided must be True or False, not {self.double_sided!r}")
+        object.__setattr__(self, "double_sided", bool(self.double_sided))
         object.__setattr__(self, "base_color", _vec3(self.base_color, "base_color"))
         object.__setattr__(self, "emissive", _vec3(self.emissive, "emissive"))
         for name in ("metallic", "roughness", "specular"):

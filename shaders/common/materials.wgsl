@@ -7,7 +7,7 @@ struct Material {
     emissive: vec3<f32>,
     roughness: f32,
     specular: f32,
-    _pad0: f32,
+    double_sided: u32,     // 0: the camera does not see it from behind (glTF doubleSided false)
     _pad1: f32,
     _pad2: f32,
 }

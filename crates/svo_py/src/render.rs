@@ -23,6 +23,8 @@ pub(crate) struct PyMaterial {
     specular: f32,
     #[pyo3(attribute)]
     emissive: [f32; 3],
+    #[pyo3(attribute)]
+    double_sided: bool,
 }
 
 impl PyMaterial {
@@ -33,6 +35,7 @@ impl PyMaterial {
             roughness: self.roughness,
             specular: self.specular,
             emissive: self.emissive,
+            double_sided: self.double_sided,
         }
     }
 }
@@ -572,6 +575,7 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
         mat.set_item("roughness", m.roughness)?;
         mat.set_item("specular", m.specular)?;
         mat.set_item("emissive", m.emissive)?;
+        mat.set_item("double_sided", m.double_sided)?;
         let (v, f, c) = crate::mesh_tuple(py, mesh)?.extract::<(Bound<PyAny>, Bound<PyAny>, Bound<PyAny>)>()?;
         let transform = PyArray1::from_vec(py, part.transform.concat()).reshape([4, 4])?;
         parts.append((v, f, c, normals, mat, &part.name, transform, part.dynamic))?;

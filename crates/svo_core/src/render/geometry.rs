@@ -15,7 +15,8 @@ struct GpuMaterial {
     emissive: [f32; 3],
     roughness: f32,
     specular: f32,
-    _pad: [f32; 3],
+    double_sided: u32,
+    _pad: [f32; 2],
 }
 
 impl From<&Material> for GpuMaterial {
@@ -26,7 +27,8 @@ impl From<&Material> for GpuMaterial {
             emissive: m.emissive,
             roughness: m.roughness,
             specular: m.specular,
-            _pad: [0.0; 3],
+            double_sided: m.double_sided as u32,
+            _pad: [0.0; 2],
         }
     }
 }
@@ -34,7 +36,9 @@ impl From<&Material> for GpuMaterial {
 #[cfg(test)]
 pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
     use crate::shaders::{mirror, RENDER_SHADE};
-    vec![mirror!(GpuMaterial => "Material" in RENDER_SHADE; base_color, metallic, emissive, roughness, specular)]
+    vec![
+        mirror!(GpuMaterial => "Material" in RENDER_SHADE; base_color, metallic, emissive, roughness, specular, double_sided),
+    ]
 }
 
 /// The scene's triangles on the GPU, for the shadow and G-buffer passes (vertex pulling).

@@ -163,6 +163,7 @@ fn material(m: &gltf::Material, mr: Option<Vec4>, glow: Option<Vec4>) -> Materia
         metallic: (pbr.metallic_factor() * mr.z).clamp(0.0, 1.0),
         roughness: (pbr.roughness_factor() * mr.y).clamp(0.0, 1.0),
         specular: (f0 / 0.08).clamp(0.0, 1.0),
+        double_sided: m.double_sided(),
         emissive: [0, 1, 2].map(|k| e[k] * glow[k] * strength),
     }
 }
@@ -197,5 +198,6 @@ fn obj_material(m: Option<&tobj::Material>) -> Material {
         roughness: (2.0 / (ns + 2.0)).sqrt().sqrt().clamp(0.0, 1.0),
         specular: (ks / 0.08).min(1.0) * if ks > 0.0 { 1.0 } else { 0.0 },
         emissive: ke,
+        double_sided: true,
     }
 }

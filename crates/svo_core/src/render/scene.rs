@@ -16,6 +16,9 @@ pub struct Material {
     pub roughness: f32,
     pub specular: f32,
     pub emissive: [f32; 3],
+    /// Seen from both sides (the default); a single-sided surface is invisible to the camera
+    /// from behind, as glTF's `doubleSided: false` says (its shadows and voxels stay two-sided).
+    pub double_sided: bool,
 }
 
 impl Material {
@@ -53,6 +56,7 @@ impl Default for Material {
             roughness: 0.5,
             specular: 0.5,
             emissive: [0.0; 3],
+            double_sided: true,
         }
     }
 }
