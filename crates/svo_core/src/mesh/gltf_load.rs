@@ -71,7 +71,7 @@ pub(crate) fn import(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::D
     if !path.exists() {
         return Err(SvoError::io(path, "no such file"));
     }
-    let refused = |required: Vec<&str>| {
+    let refused = |required: &[&str]| {
         SvoError::Format(format!(
             "{}: the file requires the glTF extension{} {}, which svo does not read (it reads {})",
             path.display(),
@@ -87,15 +87,19 @@ pub(crate) fn import(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::D
             let doc = std::fs::read(path)
                 .ok()
                 .and_then(|b| gltf::Gltf::from_slice_without_validation(&b).ok());
-            match doc.map(|d| unsupported(d.extensions_required()).join("\n")) {
-                Some(names) if !names.is_empty() => refused(names.split('\n').collect()),
-                _ => SvoError::Format(format!("{}: not a valid glTF file: {other}", path.display())),
+            let required = doc
+                .as_ref()
+                .map(|d| unsupported(d.extensions_required()))
+                .unwrap_or_default();
+            match required.is_empty() {
+                false => refused(&required),
+                true => SvoError::Format(format!("{}: not a valid glTF file: {other}", path.display())),
             }
         }
     })?;
     let required = unsupported(imported.0.extensions_required());
     if !required.is_empty() {
-        return Err(refused(required));
+        return Err(refused(&required));
     }
     Ok(imported)
 }

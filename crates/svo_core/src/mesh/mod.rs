@@ -58,23 +58,16 @@ impl Mesh {
                 "face {t} has indices {tri:?} but the mesh has only {n} vertices: indices must be in 0..{n}"
             )));
         }
-        if let Some(c) = &self.colors {
-            if c.len() != self.positions.len() {
-                return Err(SvoError::InvalidMesh(format!(
-                    "{} colours for {} vertices: give one colour per vertex",
-                    c.len(),
-                    self.positions.len()
-                )));
-            }
-        }
+        let per_vertex = |len: Option<usize>, what: &str| match len {
+            Some(len) if len != self.positions.len() => Err(SvoError::InvalidMesh(format!(
+                "{len} {what}s for {} vertices: give one {what} per vertex",
+                self.positions.len()
+            ))),
+            _ => Ok(()),
+        };
+        per_vertex(self.colors.as_ref().map(Vec::len), "colour")?;
+        per_vertex(self.normals.as_ref().map(Vec::len), "normal")?;
         if let Some(nv) = &self.normals {
-            if nv.len() != self.positions.len() {
-                return Err(SvoError::InvalidMesh(format!(
-                    "{} normals for {} vertices: give one normal per vertex",
-                    nv.len(),
-                    self.positions.len()
-                )));
-            }
             if let Some(i) = nv.iter().position(|v| !v.iter().all(|c| c.is_finite())) {
                 return Err(SvoError::InvalidMesh(format!(
                     "normal {i} is not finite ({:?}): fix it or give no normals",
