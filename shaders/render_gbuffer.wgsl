@@ -1,7 +1,11 @@
 // Camera pass, first half: the G-buffer. Vertex pulling from the scene's buffers; the shading
 // normal (the vertices' normals interpolated, or the triangle's face normal where a vertex has
-// none; turned with the face towards the camera: surfaces are two-sided), world position, albedo
-// (the material's base colour times the vertex colour, linear) and material index.
+// none; bent by the normal map in the tangent frame, the vertices' tangents or, where they have
+// none, the frame the UVs' screen derivatives give; turned with the face towards the camera),
+// world position, albedo (base colour x vertex colour x base-colour map, linear), the maps'
+// metallic, roughness and occlusion, emission, and the material index. Alpha MASK cuts holes;
+// BLEND keeps a pixel with probability alpha (screen-door transparency, a stable per-pixel
+// threshold), the documented approximation of blending in a deferred renderer.
 
 struct View {
     view_proj: mat4x4<f32>,
@@ -16,15 +20,20 @@ struct View {
 @group(0) @binding(4) var<storage, read> tri_material: array<u32>;
 @group(0) @binding(5) var<storage, read> materials: array<Material>;
 @group(0) @binding(6) var<storage, read> normals: array<f32>;
+@group(0) @binding(7) var<storage, read> uvs: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> tangents: array<vec4<f32>>;
+@group(0) @binding(9) var<storage, read> maps: array<MapSlot>;
 
 struct Varyings {
     @builtin(position) clip: vec4<f32>,
     @location(0) world: vec3<f32>,
-    @location(1) color: vec3<f32>,
+    @location(1) color: vec4<f32>,
     @location(2) @interpolate(flat) normal: vec3<f32>,
     @location(3) @interpolate(flat) material: u32,
     @location(4) smooth_normal: vec3<f32>,
     @location(5) @interpolate(flat) shaded_smooth: u32,
+    @location(6) uv: vec4<f32>,
+    @location(7) tangent: vec4<f32>,
 }
 
 fn vertex(i: u32) -> vec3<f32> {
@@ -47,7 +56,9 @@ fn vs(@builtin(vertex_index) vi: u32) -> Varyings {
     var out: Varyings;
     out.clip = view.view_proj * vec4<f32>(p, 1.0);
     out.world = p;
-    out.color = unpack4x8unorm(colors[v]).rgb * materials[mat].base_color;
+    out.color = unpack4x8unorm(colors[v]) * vec4<f32>(materials[mat].base_color, materials[mat].alpha);
+    out.uv = uvs[v];
+    out.tangent = tangents[v];
     let cr = cross(b - a, c - a);
     out.normal = select(cr * inverseSqrt(dot(cr, cr)), vec3<f32>(0.0, 0.0, 1.0), dot(cr, cr) < 1e-30);
     out.material = mat;
@@ -64,23 +75,74 @@ struct Targets {
     @location(0) position: vec4<f32>,
     @location(1) normal: vec4<f32>,
     @location(2) albedo: vec4<f32>,
+    @location(3) surface: vec4<f32>,    // metallic, roughness, occlusion
+    @location(4) emission: vec4<f32>,
+}
+
+fn map_of(material: u32, slot: u32) -> MapSlot {
+    return maps[material * SLOTS + slot];
+}
+
+// BLEND's per-pixel threshold (interleaved gradient noise: stable, evenly spread).
+fn screen_door(p: vec2<f32>) -> f32 {
+    return fract(52.9829189 * fract(dot(p, vec2<f32>(0.06711056, 0.00583715))));
+}
+
+// The normal map's tangent and bitangent sign at the fragment: the vertices' where they have one,
+// else solved from the screen derivatives of the position and the map's UV (dp = T du + B dv;
+// the map's +y, cross(n, T) x sign, runs up the image: along -B, as v runs down).
+fn tangent_frame(in: Varyings, n: vec3<f32>, u: MapUv, p_dx: vec3<f32>, p_dy: vec3<f32>) -> vec4<f32> {
+    if dot(in.tangent.xyz, in.tangent.xyz) > 1e-12 && in.shaded_smooth == 1u { return in.tangent; }
+    let det = u.dx.x * u.dy.y - u.dx.y * u.dy.x;
+    if abs(det) < 1e-30 { return vec4<f32>(0.0); }
+    let t = (p_dx * u.dy.y - p_dy * u.dx.y) / det;
+    let b = (p_dy * u.dx.x - p_dx * u.dy.x) / det;
+    return vec4<f32>(t, select(1.0, -1.0, dot(cross(n, t), b) > 0.0));
 }
 
 @fragment
 fn fs(in: Varyings) -> Targets {
+    // Derivatives first, in uniform control flow.
+    let uv_dx = dpdx(in.uv);
+    let uv_dy = dpdy(in.uv);
+    let p_dx = dpdx(in.world);
+    let p_dy = dpdy(in.world);
+    let mat = materials[in.material];
     // The side facing the camera: the face normal decides, the shading normal follows it. A
     // single-sided surface seen from behind is not there.
     let behind = dot(in.normal, view.eye - in.world) < 0.0;
-    if behind && materials[in.material].double_sided == 0u { discard; }
-    let flip = select(1.0, -1.0, behind);
-    var n = in.normal * flip;
+    if behind && mat.double_sided == 0u { discard; }
+    let base = in.color * sample_map(map_of(in.material, MAP_BASE_COLOR), MAP_BASE_COLOR, in.uv, uv_dx, uv_dy, vec4<f32>(1.0));
+    if mat.alpha_mode == ALPHA_MASK && base.a < mat.alpha_cutoff { discard; }
+    if mat.alpha_mode == ALPHA_BLEND && base.a <= screen_door(in.clip.xy) { discard; }
+    // The normal as authored (front side), then the normal map in its tangent frame.
+    var n = in.normal;
     if in.shaded_smooth == 1u {
-        let s = in.smooth_normal * flip;
-        n = select(n, normalize(s), dot(s, s) > 1e-12);
+        n = select(n, normalize(in.smooth_normal), dot(in.smooth_normal, in.smooth_normal) > 1e-12);
     }
+    let nm = map_of(in.material, MAP_NORMAL);
+    if (MAPS_USED & (1u << MAP_NORMAL)) != 0u && nm.entry != NO_TEXTURE {
+        let u = map_uv(nm, in.uv, uv_dx, uv_dy);
+        let frame = tangent_frame(in, n, u, p_dx, p_dy);
+        let t = frame.xyz - n * dot(n, frame.xyz);
+        if dot(t, t) > 1e-20 {
+            let tn = normalize(t);
+            let b = cross(n, tn) * frame.w;
+            let m = sample_entry(nm.entry, u.uv, u.dx, u.dy).xyz * 2.0 - vec3<f32>(1.0);
+            let bent = tn * (m.x * mat.normal_scale) + b * (m.y * mat.normal_scale) + n * m.z;
+            n = select(n, normalize(bent), dot(bent, bent) > 1e-12);
+        }
+    }
+    n = n * select(1.0, -1.0, behind);
+    let mr = sample_map(map_of(in.material, MAP_METALLIC_ROUGHNESS), MAP_METALLIC_ROUGHNESS, in.uv, uv_dx, uv_dy, vec4<f32>(1.0));
+    let ao = sample_map(map_of(in.material, MAP_OCCLUSION), MAP_OCCLUSION, in.uv, uv_dx, uv_dy, vec4<f32>(1.0)).r;
+    let glow = sample_map(map_of(in.material, MAP_EMISSIVE), MAP_EMISSIVE, in.uv, uv_dx, uv_dy, vec4<f32>(1.0)).rgb;
     var out: Targets;
     out.position = vec4<f32>(in.world, 1.0);
     out.normal = vec4<f32>(n, f32(in.material));
-    out.albedo = vec4<f32>(in.color, 1.0);
+    out.albedo = vec4<f32>(base.rgb, 1.0);
+    out.surface = vec4<f32>(clamp(mat.metallic * mr.b, 0.0, 1.0), clamp(mat.roughness * mr.g, 0.0, 1.0),
+                            1.0 + mat.occlusion_strength * (ao - 1.0), 0.0);
+    out.emission = vec4<f32>(mat.emissive * glow, 0.0);
     return out;
 }

@@ -45,6 +45,9 @@ struct Shade {
 @group(0) @binding(8) var<storage, read_write> list_counts: array<atomic<u32>, 2>;
 @group(0) @binding(9) var<storage, read_write> lists: array<u32>;
 @group(0) @binding(10) var<storage, read_write> list_args: array<u32, 6>;
+// The maps' values at the pixel: metallic, roughness, occlusion; emission.
+@group(0) @binding(11) var g_surface: texture_2d<f32>;
+@group(0) @binding(12) var g_emission: texture_2d<f32>;
 const EDGES: u32 = 0u;
 const SPECULARS: u32 = 1u;
 
@@ -113,7 +116,7 @@ fn diffuse(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
     }
     let gn = textureLoad(g_normal, px, 0);
     diffuse_samples[i] = diffuse_cones(gp.xyz, gn.xyz, interleaved_layout(vec2<u32>(i % dw, i / dw)));
-    let mat = materials[u32(gn.w)];
+    let mat = material_at(px, gn);
     var spec = vec4<f32>(0.0);
     if glossy(mat) && mat.roughness >= ROUGH_UPSAMPLED {
         let r = reflect(-normalize(params.eye - gp.xyz), gn.xyz);
@@ -173,17 +176,30 @@ struct Surface {
     v: vec3<f32>,          // towards the eye
     diffuse: vec3<f32>,    // Lambertian albedo
     f0: vec3<f32>,         // specular reflectance at normal incidence
+    occlusion: f32,        // the occlusion map's, on indirect light
+}
+
+// The pixel's material: its factors times its maps (the G-buffer's metallic, roughness and
+// emission).
+fn material_at(px: vec2<i32>, gn: vec4<f32>) -> Material {
+    var mat = materials[u32(gn.w)];
+    let s = textureLoad(g_surface, px, 0);
+    mat.metallic = s.x;
+    mat.roughness = s.y;
+    mat.emissive = textureLoad(g_emission, px, 0).rgb;
+    return mat;
 }
 
 // Callers check first that the pixel saw a surface (position w = 1).
 fn surface_at(px: vec2<i32>) -> Surface {
     let gp = textureLoad(g_position, px, 0);
     let gn = textureLoad(g_normal, px, 0);
-    let mat = materials[u32(gn.w)];
+    let mat = material_at(px, gn);
     let albedo = textureLoad(g_albedo, px, 0).rgb;
     let diffuse = albedo * (1.0 - mat.metallic);
     let f0 = mix(vec3<f32>(0.08 * mat.specular), albedo, mat.metallic);
-    return Surface(gp.xyz, gn.xyz, mat, albedo, normalize(params.eye - gp.xyz), diffuse, f0);
+    let occlusion = clamp(textureLoad(g_surface, px, 0).z, 0.0, 1.0);
+    return Surface(gp.xyz, gn.xyz, mat, albedo, normalize(params.eye - gp.xyz), diffuse, f0, occlusion);
 }
 
 // Fresnel at the view angle where the surface's specular cone is traced, else zero.
@@ -219,6 +235,13 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     }
     let s = surface_at(px);
     let alpha = s.mat.roughness * s.mat.roughness;
+    if s.mat.unlit != 0u {
+        // KHR_materials_unlit: the base colour as it is.
+        frame[2u * i] = vec4<u32>(pack3(s.albedo, 0.0), pack3(vec3<f32>(0.0), 0.0));
+        frame[2u * i + 1u] = vec4<u32>(pack3(vec3<f32>(0.0), 0.0), pack4x8unorm(vec4<f32>(s.albedo, 1.0)),
+                                       encode_normal(s.n));
+        return;
+    }
 
     var direct = s.mat.emissive;
     for (var li_i = 0u; li_i < params.light_count; li_i++) {
@@ -239,14 +262,14 @@ fn shade(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
         list_pixel(EDGES, i);
     }
     // The gathered irradiance is a fraction of pi: the cosine-weighted mean radiance.
-    let indirect_diffuse = s.diffuse * up.diffuse.rgb;
+    let indirect_diffuse = s.diffuse * up.diffuse.rgb * s.occlusion;
     // The specular cone: upsampled where every sample traced it for a rough surface, else
     // `speculars` traces it.
     var indirect_specular = vec3<f32>(0.0);
     let fs = specular_weight(s);
     if any(fs > vec3<f32>(0.0)) {
         if s.mat.roughness >= ROUGH_UPSAMPLED && up.specular.w > 0.99 {
-            indirect_specular = fs * up.specular.rgb / up.specular.w;
+            indirect_specular = fs * up.specular.rgb / up.specular.w * s.occlusion;
         } else {
             list_pixel(SPECULARS, i);
         }
@@ -288,7 +311,7 @@ fn edges(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     let w = frame[2u * i];
     let direct_z = unpack2x16float(w.y).x;
     let ao = 1.0 - clamp(g.a, 0.0, 1.0);
-    frame[2u * i] = vec4<u32>(w.x, pack2x16float(vec2<f32>(direct_z, ao)), pack3(s.diffuse * g.rgb, 0.0));
+    frame[2u * i] = vec4<u32>(w.x, pack2x16float(vec2<f32>(direct_z, ao)), pack3(s.diffuse * g.rgb * s.occlusion, 0.0));
 }
 
 // The listed pixels' specular cones, written into what `shade` left.
@@ -299,5 +322,5 @@ fn speculars(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     if i == NO_PIXEL { return; }
     let s = surface_at(pixel_of(i));
     let w = frame[2u * i + 1u];
-    frame[2u * i + 1u] = vec4<u32>(pack3(specular_weight(s) * specular_cone(s), 0.0), w.zw);
+    frame[2u * i + 1u] = vec4<u32>(pack3(specular_weight(s) * specular_cone(s) * s.occlusion, 0.0), w.zw);
 }

@@ -160,10 +160,11 @@ def test_texture_transform(tmp_path, transform, expected):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         scene = svo.load_scene(textured_triangle(tmp_path / "t.gltf", transform))
-    colors = np.asarray(scene.parts[0].mesh.colors, np.float64)
-    colors = colors / 255.0 if colors.max() > 1.0 else colors
+    # The texture is a per-pixel map: the albedo at the triangle's middle is the texel its UV reads.
+    scene.camera = svo.Camera((0.3, 0.3, 2.0), (0.3, 0.3, 0.0), fov=20)
+    albedo = svo.Renderer(scene, levels=4).render(16, 16, output="albedo")[8, 8]
     want = {"red": [1.0, 0.0, 0.0], "blue": [0.0, 0.0, 1.0]}[expected]
-    np.testing.assert_allclose(colors[:, :3], np.broadcast_to(want, (3, 3)), atol=0.02)
+    np.testing.assert_allclose(albedo, want, atol=0.01)
 
 
 def test_double_sided_as_the_file_says(tmp_path):

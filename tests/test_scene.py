@@ -97,40 +97,36 @@ def test_emissive_strength_sample_glows():
     assert img.max() > 1.0
 
 
-def texture_mean(mesh, image, srgb):
-    """The reference for a glTF texture's mean over a mesh (double precision, from trimesh's
-    loader): per triangle, the nearest texels at its corners' UVs and at their mean, averaged and
-    weighted by area. trimesh flips glTF's v (0 at the top) to 1 - v."""
-    tex = np.asarray(image.convert("RGB"), np.float64) / 255.0
-    if srgb:
-        tex = np.where(tex <= 0.04045, tex / 12.92, ((tex + 0.055) / 1.055) ** 2.4)
-    h, w = tex.shape[:2]
-    uv = mesh.visual.uv[mesh.faces].astype(np.float64)  # (F, 3, 2), v flipped
-    uv[..., 1] = 1.0 - uv[..., 1]
-    uv = np.concatenate([uv, uv.mean(axis=1, keepdims=True)], axis=1)
-    x = (((uv[..., 0] - np.floor(uv[..., 0])) * w).astype(np.int64)) % w
-    y = (((uv[..., 1] - np.floor(uv[..., 1])) * h).astype(np.int64)) % h
-    per_face = tex[y, x].mean(axis=1)
-    area = mesh.area_faces
-    return (per_face * area[:, None]).sum(axis=0) / area.sum()
-
-
-def test_gltf_metallic_roughness_and_emissive_textures_scale_the_factors():
-    """The damaged helmet's factors are all 1 and its textures carry the values: its material is
-    the factors times each texture's mean over the surface (an all-metal, all-glowing helmet
-    without them), against the same mean computed from trimesh's reading of the file."""
+def test_gltf_material_maps_are_the_files_images():
+    """The damaged helmet's factors are all 1 and its five textures carry the values: svo keeps
+    them as per-pixel maps, the images trimesh reads from the file (JPEG decoders round a few
+    texels differently: within 6 levels, 0.1 on average)."""
     import trimesh
 
     path = DATA / "gltf" / "DamagedHelmet" / "DamagedHelmet.glb"
     (mesh,) = trimesh.load(path).geometry.values()
-    mat = mesh.visual.material
-    glow = texture_mean(mesh, mat.emissiveTexture, srgb=True)
-    mr = texture_mean(mesh, mat.metallicRoughnessTexture, srgb=False)
+    theirs = mesh.visual.material
     (part,) = svo.load_scene(path).parts
-    np.testing.assert_allclose(part.material.emissive, glow, atol=2e-3)
-    assert part.material.roughness == pytest.approx(mr[1], abs=2e-3)
-    assert part.material.metallic == pytest.approx(mr[2], abs=2e-3)
-    assert max(glow) < 0.5 and 0.05 < mr[2] < 0.95, (glow, mr)
+    m = part.material
+    assert (m.metallic, m.roughness, max(m.emissive)) == (1.0, 1.0, 1.0)
+    pairs = [
+        (m.base_color_texture, theirs.baseColorTexture),
+        (m.metallic_roughness_texture, theirs.metallicRoughnessTexture),
+        (m.normal_texture, theirs.normalTexture),
+        (m.occlusion_texture, theirs.occlusionTexture),
+        (m.emissive_texture, theirs.emissiveTexture),
+    ]
+    for ours, image in pairs:
+        assert ours is not None
+        diff = np.abs(ours.image[..., :3].astype(np.int16) - np.asarray(image.convert("RGB"), np.int16))
+        assert diff.max() <= 6 and diff.mean() < 0.1, (diff.max(), diff.mean())
+    # The normal map has tangents: MikkTSpace's, unit length, w = +-1 (zero where it found none
+    # for a degenerate corner: the renderer derives those frames).
+    t = part.mesh.tangents
+    assert t is not None
+    length = np.linalg.norm(t[:, :3], axis=1)
+    assert np.allclose(length[length > 0], 1.0, atol=1e-3) and (length == 0).mean() < 1e-3
+    assert set(np.unique(t[:, 3])) <= {-1.0, 1.0}
 
 
 def test_obj_scene_keeps_emission():

@@ -41,7 +41,7 @@ from .io import save_image
 from .mesh import Mesh, demo_scene, load_mesh
 from .octree import Octree, build_octree, load_octree
 from .render import RADIANCE_FILTERS, ConeOptions, Renderer, render
-from .scene import Camera, Environment, Light, Material, Scene, load_scene
+from .scene import Camera, Environment, Light, Material, Scene, Texture, load_scene
 from .voxels import Voxels, voxelize
 
 __version__ = _svo.__version__
@@ -104,6 +104,7 @@ __all__ = [
     "RADIANCE_FILTERS",
     "Light",
     "Material",
+    "Texture",
     "Renderer",
     "Scene",
     "load_scene",

@@ -35,6 +35,20 @@ def _rgba8(colors: np.ndarray, n: int) -> np.ndarray:
     return np.ascontiguousarray(out)
 
 
+def _per_vertex(values, n: int, width: int, what: str) -> np.ndarray | None:
+    """An optional (n, width) finite float32 attribute, one row per vertex."""
+    if values is None:
+        return None
+    a = np.asarray(values)
+    if a.shape != (n, width) or not np.issubdtype(a.dtype, np.number):
+        raise MeshError(f"{what}s must have shape ({n}, {width}), one per vertex, not {a.shape}")
+    out = np.ascontiguousarray(a, dtype=np.float32)
+    if not np.all(np.isfinite(out)):
+        bad = int(np.flatnonzero(~np.isfinite(out).all(axis=1))[0])
+        raise MeshError(f"{what} {bad} is not finite ({a[bad]}): fix it or give no {what}s")
+    return out
+
+
 class Mesh:
     """An indexed triangle mesh.
 
@@ -42,10 +56,14 @@ class Mesh:
     ``vertices``; ``colors``: optional (N, 3|4) per-vertex colours, uint8 0..255 or float 0..1,
     linear RGB(A); ``normals``: optional (N, 3) per-vertex shading normals, which the renderer
     interpolates across each triangle (a triangle with a zero one is shaded flat, as is a mesh
-    without them). Voxelization does not read them.
+    without them). Voxelization does not read them. ``uvs`` and ``uvs1``: optional (N, 2)
+    texture coordinates (glTF's ``TEXCOORD_0`` and ``_1``: u to the right, v down from the
+    image's top row) that the materials' textures are read at; ``tangents``: optional (N, 4)
+    (glTF's ``TANGENT``: xyz along +u, w = +-1 the bitangent's sign) for normal maps (without
+    them the renderer derives the frame from the UVs).
     """
 
-    def __init__(self, vertices, faces, colors=None, normals=None):
+    def __init__(self, vertices, faces, colors=None, normals=None, uvs=None, uvs1=None, tangents=None):
         v = np.asarray(vertices)
         if v.ndim != 2 or v.shape[1] != 3:
             raise MeshError(f"vertices must have shape (n, 3), not {v.shape}")
@@ -67,15 +85,10 @@ class Mesh:
             raise MeshError(f"vertex {bad} is not finite ({v[bad]}): remove or fix NaN/infinite vertices")
         self.faces = np.ascontiguousarray(f, dtype=np.uint32)
         self.colors = None if colors is None else _rgba8(colors, len(v))
-        self.normals = None
-        if normals is not None:
-            n = np.asarray(normals)
-            if n.shape != (len(v), 3) or not np.issubdtype(n.dtype, np.number):
-                raise MeshError(f"normals must have shape ({len(v)}, 3), one per vertex, not {n.shape}")
-            self.normals = np.ascontiguousarray(n, dtype=np.float32)
-            if not np.all(np.isfinite(self.normals)):
-                bad = int(np.flatnonzero(~np.isfinite(self.normals).all(axis=1))[0])
-                raise MeshError(f"normal {bad} is not finite ({n[bad]}): fix it or give no normals")
+        self.normals = _per_vertex(normals, len(v), 3, "normal")
+        self.uvs = _per_vertex(uvs, len(v), 2, "uv")
+        self.uvs1 = _per_vertex(uvs1, len(v), 2, "uvs1 entry")
+        self.tangents = _per_vertex(tangents, len(v), 4, "tangent")
 
     @property
     def bounds(self) -> np.ndarray:
@@ -150,21 +163,30 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
 
 def concatenate(meshes: list[Mesh]) -> Mesh:
     """One mesh holding all of ``meshes`` (white where a part has no colours, flat where it has no
-    normals)."""
+    normals, zero UVs and tangents where it has none)."""
     offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
     vertices = np.concatenate([m.vertices for m in meshes])
     faces = np.concatenate([m.faces.astype(np.int64) + o for m, o in zip(meshes, offsets)])
-    colors = None
-    if any(m.colors is not None for m in meshes):
-        colors = np.concatenate(
-            [m.colors if m.colors is not None else np.full((len(m.vertices), 4), 255, np.uint8) for m in meshes]
+
+    def joined(name: str, width: int, fill, dtype):
+        if all(getattr(m, name) is None for m in meshes):
+            return None
+        return np.concatenate(
+            [
+                getattr(m, name) if getattr(m, name) is not None else np.full((len(m.vertices), width), fill, dtype)
+                for m in meshes
+            ]
         )
-    normals = None
-    if any(m.normals is not None for m in meshes):
-        normals = np.concatenate(
-            [m.normals if m.normals is not None else np.zeros((len(m.vertices), 3)) for m in meshes]
-        )
-    return Mesh(vertices, faces, colors, normals)
+
+    return Mesh(
+        vertices,
+        faces,
+        joined("colors", 4, 255, np.uint8),
+        joined("normals", 3, 0.0, np.float32),
+        joined("uvs", 2, 0.0, np.float32),
+        joined("uvs1", 2, 0.0, np.float32),
+        joined("tangents", 4, 0.0, np.float32),
+    )
 
 
 def demo_scene() -> Mesh:

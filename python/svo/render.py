@@ -250,6 +250,11 @@ class Renderer:
         self._inner.update(None)
         return dict(self._inner.octree_info)
 
+    @property
+    def texture_memory_bytes(self) -> int:
+        """Bytes of GPU memory the materials' textures take (their atlas, mip levels included)."""
+        return int(self._inner.texture_bytes)
+
 
 def _check_size(width, height) -> None:
     if int(width) < 1 or int(height) < 1:

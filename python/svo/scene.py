@@ -27,6 +27,86 @@ Vec3 = tuple[float, float, float]
 LIGHT_KINDS = tuple(_svo.LIGHT_KINDS)
 
 
+TEXTURE_WRAPS = ("repeat", "clamp", "mirror")
+ALPHA_MODES = ("opaque", "mask", "blend")
+
+
+@dataclass(frozen=True, eq=False)
+class Texture:
+    """An image a material reads, and how (glTF's texture and its sampler).
+
+    ``image``: (H, W, 4) uint8 RGBA (also (H, W, 3) or (H, W) grey, and floats in [0, 1]), rows
+    from the top: v = 0 is the first row. Colour maps (base colour, emissive) hold sRGB-encoded
+    values, the others linear data, as glTF says; alpha is linear. ``wrap``: along u and v,
+    each ``"repeat"``, ``"clamp"`` or ``"mirror"``; ``mag_filter`` and ``min_filter``:
+    ``"linear"`` (bilinear) or ``"nearest"``; ``mipmaps``: ``"linear"`` (trilinear),
+    ``"nearest"`` or ``"none"``. ``uv_set``: 0 reads the mesh's ``uvs``, 1 its ``uvs1``;
+    ``transform``: (2, 3) matrix taking (u, v, 1) to the texture's UV (KHR_texture_transform's;
+    None: identity).
+    """
+
+    image: np.ndarray
+    wrap: tuple[str, str] = ("repeat", "repeat")
+    mag_filter: str = "linear"
+    min_filter: str = "linear"
+    mipmaps: str = "linear"
+    uv_set: int = 0
+    transform: np.ndarray | None = None
+
+    def __post_init__(self):
+        img = np.asarray(self.image)
+        if img.ndim == 2:
+            img = img[:, :, None]
+        if img.ndim != 3 or img.shape[2] not in (1, 2, 3, 4) or img.shape[0] == 0 or img.shape[1] == 0:
+            raise ArgumentError(f"a texture image must be (H, W, 1|2|3|4), not {np.shape(self.image)}")
+        if np.issubdtype(img.dtype, np.floating):
+            if not np.all(np.isfinite(img)):
+                raise ArgumentError("a texture image must be finite")
+            img = np.round(np.clip(img, 0.0, 1.0) * 255.0).astype(np.uint8)
+        elif img.dtype != np.uint8:
+            raise ArgumentError(f"a texture image must be uint8 (or floats in [0, 1]), not {img.dtype}")
+        if img.shape[2] in (1, 2):
+            grey = np.repeat(img[:, :, :1], 3, axis=2)
+            alpha = img[:, :, 1:2] if img.shape[2] == 2 else np.full_like(img[:, :, :1], 255)
+            img = np.concatenate([grey, alpha], axis=2)
+        elif img.shape[2] == 3:
+            img = np.concatenate([img, np.full_like(img[:, :, :1], 255)], axis=2)
+        object.__setattr__(self, "image", np.ascontiguousarray(img))
+        wrap = tuple(self.wrap) if not isinstance(self.wrap, str) else (self.wrap, self.wrap)
+        if len(wrap) != 2 or any(w not in TEXTURE_WRAPS for w in wrap):
+            raise ArgumentError(f"wrap must be two of {', '.join(TEXTURE_WRAPS)}, not {self.wrap!r}")
+        object.__setattr__(self, "wrap", wrap)
+        for name, allowed in (
+            ("mag_filter", ("nearest", "linear")),
+            ("min_filter", ("nearest", "linear")),
+            ("mipmaps", ("none", "nearest", "linear")),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ArgumentError(f"{name} must be one of {', '.join(allowed)}, not {getattr(self, name)!r}")
+        if self.uv_set not in (0, 1) or isinstance(self.uv_set, bool):
+            raise ArgumentError(f"uv_set must be 0 (the mesh's uvs) or 1 (its uvs1), not {self.uv_set!r}")
+        object.__setattr__(self, "uv_set", int(self.uv_set))
+        if self.transform is not None:
+            t = np.asarray(self.transform, dtype=np.float64)
+            if t.shape != (2, 3) or not np.all(np.isfinite(t)):
+                raise ArgumentError(
+                    f"a texture's transform must be a finite (2, 3) matrix, not {np.shape(self.transform)}"
+                )
+            object.__setattr__(self, "transform", t)
+
+    def __repr__(self) -> str:
+        h, w = self.image.shape[:2]
+        return f"Texture({w}x{h}, wrap={self.wrap}, uv_set={self.uv_set})"
+
+
+def _texture(value, name: str) -> Texture | None:
+    if value is None or isinstance(value, Texture):
+        return value
+    if isinstance(value, np.ndarray):
+        return Texture(value)
+    raise ArgumentError(f"{name} must be an svo.Texture (or an image array), not {type(value).__name__}")
+
+
 @dataclass(frozen=True)
 class Material:
     """glTF's metallic-roughness model: ``base_color`` (linear RGB, multiplies the mesh's vertex
@@ -34,7 +114,19 @@ class Material:
     reflectance F0 = 0.08 * specular; glTF's 0.04 is 0.5, 0 is a pure Lambertian surface),
     ``emissive`` radiance (linear RGB, W/(sr m^2)) and ``double_sided`` (False: the camera does
     not see the surface from behind, as glTF's ``doubleSided: false``; its shadows and voxels
-    stay two-sided)."""
+    stay two-sided).
+
+    Maps (:class:`Texture`, each multiplying its factor as glTF says, sampled per pixel by the
+    camera; the voxels take the base colour, metallic and emissive maps at the vertices):
+    ``base_color_texture`` (sRGB RGBA), ``metallic_roughness_texture`` (roughness in green,
+    metallic in blue), ``normal_texture`` (tangent space, xy scaled by ``normal_scale``),
+    ``occlusion_texture`` (red; darkens indirect light, by ``occlusion_strength``) and
+    ``emissive_texture`` (sRGB). ``alpha`` is the base colour's alpha factor; ``alpha_mode``:
+    ``"opaque"`` (alpha ignored), ``"mask"`` (texels below ``alpha_cutoff`` are holes for the
+    camera) or ``"blend"`` (the camera keeps a pixel with probability alpha: screen-door
+    transparency, the approximation a deferred renderer makes). ``unlit``
+    (KHR_materials_unlit): the surface shows its base colour as it is, and glows with it into
+    the indirect light."""
 
     base_color: Vec3 = (0.8, 0.8, 0.8)
     metallic: float = 0.0
@@ -42,15 +134,41 @@ class Material:
     specular: float = 0.5
     emissive: Vec3 = (0.0, 0.0, 0.0)
     double_sided: bool = True
+    base_color_texture: Texture | None = None
+    metallic_roughness_texture: Texture | None = None
+    normal_texture: Texture | None = None
+    occlusion_texture: Texture | None = None
+    emissive_texture: Texture | None = None
+    normal_scale: float = 1.0
+    occlusion_strength: float = 1.0
+    alpha: float = 1.0
+    alpha_mode: str = "opaque"
+    alpha_cutoff: float = 0.5
+    unlit: bool = False
 
     def __post_init__(self):
-        if not isinstance(self.double_sided, (bool, np.bool_)):
-            raise ArgumentError(f"double_sided must be True or False, not {self.double_sided!r}")
-        object.__setattr__(self, "double_sided", bool(self.double_sided))
+        for flag in ("double_sided", "unlit"):
+            value = getattr(self, flag)
+            if not isinstance(value, (bool, np.bool_)):
+                raise ArgumentError(f"{flag} must be True or False, not {value!r}")
+            object.__setattr__(self, flag, bool(value))
         object.__setattr__(self, "base_color", _vec3(self.base_color, "base_color"))
         object.__setattr__(self, "emissive", _vec3(self.emissive, "emissive"))
-        for name in ("metallic", "roughness", "specular"):
+        for name in (
+            "metallic",
+            "roughness",
+            "specular",
+            "normal_scale",
+            "occlusion_strength",
+            "alpha",
+            "alpha_cutoff",
+        ):
             object.__setattr__(self, name, _number(getattr(self, name), name))
+        for name in ("base_color", "metallic_roughness", "normal", "occlusion", "emissive"):
+            key = f"{name}_texture"
+            object.__setattr__(self, key, _texture(getattr(self, key), key))
+        if self.alpha_mode not in ALPHA_MODES:
+            raise ArgumentError(f"alpha_mode must be one of {', '.join(ALPHA_MODES)}, not {self.alpha_mode!r}")
         _svo.check_material(self)
 
     @classmethod
@@ -336,9 +454,10 @@ def load_scene(path: str | os.PathLike) -> Scene:
     ``svo._svo.GLTF_EXTENSIONS``, also in ``svo info``: one a file only uses is left out with a
     warning naming it, one it requires raises FormatError) or an OBJ + MTL file (Kd, Ke).
     Materials are per primitive: ``NORMAL`` attributes are the shading normals (interpolated; a
-    primitive without them is shaded flat), the base-colour texture is sampled at each vertex (into the
-    vertex colours), the metallic-roughness and emissive textures scale their factors by their
-    mean over the primitive's surface. Parts are named by their glTF nodes (``#k`` for a mesh's
+    primitive without them is shaded flat), the material's five textures (with their samplers,
+    ``TEXCOORD_0``/``_1`` and KHR_texture_transform) are :class:`Texture` maps sampled per pixel,
+    normal maps in the ``TANGENT`` frame (generated the MikkTSpace way where absent), alpha modes
+    and KHR_materials_unlit as glTF says. Parts are named by their glTF nodes (``#k`` for a mesh's
     k-th primitive where it has several, ``~n`` where a name repeats). Animated nodes (translation,
     rotation and scale channels; STEP, LINEAR and CUBICSPLINE samplers) make their meshes dynamic
     parts and move their lights and camera (:meth:`svo.Renderer.set_time`); skins and morph
@@ -346,9 +465,9 @@ def load_scene(path: str | os.PathLike) -> Scene:
     p = Path(path)
     raw = _svo.load_scene(str(p))
     scene = Scene()
-    for positions, faces, colors, normals, material, name, transform, dynamic in raw["parts"]:
-        mesh = Mesh(positions, faces, colors, normals)
-        scene.add_mesh(mesh, transform, Material(**material), dynamic=dynamic, name=name)
+    for mesh_kw, material, name, transform, dynamic in raw["parts"]:
+        maps = {k: Texture(**v) for k, v in material.items() if k.endswith("_texture")}
+        scene.add_mesh(Mesh(**mesh_kw), transform, Material(**{**material, **maps}), dynamic=dynamic, name=name)
     for light in raw["lights"]:
         scene.add_light(Light(**light))
     if raw["camera"] is not None:

@@ -22,6 +22,7 @@ const LIGHTS: &str = include_str!("../../../shaders/common/lights.wgsl");
 const CONES: &str = include_str!("../../../shaders/common/cones.wgsl");
 const LEAF_TILES: &str = include_str!("../../../shaders/common/leaf_tiles.wgsl");
 const MATERIALS: &str = include_str!("../../../shaders/common/materials.wgsl");
+const TEXTURES: &str = include_str!("../../../shaders/common/textures.wgsl");
 
 /// What a stage that samples a built octree's albedo bricks includes.
 const ALBEDO_LOOKUP: &[&str] = &[
@@ -168,7 +169,7 @@ pub const RENDER_SHADOW: Stage = Stage {
 };
 pub const RENDER_GBUFFER: Stage = Stage {
     name: "render_gbuffer",
-    common: &[MATERIALS],
+    common: &[MATERIALS, TEXTURES],
     body: include_str!("../../../shaders/render_gbuffer.wgsl"),
 };
 pub const RENDER_SHADE: Stage = Stage {
@@ -211,11 +212,13 @@ impl Stage {
         let mut groups: Vec<u32> = entries.iter().flat_map(|(e, _)| r.groups_used(e)).collect();
         groups.sort_unstable();
         groups.dedup();
+        // Shared groups are visible to every stage of the pipeline (a render pipeline's both).
+        let stages = entries.iter().fold(wgpu::ShaderStages::NONE, |a, (_, s)| a | *s);
         let layouts: Vec<Option<wgpu::BindGroupLayout>> = (0..groups.last().map_or(0, |g| g + 1))
             .map(|g| match g {
                 _ if !groups.contains(&g) => None,
                 0 => Some(ctx.group_layout(&r.used_entries(0, entries))),
-                _ => Some(ctx.group_layout(&r.declared_entries(g, wgpu::ShaderStages::COMPUTE))),
+                _ => Some(ctx.group_layout(&r.declared_entries(g, stages))),
             })
             .collect();
         let refs: Vec<Option<&wgpu::BindGroupLayout>> = layouts.iter().map(Option::as_ref).collect();
@@ -233,6 +236,17 @@ impl Stage {
         ctx: &Context,
         fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
         depth_stencil: Option<wgpu::DepthStencilState>,
+    ) -> wgpu::RenderPipeline {
+        self.specialized_render_pipeline(ctx, fragment, depth_stencil, &[])
+    }
+
+    /// The same with the fragment stage's pipeline-overridable `constants` set.
+    pub fn specialized_render_pipeline(
+        &self,
+        ctx: &Context,
+        fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
+        depth_stencil: Option<wgpu::DepthStencilState>,
+        constants: &[(&str, f64)],
     ) -> wgpu::RenderPipeline {
         let module = self.module(ctx);
         let mut entries = vec![("vs", wgpu::ShaderStages::VERTEX)];
@@ -253,7 +267,10 @@ impl Stage {
             fragment: fragment.map(|(entry, targets)| wgpu::FragmentState {
                 module: &module,
                 entry_point: Some(entry),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    ..Default::default()
+                },
                 targets,
             }),
             multiview_mask: None,
@@ -269,6 +286,17 @@ impl Stage {
         depth: wgpu::TextureFormat,
         targets: Option<&[Option<wgpu::ColorTargetState>]>,
     ) -> wgpu::RenderPipeline {
+        self.depth_pipeline_with(ctx, depth, targets, &[])
+    }
+
+    /// [`Stage::depth_pipeline`] with the fragment stage's overridable `constants` set.
+    pub fn depth_pipeline_with(
+        &self,
+        ctx: &Context,
+        depth: wgpu::TextureFormat,
+        targets: Option<&[Option<wgpu::ColorTargetState>]>,
+        constants: &[(&str, f64)],
+    ) -> wgpu::RenderPipeline {
         let depth = wgpu::DepthStencilState {
             format: depth,
             depth_write_enabled: Some(true),
@@ -276,7 +304,7 @@ impl Stage {
             stencil: Default::default(),
             bias: Default::default(),
         };
-        self.render_pipeline(ctx, targets.map(|t| ("fs", t)), Some(depth))
+        self.specialized_render_pipeline(ctx, targets.map(|t| ("fs", t)), Some(depth), constants)
     }
 
     /// The compute pipeline of entry point `entry`, with the device's node-pool page size.
@@ -347,9 +375,16 @@ pub const LIGHTS_GROUP: SharedGroup = SharedGroup {
     index: 3,
     declared_by: &[LIGHTS],
 };
+/// The material textures' atlas (group 1 of `common/textures.wgsl`).
+pub const TEXTURES_GROUP: SharedGroup = SharedGroup {
+    name: "textures",
+    index: 1,
+    declared_by: &[TEXTURES],
+};
 
 /// Every shared group, for the layout test.
 pub const SHARED: &[&SharedGroup] = &[
+    &TEXTURES_GROUP,
     &NODES_READ_GROUP,
     &NODES_WRITE_GROUP,
     &ALBEDO_GROUP,

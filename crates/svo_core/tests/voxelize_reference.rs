@@ -101,8 +101,7 @@ fn bad_meshes_are_refused_with_a_reason() {
     let nan = Mesh {
         positions: vec![[0.0, f32::NAN, 0.0], [1.0; 3], [0.0; 3]],
         triangles: vec![[0, 1, 2]],
-        colors: None,
-        normals: None,
+        ..Mesh::default()
     };
     let err = voxelizer()
         .voxelize(&nan, &VoxelizeOptions::new(8, Mode::Thin), &mut |_, _| {})
@@ -111,8 +110,7 @@ fn bad_meshes_are_refused_with_a_reason() {
     let oob = Mesh {
         positions: vec![[0.0; 3]; 3],
         triangles: vec![[0, 1, 3]],
-        colors: None,
-        normals: None,
+        ..Mesh::default()
     };
     assert!(matches!(oob.validate(), Err(svo_core::SvoError::InvalidMesh(_))));
     // Normals: one per vertex, finite.

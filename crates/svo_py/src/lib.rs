@@ -242,16 +242,32 @@ pub(crate) struct PyMesh<'py> {
     colors: Option<PyReadonlyArray2<'py, u8>>,
     #[pyo3(attribute)]
     normals: Option<PyReadonlyArray2<'py, f32>>,
+    #[pyo3(attribute)]
+    uvs: Option<PyReadonlyArray2<'py, f32>>,
+    #[pyo3(attribute)]
+    uvs1: Option<PyReadonlyArray2<'py, f32>>,
+    #[pyo3(attribute)]
+    tangents: Option<PyReadonlyArray2<'py, f32>>,
+}
+
+/// An optional per-vertex attribute's rows.
+fn attribute<const N: usize>(
+    a: &Option<PyReadonlyArray2<'_, f32>>,
+    what: &str,
+) -> Result<Option<Vec<[f32; N]>>, SvoError> {
+    a.as_ref()
+        .map(|a| rows::<f32, N>(a).map_err(|e| SvoError::InvalidMesh(format!("{what} {e}"))))
+        .transpose()
 }
 
 impl PyMesh<'_> {
     /// The core mesh, checked.
     pub(crate) fn core(&self) -> Result<Mesh, SvoError> {
         let mut mesh = mesh_from(&self.vertices, &self.faces, &self.colors)?;
-        if let Some(n) = &self.normals {
-            mesh.normals = Some(rows::<f32, 3>(n).map_err(|e| SvoError::InvalidMesh(format!("normals {e}")))?);
-            mesh.validate()?;
-        }
+        mesh.normals = attribute::<3>(&self.normals, "normals")?;
+        mesh.uvs = [attribute::<2>(&self.uvs, "uvs")?, attribute::<2>(&self.uvs1, "uvs1")?];
+        mesh.tangents = attribute::<4>(&self.tangents, "tangents")?;
+        mesh.validate()?;
         Ok(mesh)
     }
 }

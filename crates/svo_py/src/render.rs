@@ -5,14 +5,91 @@ use crate::{extract_arg, py_err, run_detached, timings_dict};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::Arc;
 use std::sync::Mutex;
 use svo_core::render::OUTPUTS;
-use svo_core::render::{Environment, PartKey};
+use svo_core::render::{AlphaMode, Environment, Image, PartKey, Sampler, Texture, TextureSlot};
 use svo_core::{Camera, Light, Material, RadianceFilter, RenderOptions, Renderer, Scene, SvoError};
+
+/// `svo.Texture`, read by attribute.
+#[derive(FromPyObject)]
+struct PyTexture<'py> {
+    #[pyo3(attribute)]
+    image: PyReadonlyArray3<'py, u8>,
+    #[pyo3(attribute)]
+    wrap: (String, String),
+    #[pyo3(attribute)]
+    mag_filter: String,
+    #[pyo3(attribute)]
+    min_filter: String,
+    #[pyo3(attribute)]
+    mipmaps: String,
+    #[pyo3(attribute)]
+    uv_set: u32,
+    #[pyo3(attribute)]
+    transform: Option<PyReadonlyArray2<'py, f64>>,
+}
+
+/// Images already copied for the scene, by their numpy data's address (materials sharing an
+/// image share one copy).
+type ImageCache = std::collections::HashMap<usize, Arc<Image>>;
+
+impl PyTexture<'_> {
+    /// The core texture (its image from `cache` where copied already) and its slot's UV set and
+    /// transform.
+    fn core(&self, cache: &mut ImageCache) -> Result<(Texture, u32, [[f32; 3]; 2]), SvoError> {
+        let sampler = Sampler::from_names(
+            [&self.wrap.0, &self.wrap.1],
+            &self.mag_filter,
+            &self.min_filter,
+            &self.mipmaps,
+        )?;
+        let shape = self.image.shape();
+        if shape[2] != 4 {
+            return Err(SvoError::InvalidArgument(format!(
+                "a texture image must be (H, W, 4) uint8 RGBA, not {shape:?}"
+            )));
+        }
+        let key = self.image.data() as usize;
+        let image = match cache.get(&key) {
+            Some(i) => i.clone(),
+            None => {
+                let px = self
+                    .image
+                    .as_slice()
+                    .map(<[u8]>::to_vec)
+                    .unwrap_or_else(|_| self.image.as_array().iter().copied().collect());
+                let img = Arc::new(Image::new("texture".into(), shape[1] as u32, shape[0] as u32, px)?);
+                cache.insert(key, img.clone());
+                img
+            }
+        };
+        let transform = match &self.transform {
+            Some(t) => {
+                let rows = t.as_array();
+                if rows.shape() != [2, 3] || rows.iter().any(|v| !v.is_finite()) {
+                    return Err(SvoError::InvalidArgument(format!(
+                        "a texture's transform must be a finite (2, 3) matrix, not {:?}",
+                        rows.shape()
+                    )));
+                }
+                [0, 1].map(|r| [0, 1, 2].map(|c| rows[[r, c]] as f32))
+            }
+            None => TextureSlot::IDENTITY,
+        };
+        if self.uv_set > 1 {
+            return Err(SvoError::InvalidArgument(format!(
+                "a texture's uv_set must be 0 (the mesh's uvs) or 1 (uvs1), not {}",
+                self.uv_set
+            )));
+        }
+        Ok((Texture { image, sampler }, self.uv_set, transform))
+    }
+}
 
 /// `svo.Material`, read by attribute.
 #[derive(FromPyObject)]
-pub(crate) struct PyMaterial {
+pub(crate) struct PyMaterial<'py> {
     #[pyo3(attribute)]
     base_color: [f32; 3],
     #[pyo3(attribute)]
@@ -25,18 +102,68 @@ pub(crate) struct PyMaterial {
     emissive: [f32; 3],
     #[pyo3(attribute)]
     double_sided: bool,
+    #[pyo3(attribute)]
+    base_color_texture: Option<PyTexture<'py>>,
+    #[pyo3(attribute)]
+    metallic_roughness_texture: Option<PyTexture<'py>>,
+    #[pyo3(attribute)]
+    normal_texture: Option<PyTexture<'py>>,
+    #[pyo3(attribute)]
+    occlusion_texture: Option<PyTexture<'py>>,
+    #[pyo3(attribute)]
+    emissive_texture: Option<PyTexture<'py>>,
+    #[pyo3(attribute)]
+    normal_scale: f32,
+    #[pyo3(attribute)]
+    occlusion_strength: f32,
+    #[pyo3(attribute)]
+    alpha: f32,
+    #[pyo3(attribute)]
+    alpha_mode: String,
+    #[pyo3(attribute)]
+    alpha_cutoff: f32,
+    #[pyo3(attribute)]
+    unlit: bool,
 }
 
-impl PyMaterial {
-    fn core(&self) -> Material {
-        Material {
+impl PyMaterial<'_> {
+    /// The core material and the textures its maps name (0: the first of them).
+    fn core(&self, cache: &mut ImageCache) -> Result<(Material, Vec<Texture>), SvoError> {
+        let mut textures = Vec::new();
+        let mut maps = [None; 5];
+        let slots = [
+            &self.base_color_texture,
+            &self.metallic_roughness_texture,
+            &self.normal_texture,
+            &self.occlusion_texture,
+            &self.emissive_texture,
+        ];
+        for (map, t) in maps.iter_mut().zip(slots) {
+            if let Some(t) = t {
+                let (texture, uv_set, transform) = t.core(cache)?;
+                textures.push(texture);
+                *map = Some(TextureSlot {
+                    texture: textures.len() as u32 - 1,
+                    uv_set,
+                    transform,
+                });
+            }
+        }
+        let material = Material {
             base_color: self.base_color,
             metallic: self.metallic,
             roughness: self.roughness,
             specular: self.specular,
             emissive: self.emissive,
             double_sided: self.double_sided,
-        }
+            maps,
+            normal_scale: self.normal_scale,
+            occlusion_strength: self.occlusion_strength,
+            alpha: self.alpha,
+            alpha_mode: AlphaMode::from_name(&self.alpha_mode, self.alpha_cutoff)?,
+            unlit: self.unlit,
+        };
+        Ok((material.validated()?, textures))
     }
 }
 
@@ -108,7 +235,7 @@ struct PyPart<'py> {
     #[pyo3(attribute)]
     transform: PyReadonlyArray2<'py, f64>,
     #[pyo3(attribute)]
-    material: PyMaterial,
+    material: PyMaterial<'py>,
     #[pyo3(attribute)]
     dynamic: bool,
     #[pyo3(attribute)]
@@ -174,9 +301,11 @@ impl PyAnimations {
 impl PyScene<'_> {
     fn core(&self) -> Result<Scene, SvoError> {
         let mut scene = Scene::default();
+        let mut images = ImageCache::new();
         for p in &self.parts {
             let (mesh, t) = (p.mesh.core()?, matrix(&p.transform)?);
-            scene.add_part(&mesh, &t, p.material.core(), p.dynamic, p.name.as_deref())?;
+            let (material, textures) = p.material.core(&mut images)?;
+            scene.add_textured_part(&mesh, &t, material, &textures, p.dynamic, p.name.as_deref())?;
         }
         for l in &self.lights {
             scene.add_light(l.core()?)?;
@@ -300,7 +429,7 @@ impl PyPartKey {
 #[pyfunction]
 pub fn check_material(py: Python<'_>, material: Bound<'_, PyAny>) -> PyResult<()> {
     extract_arg::<PyMaterial>(&material, "material")
-        .and_then(|m| m.core().validated())
+        .and_then(|m| m.core(&mut ImageCache::new()))
         .map(|_| ())
         .map_err(|e| py_err(py, e))
 }
@@ -444,11 +573,11 @@ impl PyRenderer {
     ) -> PyResult<usize> {
         let prepared = (|| {
             let mesh = extract_arg::<crate::PyMesh>(&mesh, "mesh")?.core()?;
-            let material = extract_arg::<PyMaterial>(&material, "material")?.core();
+            let material = extract_arg::<PyMaterial>(&material, "material")?.core(&mut ImageCache::new())?;
             Ok::<_, SvoError>((mesh, matrix(&transform)?, material))
         })();
-        let (mesh, t, material) = prepared.map_err(|e| py_err(py, e))?;
-        self.with(|r| r.add_part(&mesh, &t, material, name.as_deref()))
+        let (mesh, t, (material, textures)) = prepared.map_err(|e| py_err(py, e))?;
+        self.with(|r| r.add_textured_part(&mesh, &t, material, &textures, name.as_deref()))
             .map_err(|e| py_err(py, e))
     }
 
@@ -522,6 +651,12 @@ impl PyRenderer {
         timings_dict(py, &t)
     }
 
+    /// Bytes of the textures' atlas on the GPU.
+    #[getter]
+    fn texture_bytes(&self, py: Python<'_>) -> PyResult<u64> {
+        self.with(|r| Ok(r.texture_bytes())).map_err(|e| py_err(py, e))
+    }
+
     /// The octree's build timings, node and memory counts.
     #[getter]
     fn octree_info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -550,25 +685,45 @@ impl PyRenderer {
     }
 }
 
-/// Loads a glTF / GLB or OBJ scene: {"parts": [(vertices, faces, colors, material, name,
-/// transform, dynamic)], "lights":
+/// Loads a glTF / GLB or OBJ scene: {"parts": [(mesh keywords, material keywords (textures as
+/// dicts of `svo.Texture`'s keywords), name, transform, dynamic)], "lights":
 /// [light], "camera": camera or None}, materials, lights and the camera as dicts of the keywords
 /// of `svo.Material`, `svo.Light` and `svo.Camera`.
 #[pyfunction]
 pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let scene = py.detach(|| svo_core::load_scene(&path)).map_err(|e| py_err(py, e))?;
     let parts = pyo3::types::PyList::empty(py);
+    // One numpy image per scene image, shared by the textures that use it.
+    let mut images: std::collections::HashMap<*const Image, Bound<'py, PyAny>> = Default::default();
     for ((mut mesh, m), part) in scene.part_meshes().into_iter().zip(&scene.parts) {
-        if let Some(local) = part.local_positions() {
-            mesh.positions = local.to_vec();
-            mesh.normals = part.local_normals().map(<[_]>::to_vec);
+        if let Some(local) = part.local_mesh() {
+            mesh = local.clone();
         }
-        let normals = match mesh.normals.take() {
-            Some(n) => PyArray1::from_vec(py, n.concat())
-                .reshape([mesh.positions.len(), 3])?
-                .into_any(),
-            None => py.None().into_bound(py),
+        let n = mesh.positions.len();
+        let rows_of = |v: Option<Vec<[f32; 2]>>| -> PyResult<Bound<'py, PyAny>> {
+            Ok(match v {
+                Some(v) => PyArray1::from_vec(py, v.concat()).reshape([n, 2])?.into_any(),
+                None => py.None().into_bound(py),
+            })
         };
+        let mesh_kw = PyDict::new(py);
+        let [uvs, uvs1] = std::mem::take(&mut mesh.uvs);
+        mesh_kw.set_item("uvs", rows_of(uvs)?)?;
+        mesh_kw.set_item("uvs1", rows_of(uvs1)?)?;
+        mesh_kw.set_item(
+            "normals",
+            match mesh.normals.take() {
+                Some(v) => PyArray1::from_vec(py, v.concat()).reshape([n, 3])?.into_any(),
+                None => py.None().into_bound(py),
+            },
+        )?;
+        mesh_kw.set_item(
+            "tangents",
+            match mesh.tangents.take() {
+                Some(v) => PyArray1::from_vec(py, v.concat()).reshape([n, 4])?.into_any(),
+                None => py.None().into_bound(py),
+            },
+        )?;
         let mat = PyDict::new(py);
         mat.set_item("base_color", m.base_color)?;
         mat.set_item("metallic", m.metallic)?;
@@ -576,9 +731,48 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
         mat.set_item("specular", m.specular)?;
         mat.set_item("emissive", m.emissive)?;
         mat.set_item("double_sided", m.double_sided)?;
+        mat.set_item("normal_scale", m.normal_scale)?;
+        mat.set_item("occlusion_strength", m.occlusion_strength)?;
+        mat.set_item("alpha", m.alpha)?;
+        mat.set_item("alpha_mode", m.alpha_mode.name())?;
+        if let AlphaMode::Mask(c) = m.alpha_mode {
+            mat.set_item("alpha_cutoff", c)?;
+        }
+        mat.set_item("unlit", m.unlit)?;
+        for (slot, map) in svo_core::render::textures::SLOTS.iter().zip(m.maps) {
+            let Some(map) = map else { continue };
+            let t = &scene.textures[map.texture as usize];
+            let image = match images.get(&Arc::as_ptr(&t.image)) {
+                Some(i) => i.clone(),
+                None => {
+                    let (w, h) = (t.image.width as usize, t.image.height as usize);
+                    let a = PyArray1::from_vec(py, t.image.pixels.clone())
+                        .reshape([h, w, 4])?
+                        .into_any();
+                    images.insert(Arc::as_ptr(&t.image), a.clone());
+                    a
+                }
+            };
+            let (wrap, mag, min, mips) = t.sampler.names();
+            let d = PyDict::new(py);
+            d.set_item("image", image)?;
+            d.set_item("wrap", (wrap[0], wrap[1]))?;
+            d.set_item("mag_filter", mag)?;
+            d.set_item("min_filter", min)?;
+            d.set_item("mipmaps", mips)?;
+            d.set_item("uv_set", map.uv_set)?;
+            d.set_item(
+                "transform",
+                PyArray1::from_vec(py, map.transform.concat().iter().map(|&v| v as f64).collect()).reshape([2, 3])?,
+            )?;
+            mat.set_item(format!("{slot}_texture"), d)?;
+        }
         let (v, f, c) = crate::mesh_tuple(py, mesh)?.extract::<(Bound<PyAny>, Bound<PyAny>, Bound<PyAny>)>()?;
+        mesh_kw.set_item("vertices", v)?;
+        mesh_kw.set_item("faces", f)?;
+        mesh_kw.set_item("colors", c)?;
         let transform = PyArray1::from_vec(py, part.transform.concat()).reshape([4, 4])?;
-        parts.append((v, f, c, normals, mat, &part.name, transform, part.dynamic))?;
+        parts.append((mesh_kw, mat, &part.name, transform, part.dynamic))?;
     }
     let lights = pyo3::types::PyList::empty(py);
     for l in &scene.lights {

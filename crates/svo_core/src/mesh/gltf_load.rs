@@ -16,11 +16,23 @@ pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh> {
     walk(&doc, &mut |node, world| {
         if let Some(m) = node.mesh() {
             for prim in m.primitives().filter(|p| p.mode() == gltf::mesh::Mode::Triangles) {
-                let mut part = primitive(&prim, &buffers, &images, world)?;
-                let factor = Vec4::from(prim.material().pbr_metallic_roughness().base_color_factor());
-                for c in part.colors.iter_mut().flatten() {
-                    *c = to_rgba8(Vec4::from(c.map(|v| v as f32 / 255.0)) * factor);
+                let mut part = primitive(&prim, &buffers, world)?;
+                let pbr = prim.material().pbr_metallic_roughness();
+                let factor = Vec4::from(pbr.base_color_factor());
+                // The base-colour texture sampled at each vertex's UV.
+                let texture = pbr.base_color_texture().and_then(|info| {
+                    let (set, map) = uv_map(&info);
+                    let image = images.get(info.texture().source().index()).and_then(texture)?;
+                    Some((part.uvs.get(set as usize)?.clone()?, map, image))
+                });
+                for (v, c) in part.colors.iter_mut().flatten().enumerate() {
+                    let tex = texture
+                        .as_ref()
+                        .map_or(Vec4::ONE, |(uvs, map, t)| t.sample(map(uvs[v])));
+                    *c = to_rgba8(Vec4::from(c.map(|v| v as f32 / 255.0)) * factor * tex);
                 }
+                part.uvs = [None, None];
+                part.tangents = None;
                 mesh.append(&part);
             }
         }
@@ -43,6 +55,7 @@ pub const GLTF_EXTENSIONS: &[&str] = &[
     "KHR_materials_emissive_strength",
     "KHR_materials_ior",
     "KHR_materials_specular",
+    "KHR_materials_unlit",
     "KHR_texture_transform",
 ];
 
@@ -80,6 +93,21 @@ pub(crate) fn import(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::D
             GLTF_EXTENSIONS.join(", ")
         ))
     };
+    // A missing image file: name it (the importer's error does not).
+    if let Ok(doc) = gltf::Gltf::open(path) {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        for image in doc.images() {
+            if let gltf::image::Source::Uri { uri, .. } = image.source() {
+                let file = dir.join(urlencoding::decode(uri).map_or(uri.into(), |d| d.into_owned()));
+                if !uri.starts_with("data:") && !file.exists() {
+                    return Err(SvoError::io(
+                        &file,
+                        format!("no such file (image {} of {})", image.index(), path.display()),
+                    ));
+                }
+            }
+        }
+    }
     let imported = gltf::import(path).map_err(|e| match e {
         gltf::Error::Io(io) => SvoError::io(path, io),
         other => {
@@ -120,15 +148,10 @@ pub(crate) fn walk(doc: &gltf::Document, f: &mut dyn FnMut(&gltf::Node, Mat4) ->
     Ok(())
 }
 
-/// A triangle primitive in world space; its colours are the vertex colours times the base-colour
-/// texture sampled at each vertex's UV (the material's factor is left to the caller), its normals
-/// the `NORMAL` attribute's (turned by the inverse transpose, unit length) where it has one.
-pub(crate) fn primitive(
-    prim: &gltf::Primitive,
-    buffers: &[gltf::buffer::Data],
-    images: &[gltf::image::Data],
-    world: Mat4,
-) -> Result<Mesh> {
+/// A triangle primitive in world space: its vertex colours (RGBA, white where it has none), its
+/// normals (the `NORMAL` attribute's, turned by the inverse transpose, unit length) and tangents
+/// (`TANGENT`'s, turned by `world`) where it has them, and its two UV sets.
+pub(crate) fn primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data], world: Mat4) -> Result<Mesh> {
     let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
     let positions: Vec<[f32; 3]> = reader
         .read_positions()
@@ -143,68 +166,133 @@ pub(crate) fn primitive(
         }
         None => (0..n / 3).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(),
     };
-    let mut colors: Vec<Vec4> = match reader.read_colors(0) {
-        Some(c) => c.into_rgba_f32().map(Vec4::from).collect(),
-        None => vec![Vec4::ONE; positions.len()],
+    let colors = match reader.read_colors(0) {
+        Some(c) => c.into_rgba_f32().map(|c| to_rgba8(Vec4::from(c))).collect(),
+        None => vec![[255; 4]; positions.len()],
     };
-    if let Some(info) = prim.material().pbr_metallic_roughness().base_color_texture() {
-        let (set, map) = uv_map(&info);
-        if let (Some(tex), Some(uvs)) = (
-            images.get(info.texture().source().index()).and_then(texture),
-            reader.read_tex_coords(set),
-        ) {
-            for (c, uv) in colors.iter_mut().zip(uvs.into_f32()) {
-                *c *= tex.sample(map(uv));
-            }
-        }
-    }
-    let colors = colors.into_iter().map(to_rgba8).collect();
-    let normal_matrix = glam::Mat3::from_mat4(world).inverse().transpose();
+    let linear = glam::Mat3::from_mat4(world);
+    let normal_matrix = linear.inverse().transpose();
     let normals = reader.read_normals().map(|ns| {
         ns.map(|v| (normal_matrix * Vec3::from(v)).normalize_or_zero().to_array())
             .collect()
     });
+    let mirror = if linear.determinant() < 0.0 { -1.0 } else { 1.0 };
+    // glTF: without normals, flat normals, and the file's tangents are ignored.
+    let tangents = reader.read_tangents().filter(|_| normals.is_some()).map(|ts| {
+        ts.map(|t| {
+            let d = (linear * Vec3::new(t[0], t[1], t[2])).normalize_or_zero();
+            [d.x, d.y, d.z, t[3].signum() * mirror]
+        })
+        .collect()
+    });
+    let uvs = [0, 1].map(|set| reader.read_tex_coords(set).map(|u| u.into_f32().collect()));
     Ok(Mesh {
         positions,
         triangles,
         colors: Some(colors),
         normals,
+        uvs,
+        tangents,
     })
 }
 
-/// The mean of a texture over a primitive's surface (`mesh`: the primitive from [`primitive`]):
-/// per triangle, the texels at its corners' UVs and at their mean, decoded as sRGB colour or as
-/// data (`srgb`), averaged and weighted by the triangle's area (repeat wrapping, as the base
-/// colour's samples, through KHR_texture_transform; samplers are not read). None where the image or
-/// the UVs are missing (or the surface has no area); triangles with bad indices are skipped here
-/// (`Scene::add` refuses the mesh).
-pub(crate) fn texture_mean(
-    prim: &gltf::Primitive,
-    buffers: &[gltf::buffer::Data],
-    images: &[gltf::image::Data],
-    mesh: &Mesh,
-    info: &gltf::texture::Info,
-    srgb: bool,
-) -> Option<Vec4> {
-    let tex = images.get(info.texture().source().index()).and_then(texture)?;
-    let sample = |uv| if srgb { tex.sample(uv) } else { tex.sample_data(uv) };
-    let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-    let (set, map) = uv_map(info);
-    let uvs: Vec<[f32; 2]> = reader.read_tex_coords(set)?.into_f32().map(map).collect();
-    let (mut sum, mut area) = (Vec4::ZERO, 0.0f32);
-    for t in &mesh.triangles {
-        let corner = |k: usize| mesh.positions.get(t[k] as usize).copied().map(Vec3::from);
-        let (Some(a), Some(b), Some(c)) = (corner(0), corner(1), corner(2)) else {
-            continue;
-        };
-        let w = (b - a).cross(c - a).length();
-        let uv = t.map(|i| uvs.get(i as usize).copied().unwrap_or([0.0; 2]));
-        let centre = [0, 1].map(|k| (uv[0][k] + uv[1][k] + uv[2][k]) / 3.0);
-        let texels: Vec4 = uv.iter().map(|&u| sample(u)).sum();
-        sum += w * (texels + sample(centre)) / 4.0;
-        area += w;
+/// Tangents for `mesh`'s normal map on UV set `set`, generated the MikkTSpace way (the
+/// `mikktspace` crate; the bitangent, cross(normal, tangent) x w, runs up the image as glTF's
+/// normal maps' +y does) where the file has none and the mesh has normals and those UVs: a vertex
+/// whose corners get different tangents (a mirrored UV seam) is split, one copy per tangent.
+pub(crate) fn generate_tangents(mesh: &mut Mesh, set: usize) {
+    if mesh.tangents.is_some() || mesh.normals.is_none() || mesh.uvs[set].is_none() {
+        return;
     }
-    (area > 0.0).then(|| sum / area)
+    struct Corners<'a> {
+        mesh: &'a Mesh,
+        set: usize,
+        out: Vec<[f32; 4]>,
+    }
+    impl mikktspace::Geometry for Corners<'_> {
+        fn num_faces(&self) -> usize {
+            self.mesh.triangles.len()
+        }
+        fn num_vertices_of_face(&self, _: usize) -> usize {
+            3
+        }
+        fn position(&self, f: usize, v: usize) -> [f32; 3] {
+            self.mesh.positions[self.mesh.triangles[f][v] as usize]
+        }
+        fn normal(&self, f: usize, v: usize) -> [f32; 3] {
+            self.mesh.normals.as_ref().expect("checked")[self.mesh.triangles[f][v] as usize]
+        }
+        fn tex_coord(&self, f: usize, v: usize) -> [f32; 2] {
+            // MikkTSpace's v runs up the image (as Blender's, whose tangents glTF files carry);
+            // glTF's runs down.
+            let uv = self.mesh.uvs[self.set].as_ref().expect("checked")[self.mesh.triangles[f][v] as usize];
+            [uv[0], 1.0 - uv[1]]
+        }
+        fn set_tangent_encoded(&mut self, t: [f32; 4], f: usize, v: usize) {
+            self.out[3 * f + v] = t;
+        }
+    }
+    let mut corners = Corners {
+        mesh: &*mesh,
+        set,
+        out: vec![[0.0; 4]; 3 * mesh.triangles.len()],
+    };
+    if !mikktspace::generate_tangents(&mut corners) {
+        return;
+    }
+    let out = corners.out;
+    let mut tangents: Vec<Option<[f32; 4]>> = vec![None; mesh.positions.len()];
+    let same = |a: &[f32; 4], b: &[f32; 4]| a[3] == b[3] && (0..3).all(|k| (a[k] - b[k]).abs() < 1e-4);
+    for f in 0..mesh.triangles.len() {
+        for c in 0..3 {
+            let (v, t) = (mesh.triangles[f][c] as usize, out[3 * f + c]);
+            match tangents[v] {
+                None => tangents[v] = Some(t),
+                Some(ref have) if same(have, &t) => {}
+                Some(_) => {
+                    // Split: a copy of the vertex with this corner's tangent.
+                    let copy = mesh.positions.len();
+                    let mut tail = mesh.empty_like();
+                    tail.positions.push(mesh.positions[v]);
+                    mesh.copy_attributes(v..v + 1, &mut tail);
+                    let tris = std::mem::take(&mut mesh.triangles);
+                    mesh.append(&tail);
+                    mesh.triangles = tris;
+                    mesh.triangles[f][c] = copy as u32;
+                    tangents.push(Some(t));
+                }
+            }
+        }
+    }
+    mesh.tangents = Some(tangents.into_iter().map(|t| t.unwrap_or([0.0; 4])).collect());
+}
+
+/// Where a material map reads its texture: the UV set (`tex_coord`, or the transform's) and
+/// KHR_texture_transform's matrix (offset, then rotation, then scale: T * R * S, as rows) from the
+/// reference's `extensions` JSON.
+pub(crate) fn map_transform(extension: Option<&gltf::json::Value>, tex_coord: u32) -> (u32, [[f32; 3]; 2]) {
+    let Some(t) = extension else {
+        return (tex_coord, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]);
+    };
+    let pair = |key: &str, d: f32| {
+        t.get(key).and_then(|v| v.as_array()).map_or([d; 2], |a| {
+            [0, 1].map(|k| a.get(k).and_then(|x| x.as_f64()).unwrap_or(d as f64) as f32)
+        })
+    };
+    let (offset, scale) = (pair("offset", 0.0), pair("scale", 1.0));
+    let rotation = t.get("rotation").and_then(|v| v.as_f64()).unwrap_or(0.0) as f32;
+    let set = t
+        .get("texCoord")
+        .and_then(|v| v.as_u64())
+        .map_or(tex_coord, |v| v as u32);
+    let (s, c) = rotation.sin_cos();
+    (
+        set,
+        [
+            [c * scale[0], s * scale[1], offset[0]],
+            [-s * scale[0], c * scale[1], offset[1]],
+        ],
+    )
 }
 
 /// The glTF image as a [`Texture`] (formats other than 8-bit give none: white).
@@ -223,4 +311,40 @@ fn texture(image: &gltf::image::Data) -> Option<Texture<'_>> {
         channels,
         pixels: &image.pixels,
     })
+}
+
+/// The glTF image as RGBA8 (grey spread to RGB, 16-bit and float channels rounded to 8 bits,
+/// alpha 255 where it has none).
+pub(crate) fn rgba8(image: &gltf::image::Data) -> Vec<u8> {
+    use gltf::image::Format;
+    let px = &image.pixels;
+    let from = |channels: usize, bytes: usize, get: &dyn Fn(&[u8]) -> f32| -> Vec<u8> {
+        let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+        px.chunks_exact(channels * bytes)
+            .flat_map(|t| {
+                let c: Vec<f32> = t.chunks_exact(bytes).map(get).collect();
+                match channels {
+                    1 => [q(c[0]), q(c[0]), q(c[0]), 255],
+                    2 => [q(c[0]), q(c[0]), q(c[0]), q(c[1])],
+                    3 => [q(c[0]), q(c[1]), q(c[2]), 255],
+                    _ => [q(c[0]), q(c[1]), q(c[2]), q(c[3])],
+                }
+            })
+            .collect()
+    };
+    let u8s = |b: &[u8]| b[0] as f32 / 255.0;
+    let u16s = |b: &[u8]| u16::from_le_bytes([b[0], b[1]]) as f32 / 65535.0;
+    let f32s = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+    match image.format {
+        Format::R8G8B8A8 => px.clone(),
+        Format::R8 => from(1, 1, &u8s),
+        Format::R8G8 => from(2, 1, &u8s),
+        Format::R8G8B8 => from(3, 1, &u8s),
+        Format::R16 => from(1, 2, &u16s),
+        Format::R16G16 => from(2, 2, &u16s),
+        Format::R16G16B16 => from(3, 2, &u16s),
+        Format::R16G16B16A16 => from(4, 2, &u16s),
+        Format::R32G32B32FLOAT => from(3, 4, &f32s),
+        Format::R32G32B32A32FLOAT => from(4, 4, &f32s),
+    }
 }

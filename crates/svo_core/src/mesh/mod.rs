@@ -5,20 +5,48 @@ pub(crate) mod gltf_load;
 pub(crate) mod obj_load;
 mod texture;
 
+pub(crate) use texture::Texture;
+
 pub use gltf_load::{load_gltf, GLTF_EXTENSIONS};
 pub use obj_load::load_obj;
 
 use crate::error::{Result, SvoError};
 
+/// Refuses a non-finite value of a per-vertex attribute.
+fn finite<const N: usize>(values: Option<&[[f32; N]]>, what: &str) -> Result<()> {
+    if let Some(i) = values.and_then(|v| v.iter().position(|x| !x.iter().all(|c| c.is_finite()))) {
+        return Err(SvoError::InvalidMesh(format!(
+            "{what} {i} is not finite ({:?}): fix it or give no {what}s",
+            values.map(|v| v[i].to_vec()).unwrap_or_default()
+        )));
+    }
+    Ok(())
+}
+
 /// An indexed triangle mesh. Colours are linear RGBA8 per vertex (white where absent). Normals
 /// (per vertex, the file's shading normals) are what the renderer interpolates across a
 /// triangle; where absent, or zero at a vertex, its triangles are shaded flat (glTF's rule).
+/// `uvs` are the texture coordinate sets (glTF's `TEXCOORD_0` and `_1`; v = 0 at an image's top
+/// row), `tangents` glTF's `TANGENT` (xyz along +u, w = +-1 the bitangent's sign) for normal maps.
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
     pub positions: Vec<[f32; 3]>,
     pub triangles: Vec<[u32; 3]>,
     pub colors: Option<Vec<[u8; 4]>>,
     pub normals: Option<Vec<[f32; 3]>>,
+    pub uvs: [Option<Vec<[f32; 2]>>; 2],
+    pub tangents: Option<Vec<[f32; 4]>>,
+}
+
+/// `mine` (of `n` vertices) followed by `other`'s `m`, filled with `fill` where one has none.
+fn extend_attribute<T: Copy>(mine: &mut Option<Vec<T>>, other: &Option<Vec<T>>, n: usize, m: usize, fill: T) {
+    if mine.is_some() || other.is_some() {
+        let mine = mine.get_or_insert_with(|| vec![fill; n]);
+        match other {
+            Some(v) => mine.extend_from_slice(v),
+            None => mine.extend(std::iter::repeat_n(fill, m)),
+        }
+    }
 }
 
 impl Mesh {
@@ -29,7 +57,7 @@ impl Mesh {
             positions,
             triangles,
             colors,
-            normals: None,
+            ..Mesh::default()
         };
         mesh.validate()?;
         Ok(mesh)
@@ -67,15 +95,54 @@ impl Mesh {
         };
         per_vertex(self.colors.as_ref().map(Vec::len), "colour")?;
         per_vertex(self.normals.as_ref().map(Vec::len), "normal")?;
-        if let Some(nv) = &self.normals {
-            if let Some(i) = nv.iter().position(|v| !v.iter().all(|c| c.is_finite())) {
-                return Err(SvoError::InvalidMesh(format!(
-                    "normal {i} is not finite ({:?}): fix it or give no normals",
-                    nv[i]
-                )));
+        per_vertex(self.uvs[0].as_ref().map(Vec::len), "uv")?;
+        per_vertex(self.uvs[1].as_ref().map(Vec::len), "second-set uv")?;
+        per_vertex(self.tangents.as_ref().map(Vec::len), "tangent")?;
+        finite(self.normals.as_deref(), "normal")?;
+        finite(self.uvs[0].as_deref(), "uv")?;
+        finite(self.uvs[1].as_deref(), "second-set uv")?;
+        finite(self.tangents.as_deref(), "tangent")?;
+        Ok(())
+    }
+
+    /// The vertex attributes of `range` (a part of this mesh) appended to `out`'s (which has
+    /// each attribute this one has).
+    pub(crate) fn copy_attributes(&self, range: std::ops::Range<usize>, out: &mut Mesh) {
+        fn copy<T: Copy>(o: &mut Option<Vec<T>>, v: &Option<Vec<T>>, r: std::ops::Range<usize>) {
+            if let (Some(o), Some(v)) = (o, v) {
+                o.extend_from_slice(&v[r]);
             }
         }
-        Ok(())
+        copy(&mut out.colors, &self.colors, range.clone());
+        copy(&mut out.normals, &self.normals, range.clone());
+        copy(&mut out.uvs[0], &self.uvs[0], range.clone());
+        copy(&mut out.uvs[1], &self.uvs[1], range.clone());
+        copy(&mut out.tangents, &self.tangents, range);
+    }
+
+    /// Removes the vertex attributes of `range` (positions are the caller's).
+    pub(crate) fn drain_attributes(&mut self, range: std::ops::Range<usize>) {
+        fn drain<T>(v: &mut Option<Vec<T>>, r: std::ops::Range<usize>) {
+            if let Some(v) = v {
+                v.drain(r);
+            }
+        }
+        drain(&mut self.colors, range.clone());
+        drain(&mut self.normals, range.clone());
+        drain(&mut self.uvs[0], range.clone());
+        drain(&mut self.uvs[1], range.clone());
+        drain(&mut self.tangents, range);
+    }
+
+    /// An empty mesh with the attributes this one has.
+    pub(crate) fn empty_like(&self) -> Mesh {
+        Mesh {
+            colors: self.colors.as_ref().map(|_| Vec::new()),
+            normals: self.normals.as_ref().map(|_| Vec::new()),
+            uvs: self.uvs.clone().map(|u| u.map(|_| Vec::new())),
+            tangents: self.tangents.as_ref().map(|_| Vec::new()),
+            ..Mesh::default()
+        }
     }
 
     /// Axis-aligned bounds of the vertices that triangles use.
@@ -94,26 +161,18 @@ impl Mesh {
         (lo, hi)
     }
 
-    /// Appends another mesh (used to merge glTF primitives).
+    /// Appends another mesh (used to merge glTF primitives). Where one of them lacks an
+    /// attribute: white colours, zero normals (flat triangles), zero UVs and zero tangents (the
+    /// renderer derives them).
     pub fn append(&mut self, other: &Mesh) {
         let base = self.positions.len() as u32;
-        if self.colors.is_some() || other.colors.is_some() {
-            let n = self.positions.len();
-            let mine = self.colors.get_or_insert_with(|| vec![[255; 4]; n]);
-            match &other.colors {
-                Some(c) => mine.extend_from_slice(c),
-                None => mine.extend(std::iter::repeat_n([255u8; 4], other.positions.len())),
-            }
+        let (n, m) = (self.positions.len(), other.positions.len());
+        extend_attribute(&mut self.colors, &other.colors, n, m, [255; 4]);
+        extend_attribute(&mut self.normals, &other.normals, n, m, [0.0; 3]);
+        for k in 0..2 {
+            extend_attribute(&mut self.uvs[k], &other.uvs[k], n, m, [0.0; 2]);
         }
-        if self.normals.is_some() || other.normals.is_some() {
-            // Zero normals: the other mesh's triangles stay flat.
-            let n = self.positions.len();
-            let mine = self.normals.get_or_insert_with(|| vec![[0.0; 3]; n]);
-            match &other.normals {
-                Some(v) => mine.extend_from_slice(v),
-                None => mine.extend(std::iter::repeat_n([0.0f32; 3], other.positions.len())),
-            }
-        }
+        extend_attribute(&mut self.tangents, &other.tangents, n, m, [0.0; 4]);
         self.positions.extend_from_slice(&other.positions);
         self.triangles
             .extend(other.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));

@@ -98,6 +98,7 @@ pub(crate) fn load_obj_parts(path: &Path) -> Result<(ObjParts, bool)> {
                     .map(|v| glam::Vec3::new(v[0], v[1], v[2]).normalize_or_zero().to_array())
                     .collect()
             }),
+            ..Mesh::default()
         };
         if !part.triangles.is_empty() {
             parts.push((part, material.cloned()));

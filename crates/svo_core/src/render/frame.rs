@@ -27,8 +27,12 @@ pub const OUTPUTS: [&str; 7] = [
     "normal",
 ];
 
-const TARGETS: [wgpu::TextureFormat; 3] = [
+/// Position, normal and material, albedo, the maps' metallic-roughness-occlusion (full floats:
+/// the shading compares roughness with thresholds), emission.
+const TARGETS: [wgpu::TextureFormat; 5] = [
     wgpu::TextureFormat::Rgba32Float,
+    wgpu::TextureFormat::Rgba32Float,
+    wgpu::TextureFormat::Rgba16Float,
     wgpu::TextureFormat::Rgba32Float,
     wgpu::TextureFormat::Rgba16Float,
 ];
@@ -179,6 +183,8 @@ pub(crate) struct CameraPass {
     edges: wgpu::ComputePipeline,
     speculars: wgpu::ComputePipeline,
     targets: Option<Targets>,
+    /// The maps the G-buffer pipeline samples (`Geometry::maps_used`).
+    maps_used: u32,
     /// The node pages the cone pipelines were specialised on.
     pages: f64,
 }
@@ -202,15 +208,21 @@ fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::
         .create_view(&Default::default())
 }
 
+/// The G-buffer pipeline sampling the maps `maps_used` names.
+fn gbuffer_pipeline(ctx: &Context, maps_used: u32) -> wgpu::RenderPipeline {
+    let targets: Vec<Option<wgpu::ColorTargetState>> = TARGETS.iter().map(|&f| Some(f.into())).collect();
+    shaders::RENDER_GBUFFER.depth_pipeline_with(ctx, DEPTH, Some(&targets), &[("MAPS_USED", maps_used as f64)])
+}
+
 impl CameraPass {
     /// The passes' pipelines, their cones tracing `octree` as `opts` say.
     pub fn new(ctx: &Context, octree: &Octree, opts: &RenderOptions) -> CameraPass {
-        let targets: Vec<Option<wgpu::ColorTargetState>> = TARGETS.iter().map(|&f| Some(f.into())).collect();
-        let gbuffer = shaders::RENDER_GBUFFER.depth_pipeline(ctx, DEPTH, Some(&targets));
+        let gbuffer = gbuffer_pipeline(ctx, 0);
         let constants = cone_constants(octree, opts);
         let shade = |entry| shaders::RENDER_SHADE.specialized_pipeline(ctx, entry, &constants);
         CameraPass {
             gbuffer,
+            maps_used: 0,
             diffuse: shade("diffuse"),
             shade: shade("shade"),
             list_dispatch: shade("list_dispatch"),
@@ -318,6 +330,10 @@ impl CameraPass {
             inv_view_proj: view_proj.inverse().to_cols_array(),
         };
         self.ensure_targets(ctx, width, height, indirect_step)?;
+        if self.maps_used != geo.maps_used {
+            self.gbuffer = gbuffer_pipeline(ctx, geo.maps_used);
+            self.maps_used = geo.maps_used;
+        }
         let (gbuffer, diffuse, shade) = (&self.gbuffer, &self.diffuse, &self.shade);
         let (list_dispatch, edges, speculars) = (&self.list_dispatch, &self.edges, &self.speculars);
         let t = self.targets.as_ref().expect("just made");
@@ -335,9 +351,13 @@ impl CameraPass {
                 geo.tri_material.as_entire_binding(),
                 geo.materials.as_entire_binding(),
                 geo.normals.as_entire_binding(),
+                geo.uvs.as_entire_binding(),
+                geo.tangents.as_entire_binding(),
+                geo.maps.as_entire_binding(),
             ];
             let entries: Vec<_> = res.into_iter().enumerate().map(|(i, r)| (i as u32, r)).collect();
             let group = ctx.bind_group(&gbuffer.get_bind_group_layout(0), "svo.render_gbuffer", &entries);
+            let textures = geo.atlas.bind_group(ctx, &gbuffer.get_bind_group_layout(1));
             let color: Vec<Option<wgpu::RenderPassColorAttachment>> = t
                 .views
                 .iter()
@@ -370,6 +390,7 @@ impl CameraPass {
             });
             pass.set_pipeline(gbuffer);
             pass.set_bind_group(0, &group, &[]);
+            pass.set_bind_group(1, &textures, &[]);
             pass.draw(0..geo.vertices, 0..1);
         }
         // What the shading stages read: the G-buffer and materials; those tracing cones also the
@@ -381,6 +402,8 @@ impl CameraPass {
                 (1, wgpu::BindingResource::TextureView(&t.views[0])),
                 (2, wgpu::BindingResource::TextureView(&t.views[1])),
                 (4, geo.materials.as_entire_binding()),
+                (11, wgpu::BindingResource::TextureView(&t.views[3])),
+                (12, wgpu::BindingResource::TextureView(&t.views[4])),
             ]
         };
         let (nodes, radiance) = (&octree.groups.nodes, &light.radiance);

@@ -1,12 +1,13 @@
 //! The scene's triangles and materials on the GPU, drawn by the shadow and G-buffer passes with
 //! vertex pulling.
 
-use super::scene::{Material, Scene};
+use super::scene::{AlphaMode, Material, Scene};
+use super::textures::{TextureAtlas, SLOTS, SRGB_SLOTS};
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
 use wgpu::BufferUsages as U;
 
-/// Mirrors `Material` in `shaders/render_gbuffer.wgsl` and `render_shade.wgsl`.
+/// Mirrors `Material` in `shaders/common/materials.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
 struct GpuMaterial {
@@ -16,11 +17,21 @@ struct GpuMaterial {
     roughness: f32,
     specular: f32,
     double_sided: u32,
-    _pad: [f32; 2],
+    alpha: f32,
+    alpha_cutoff: f32,
+    normal_scale: f32,
+    occlusion_strength: f32,
+    alpha_mode: u32,
+    unlit: u32,
 }
 
 impl From<&Material> for GpuMaterial {
     fn from(m: &Material) -> GpuMaterial {
+        let (alpha_mode, alpha_cutoff) = match m.alpha_mode {
+            AlphaMode::Opaque => (0, 0.0),
+            AlphaMode::Mask(c) => (1, c),
+            AlphaMode::Blend => (2, 0.0),
+        };
         GpuMaterial {
             base_color: m.base_color,
             metallic: m.metallic,
@@ -28,16 +39,36 @@ impl From<&Material> for GpuMaterial {
             roughness: m.roughness,
             specular: m.specular,
             double_sided: m.double_sided as u32,
-            _pad: [0.0; 2],
+            alpha: m.alpha,
+            alpha_cutoff,
+            normal_scale: m.normal_scale,
+            occlusion_strength: m.occlusion_strength,
+            alpha_mode,
+            unlit: m.unlit as u32,
         }
     }
 }
 
+/// Mirrors `MapSlot` in `shaders/common/textures.wgsl`: one of a material's maps (entry
+/// `NO_TEXTURE`: none).
+#[repr(C)]
+#[derive(Clone, Copy, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct GpuMapSlot {
+    row0: [f32; 3],
+    entry: u32,
+    row1: [f32; 3],
+    uv_set: u32,
+}
+
+const NO_TEXTURE: u32 = u32::MAX;
+
 #[cfg(test)]
 pub(super) fn mirrors() -> Vec<crate::shaders::Mirror> {
-    use crate::shaders::{mirror, RENDER_SHADE};
+    use crate::shaders::{mirror, RENDER_GBUFFER, RENDER_SHADE};
     vec![
-        mirror!(GpuMaterial => "Material" in RENDER_SHADE; base_color, metallic, emissive, roughness, specular, double_sided),
+        mirror!(GpuMaterial => "Material" in RENDER_SHADE; base_color, metallic, emissive, roughness, specular,
+            double_sided, alpha, alpha_cutoff, normal_scale, occlusion_strength, alpha_mode, unlit),
+        mirror!(GpuMapSlot => "MapSlot" in RENDER_GBUFFER; row0, entry, row1, uv_set),
     ]
 }
 
@@ -50,17 +81,64 @@ pub(crate) struct Geometry {
     pub normals: wgpu::Buffer,
     pub tri_material: wgpu::Buffer,
     pub materials: wgpu::Buffer,
+    /// Per vertex: UV sets 0 and 1 (four floats), and the tangent (four; zero: derived).
+    pub uvs: wgpu::Buffer,
+    pub tangents: wgpu::Buffer,
+    /// Per material, its maps in `textures::SLOTS` order.
+    pub maps: wgpu::Buffer,
+    pub atlas: std::sync::Arc<TextureAtlas>,
+    /// Which maps any material has (bit k: `textures::SLOTS[k]`), `textures.wgsl`'s MAPS_USED.
+    pub maps_used: u32,
     pub vertices: u32,
 }
 
 impl Geometry {
-    pub fn new(ctx: &Context, scene: &Scene) -> Result<Geometry> {
+    /// The scene's geometry; the textures' atlas is `previous`'s where that holds the same
+    /// textures read the same ways (a dynamic update keeps it).
+    pub fn new(ctx: &Context, scene: &Scene, previous: Option<&Geometry>) -> Result<Geometry> {
         let m = &scene.mesh;
         let white = vec![[255u8; 4]; m.positions.len()];
         let colors = m.colors.as_ref().unwrap_or(&white);
         let flat = vec![[0.0f32; 3]; m.positions.len().max(1)];
         let normals = m.normals.as_ref().filter(|n| !n.is_empty()).unwrap_or(&flat);
         let mats: Vec<GpuMaterial> = scene.materials.iter().map(GpuMaterial::from).collect();
+        // Which textures are read as colour and which as data.
+        let mut srgb_use = vec![[false; 2]; scene.textures.len()];
+        for m in &scene.materials {
+            for (k, slot) in m.maps.iter().enumerate() {
+                if let Some(s) = slot {
+                    srgb_use[s.texture as usize][SRGB_SLOTS[k] as usize] = true;
+                }
+            }
+        }
+        let atlas = match previous.filter(|p| p.atlas.holds(&scene.textures, &srgb_use)) {
+            Some(p) => p.atlas.clone(),
+            None => std::sync::Arc::new(TextureAtlas::new(ctx, &scene.textures, &srgb_use)?),
+        };
+        let mut maps = Vec::with_capacity(scene.materials.len() * SLOTS.len());
+        for m in &scene.materials {
+            maps.extend(m.maps.iter().enumerate().map(|(k, slot)| match slot {
+                Some(s) => GpuMapSlot {
+                    row0: s.transform[0],
+                    entry: atlas.entry_of[2 * s.texture as usize + SRGB_SLOTS[k] as usize],
+                    row1: s.transform[1],
+                    uv_set: s.uv_set,
+                },
+                None => GpuMapSlot {
+                    entry: NO_TEXTURE,
+                    ..GpuMapSlot::default()
+                },
+            }));
+        }
+        let nv = m.positions.len().max(1);
+        let mut uvs = vec![[0.0f32; 4]; nv];
+        for (k, set) in m.uvs.iter().enumerate() {
+            for (o, uv) in uvs.iter_mut().zip(set.iter().flatten()) {
+                o[2 * k..2 * k + 2].copy_from_slice(uv);
+            }
+        }
+        let no_tangents = vec![[0.0f32; 4]; nv];
+        let tangents = m.tangents.as_ref().filter(|t| !t.is_empty()).unwrap_or(&no_tangents);
         let vertices = m.triangles.len() as u64 * 3;
         if vertices > u32::MAX as u64 {
             return Err(SvoError::InvalidMesh(
@@ -78,6 +156,21 @@ impl Geometry {
                 U::empty(),
             )?,
             materials: ctx.storage_with("svo.render.materials", bytemuck::cast_slice(&mats), U::empty())?,
+            uvs: ctx.storage_with("svo.render.uvs", bytemuck::cast_slice(&uvs), U::empty())?,
+            tangents: ctx.storage_with("svo.render.tangents", bytemuck::cast_slice(tangents), U::empty())?,
+            maps: ctx.storage_with("svo.render.maps", bytemuck::cast_slice(&maps), U::empty())?,
+            atlas,
+            maps_used: scene
+                .materials
+                .iter()
+                .flat_map(|m| {
+                    m.maps
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, s)| s.is_some())
+                        .map(|(k, _)| 1 << k)
+                })
+                .fold(0, |a, b| a | b),
             vertices: vertices as u32,
         })
     }

@@ -6,12 +6,14 @@
 //! roughness, Ke as emission, `vn` as shading normals).
 
 use super::animation::{self, rows, Animations};
-use super::scene::{check_pose, Light, LightKind, Material, Scene, IDENTITY};
+use super::scene::{check_pose, AlphaMode, Light, LightKind, Material, Scene, IDENTITY};
+use super::textures::{Image, Mipmaps, Sampler, Texture, TextureSlot, Wrap};
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::{gltf_load, obj_load};
-use glam::{Vec3, Vec4};
+use glam::Vec3;
 use std::path::Path;
+use std::sync::Arc;
 
 pub fn load_scene(path: impl AsRef<Path>) -> Result<Scene> {
     let path = path.as_ref();
@@ -43,6 +45,8 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
             path.display()
         ));
     }
+    // glTF texture index -> scene texture index, and image index -> its RGBA8 copy.
+    let mut textures = SceneTextures::default();
     let mut anim = Animations {
         nodes: animation::read_nodes(&doc),
         clips: animation::read_clips(&doc, &buffers)?,
@@ -61,17 +65,15 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
             let many = prims.len() > 1;
             for (k, prim) in prims.into_iter().enumerate() {
                 let space = if moving { glam::Mat4::IDENTITY } else { world };
-                let mesh = gltf_load::primitive(&prim, &buffers, &images, space)?;
+                let mut mesh = gltf_load::primitive(&prim, &buffers, space)?;
                 let mat = prim.material();
-                let mean = |info: Option<gltf::texture::Info>, srgb| {
-                    info.and_then(|i| gltf_load::texture_mean(&prim, &buffers, &images, &mesh, &i, srgb))
-                };
-                let mr = mean(mat.pbr_metallic_roughness().metallic_roughness_texture(), false);
-                let glows = mat.emissive_factor().iter().any(|&e| e > 0.0);
-                let glow = mean(mat.emissive_texture().filter(|_| glows), true);
+                let material = material(&mat, &mut scene, &mut textures, &images);
+                if let Some(normal_map) = material.maps[2] {
+                    gltf_load::generate_tangents(&mut mesh, normal_map.uv_set as usize);
+                }
                 let name = part_name(&scene, node.name(), m.name(), many.then_some(k));
                 let placed = if moving { &rest } else { &IDENTITY };
-                scene.add_part(&mesh, placed, material(&mat, mr, glow), moving, Some(&name))?;
+                scene.add_part(&mesh, placed, material, moving, Some(&name))?;
                 if moving {
                     anim.parts.push((name, node.index()));
                 }
@@ -142,29 +144,137 @@ fn part_name(scene: &Scene, node: Option<&str>, mesh: Option<&str>, primitive: O
         .expect("unbounded")
 }
 
-/// A primitive's material: its factors times the means of its metallic-roughness texture
-/// (`mr`: roughness in green, metallic in blue) and emissive texture (`glow`, linear RGB).
-/// KHR_materials_ior and KHR_materials_specular give a dielectric's reflectance at normal
-/// incidence, ((ior - 1) / (ior + 1))^2 times the specular factor and the mean of the specular
-/// colour factor (their textures are not read): svo's `specular` is it over 0.08, at most 1.
-fn material(m: &gltf::Material, mr: Option<Vec4>, glow: Option<Vec4>) -> Material {
+/// The scene's copies of the glTF textures its materials use, made once each.
+#[derive(Default)]
+struct SceneTextures {
+    by_texture: std::collections::HashMap<usize, u32>,
+    by_image: std::collections::HashMap<usize, Arc<Image>>,
+}
+
+impl SceneTextures {
+    /// The scene texture of glTF texture `t` (its image and sampler), added on first use.
+    fn of(&mut self, t: &gltf::Texture, scene: &mut Scene, images: &[gltf::image::Data]) -> Option<u32> {
+        if let Some(&k) = self.by_texture.get(&t.index()) {
+            return Some(k);
+        }
+        let source = t.source();
+        let data = images.get(source.index())?;
+        let image = match self.by_image.get(&source.index()) {
+            Some(i) => i.clone(),
+            None => {
+                let name = source
+                    .name()
+                    .map_or_else(|| format!("image {}", source.index()), str::to_string);
+                let img = Image::new(name, data.width, data.height, gltf_load::rgba8(data)).ok()?;
+                self.by_image.entry(source.index()).or_insert(Arc::new(img)).clone()
+            }
+        };
+        let s = t.sampler();
+        use gltf::texture::{MagFilter, MinFilter, WrappingMode};
+        let wrap = |w: WrappingMode| match w {
+            WrappingMode::ClampToEdge => Wrap::Clamp,
+            WrappingMode::MirroredRepeat => Wrap::Mirror,
+            WrappingMode::Repeat => Wrap::Repeat,
+        };
+        let (min_linear, mipmaps) = match s.min_filter() {
+            Some(MinFilter::Nearest) => (false, Mipmaps::None),
+            Some(MinFilter::Linear) => (true, Mipmaps::None),
+            Some(MinFilter::NearestMipmapNearest) => (false, Mipmaps::Nearest),
+            Some(MinFilter::LinearMipmapNearest) => (true, Mipmaps::Nearest),
+            Some(MinFilter::NearestMipmapLinear) => (false, Mipmaps::Linear),
+            Some(MinFilter::LinearMipmapLinear) | None => (true, Mipmaps::Linear),
+        };
+        let sampler = Sampler {
+            wrap: [wrap(s.wrap_s()), wrap(s.wrap_t())],
+            mag_linear: s.mag_filter() != Some(MagFilter::Nearest),
+            min_linear,
+            mipmaps,
+        };
+        scene.textures.push(Texture { image, sampler });
+        let k = scene.textures.len() as u32 - 1;
+        self.by_texture.insert(t.index(), k);
+        Some(k)
+    }
+}
+
+/// A primitive's material: glTF's factors, its five maps (added to the scene's textures),
+/// alpha, unlit. KHR_materials_ior and KHR_materials_specular give a dielectric's reflectance at
+/// normal incidence, ((ior - 1) / (ior + 1))^2 times the specular factor and the mean of the
+/// specular colour factor (their textures are not read): svo's `specular` is it over 0.08, at
+/// most 1.
+fn material(
+    m: &gltf::Material,
+    scene: &mut Scene,
+    textures: &mut SceneTextures,
+    images: &[gltf::image::Data],
+) -> Material {
     let pbr = m.pbr_metallic_roughness();
     let f = pbr.base_color_factor();
     let strength = m.emissive_strength().unwrap_or(1.0);
-    let (mr, glow) = (mr.unwrap_or(Vec4::ONE), glow.unwrap_or(Vec4::ONE));
     let e = m.emissive_factor();
     let ior = m.ior().unwrap_or(1.5);
     let (factor, color) = m
         .specular()
         .map_or((1.0, [1.0; 3]), |s| (s.specular_factor(), s.specular_color_factor()));
     let f0 = ((ior - 1.0) / (ior + 1.0)).powi(2) * factor * (color.iter().sum::<f32>() / 3.0);
+    let mut slot = |t: gltf::Texture, tex_coord: u32, ext: Option<&gltf::json::Value>| {
+        let k = textures.of(&t, scene, images)?;
+        let (uv_set, transform) = gltf_load::map_transform(ext, tex_coord);
+        (uv_set < 2).then_some(TextureSlot {
+            texture: k,
+            uv_set,
+            transform,
+        })
+    };
+    const TRANSFORM: &str = "KHR_texture_transform";
+    // Info references carry KHR_texture_transform parsed; normal and occlusion ones as JSON.
+    fn info<'a>(i: Option<gltf::texture::Info<'a>>) -> Option<(gltf::Texture<'a>, u32, Option<gltf::json::Value>)> {
+        i.map(|i| {
+            let t = i.texture_transform().map(|t| {
+                let mut v = gltf::json::Value::Object(Default::default());
+                v["offset"] = t.offset().to_vec().into();
+                v["scale"] = t.scale().to_vec().into();
+                v["rotation"] = t.rotation().into();
+                if let Some(c) = t.tex_coord() {
+                    v["texCoord"] = c.into();
+                }
+                v
+            });
+            (i.texture(), i.tex_coord(), t)
+        })
+    }
+    let normal = m.normal_texture();
+    let occlusion = m.occlusion_texture();
+    let refs = [
+        info(pbr.base_color_texture()),
+        info(pbr.metallic_roughness_texture()),
+        normal
+            .as_ref()
+            .map(|n| (n.texture(), n.tex_coord(), n.extension_value(TRANSFORM).cloned())),
+        occlusion
+            .as_ref()
+            .map(|o| (o.texture(), o.tex_coord(), o.extension_value(TRANSFORM).cloned())),
+        info(m.emissive_texture()),
+    ];
+    let maps = refs.map(|r| r.and_then(|(t, c, ext)| slot(t, c, ext.as_ref())));
+    let alpha_mode = match m.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+        gltf::material::AlphaMode::Mask => AlphaMode::Mask(m.alpha_cutoff().unwrap_or(0.5).max(0.0)),
+        gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+    };
     Material {
         base_color: [f[0], f[1], f[2]],
-        metallic: (pbr.metallic_factor() * mr.z).clamp(0.0, 1.0),
-        roughness: (pbr.roughness_factor() * mr.y).clamp(0.0, 1.0),
+        metallic: pbr.metallic_factor().clamp(0.0, 1.0),
+        roughness: pbr.roughness_factor().clamp(0.0, 1.0),
         specular: (f0 / 0.08).clamp(0.0, 1.0),
         double_sided: m.double_sided(),
-        emissive: [0, 1, 2].map(|k| e[k] * glow[k] * strength),
+        emissive: [0, 1, 2].map(|k| e[k] * strength),
+        maps,
+        normal_scale: normal.map_or(1.0, |n| n.scale()),
+        occlusion_strength: occlusion.map_or(1.0, |o| o.strength().clamp(0.0, 1.0)),
+        alpha: f[3].clamp(0.0, 1.0),
+        alpha_mode,
+        unlit: m.unlit(),
     }
 }
 
@@ -198,6 +308,6 @@ fn obj_material(m: Option<&tobj::Material>) -> Material {
         roughness: (2.0 / (ns + 2.0)).sqrt().sqrt().clamp(0.0, 1.0),
         specular: (ks / 0.08).min(1.0) * if ks > 0.0 { 1.0 } else { 0.0 },
         emissive: ke,
-        double_sided: true,
+        ..Material::default()
     }
 }

@@ -14,13 +14,15 @@ mod load;
 mod projection;
 mod scene;
 mod shadow;
+pub mod textures;
 
 pub use frame::{Frame, OUTPUTS};
 pub use load::load_scene;
 pub use scene::{
-    check_pose, check_transform, Environment, EnvironmentMap, Light, LightKind, Material, Part, PartKey, Scene,
-    IDENTITY,
+    check_pose, check_transform, AlphaMode, Environment, EnvironmentMap, Light, LightKind, Material, Part, PartKey,
+    Scene, IDENTITY,
 };
+pub use textures::{Image, Mipmaps, Sampler, Texture, TextureSlot, Wrap};
 
 use crate::build::{Builder, OctreeOptions, StaticOctree, Voxelizer};
 use crate::camera::Camera;
@@ -314,7 +316,7 @@ impl Renderer {
             }
         };
         let ctx = vox.context().clone();
-        let geometry = geometry::Geometry::new(&ctx, &scene)?;
+        let geometry = geometry::Geometry::new(&ctx, &scene, None)?;
         let light = light::LightPass::new(&vox, &octree, &scene, &opts)?;
         let camera = frame::CameraPass::new(&ctx, &octree, &opts);
         let mut r = Renderer {
@@ -352,7 +354,22 @@ impl Renderer {
         material: Material,
         name: Option<&str>,
     ) -> Result<usize> {
-        let i = self.scene.add_part(mesh, transform, material, true, name)?;
+        self.add_textured_part(mesh, transform, material, &[], name)
+    }
+
+    /// [`Renderer::add_part`] with a material whose maps name `textures`
+    /// ([`Scene::add_textured_part`]).
+    pub fn add_textured_part(
+        &mut self,
+        mesh: &Mesh,
+        transform: &[[f64; 4]; 4],
+        material: Material,
+        textures: &[textures::Texture],
+        name: Option<&str>,
+    ) -> Result<usize> {
+        let i = self
+            .scene
+            .add_textured_part(mesh, transform, material, textures, true, name)?;
         self.stale = true;
         Ok(i)
     }
@@ -420,7 +437,7 @@ impl Renderer {
         timings.push(("octree".to_string(), ms(t)));
         let t = std::time::Instant::now();
         let ctx = self.vox.context().clone();
-        let geometry = geometry::Geometry::new(&ctx, &self.scene)?;
+        let geometry = geometry::Geometry::new(&ctx, &self.scene, Some(&self.geometry))?;
         let light = self.light.for_octree(&self.vox, &octree, &self.scene, &self.opts)?;
         let light_timings = light.run(&self.vox, &octree, &self.scene, &geometry)?;
         timings.push(("light".to_string(), ms(t)));
@@ -437,6 +454,11 @@ impl Renderer {
     /// The octree as of the last [`Renderer::update`] (or render).
     pub fn octree(&self) -> &Octree {
         &self.octree
+    }
+
+    /// Bytes of GPU memory the materials' textures take (their atlas).
+    pub fn texture_bytes(&self) -> u64 {
+        self.geometry.atlas.bytes
     }
 
     pub fn scene(&self) -> &Scene {

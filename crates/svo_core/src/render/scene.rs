@@ -1,14 +1,57 @@
 //! What the renderer draws: world-space triangles with a material each, punctual lights and an
 //! optional camera. Built from parts (Python's `svo.Scene`) or loaded from glTF / OBJ files.
 
+use super::textures::{Texture, TextureSlot};
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::Mesh;
 use std::path::Path;
 use std::sync::Arc;
 
-/// glTF's metallic-roughness model (factors only); `specular` scales the dielectric reflectance
-/// F0 = 0.08 * specular (glTF's 0.04 is 0.5); `emissive` is radiance.
+/// How a material's alpha (base colour factor x vertex colour x texture) covers its surface
+/// (glTF's alphaMode).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum AlphaMode {
+    /// Alpha is ignored.
+    #[default]
+    Opaque,
+    /// Texels below the cutoff are holes (in the camera, the shadows and the voxels).
+    Mask(f32),
+    /// Partly transparent: the camera pass keeps a pixel with probability alpha (a stable hash
+    /// per pixel; screen-door transparency), shadows and voxels treat it as opaque.
+    Blend,
+}
+
+impl AlphaMode {
+    /// The mode by glTF's name (`OPAQUE`, `MASK`, `BLEND`, any case), MASK with `cutoff`.
+    pub fn from_name(name: &str, cutoff: f32) -> Result<AlphaMode> {
+        match name.to_ascii_lowercase().as_str() {
+            "opaque" => Ok(AlphaMode::Opaque),
+            "mask" if cutoff.is_finite() && cutoff >= 0.0 => Ok(AlphaMode::Mask(cutoff)),
+            "mask" => Err(SvoError::InvalidArgument(format!(
+                "alpha_cutoff must be finite and not negative, not {cutoff}"
+            ))),
+            "blend" => Ok(AlphaMode::Blend),
+            _ => Err(SvoError::InvalidArgument(format!(
+                "alpha_mode must be one of opaque, mask, blend, not {name:?}"
+            ))),
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            AlphaMode::Opaque => "opaque",
+            AlphaMode::Mask(_) => "mask",
+            AlphaMode::Blend => "blend",
+        }
+    }
+}
+
+/// glTF's metallic-roughness model; `specular` scales the dielectric reflectance
+/// F0 = 0.08 * specular (glTF's 0.04 is 0.5); `emissive` is radiance. `maps` are its textures in
+/// [`textures::SLOTS`](super::textures::SLOTS)' order (base colour, metallic-roughness, normal,
+/// occlusion, emissive), each multiplying its factor as glTF says and sampled per pixel by the
+/// camera pass (the voxels take the base-colour, metallic and emissive maps at the vertices).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {
     pub base_color: [f32; 3],
@@ -19,25 +62,52 @@ pub struct Material {
     /// Seen from both sides (the default); a single-sided surface is invisible to the camera
     /// from behind, as glTF's `doubleSided: false` says (its shadows and voxels stay two-sided).
     pub double_sided: bool,
+    pub maps: [Option<TextureSlot>; 5],
+    /// The normal map's xy scale (glTF's normalTexture.scale).
+    pub normal_scale: f32,
+    /// How much the occlusion map darkens indirect light (glTF's occlusionTexture.strength).
+    pub occlusion_strength: f32,
+    /// The base colour's alpha factor.
+    pub alpha: f32,
+    pub alpha_mode: AlphaMode,
+    /// KHR_materials_unlit: the surface shows its base colour, unlit (and glows with it into the
+    /// cones, reflecting nothing).
+    pub unlit: bool,
 }
 
 impl Material {
-    /// Whether it emits light.
+    /// Whether it emits light into the cones (an unlit surface glows with its colour).
     pub fn glows(&self) -> bool {
-        self.emissive.iter().any(|&v| v > 0.0)
+        self.unlit || self.emissive.iter().any(|&v| v > 0.0)
     }
 
-    /// The material checked: colours finite and not negative; metallic, roughness and specular
-    /// in [0, 1].
+    /// The material checked: colours finite and not negative; metallic, roughness, specular,
+    /// alpha and occlusion strength in [0, 1], the normal scale and UV transforms finite.
     pub fn validated(self) -> Result<Material> {
         let colours = self
             .base_color
             .iter()
             .chain(&self.emissive)
             .all(|v| v.is_finite() && *v >= 0.0);
-        let unit = [self.metallic, self.roughness, self.specular]
+        let unit = [
+            self.metallic,
+            self.roughness,
+            self.specular,
+            self.alpha,
+            self.occlusion_strength,
+        ]
+        .iter()
+        .all(|v| (0.0..=1.0).contains(v));
+        let slots = self
+            .maps
             .iter()
-            .all(|v| (0.0..=1.0).contains(v));
+            .flatten()
+            .all(|m| m.uv_set < 2 && m.transform.iter().flatten().all(|v| v.is_finite()));
+        if !self.normal_scale.is_finite() || !slots {
+            return Err(SvoError::InvalidArgument(format!(
+                "material {self:?}: the normal scale and texture transforms must be finite, UV sets 0 or 1"
+            )));
+        }
         if !colours || !unit {
             return Err(SvoError::InvalidArgument(format!(
                 "material {self:?}: colours must be finite and not negative, metallic, roughness and \
@@ -57,6 +127,12 @@ impl Default for Material {
             specular: 0.5,
             emissive: [0.0; 3],
             double_sided: true,
+            maps: [None; 5],
+            normal_scale: 1.0,
+            occlusion_strength: 1.0,
+            alpha: 1.0,
+            alpha_mode: AlphaMode::Opaque,
+            unlit: false,
         }
     }
 }
@@ -286,17 +362,6 @@ pub fn check_pose(transform: &[[f64; 4]; 4]) -> Result<&[[f64; 4]; 4]> {
     Ok(t)
 }
 
-/// A vertex colour times a material's diffuse albedo, base colour x (1 - metallic), in linear
-/// RGBA8 (alpha kept).
-fn albedo(src: [u8; 4], m: &Material) -> [u8; 4] {
-    let diffuse = 1.0 - m.metallic; // validated to 0..=1
-    let mut c = src;
-    for a in 0..3 {
-        c[a] = (src[a] as f32 * m.base_color[a].min(1.0) * diffuse).round() as u8;
-    }
-    c
-}
-
 /// The identity placement.
 pub const IDENTITY: [[f64; 4]; 4] = [
     [1.0, 0.0, 0.0, 0.0],
@@ -338,6 +403,25 @@ fn place_normals(normals: &[[f32; 3]], t: &[[f64; 4]; 4]) -> Vec<[f32; 3]> {
         .collect()
 }
 
+/// `tangents` turned by `t`'s linear part, unit length, their bitangent sign flipped where `t`
+/// mirrors (zero stays zero: derived by the renderer).
+fn place_tangents(tangents: &[[f32; 4]], t: &[[f64; 4]; 4]) -> Vec<[f32; 4]> {
+    let m = glam::DMat3::from_cols_array_2d(&[
+        [t[0][0], t[1][0], t[2][0]],
+        [t[0][1], t[1][1], t[2][1]],
+        [t[0][2], t[1][2], t[2][2]],
+    ]);
+    let mirror = if m.determinant() < 0.0 { -1.0 } else { 1.0 };
+    tangents
+        .iter()
+        .map(|v| {
+            let d = (m * glam::DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)).normalize_or_zero();
+            let d = d.as_vec3();
+            [d.x, d.y, d.z, v[3] * mirror]
+        })
+        .collect()
+}
+
 /// One part of a scene as added: its name, whether it moves, its material, where its triangles
 /// and vertices lie in the scene's mesh and its placement; a dynamic part keeps its own vertices
 /// to be placed again.
@@ -349,19 +433,24 @@ pub struct Part {
     pub triangles: std::ops::Range<usize>,
     pub vertices: std::ops::Range<usize>,
     pub transform: [[f64; 4]; 4],
-    local: Vec<[f32; 3]>,
-    local_normals: Option<Vec<[f32; 3]>>,
+    /// A dynamic part's own mesh, before its transform.
+    local: Option<Box<Mesh>>,
 }
 
 impl Part {
-    /// A dynamic part's own normals (before its transform), None for a static part or none.
-    pub fn local_normals(&self) -> Option<&[[f32; 3]]> {
-        self.local_normals.as_deref().filter(|_| self.dynamic)
+    /// A dynamic part's own mesh (before its transform), None for a static part.
+    pub fn local_mesh(&self) -> Option<&Mesh> {
+        self.local.as_deref()
     }
+}
 
-    /// A dynamic part's own vertices (before its transform), None for a static part.
-    pub fn local_positions(&self) -> Option<&[[f32; 3]]> {
-        self.dynamic.then_some(&self.local[..])
+/// `mesh` placed by `t`: positions, normals and tangents.
+fn placed(mesh: &Mesh, t: &[[f64; 4]; 4]) -> Mesh {
+    Mesh {
+        positions: place(&mesh.positions, t),
+        normals: mesh.normals.as_ref().map(|n| place_normals(n, t)),
+        tangents: mesh.tangents.as_ref().map(|n| place_tangents(n, t)),
+        ..mesh.clone()
     }
 }
 
@@ -388,6 +477,8 @@ pub struct Scene {
     pub warnings: Vec<String>,
     /// The glTF animations that pose the parts, lights and camera (`Renderer::set_time`).
     pub animations: super::animation::Animations,
+    /// The textures the materials' maps name.
+    pub textures: Vec<Texture>,
 }
 
 impl Scene {
@@ -414,6 +505,18 @@ impl Scene {
     ) -> Result<usize> {
         mesh.validate()?;
         let material = material.validated()?;
+        if let Some(m) = material
+            .maps
+            .iter()
+            .flatten()
+            .find(|m| m.texture as usize >= self.textures.len())
+        {
+            return Err(SvoError::InvalidArgument(format!(
+                "a material names texture {} but the scene has {}: add the texture first",
+                m.texture,
+                self.textures.len()
+            )));
+        }
         let t = match dynamic {
             true => check_pose(transform)?,
             false => check_transform(transform)?,
@@ -427,11 +530,7 @@ impl Scene {
         }
         let id = self.materials.len() as u32;
         self.materials.push(material);
-        let mut part = Mesh {
-            positions: place(&mesh.positions, t),
-            normals: mesh.normals.as_ref().map(|n| place_normals(n, t)),
-            ..mesh.clone()
-        };
+        let mut part = placed(mesh, t);
         part.colors.get_or_insert_with(|| vec![[255; 4]; mesh.positions.len()]);
         if self.mesh.colors.is_none() {
             self.mesh.colors = Some(Vec::new());
@@ -446,10 +545,53 @@ impl Scene {
             triangles: t0..self.mesh.triangles.len(),
             vertices: v0..self.mesh.positions.len(),
             transform: *t,
-            local: if dynamic { mesh.positions.clone() } else { Vec::new() },
-            local_normals: mesh.normals.clone().filter(|_| dynamic),
+            local: dynamic.then(|| Box::new(mesh.clone())),
         });
         Ok(index)
+    }
+
+    /// [`Scene::add_part`] with a material whose maps name `textures` (0 is `textures[0]`): they
+    /// join the scene's textures (once each: a texture the scene holds already is reused, by
+    /// image identity and sampler). Nothing changes on an error.
+    pub fn add_textured_part(
+        &mut self,
+        mesh: &Mesh,
+        transform: &[[f64; 4]; 4],
+        mut material: Material,
+        textures: &[Texture],
+        dynamic: bool,
+        name: Option<&str>,
+    ) -> Result<usize> {
+        let before = self.textures.len();
+        let mut index = Vec::with_capacity(textures.len());
+        for t in textures {
+            let same = |s: &Texture| Arc::ptr_eq(&s.image, &t.image) && s.sampler == t.sampler;
+            index.push(match self.textures.iter().position(same) {
+                Some(k) => k as u32,
+                None => {
+                    self.textures.push(t.clone());
+                    self.textures.len() as u32 - 1
+                }
+            });
+        }
+        for slot in material.maps.iter_mut().flatten() {
+            match index.get(slot.texture as usize) {
+                Some(&k) => slot.texture = k,
+                None => {
+                    self.textures.truncate(before);
+                    return Err(SvoError::InvalidArgument(format!(
+                        "a material names texture {} of {}",
+                        slot.texture,
+                        textures.len()
+                    )));
+                }
+            }
+        }
+        let added = self.add_part(mesh, transform, material, dynamic, name);
+        if added.is_err() {
+            self.textures.truncate(before);
+        }
+        added
     }
 
     /// The index of the part `key` names.
@@ -471,13 +613,15 @@ impl Scene {
     pub fn set_transform(&mut self, index: usize, transform: &[[f64; 4]; 4]) -> Result<()> {
         let part = self.dynamic_part(index, "move")?;
         let t = *check_pose(transform)?;
-        let placed = place(&part.local, &t);
-        let normals = part.local_normals.as_ref().map(|n| place_normals(n, &t));
+        let moved = placed(part.local.as_deref().expect("dynamic parts keep their mesh"), &t);
         let range = part.vertices.clone();
-        if let (Some(all), Some(n)) = (&mut self.mesh.normals, normals) {
-            all[range.clone()].copy_from_slice(&n);
+        if let (Some(all), Some(n)) = (&mut self.mesh.normals, &moved.normals) {
+            all[range.clone()].copy_from_slice(n);
         }
-        self.mesh.positions[range].copy_from_slice(&placed);
+        if let (Some(all), Some(n)) = (&mut self.mesh.tangents, &moved.tangents) {
+            all[range.clone()].copy_from_slice(n);
+        }
+        self.mesh.positions[range].copy_from_slice(&moved.positions);
         self.parts[index].transform = t;
         Ok(())
     }
@@ -489,12 +633,7 @@ impl Scene {
         let part = self.parts.remove(index);
         let (nv, nt) = (part.vertices.len(), part.triangles.len());
         self.mesh.positions.drain(part.vertices.clone());
-        if let Some(c) = &mut self.mesh.colors {
-            c.drain(part.vertices.clone());
-        }
-        if let Some(n) = &mut self.mesh.normals {
-            n.drain(part.vertices.clone());
-        }
+        self.mesh.drain_attributes(part.vertices.clone());
         self.mesh.triangles.drain(part.triangles.clone());
         self.tri_material.drain(part.triangles.clone());
         for tri in &mut self.mesh.triangles[part.triangles.start..] {
@@ -543,20 +682,11 @@ impl Scene {
     /// The triangles of the parts `keep` selects, from `mesh` (the scene's, or one with the same
     /// vertices and triangles such as [`Scene::albedo_mesh`]), with only the vertices they use.
     fn submesh(&self, mesh: &Mesh, keep: impl Fn(&Part) -> bool) -> Mesh {
-        let mut out = Mesh {
-            colors: mesh.colors.as_ref().map(|_| Vec::new()),
-            normals: mesh.normals.as_ref().map(|_| Vec::new()),
-            ..Mesh::default()
-        };
+        let mut out = mesh.empty_like();
         for p in self.parts.iter().filter(|p| keep(p)) {
             let base = (out.positions.len() - p.vertices.start) as i64;
             out.positions.extend_from_slice(&mesh.positions[p.vertices.clone()]);
-            if let (Some(o), Some(c)) = (&mut out.colors, &mesh.colors) {
-                o.extend_from_slice(&c[p.vertices.clone()]);
-            }
-            if let (Some(o), Some(n)) = (&mut out.normals, &mesh.normals) {
-                o.extend_from_slice(&n[p.vertices.clone()]);
-            }
+            mesh.copy_attributes(p.vertices.clone(), &mut out);
             let shift = |v: u32| (v as i64 + base) as u32;
             out.triangles
                 .extend(mesh.triangles[p.triangles.clone()].iter().map(|t| t.map(shift)));
@@ -569,16 +699,57 @@ impl Scene {
     pub fn albedo_mesh_of(&self, dynamic: bool) -> Mesh {
         let keep = |p: &Part| p.dynamic == dynamic;
         let mut mesh = self.submesh(&self.mesh, keep);
-        let colors = mesh.colors.get_or_insert_with(|| vec![[255; 4]; mesh.positions.len()]);
-        let mut at = 0;
+        let mut colors = Vec::with_capacity(mesh.positions.len());
         for p in self.parts.iter().filter(|p| keep(p)) {
             let m = &self.materials[p.material as usize];
-            for c in &mut colors[at..at + p.vertices.len()] {
-                *c = albedo(*c, m);
-            }
-            at += p.vertices.len();
+            colors.extend(p.vertices.clone().map(|v| self.vertex_albedo(v, m)));
         }
+        mesh.colors = Some(colors);
         mesh
+    }
+
+    /// A map of material `m` at vertex `v` of the scene's mesh (the nearest texel at its UV; linear
+    /// RGBA, white where the material has no such map).
+    fn map_at(&self, m: &Material, slot: usize, v: usize) -> glam::Vec4 {
+        let Some(map) = m.maps[slot] else {
+            return glam::Vec4::ONE;
+        };
+        let uv = self.mesh.uvs[map.uv_set as usize]
+            .as_ref()
+            .and_then(|u| u.get(v))
+            .map_or([0.0; 2], |&uv| map.map(uv));
+        let tex = self.textures[map.texture as usize].image.view();
+        match super::textures::SRGB_SLOTS[slot] {
+            true => tex.sample(uv),
+            false => tex.sample_data(uv),
+        }
+    }
+
+    /// Vertex `v`'s colour (linear RGBA8, alpha kept) times its material's diffuse albedo, base
+    /// colour x (1 - metallic), with the base-colour and metallic maps at its UV; black for an
+    /// unlit material (it glows instead: [`Scene::emission_mesh`]).
+    fn vertex_albedo(&self, v: usize, m: &Material) -> [u8; 4] {
+        let src = self.mesh.colors.as_ref().map_or([255; 4], |c| c[v]);
+        let base = self.map_at(m, 0, v);
+        let diffuse = 1.0 - (m.metallic * self.map_at(m, 1, v).z).clamp(0.0, 1.0);
+        let lit = if m.unlit { 0.0 } else { 1.0 };
+        let mut c = src;
+        for a in 0..3 {
+            c[a] = (src[a] as f32 * (m.base_color[a] * base[a]).min(1.0) * diffuse * lit).round() as u8;
+        }
+        c
+    }
+
+    /// Vertex `v`'s emitted radiance: the emissive factor times its map, or an unlit material's
+    /// colour.
+    fn vertex_emission(&self, v: usize, m: &Material) -> [f32; 3] {
+        if m.unlit {
+            let src = self.mesh.colors.as_ref().map_or([255; 4], |c| c[v]);
+            let base = self.map_at(m, 0, v);
+            return [0, 1, 2].map(|a| m.base_color[a] * base[a] * src[a] as f32 / 255.0);
+        }
+        let e = self.map_at(m, 4, v);
+        [0, 1, 2].map(|a| m.emissive[a] * e[a])
     }
 
     pub fn add_light(&mut self, light: Light) -> Result<()> {
@@ -591,42 +762,47 @@ impl Scene {
     /// part (a metal's reflection is all specular, which voxels do not keep).
     pub fn albedo_mesh(&self) -> Mesh {
         let mut mesh = self.mesh.clone();
-        let colors = mesh
-            .colors
-            .get_or_insert_with(|| vec![[255; 4]; self.mesh.positions.len()]);
+        let mut colors = vec![[255; 4]; self.mesh.positions.len()];
         for (t, tri) in self.mesh.triangles.iter().enumerate() {
             let m = &self.materials[self.tri_material[t] as usize];
             for &v in tri {
-                let src = self.mesh.colors.as_ref().map_or([255; 4], |s| s[v as usize]);
-                colors[v as usize] = albedo(src, m);
+                colors[v as usize] = self.vertex_albedo(v as usize, m);
             }
         }
+        mesh.colors = Some(colors);
         mesh
     }
 
-    /// The emissive triangles with their emission as vertex colours, as a fraction of the
-    /// returned scale (the largest emission component); None when nothing glows.
+    /// The emissive triangles (and unlit ones) with their emission as vertex colours, as a
+    /// fraction of the returned scale (the largest emission); None when nothing glows.
     pub fn emission_mesh(&self) -> Option<(Mesh, f32)> {
-        let scale = self.materials.iter().flat_map(|m| m.emissive).fold(0.0f32, f32::max);
+        if !self.materials.iter().any(Material::glows) {
+            return None;
+        }
+        let mut tris = Vec::new();
+        for (t, tri) in self.mesh.triangles.iter().enumerate() {
+            let m = &self.materials[self.tri_material[t] as usize];
+            if m.glows() {
+                tris.push((*tri, tri.map(|v| self.vertex_emission(v as usize, m))));
+            }
+        }
+        let scale = tris.iter().flat_map(|t| t.1).flatten().fold(0.0f32, f32::max);
         if scale <= 0.0 {
             return None;
         }
         let mut mesh = Mesh::default();
-        for (t, tri) in self.mesh.triangles.iter().enumerate() {
-            let m = &self.materials[self.tri_material[t] as usize];
-            if !m.glows() {
-                continue;
-            }
-            let e = m.emissive;
-            let c = [e[0], e[1], e[2]].map(|v| (v / scale * 255.0).round() as u8);
+        let mut colors = Vec::new();
+        for (tri, e) in tris {
             let base = mesh.positions.len() as u32;
             mesh.positions
                 .extend(tri.iter().map(|&v| self.mesh.positions[v as usize]));
             mesh.triangles.push([base, base + 1, base + 2]);
-            mesh.colors
-                .get_or_insert_with(Vec::new)
-                .extend([[c[0], c[1], c[2], 255]; 3]);
+            colors.extend(e.map(|c| {
+                let q = c.map(|v| (v / scale * 255.0).round() as u8);
+                [q[0], q[1], q[2], 255]
+            }));
         }
+        mesh.colors = Some(colors);
         Some((mesh, scale))
     }
 

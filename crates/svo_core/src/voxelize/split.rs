@@ -32,7 +32,7 @@ pub fn split_large<'a>(mesh: &'a Mesh, grid: &Grid, limit: u64) -> Cow<'a, Mesh>
         positions: mesh.positions.clone(),
         triangles: Vec::new(),
         colors: mesh.colors.clone(),
-        normals: None,
+        ..Mesh::default()
     };
     let mut stack: Vec<[u32; 3]> = mesh.triangles.clone();
     while let Some(t) = stack.pop() {
