@@ -2,7 +2,12 @@
 // (two raster triangles, see voxelize_setup.wgsl), projected along the triangle's dominant axis onto
 // an R x R viewport. The fragment shader's only output is its side effect: voxel fragments appended
 // to the fragment list. Depth is not rasterized (every triangle is drawn at z = 0.5, so nothing is
-// clipped in depth); each fragment finds its voxels from the triangle's plane.
+// clipped in depth); each fragment finds its voxels from the triangle's plane. A textured
+// triangle's colour is its vertex colours times its texture (common/textures.wgsl) at the
+// fragment, filtered to the voxel's footprint; texels whose alpha is below the triangle's cutoff
+// are holes (TEXTURED, set when the pipeline is made, leaves the lookup out of meshes without).
+
+override TEXTURED: bool = false;
 
 @group(0) @binding(0) var<storage, read> grid: GridParams;
 @group(0) @binding(1) var<storage, read> tris: array<Tri>;
@@ -169,7 +174,8 @@ fn crosses_centre_lines(tri: Tri, c: vec3<f32>) -> bool {
         || crosses_x_line(n.zxy, e0.zxy, e1.zxy, c.zxy, tol);
 }
 
-fn barycentric_color(tri: Tri, l: Local, q: vec2<f32>) -> u32 {
+// Barycentric weights of the projected point q (relative to p0), clamped to the triangle.
+fn barycentric(l: Local, q: vec2<f32>) -> vec3<f32> {
     let b = l.e0.xy;
     let c = l.e1.xy;
     let area = cross2(b, c);
@@ -180,9 +186,39 @@ fn barycentric_color(tri: Tri, l: Local, q: vec2<f32>) -> u32 {
         w = max(vec3<f32>(1.0 - w1 - w2, w1, w2), vec3<f32>(0.0));
         w /= max(w.x + w.y + w.z, 1e-20);
     }
-    let col = w.x * unpack4x8unorm(bitcast<u32>(tri.e0.w)) + w.y * unpack4x8unorm(bitcast<u32>(tri.e1.w))
+    return w;
+}
+
+fn texture_coords(tri: Tri, w: vec3<f32>) -> vec2<f32> {
+    return w.x * tri.st01.xy + w.y * tri.st01.zw + w.z * tri.st2.xy;
+}
+
+// The fragment's colour at q (linear RGBA): vertex colours, times the texture where it has one.
+fn fragment_color(tri: Tri, l: Local, q: vec2<f32>) -> vec4<f32> {
+    let w = barycentric(l, q);
+    var col = w.x * unpack4x8unorm(bitcast<u32>(tri.e0.w)) + w.y * unpack4x8unorm(bitcast<u32>(tri.e1.w))
         + w.z * unpack4x8unorm(bitcast<u32>(tri.n.w));
-    return pack4x8unorm(col);
+    let entry = bitcast<u32>(tri.st2.z);
+    if TEXTURED && entry != NO_SURFACE {
+        // The texture coordinates of the plane at the pixel's centre, not clamped to the
+        // triangle: a pixel a neighbour shares (the conservative dilation's) reads the same texel
+        // from both. One voxel's step along u and v of the projection plane is the footprint to
+        // filter over.
+        let st = texture_coords(tri, barycentric_unclamped(l, q));
+        let dx = texture_coords(tri, barycentric_unclamped(l, q + vec2<f32>(1.0, 0.0))) - st;
+        let dy = texture_coords(tri, barycentric_unclamped(l, q + vec2<f32>(0.0, 1.0))) - st;
+        col *= sample_entry(entry, st, dx, dy);
+    }
+    return col;
+}
+
+// Barycentric weights without the clamp (for derivatives).
+fn barycentric_unclamped(l: Local, q: vec2<f32>) -> vec3<f32> {
+    let area = cross2(l.e0.xy, l.e1.xy);
+    if abs(area) <= 1e-12 { return vec3<f32>(1.0 / 3.0); }
+    let w1 = cross2(q, l.e1.xy) / area;
+    let w2 = cross2(l.e0.xy, q) / area;
+    return vec3<f32>(1.0 - w1 - w2, w1, w2);
 }
 
 // Appends voxels k0 + bit index of `bits` in column (pu, pv) to the fragment list.
@@ -235,7 +271,11 @@ fn fs_voxelize(in: VOut) {
     let k1 = u32(k1f);
     let interior = l.interior_ok && inside(edges(l, r0)) && inside(edges(l, r0 + vec2<f32>(1.0, 0.0)))
         && inside(edges(l, r0 + vec2<f32>(0.0, 1.0))) && inside(edges(l, r0 + vec2<f32>(1.0, 1.0)));
-    let color = barycentric_color(tri, l, r0 + vec2<f32>(0.5));
+    var rgba = fragment_color(tri, l, r0 + vec2<f32>(0.5));
+    // The cutoff: above 0 MASK's (a hole below it), below 0 opaque (alpha ignored).
+    if tri.st2.w > 0.0 && rgba.a < tri.st2.w { return; }
+    if tri.st2.w < 0.0 { rgba.a = 1.0; }
+    let color = pack4x8unorm(rgba);
     let normal = pack_normal(tri.n.xyz);
     // Candidates in blocks of 32; the plane test alone is exact inside the projected triangle.
     // Thin keeps the candidates whose centre lines the triangle crosses, a subset of conservative.

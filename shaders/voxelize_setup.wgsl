@@ -10,6 +10,8 @@
 @group(0) @binding(3) var<storage, read> colors: array<u32>;
 @group(0) @binding(4) var<storage, read_write> tris: array<Tri>;
 @group(0) @binding(5) var<storage, read_write> bounds: array<u32>;
+// Per vertex: texture coordinates, bitcast atlas entry (NO_SURFACE: none), alpha cutoff.
+@group(0) @binding(6) var<storage, read> surface: array<vec4<f32>>;
 
 // Raster dilation beyond half a pixel: larger than the rasterizer's sub-pixel snapping (1/256).
 const DILATE: f32 = 0.515625;
@@ -25,6 +27,11 @@ fn vertex(i: u32) -> vec3<f32> {
 fn vertex_color(i: u32) -> u32 {
     if grid.has_colors == 0u { return 0xffffffffu; }
     return colors[i];
+}
+
+fn vertex_surface(i: u32) -> vec4<f32> {
+    if grid.has_surface == 0u { return vec4<f32>(0.0, 0.0, bitcast<f32>(NO_SURFACE), 0.0); }
+    return surface[i];
 }
 
 // Intersection of the lines n0.x = c0 and n1.x = c1.
@@ -127,6 +134,11 @@ fn setup(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     tri.n = vec4<f32>(n, bitcast<f32>(vertex_color(i2)));
     tri.bmin = vec4<f32>(bmin, depth_err);
     tri.bmax = vec4<f32>(bmax, 0.0);
+    let s0 = vertex_surface(i0);
+    tri.st01 = vec4<f32>(s0.xy, vertex_surface(i1).xy);
+    tri.st2 = vertex_surface(i2);
+    tri.st2.z = s0.z;  // the triangle's texture: its first corner's (a part's corners share one)
+    tri.st2.w = s0.w;
 
     if use_box {
         tri.poly[0] = vec4<f32>(lo, hi.x, lo.y);

@@ -17,7 +17,9 @@ def test_load_formats(tmp_path, bunny):
     assert len(box) == 12 and box.colors is not None
     helmet = svo.load_mesh(shared("gltf/DamagedHelmet/DamagedHelmet.glb"))
     assert len(helmet) == 15452
-    assert len(np.unique(helmet.colors[:, :3], axis=0)) > 100  # the base-colour texture was sampled
+    # The base-colour texture is the mesh's, read per voxel fragment at its UVs.
+    assert len(helmet.textures) == 1 and helmet.textures[0].image.shape == (2048, 2048, 4)
+    assert helmet.uvs is not None and (helmet.texture_index == 0).all()
     import trimesh
 
     tm = trimesh.Trimesh(bunny.vertices, bunny.faces, process=False)
@@ -52,9 +54,17 @@ def test_obj_texture_and_missing_mtl(tmp_path):
     obj = "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0.25 0.5\nvt 0.75 0.5\nvt 0.25 0.5\nusemtl half\nf 1/1 2/2 3/3\n"
     (tmp_path / "tri.obj").write_text(obj)
     m = svo.load_mesh(tmp_path / "tri.obj")
-    got = {tuple(v): tuple(c[:3]) for v, c in zip(m.vertices.tolist(), m.colors.tolist(), strict=True)}
-    assert got[(0.0, 0.0, 0.0)] == (128, 255, 255)  # Kd x texel 1.0
-    assert got[(1.0, 0.0, 0.0)] == (64, 128, 128)  # Kd x texel ~0.5
+    # Kd is the vertex colour; map_Kd the mesh's texture, at the UVs with OBJ's v flipped.
+    assert (m.colors[:, :3] == (128, 255, 255)).all()
+    np.testing.assert_array_equal(m.textures[0].image[0, :, 0], [255, 188])
+    np.testing.assert_allclose(m.uvs, [[0.25, 0.5], [0.75, 0.5], [0.25, 0.5]])
+    # Voxelized, the texture colours each voxel where it lies: near (0, 0) texel 1.0, near
+    # (1, 0) texel ~0.5 (nearest here: the UVs sit on the texels' centres).
+    vox = svo.voxelize(m, 8)
+    xy = vox.coords[:, :2].astype(int)
+    near = vox.colors[np.argmin(xy[:, 0] + xy[:, 1])][:3]
+    far = vox.colors[np.argmax(xy[:, 0] - xy[:, 1])][:3]
+    assert tuple(near) == (128, 255, 255) and np.abs(far.astype(int) - (64, 128, 128)).max() <= 2
     (tmp_path / "bare.obj").write_text("mtllib missing.mtl\nusemtl x\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     assert len(svo.load_mesh(tmp_path / "bare.obj")) == 1
     for name, text in (("index.obj", "v 0 0 0\nf 1 2 7\n"), ("garbage.obj", "v 0 0 0\nf a b c\n")):

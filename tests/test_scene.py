@@ -153,8 +153,8 @@ def test_bad_scene_files(tmp_path):
     missing_texture = tmp_path / "tex.obj"
     (tmp_path / "tex.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd nowhere.png\n")
     missing_texture.write_text("mtllib tex.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl m\nf 1 2 3\n")
-    scene = svo.load_scene(missing_texture)  # a missing texture leaves the colour white
-    assert (scene.parts[0].mesh.colors[:, :3] == 255).all()
+    with pytest.raises(svo.FileError, match="nowhere.png"):  # a missing texture is named
+        svo.load_scene(missing_texture)
 
 
 def test_textured_gltf_with_bad_indices_is_refused(tmp_path):

@@ -360,3 +360,81 @@ def test_gltf_unlit_and_a_missing_image_file(tmp_path):
     )
     with pytest.raises(svo.FileError, match="wood grain.png"):
         svo.load_scene(missing)
+
+
+def test_masked_holes_let_light_through_the_shadow_maps():
+    """An occluder over a floor, its left half alpha 0: MASKed, the floor under that half is lit
+    (the shadow map cut the hole too) and under the other half shadowed; opaque, both shadowed."""
+    img = np.full((2, 2, 4), 200, np.uint8)
+    img[:, 0, 3] = 0
+    tex = svo.Texture(img, mag_filter="nearest")
+    occluder = svo.Mesh(
+        np.array([[-1, 1, 1], [1, 1, 1], [1, 1, -1], [-1, 1, -1]], float),
+        FACES,
+        uvs=np.array([[0, 1], [1, 1], [1, 0], [0, 0]], float),
+    )
+    floor = svo.Mesh(np.array([[-3, 0, 3], [3, 0, 3], [3, 0, -3], [-3, 0, -3]], float), FACES)
+    seen = {}
+    for mode in ("mask", "opaque"):
+        scene = svo.Scene().add_mesh(floor, material=svo.Material((0.8, 0.8, 0.8), roughness=1.0, specular=0.0))
+        scene.add_mesh(occluder, material=svo.Material((0.5, 0.5, 0.5), base_color_texture=tex, alpha_mode=mode))
+        scene.add_light(svo.Light("directional", 3.0, direction=(0.0, -1.0, 0.0)))
+        scene.camera = svo.Camera((0.0, 0.5, 4.0), (0.0, 0.3, 0.0), fov=40)
+        seen[mode] = svo.Renderer(scene, levels=5).render(64, 64, output="direct")
+    # Floor just in front of the occluder's middle, left (x < 0) and right of the centre line.
+    row = slice(36, 42)
+    left, right = np.s_[row, 20:28], np.s_[row, 36:44]
+    lit = 0.8 / np.pi * 3.0
+    assert seen["mask"][left].mean() == pytest.approx(lit, rel=0.1)
+    assert seen["mask"][right].mean() < 0.1 * lit and seen["opaque"][left].mean() < 0.1 * lit
+
+
+def voxel_quad(texture, z=0.45):
+    """The unit square at height z, u along x and v along y, for an 8^3 grid over the unit cube."""
+    v = np.array([[0, 0, z], [1, 0, z], [1, 1, z], [0, 1, z]], np.float64)
+    return svo.Mesh(v, FACES, uvs=v[:, :2], texture=texture)
+
+
+def test_voxel_colours_are_the_textures_mean_over_each_voxels_footprint():
+    """A 64-texel noise texture on a square voxelized at 8^3: each voxel covers 8x8 texels, and
+    its colour is their box-filtered mean (of linear light; within 2/255 of the 8-bit linear
+    colours), not the texture at the square's four corners."""
+    rng = np.random.default_rng(11)
+    img = np.concatenate([rng.integers(0, 256, (64, 64, 3), dtype=np.uint8), np.full((64, 64, 1), 255, np.uint8)], 2)
+    vox = svo.voxelize(voxel_quad(svo.Texture(img)), 8, origin=(0, 0, 0), size=1.0)
+    assert len(vox.coords) == 64 and (vox.coords[:, 2] == 3).all()
+    means = srgb_decode(img[..., :3]).reshape(8, 8, 8, 8, 3).mean(axis=(1, 3))  # [v block, u block]
+    got = vox.colors[:, :3] / 255.0
+    want = means[vox.coords[:, 1], vox.coords[:, 0]]
+    np.testing.assert_allclose(got, want, atol=2.5 / 255)
+    assert got.std(axis=0).min() > 0.02  # the texture's detail, not one colour
+
+
+def test_masked_texels_leave_no_voxels_and_files_carry_their_textures(tmp_path):
+    """glTF MASK: the transparent half of the texture makes no voxels; an OBJ's map_Kd and a
+    glTF's base-colour texture colour the voxels per fragment."""
+    img = np.zeros((8, 8, 4), np.uint8)
+    img[:, :, 0] = 255
+    img[:, 4:, 3] = 255  # right half opaque
+    path = textured_gltf(
+        tmp_path / "mask.gltf", {"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}, "alphaMode": "MASK"}, [img]
+    )
+    vox = svo.voxelize(path, 8, origin=(-1, -1, -1), size=2.0)
+    assert len(vox.coords) > 0 and (vox.coords[:, 0] >= 4).all()
+    # OBJ + MTL with map_Kd: half red, half blue along u.
+    tex = np.zeros((4, 4, 3), np.uint8)
+    tex[:, :2, 0] = 255
+    tex[:, 2:, 2] = 255
+    Image.fromarray(tex).save(tmp_path / "half.png")
+    (tmp_path / "q.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd half.png\n")
+    obj = ["mtllib q.mtl", "v 0 0 0.45", "v 1 0 0.45", "v 1 1 0.45", "v 0 1 0.45"]
+    obj += ["vt 0 0", "vt 1 0", "vt 1 1", "vt 0 1", "usemtl m", "f 1/1 2/2 3/3", "f 1/1 3/3 4/4"]
+    (tmp_path / "q.obj").write_text("\n".join(obj) + "\n")
+    vox = svo.voxelize(tmp_path / "q.obj", 8, origin=(0, 0, 0), size=1.0)
+    x = vox.coords[:, 0]  # away from u = 0 and 1, where repeat wrapping blends the two edges
+    left, right = vox.colors[(x >= 1) & (x <= 2)], vox.colors[(x >= 5) & (x <= 6)]
+    assert (left[:, 0] > 200).all() and (left[:, 2] < 30).all()
+    assert (right[:, 2] > 200).all() and (right[:, 0] < 30).all()
+    (tmp_path / "half.png").unlink()
+    with pytest.raises(svo.FileError, match="half.png"):
+        svo.load_mesh(tmp_path / "q.obj")

@@ -27,6 +27,7 @@ import contextlib
 
 from . import _svo
 from .animation import frame_times, render_animation
+from .batch import build_octree_many, voxelize_many
 from .errors import (
     ArgumentError,
     DeviceError,
@@ -122,6 +123,7 @@ __all__ = [
     "SvoError",
     "Voxels",
     "build_octree",
+    "build_octree_many",
     "demo_scene",
     "device_info",
     "gpu_objects",
@@ -131,5 +133,6 @@ __all__ = [
     "release_scratch",
     "save_image",
     "voxelize",
+    "voxelize_many",
     "__version__",
 ]

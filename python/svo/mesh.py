@@ -49,6 +49,34 @@ def _per_vertex(values, n: int, width: int, what: str) -> np.ndarray | None:
     return out
 
 
+def _textures(texture, index, n: int) -> tuple[list, np.ndarray | None]:
+    """The mesh's textures and each vertex's index among them (-1: none)."""
+    from .texture import Texture
+
+    if texture is None:
+        if index is not None:
+            raise MeshError("texture_index needs textures: pass texture= as well")
+        return [], None
+    textures = [texture] if isinstance(texture, Texture) else list(texture)
+    if not all(isinstance(t, Texture) for t in textures):
+        raise MeshError("texture must be an svo.Texture or a list of them")
+    if any(t.uv_set != 0 or t.transform is not None for t in textures):
+        raise MeshError("a mesh's textures read its uvs as they are: map the uvs instead of giving uv_set or transform")
+    if index is None:
+        if len(textures) != 1:
+            raise MeshError("several textures need texture_index: one index per vertex")
+        return textures, np.zeros(n, np.int32)
+    k = np.asarray(index)
+    if (
+        k.shape != (n,)
+        or not np.issubdtype(k.dtype, np.integer)
+        or k.min(initial=0) < -1
+        or k.max(initial=-1) >= len(textures)
+    ):
+        raise MeshError(f"texture_index must be ({n},) integers in -1..{len(textures) - 1}, one per vertex")
+    return textures, np.ascontiguousarray(k, dtype=np.int32)
+
+
 class Mesh:
     """An indexed triangle mesh.
 
@@ -60,10 +88,29 @@ class Mesh:
     texture coordinates (glTF's ``TEXCOORD_0`` and ``_1``: u to the right, v down from the
     image's top row) that the materials' textures are read at; ``tangents``: optional (N, 4)
     (glTF's ``TANGENT``: xyz along +u, w = +-1 the bitangent's sign) for normal maps (without
-    them the renderer derives the frame from the UVs).
+    them the renderer derives the frame from the UVs). ``texture``: an :class:`svo.Texture` (sRGB
+    colour) that voxelization samples per voxel fragment at ``uvs``, multiplying the colours
+    (filtered to the voxel's footprint; its alpha is the fragments' coverage), or a list of them
+    with ``texture_index`` (N,) naming each vertex's (-1: none). ``alpha_cutoff``: optional (N,)
+    per vertex, how voxelization reads alpha (glTF's alpha modes): above 0 a fragment whose alpha
+    is below it is a hole (MASK), below 0 alpha is ignored (OPAQUE), 0 (the default) alpha is the
+    voxels' coverage. In a :class:`svo.Scene` a mesh's single texture is its material's
+    base-colour map.
     """
 
-    def __init__(self, vertices, faces, colors=None, normals=None, uvs=None, uvs1=None, tangents=None):
+    def __init__(
+        self,
+        vertices,
+        faces,
+        colors=None,
+        normals=None,
+        uvs=None,
+        uvs1=None,
+        tangents=None,
+        texture=None,
+        texture_index=None,
+        alpha_cutoff=None,
+    ):
         v = np.asarray(vertices)
         if v.ndim != 2 or v.shape[1] != 3:
             raise MeshError(f"vertices must have shape (n, 3), not {v.shape}")
@@ -89,6 +136,15 @@ class Mesh:
         self.uvs = _per_vertex(uvs, len(v), 2, "uv")
         self.uvs1 = _per_vertex(uvs1, len(v), 2, "uvs1 entry")
         self.tangents = _per_vertex(tangents, len(v), 4, "tangent")
+        self.textures, self.texture_index = _textures(texture, texture_index, len(v))
+        self.alpha_cutoff = None
+        if alpha_cutoff is not None:
+            c = _per_vertex(np.asarray(alpha_cutoff, np.float32).reshape(-1, 1), len(v), 1, "alpha cutoff")
+            if np.any(np.abs(c) > 1):
+                raise MeshError("alpha cutoffs must be in [-1, 1]")
+            self.alpha_cutoff = c[:, 0].copy()
+        if self.textures and self.uvs is None:
+            raise MeshError("a textured mesh needs uvs: give one (u, v) per vertex")
 
     @property
     def bounds(self) -> np.ndarray:
@@ -126,12 +182,23 @@ class Mesh:
         return cls(vertices, faces, colors)
 
 
+def _mesh_of(kw: dict) -> Mesh:
+    """A mesh from the Rust loaders' keywords (textures as dicts of svo.Texture's)."""
+    from .texture import Texture
+
+    kw = dict(kw)
+    textures = [Texture(**t) for t in kw.pop("textures", [])]
+    return Mesh(**kw, texture=textures or None)
+
+
 def load_mesh(path: str | os.PathLike) -> Mesh:
     """Reads OBJ (+ MTL) and glTF / GLB (svo's Rust loaders) or PLY, STL, OFF (trimesh) into a
     :class:`Mesh`.
 
-    Scenes are flattened with their transforms; colours (linear) come from vertex or face colours,
-    the material's diffuse / base colour and its texture sampled at each vertex's UV.
+    Scenes are flattened with their transforms; colours (linear) come from vertex or face colours
+    and the material's diffuse / base colour; with svo's loaders its texture (glTF's base colour,
+    OBJ's map_Kd) is the mesh's texture, which voxelization samples per voxel fragment (trimesh's
+    formats: sampled at each vertex's UV).
     """
     p = Path(path)
     if not p.is_file():
@@ -139,11 +206,9 @@ def load_mesh(path: str | os.PathLike) -> Mesh:
     if not os.access(p, os.R_OK):
         raise FileError(f"{p}: not readable")
     if p.suffix.lower() in GLTF_SUFFIXES:
-        v, f, c = _svo.load_gltf(str(p))
-        return Mesh(v, f, c)
+        return _mesh_of(_svo.load_gltf(str(p)))
     if p.suffix.lower() == ".obj":
-        v, f, c = _svo.load_obj(str(p))
-        return Mesh(v, f, c)
+        return _mesh_of(_svo.load_obj(str(p)))
     import trimesh
 
     try:
@@ -178,6 +243,15 @@ def concatenate(meshes: list[Mesh]) -> Mesh:
             ]
         )
 
+    # Each mesh's textures follow the earlier ones'.
+    textures, index = [], None
+    if any(m.textures for m in meshes):
+        parts = []
+        for m in meshes:
+            k = m.texture_index if m.texture_index is not None else np.full(len(m.vertices), -1, np.int32)
+            parts.append(np.where(k >= 0, k + len(textures), -1))
+            textures += m.textures
+        index = np.concatenate(parts)
     return Mesh(
         vertices,
         faces,
@@ -186,6 +260,13 @@ def concatenate(meshes: list[Mesh]) -> Mesh:
         joined("uvs", 2, 0.0, np.float32),
         joined("uvs1", 2, 0.0, np.float32),
         joined("tangents", 4, 0.0, np.float32),
+        texture=textures or None,
+        texture_index=index,
+        alpha_cutoff=None
+        if all(m.alpha_cutoff is None for m in meshes)
+        else np.concatenate(
+            [m.alpha_cutoff if m.alpha_cutoff is not None else np.zeros(len(m.vertices)) for m in meshes]
+        ),
     )
 
 

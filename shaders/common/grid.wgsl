@@ -15,7 +15,7 @@ struct GridParams {
     has_colors: u32,
     voxel_count: u32,     // voxels to compact
     list_capacity: u32,   // entries in the create list
-    _pad1: u32,
+    has_surface: u32,     // the mesh's vertices carry texture coordinates and entries
 }
 
 // counters[] indices

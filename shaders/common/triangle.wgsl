@@ -8,7 +8,11 @@ struct Tri {
     bmin: vec4<f32>,  // bounding box in voxel units; bmin.w: bound of the plane's depth error
     bmax: vec4<f32>,
     poly: array<vec4<f32>, 3>,  // six raster vertices (u, v) in pixels: two triangles
+    st01: vec4<f32>,  // texture coordinates of vertices 0 and 1
+    st2: vec4<f32>,   // xy: vertex 2's; z: bitcast texture entry (NO_SURFACE: none); w: alpha cutoff
 }
+
+const NO_SURFACE: u32 = 0xffffffffu;
 
 const INFO_DEGENERATE: u32 = 4u;
 const INFO_INTERIOR_OK: u32 = 8u;

@@ -65,7 +65,7 @@ pub const VOXELIZE_SETUP: Stage = Stage {
 };
 pub const VOXELIZE_RASTER: Stage = Stage {
     name: "voxelize_raster",
-    common: &[GRID, TRIANGLE],
+    common: &[GRID, TRIANGLE, TEXTURES],
     body: include_str!("../../../shaders/voxelize_raster.wgsl"),
 };
 pub const INDIRECT_ARGS: Stage = Stage {
@@ -164,7 +164,7 @@ pub const LIGHT_BOUNCE: Stage = Stage {
 };
 pub const RENDER_SHADOW: Stage = Stage {
     name: "render_shadow",
-    common: &[],
+    common: &[MATERIALS, TEXTURES],
     body: include_str!("../../../shaders/render_shadow.wgsl"),
 };
 pub const RENDER_GBUFFER: Stage = Stage {
@@ -240,7 +240,7 @@ impl Stage {
         self.specialized_render_pipeline(ctx, fragment, depth_stencil, &[])
     }
 
-    /// The same with the fragment stage's pipeline-overridable `constants` set.
+    /// The same with the pipeline-overridable `constants` set (both stages).
     pub fn specialized_render_pipeline(
         &self,
         ctx: &Context,
@@ -258,7 +258,10 @@ impl Stage {
             vertex: wgpu::VertexState {
                 module: &module,
                 entry_point: Some("vs"),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    ..Default::default()
+                },
                 buffers: &[],
             },
             primitive: wgpu::PrimitiveState::default(),
@@ -289,7 +292,7 @@ impl Stage {
         self.depth_pipeline_with(ctx, depth, targets, &[])
     }
 
-    /// [`Stage::depth_pipeline`] with the fragment stage's overridable `constants` set.
+    /// [`Stage::depth_pipeline`] with the overridable `constants` set.
     pub fn depth_pipeline_with(
         &self,
         ctx: &Context,

@@ -7,6 +7,7 @@ use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyRead
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Arc, Mutex};
+use svo_core::mesh::NO_TEXTURE;
 use svo_core::{
     Builder, Context, Grid, Mesh, Mode, Octree, OctreeOptions, SvoError, VoxelizeOptions, Voxelizer, Voxels,
 };
@@ -248,6 +249,12 @@ pub(crate) struct PyMesh<'py> {
     uvs1: Option<PyReadonlyArray2<'py, f32>>,
     #[pyo3(attribute)]
     tangents: Option<PyReadonlyArray2<'py, f32>>,
+    #[pyo3(attribute)]
+    textures: Vec<render::PyTexture<'py>>,
+    #[pyo3(attribute)]
+    texture_index: Option<PyReadonlyArray1<'py, i32>>,
+    #[pyo3(attribute)]
+    alpha_cutoff: Option<PyReadonlyArray1<'py, f32>>,
 }
 
 /// An optional per-vertex attribute's rows.
@@ -267,6 +274,22 @@ impl PyMesh<'_> {
         mesh.normals = attribute::<3>(&self.normals, "normals")?;
         mesh.uvs = [attribute::<2>(&self.uvs, "uvs")?, attribute::<2>(&self.uvs1, "uvs1")?];
         mesh.tangents = attribute::<4>(&self.tangents, "tangents")?;
+        let mut cache = render::ImageCache::new();
+        for t in &self.textures {
+            mesh.textures.push(t.core(&mut cache)?.0);
+        }
+        if let Some(k) = &self.texture_index {
+            let k = k
+                .as_slice()
+                .map_err(|_| SvoError::InvalidMesh("texture_index must be a contiguous array".into()))?;
+            mesh.texture_of = Some(k.iter().map(|&i| if i < 0 { NO_TEXTURE } else { i as u32 }).collect());
+        }
+        if let Some(c) = &self.alpha_cutoff {
+            let c = c
+                .as_slice()
+                .map_err(|_| SvoError::InvalidMesh("alpha_cutoff must be a contiguous array".into()))?;
+            mesh.alpha_cutoff = Some(c.to_vec());
+        }
         mesh.validate()?;
         Ok(mesh)
     }
@@ -531,30 +554,104 @@ fn load_octree(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyOctree> {
     Ok(PyOctree { inner })
 }
 
-/// A mesh as (vertices, faces, colors) numpy arrays (colors None where the file has none).
-fn mesh_tuple(py: Python<'_>, mesh: Mesh) -> PyResult<Bound<'_, pyo3::types::PyTuple>> {
-    let (nv, nf) = (mesh.positions.len(), mesh.triangles.len());
-    let v = PyArray1::from_vec(py, mesh.positions.concat()).reshape([nv, 3])?;
-    let f = PyArray1::from_vec(py, mesh.triangles.concat()).reshape([nf, 3])?;
-    let c = match mesh.colors {
-        Some(c) => PyArray1::from_vec(py, c.concat()).reshape([nv, 4])?.into_any(),
-        None => py.None().into_bound(py),
+/// Numpy images already made, by the image they copy (textures sharing one image share one).
+pub(crate) type NumpyImages<'py> = std::collections::HashMap<*const svo_core::render::Image, Bound<'py, PyAny>>;
+
+/// The keywords of `svo.Texture` for `t` read at `uv_set` through `transform`.
+pub(crate) fn texture_keywords<'py>(
+    py: Python<'py>,
+    t: &svo_core::render::Texture,
+    uv_set: u32,
+    transform: [[f32; 3]; 2],
+    images: &mut NumpyImages<'py>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let image = match images.get(&Arc::as_ptr(&t.image)) {
+        Some(i) => i.clone(),
+        None => {
+            let (w, h) = (t.image.width as usize, t.image.height as usize);
+            let a = PyArray1::from_vec(py, t.image.pixels.clone())
+                .reshape([h, w, 4])?
+                .into_any();
+            images.insert(Arc::as_ptr(&t.image), a.clone());
+            a
+        }
     };
-    pyo3::types::PyTuple::new(py, [v.into_any(), f.into_any(), c])
+    let (wrap, mag, min, mips) = t.sampler.names();
+    let d = PyDict::new(py);
+    d.set_item("image", image)?;
+    d.set_item("wrap", (wrap[0], wrap[1]))?;
+    d.set_item("mag_filter", mag)?;
+    d.set_item("min_filter", min)?;
+    d.set_item("mipmaps", mips)?;
+    d.set_item("uv_set", uv_set)?;
+    if transform != svo_core::render::TextureSlot::IDENTITY {
+        let rows: Vec<f64> = transform.concat().iter().map(|&v| v as f64).collect();
+        d.set_item("transform", PyArray1::from_vec(py, rows).reshape([2, 3])?)?;
+    }
+    Ok(d)
 }
 
-/// Loads a glTF / GLB file with the Rust loader: (vertices, faces, colors).
+/// The keywords of `svo.Mesh` for `mesh` (numpy arrays; None where it lacks an attribute).
+pub(crate) fn mesh_keywords<'py>(
+    py: Python<'py>,
+    mesh: Mesh,
+    images: &mut NumpyImages<'py>,
+) -> PyResult<Bound<'py, PyDict>> {
+    fn rows<'py, const N: usize, T: numpy::Element + Copy>(
+        py: Python<'py>,
+        v: Option<Vec<[T; N]>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        Ok(match v {
+            Some(v) => {
+                let n = v.len();
+                PyArray1::from_vec(py, v.concat()).reshape([n, N])?.into_any()
+            }
+            None => py.None().into_bound(py),
+        })
+    }
+    let d = PyDict::new(py);
+    let [uvs, uvs1] = mesh.uvs;
+    d.set_item("vertices", rows(py, Some(mesh.positions))?)?;
+    d.set_item("faces", rows(py, Some(mesh.triangles))?)?;
+    d.set_item("colors", rows(py, mesh.colors)?)?;
+    d.set_item("normals", rows(py, mesh.normals)?)?;
+    d.set_item("uvs", rows(py, uvs)?)?;
+    d.set_item("uvs1", rows(py, uvs1)?)?;
+    d.set_item("tangents", rows(py, mesh.tangents)?)?;
+    let textures = pyo3::types::PyList::empty(py);
+    for t in &mesh.textures {
+        textures.append(texture_keywords(
+            py,
+            t,
+            0,
+            svo_core::render::TextureSlot::IDENTITY,
+            images,
+        )?)?;
+    }
+    d.set_item("textures", textures)?;
+    if let Some(k) = mesh.texture_of {
+        let k: Vec<i32> = k.iter().map(|&i| if i == NO_TEXTURE { -1 } else { i as i32 }).collect();
+        d.set_item("texture_index", PyArray1::from_vec(py, k))?;
+    }
+    if let Some(c) = mesh.alpha_cutoff {
+        d.set_item("alpha_cutoff", PyArray1::from_vec(py, c))?;
+    }
+    Ok(d)
+}
+
+/// Loads a glTF / GLB file with the Rust loader: `svo.Mesh`'s keywords (textures as
+/// `svo.Texture`'s).
 #[pyfunction]
-fn load_gltf<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+fn load_gltf<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let mesh = py.detach(|| svo_core::load_gltf(&path)).map_err(|e| py_err(py, e))?;
-    mesh_tuple(py, mesh)
+    mesh_keywords(py, mesh, &mut NumpyImages::new())
 }
 
-/// Loads a Wavefront OBJ (+ MTL) file with the Rust loader: (vertices, faces, colors or None).
+/// Loads a Wavefront OBJ (+ MTL) file with the Rust loader: `svo.Mesh`'s keywords.
 #[pyfunction]
-fn load_obj<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+fn load_obj<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let mesh = py.detach(|| svo_core::load_obj(&path)).map_err(|e| py_err(py, e))?;
-    mesh_tuple(py, mesh)
+    mesh_keywords(py, mesh, &mut NumpyImages::new())
 }
 
 /// Writes an (H, W, 3|4) uint8 image as PNG.

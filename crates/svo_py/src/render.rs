@@ -13,7 +13,7 @@ use svo_core::{Camera, Light, Material, RadianceFilter, RenderOptions, Renderer,
 
 /// `svo.Texture`, read by attribute.
 #[derive(FromPyObject)]
-struct PyTexture<'py> {
+pub(crate) struct PyTexture<'py> {
     #[pyo3(attribute)]
     image: PyReadonlyArray3<'py, u8>,
     #[pyo3(attribute)]
@@ -32,12 +32,12 @@ struct PyTexture<'py> {
 
 /// Images already copied for the scene, by their numpy data's address (materials sharing an
 /// image share one copy).
-type ImageCache = std::collections::HashMap<usize, Arc<Image>>;
+pub(crate) type ImageCache = std::collections::HashMap<usize, Arc<Image>>;
 
 impl PyTexture<'_> {
     /// The core texture (its image from `cache` where copied already) and its slot's UV set and
     /// transform.
-    fn core(&self, cache: &mut ImageCache) -> Result<(Texture, u32, [[f32; 3]; 2]), SvoError> {
+    pub(crate) fn core(&self, cache: &mut ImageCache) -> Result<(Texture, u32, [[f32; 3]; 2]), SvoError> {
         let sampler = Sampler::from_names(
             [&self.wrap.0, &self.wrap.1],
             &self.mag_filter,
@@ -694,36 +694,11 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
     let scene = py.detach(|| svo_core::load_scene(&path)).map_err(|e| py_err(py, e))?;
     let parts = pyo3::types::PyList::empty(py);
     // One numpy image per scene image, shared by the textures that use it.
-    let mut images: std::collections::HashMap<*const Image, Bound<'py, PyAny>> = Default::default();
+    let mut images = crate::NumpyImages::new();
     for ((mut mesh, m), part) in scene.part_meshes().into_iter().zip(&scene.parts) {
         if let Some(local) = part.local_mesh() {
             mesh = local.clone();
         }
-        let n = mesh.positions.len();
-        let rows_of = |v: Option<Vec<[f32; 2]>>| -> PyResult<Bound<'py, PyAny>> {
-            Ok(match v {
-                Some(v) => PyArray1::from_vec(py, v.concat()).reshape([n, 2])?.into_any(),
-                None => py.None().into_bound(py),
-            })
-        };
-        let mesh_kw = PyDict::new(py);
-        let [uvs, uvs1] = std::mem::take(&mut mesh.uvs);
-        mesh_kw.set_item("uvs", rows_of(uvs)?)?;
-        mesh_kw.set_item("uvs1", rows_of(uvs1)?)?;
-        mesh_kw.set_item(
-            "normals",
-            match mesh.normals.take() {
-                Some(v) => PyArray1::from_vec(py, v.concat()).reshape([n, 3])?.into_any(),
-                None => py.None().into_bound(py),
-            },
-        )?;
-        mesh_kw.set_item(
-            "tangents",
-            match mesh.tangents.take() {
-                Some(v) => PyArray1::from_vec(py, v.concat()).reshape([n, 4])?.into_any(),
-                None => py.None().into_bound(py),
-            },
-        )?;
         let mat = PyDict::new(py);
         mat.set_item("base_color", m.base_color)?;
         mat.set_item("metallic", m.metallic)?;
@@ -739,38 +714,13 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
             mat.set_item("alpha_cutoff", c)?;
         }
         mat.set_item("unlit", m.unlit)?;
-        for (slot, map) in svo_core::render::textures::SLOTS.iter().zip(m.maps) {
+        for (slot, map) in svo_core::render::SLOTS.iter().zip(m.maps) {
             let Some(map) = map else { continue };
             let t = &scene.textures[map.texture as usize];
-            let image = match images.get(&Arc::as_ptr(&t.image)) {
-                Some(i) => i.clone(),
-                None => {
-                    let (w, h) = (t.image.width as usize, t.image.height as usize);
-                    let a = PyArray1::from_vec(py, t.image.pixels.clone())
-                        .reshape([h, w, 4])?
-                        .into_any();
-                    images.insert(Arc::as_ptr(&t.image), a.clone());
-                    a
-                }
-            };
-            let (wrap, mag, min, mips) = t.sampler.names();
-            let d = PyDict::new(py);
-            d.set_item("image", image)?;
-            d.set_item("wrap", (wrap[0], wrap[1]))?;
-            d.set_item("mag_filter", mag)?;
-            d.set_item("min_filter", min)?;
-            d.set_item("mipmaps", mips)?;
-            d.set_item("uv_set", map.uv_set)?;
-            d.set_item(
-                "transform",
-                PyArray1::from_vec(py, map.transform.concat().iter().map(|&v| v as f64).collect()).reshape([2, 3])?,
-            )?;
+            let d = crate::texture_keywords(py, t, map.uv_set, map.transform, &mut images)?;
             mat.set_item(format!("{slot}_texture"), d)?;
         }
-        let (v, f, c) = crate::mesh_tuple(py, mesh)?.extract::<(Bound<PyAny>, Bound<PyAny>, Bound<PyAny>)>()?;
-        mesh_kw.set_item("vertices", v)?;
-        mesh_kw.set_item("faces", f)?;
-        mesh_kw.set_item("colors", c)?;
+        let mesh_kw = crate::mesh_keywords(py, mesh, &mut images)?;
         let transform = PyArray1::from_vec(py, part.transform.concat()).reshape([4, 4])?;
         parts.append((mesh_kw, mat, &part.name, transform, part.dynamic))?;
     }

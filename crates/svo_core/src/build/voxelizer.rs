@@ -156,6 +156,7 @@ impl Voxelizer {
         let mesh = split_large(mesh, &b.grid, max_frags as u64 / 2);
         b.gpu.params.has_colors = mesh.colors.is_some() as u32;
         let input = RasterInput::new(ctx, &mesh, b.grid.resolution)?;
+        b.gpu.params.has_surface = input.textured() as u32;
         ctx.trace(wall, "uploaded");
         let ntri = input.triangles;
         let mut frags: Option<FragmentList> = None;

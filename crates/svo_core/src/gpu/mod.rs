@@ -5,6 +5,7 @@ mod layouts;
 mod pass;
 mod profiler;
 mod settings;
+pub(crate) mod textures;
 
 pub use growable::{grown_capacity, Growable};
 pub use layouts::Reflection;

@@ -1,37 +1,72 @@
 //! glTF 2.0 / GLB loading with the `gltf` crate: every mesh primitive of the default scene with its
-//! node transform; base-colour factor times vertex colour times base-colour texture (sampled at
-//! each vertex's UV) becomes the vertex colour. The renderer's scene loader (`render::load`)
-//! walks the same nodes and keeps materials, lights and cameras too.
+//! node transform; base-colour factor times vertex colour becomes the vertex colour, the
+//! base-colour texture the mesh's (sampled per voxel fragment). The renderer's scene loader
+//! (`render::load`) walks the same nodes and keeps materials, lights and cameras too.
 
-use super::texture::{to_rgba8, Texture};
-use super::Mesh;
+use super::texture::to_rgba8;
+use super::{Image, Mesh, Mipmaps, Sampler, Texture, Wrap};
 use crate::error::{Result, SvoError};
 use glam::{Mat4, Vec3, Vec4};
 use std::path::Path;
+use std::sync::Arc;
 
+/// The mesh of a glTF / GLB file's default scene: every triangle primitive with its node
+/// transform; colours are the vertex colours times the base-colour factor, and the base-colour
+/// texture (with its sampler and KHR_texture_transform) is the mesh's texture, sampled per voxel
+/// fragment; alpha as the material's mode says (MASK's cutoff cuts holes).
 pub fn load_gltf(path: impl AsRef<Path>) -> Result<Mesh> {
     let path = path.as_ref();
     let (doc, buffers, images) = import(path)?;
     let mut mesh = Mesh::default();
+    let mut cache: std::collections::HashMap<usize, Arc<Image>> = Default::default();
     walk(&doc, &mut |node, world| {
         if let Some(m) = node.mesh() {
             for prim in m.primitives().filter(|p| p.mode() == gltf::mesh::Mode::Triangles) {
                 let mut part = primitive(&prim, &buffers, world)?;
-                let pbr = prim.material().pbr_metallic_roughness();
+                let material = prim.material();
+                let pbr = material.pbr_metallic_roughness();
                 let factor = Vec4::from(pbr.base_color_factor());
-                // The base-colour texture sampled at each vertex's UV.
-                let texture = pbr.base_color_texture().and_then(|info| {
-                    let (set, map) = uv_map(&info);
-                    let image = images.get(info.texture().source().index()).and_then(texture)?;
-                    Some((part.uvs.get(set as usize)?.clone()?, map, image))
-                });
-                for (v, c) in part.colors.iter_mut().flatten().enumerate() {
-                    let tex = texture
-                        .as_ref()
-                        .map_or(Vec4::ONE, |(uvs, map, t)| t.sample(map(uvs[v])));
-                    *c = to_rgba8(Vec4::from(c.map(|v| v as f32 / 255.0)) * factor * tex);
+                for c in part.colors.iter_mut().flatten() {
+                    *c = to_rgba8(Vec4::from(c.map(|v| v as f32 / 255.0)) * factor);
                 }
-                part.uvs = [None, None];
+                // The base-colour texture, sampled per voxel fragment at its (transformed) UVs.
+                let uvs = std::mem::take(&mut part.uvs);
+                let n = part.positions.len();
+                if let Some(info) = pbr.base_color_texture() {
+                    let (set, map) = uv_map(&info);
+                    let source = info.texture().source().index();
+                    if let (Some(data), Some(uv)) = (images.get(source), uvs.get(set as usize).cloned().flatten()) {
+                        let image = match cache.get(&source) {
+                            Some(i) => Arc::clone(i),
+                            None => {
+                                let img = Arc::new(Image::new(
+                                    format!("image {source}"),
+                                    data.width,
+                                    data.height,
+                                    rgba8(data),
+                                )?);
+                                cache.insert(source, img.clone());
+                                img
+                            }
+                        };
+                        part.uvs[0] = Some(uv.into_iter().map(&map).collect());
+                        part.textures = vec![Texture {
+                            image,
+                            sampler: sampler(&info.texture().sampler()),
+                        }];
+                        part.texture_of = Some(vec![0; n]);
+                    }
+                }
+                // Alpha as the material's mode says (opaque: ignored).
+                let cutoff = match material.alpha_mode() {
+                    gltf::material::AlphaMode::Opaque => -1.0,
+                    gltf::material::AlphaMode::Mask => material.alpha_cutoff().unwrap_or(0.5).clamp(1e-6, 1.0),
+                    gltf::material::AlphaMode::Blend => 0.0,
+                };
+                if cutoff != -1.0 || part.texture_of.is_some() {
+                    part.alpha_cutoff = Some(vec![cutoff; n]);
+                }
+                part.normals = None;
                 part.tangents = None;
                 mesh.append(&part);
             }
@@ -72,6 +107,30 @@ fn uv_map(info: &gltf::texture::Info) -> (u32, impl Fn([f32; 2]) -> [f32; 2]) {
         [c * x + s * y + offset[0], -s * x + c * y + offset[1]]
     };
     (set, map)
+}
+
+/// A glTF sampler as svo's.
+pub(crate) fn sampler(s: &gltf::texture::Sampler) -> Sampler {
+    use gltf::texture::{MagFilter, MinFilter, WrappingMode};
+    let wrap = |w: WrappingMode| match w {
+        WrappingMode::ClampToEdge => Wrap::Clamp,
+        WrappingMode::MirroredRepeat => Wrap::Mirror,
+        WrappingMode::Repeat => Wrap::Repeat,
+    };
+    let (min_linear, mipmaps) = match s.min_filter() {
+        Some(MinFilter::Nearest) => (false, Mipmaps::None),
+        Some(MinFilter::Linear) => (true, Mipmaps::None),
+        Some(MinFilter::NearestMipmapNearest) => (false, Mipmaps::Nearest),
+        Some(MinFilter::LinearMipmapNearest) => (true, Mipmaps::Nearest),
+        Some(MinFilter::NearestMipmapLinear) => (false, Mipmaps::Linear),
+        Some(MinFilter::LinearMipmapLinear) | None => (true, Mipmaps::Linear),
+    };
+    Sampler {
+        wrap: [wrap(s.wrap_s()), wrap(s.wrap_t())],
+        mag_linear: s.mag_filter() != Some(MagFilter::Nearest),
+        min_linear,
+        mipmaps,
+    }
 }
 
 /// The extensions in `names` that svo does not read.
@@ -193,6 +252,7 @@ pub(crate) fn primitive(prim: &gltf::Primitive, buffers: &[gltf::buffer::Data], 
         normals,
         uvs,
         tangents,
+        ..Mesh::default()
     })
 }
 
@@ -293,24 +353,6 @@ pub(crate) fn map_transform(extension: Option<&gltf::json::Value>, tex_coord: u3
             [-s * scale[0], c * scale[1], offset[1]],
         ],
     )
-}
-
-/// The glTF image as a [`Texture`] (formats other than 8-bit give none: white).
-fn texture(image: &gltf::image::Data) -> Option<Texture<'_>> {
-    use gltf::image::Format;
-    let channels = match image.format {
-        Format::R8 => 1,
-        Format::R8G8 => 2,
-        Format::R8G8B8 => 3,
-        Format::R8G8B8A8 => 4,
-        _ => return None,
-    };
-    Some(Texture {
-        width: image.width as usize,
-        height: image.height as usize,
-        channels,
-        pixels: &image.pixels,
-    })
 }
 
 /// The glTF image as RGBA8 (grey spread to RGB, 16-bit and float channels rounded to 8 bits,

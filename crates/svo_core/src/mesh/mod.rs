@@ -3,9 +3,9 @@
 
 pub(crate) mod gltf_load;
 pub(crate) mod obj_load;
-mod texture;
+pub(crate) mod texture;
 
-pub(crate) use texture::Texture;
+pub use texture::{Image, Mipmaps, Sampler, Texture, TextureSlot, Wrap, SLOTS, SRGB_SLOTS};
 
 pub use gltf_load::{load_gltf, GLTF_EXTENSIONS};
 pub use obj_load::load_obj;
@@ -28,6 +28,10 @@ fn finite<const N: usize>(values: Option<&[[f32; N]]>, what: &str) -> Result<()>
 /// triangle; where absent, or zero at a vertex, its triangles are shaded flat (glTF's rule).
 /// `uvs` are the texture coordinate sets (glTF's `TEXCOORD_0` and `_1`; v = 0 at an image's top
 /// row), `tangents` glTF's `TANGENT` (xyz along +u, w = +-1 the bitangent's sign) for normal maps.
+/// `textures` are colour (sRGB) textures the voxelizer samples per voxel fragment at `uvs[0]`,
+/// multiplying the colours: vertex v reads `textures[texture_of[v]]` (`NO_TEXTURE`: none); where
+/// `alpha_cutoff[v]` is above 0 a fragment whose alpha is below it is a hole, where it is below 0
+/// alpha is ignored (opaque: 1), and at 0 (the default) alpha is the fragment's coverage.
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
     pub positions: Vec<[f32; 3]>,
@@ -36,7 +40,13 @@ pub struct Mesh {
     pub normals: Option<Vec<[f32; 3]>>,
     pub uvs: [Option<Vec<[f32; 2]>>; 2],
     pub tangents: Option<Vec<[f32; 4]>>,
+    pub textures: Vec<Texture>,
+    pub texture_of: Option<Vec<u32>>,
+    pub alpha_cutoff: Option<Vec<f32>>,
 }
+
+/// `Mesh::texture_of` where a vertex reads no texture.
+pub const NO_TEXTURE: u32 = u32::MAX;
 
 /// `mine` (of `n` vertices) followed by `other`'s `m`, filled with `fill` where one has none.
 fn extend_attribute<T: Copy>(mine: &mut Option<Vec<T>>, other: &Option<Vec<T>>, n: usize, m: usize, fill: T) {
@@ -102,6 +112,33 @@ impl Mesh {
         finite(self.uvs[0].as_deref(), "uv")?;
         finite(self.uvs[1].as_deref(), "second-set uv")?;
         finite(self.tangents.as_deref(), "tangent")?;
+        per_vertex(self.texture_of.as_ref().map(Vec::len), "texture index")?;
+        per_vertex(self.alpha_cutoff.as_ref().map(Vec::len), "alpha cutoff")?;
+        let n = self.textures.len();
+        if let Some((v, t)) = self
+            .texture_of
+            .iter()
+            .flatten()
+            .enumerate()
+            .find(|(_, &t)| t != NO_TEXTURE && t as usize >= n)
+        {
+            return Err(SvoError::InvalidMesh(format!(
+                "vertex {v} reads texture {t} but the mesh has {n}: texture indices must be in 0..{n} (or none)"
+            )));
+        }
+        if self.texture_of.is_some() && self.uvs[0].is_none() {
+            return Err(SvoError::InvalidMesh(
+                "the mesh's vertices read textures but it has no uvs: give one uv per vertex".into(),
+            ));
+        }
+        if let Some(i) = self
+            .alpha_cutoff
+            .iter()
+            .flatten()
+            .position(|c| !(-1.0..=1.0).contains(c))
+        {
+            return Err(SvoError::InvalidMesh(format!("alpha cutoff {i} must be in [-1, 1]")));
+        }
         Ok(())
     }
 
@@ -117,7 +154,9 @@ impl Mesh {
         copy(&mut out.normals, &self.normals, range.clone());
         copy(&mut out.uvs[0], &self.uvs[0], range.clone());
         copy(&mut out.uvs[1], &self.uvs[1], range.clone());
-        copy(&mut out.tangents, &self.tangents, range);
+        copy(&mut out.tangents, &self.tangents, range.clone());
+        copy(&mut out.texture_of, &self.texture_of, range.clone());
+        copy(&mut out.alpha_cutoff, &self.alpha_cutoff, range);
     }
 
     /// Removes the vertex attributes of `range` (positions are the caller's).
@@ -131,16 +170,21 @@ impl Mesh {
         drain(&mut self.normals, range.clone());
         drain(&mut self.uvs[0], range.clone());
         drain(&mut self.uvs[1], range.clone());
-        drain(&mut self.tangents, range);
+        drain(&mut self.tangents, range.clone());
+        drain(&mut self.texture_of, range.clone());
+        drain(&mut self.alpha_cutoff, range);
     }
 
-    /// An empty mesh with the attributes this one has.
+    /// An empty mesh with the attributes (and textures) this one has.
     pub(crate) fn empty_like(&self) -> Mesh {
         Mesh {
             colors: self.colors.as_ref().map(|_| Vec::new()),
             normals: self.normals.as_ref().map(|_| Vec::new()),
             uvs: self.uvs.clone().map(|u| u.map(|_| Vec::new())),
             tangents: self.tangents.as_ref().map(|_| Vec::new()),
+            textures: self.textures.clone(),
+            texture_of: self.texture_of.as_ref().map(|_| Vec::new()),
+            alpha_cutoff: self.alpha_cutoff.as_ref().map(|_| Vec::new()),
             ..Mesh::default()
         }
     }
@@ -173,6 +217,15 @@ impl Mesh {
             extend_attribute(&mut self.uvs[k], &other.uvs[k], n, m, [0.0; 2]);
         }
         extend_attribute(&mut self.tangents, &other.tangents, n, m, [0.0; 4]);
+        // The other's textures follow this mesh's.
+        let shift = self.textures.len() as u32;
+        let shifted = other
+            .texture_of
+            .as_ref()
+            .map(|t| t.iter().map(|&k| if k == NO_TEXTURE { k } else { k + shift }).collect());
+        extend_attribute(&mut self.texture_of, &shifted, n, m, NO_TEXTURE);
+        extend_attribute(&mut self.alpha_cutoff, &other.alpha_cutoff, n, m, 0.0);
+        self.textures.extend(other.textures.iter().cloned());
         self.positions.extend_from_slice(&other.positions);
         self.triangles
             .extend(other.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));

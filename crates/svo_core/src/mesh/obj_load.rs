@@ -1,14 +1,17 @@
 //! Wavefront OBJ + MTL loading with `tobj` (polygons fanned into triangles, negative indices,
-//! several objects and groups): each material's diffuse colour Kd times its diffuse texture
-//! (`map_Kd`, sampled at each vertex's UV) times vertex colours, where present, becomes the
-//! vertex colour (linear); dissolve `d` becomes alpha. A missing MTL file leaves colours white.
+//! several objects and groups): each material's diffuse colour Kd times vertex colours, where
+//! present, becomes the vertex colour (linear); dissolve `d` becomes alpha; the diffuse texture
+//! `map_Kd` is the mesh's texture at the vertices' UVs (OBJ's v runs up the image: flipped), which
+//! the voxelizer and the renderer sample per fragment. A missing MTL file leaves colours white; a
+//! missing texture file is an error naming it.
 
-use super::texture::{to_rgba8, Texture};
-use super::Mesh;
+use super::texture::to_rgba8;
+use super::{Image, Mesh, Sampler, Texture};
 use crate::error::{Result, SvoError};
 use glam::Vec4;
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 
 pub fn load_obj(path: impl AsRef<Path>) -> Result<Mesh> {
     let path = path.as_ref();
@@ -46,7 +49,7 @@ pub(crate) fn load_obj_parts(path: &Path) -> Result<(ObjParts, bool)> {
     // A missing or broken MTL file is not fatal: the geometry is still the mesh.
     let materials = materials.unwrap_or_default();
     let dir = path.parent().unwrap_or(Path::new("."));
-    let mut images: HashMap<String, Option<image::DynamicImage>> = HashMap::new();
+    let mut images: HashMap<String, Arc<Image>> = HashMap::new();
     let mut parts = Vec::new();
     let mut any_color = false;
     for model in &models {
@@ -62,31 +65,37 @@ pub(crate) fn load_obj_parts(path: &Path) -> Result<(ObjParts, bool)> {
             }
             any_color = true;
         }
+        let mut textures = Vec::new();
         if let Some(mat) = material {
             let kd = mat.diffuse.unwrap_or([1.0; 3]);
             let factor = Vec4::new(kd[0], kd[1], kd[2], mat.dissolve.unwrap_or(1.0));
-            let texture = mat.diffuse_texture.as_ref().and_then(|name| {
-                images
-                    .entry(name.clone())
-                    .or_insert_with(|| image::open(dir.join(name.replace('\\', "/"))).ok())
-                    .as_ref()
-                    .map(|img| img.to_rgba8())
-            });
-            for (i, c) in colors.iter_mut().enumerate() {
+            for c in colors.iter_mut() {
                 *c *= factor;
-                if let (Some(img), Some(uv)) = (&texture, m.texcoords.get(2 * i..2 * i + 2)) {
-                    let tex = Texture {
-                        width: img.width() as usize,
-                        height: img.height() as usize,
-                        channels: 4,
-                        pixels: img.as_raw(),
-                    };
-                    // OBJ's v runs up from the bottom of the image.
-                    *c *= tex.sample([uv[0], 1.0 - uv[1]]);
-                }
+            }
+            if let Some(name) = &mat.diffuse_texture {
+                let file = dir.join(name.replace('\\', "/"));
+                let image = match images.get(name) {
+                    Some(i) => i.clone(),
+                    None => {
+                        let img = image::open(&file)
+                            .map_err(|e| SvoError::io(&file, format!("the texture map_Kd of {}: {e}", path.display())))?
+                            .to_rgba8();
+                        let (w, h) = img.dimensions();
+                        let img = Arc::new(Image::new(name.clone(), w, h, img.into_raw())?);
+                        images.insert(name.clone(), img.clone());
+                        img
+                    }
+                };
+                textures.push(Texture {
+                    image,
+                    sampler: Sampler::default(),
+                });
             }
             any_color = true;
         }
+        let uvs =
+            (m.texcoords.len() == 2 * n).then(|| m.texcoords.chunks_exact(2).map(|t| [t[0], 1.0 - t[1]]).collect());
+        let textured = !textures.is_empty() && uvs.is_some();
         let part = Mesh {
             positions,
             triangles,
@@ -98,6 +107,9 @@ pub(crate) fn load_obj_parts(path: &Path) -> Result<(ObjParts, bool)> {
                     .map(|v| glam::Vec3::new(v[0], v[1], v[2]).normalize_or_zero().to_array())
                     .collect()
             }),
+            uvs: [uvs, None],
+            texture_of: textured.then(|| vec![0; n]),
+            textures: if textured { textures } else { Vec::new() },
             ..Mesh::default()
         };
         if !part.triangles.is_empty() {

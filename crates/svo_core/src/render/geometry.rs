@@ -2,9 +2,10 @@
 //! vertex pulling.
 
 use super::scene::{AlphaMode, Material, Scene};
-use super::textures::{TextureAtlas, SLOTS, SRGB_SLOTS};
 use crate::error::{Result, SvoError};
+use crate::gpu::textures::TextureAtlas;
 use crate::gpu::Context;
+use crate::mesh::{SLOTS, SRGB_SLOTS};
 use wgpu::BufferUsages as U;
 
 /// Mirrors `Material` in `shaders/common/materials.wgsl`.
@@ -89,6 +90,8 @@ pub(crate) struct Geometry {
     pub atlas: std::sync::Arc<TextureAtlas>,
     /// Which maps any material has (bit k: `textures::SLOTS[k]`), `textures.wgsl`'s MAPS_USED.
     pub maps_used: u32,
+    /// Whether a material is alpha MASKed (the shadow maps then cut its holes).
+    pub masked: bool,
     pub vertices: u32,
 }
 
@@ -171,6 +174,10 @@ impl Geometry {
                         .map(|(k, _)| 1 << k)
                 })
                 .fold(0, |a, b| a | b),
+            masked: scene
+                .materials
+                .iter()
+                .any(|m| matches!(m.alpha_mode, AlphaMode::Mask(_))),
             vertices: vertices as u32,
         })
     }

@@ -7,10 +7,10 @@
 
 use super::animation::{self, rows, Animations};
 use super::scene::{check_pose, AlphaMode, Light, LightKind, Material, Scene, IDENTITY};
-use super::textures::{Image, Mipmaps, Sampler, Texture, TextureSlot, Wrap};
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::{gltf_load, obj_load};
+use crate::mesh::{Image, Texture, TextureSlot};
 use glam::Vec3;
 use std::path::Path;
 use std::sync::Arc;
@@ -169,27 +169,7 @@ impl SceneTextures {
                 self.by_image.entry(source.index()).or_insert(Arc::new(img)).clone()
             }
         };
-        let s = t.sampler();
-        use gltf::texture::{MagFilter, MinFilter, WrappingMode};
-        let wrap = |w: WrappingMode| match w {
-            WrappingMode::ClampToEdge => Wrap::Clamp,
-            WrappingMode::MirroredRepeat => Wrap::Mirror,
-            WrappingMode::Repeat => Wrap::Repeat,
-        };
-        let (min_linear, mipmaps) = match s.min_filter() {
-            Some(MinFilter::Nearest) => (false, Mipmaps::None),
-            Some(MinFilter::Linear) => (true, Mipmaps::None),
-            Some(MinFilter::NearestMipmapNearest) => (false, Mipmaps::Nearest),
-            Some(MinFilter::LinearMipmapNearest) => (true, Mipmaps::Nearest),
-            Some(MinFilter::NearestMipmapLinear) => (false, Mipmaps::Linear),
-            Some(MinFilter::LinearMipmapLinear) | None => (true, Mipmaps::Linear),
-        };
-        let sampler = Sampler {
-            wrap: [wrap(s.wrap_s()), wrap(s.wrap_t())],
-            mag_linear: s.mag_filter() != Some(MagFilter::Nearest),
-            min_linear,
-            mipmaps,
-        };
+        let sampler = gltf_load::sampler(&t.sampler());
         scene.textures.push(Texture { image, sampler });
         let k = scene.textures.len() as u32 - 1;
         self.by_texture.insert(t.index(), k);
@@ -282,12 +262,14 @@ fn load_obj_scene(path: &Path) -> Result<Scene> {
     let (parts, _) = obj_load::load_obj_parts(path)?;
     let mut scene = Scene::default();
     for (mesh, mat) in parts {
-        scene.add(&mesh, obj_material(mat.as_ref()))?;
+        // map_Kd (the mesh's texture) becomes the material's base-colour map.
+        scene.add_part(&mesh, &IDENTITY, obj_material(mat.as_ref()), false, None)?;
     }
     Ok(scene)
 }
 
-/// An MTL material: colours are already in the vertex colours; Ks gives a dielectric's specular
+/// An MTL material: colours are already in the vertex colours (map_Kd is the part's base-colour
+/// map); Ks gives a dielectric's specular
 /// (none where absent or black), Ns the roughness (Blinn-Phong exponent to GGX), Ke the emission.
 fn obj_material(m: Option<&tobj::Material>) -> Material {
     let Some(m) = m else {

@@ -14,15 +14,14 @@ mod load;
 mod projection;
 mod scene;
 mod shadow;
-pub mod textures;
 
+pub use crate::mesh::{Image, Mipmaps, Sampler, Texture, TextureSlot, Wrap, SLOTS, SRGB_SLOTS};
 pub use frame::{Frame, OUTPUTS};
 pub use load::load_scene;
 pub use scene::{
     check_pose, check_transform, AlphaMode, Environment, EnvironmentMap, Light, LightKind, Material, Part, PartKey,
     Scene, IDENTITY,
 };
-pub use textures::{Image, Mipmaps, Sampler, Texture, TextureSlot, Wrap};
 
 use crate::build::{Builder, OctreeOptions, StaticOctree, Voxelizer};
 use crate::camera::Camera;
@@ -364,7 +363,7 @@ impl Renderer {
         mesh: &Mesh,
         transform: &[[f64; 4]; 4],
         material: Material,
-        textures: &[textures::Texture],
+        textures: &[Texture],
         name: Option<&str>,
     ) -> Result<usize> {
         let i = self

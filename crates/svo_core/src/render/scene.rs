@@ -1,10 +1,10 @@
 //! What the renderer draws: world-space triangles with a material each, punctual lights and an
 //! optional camera. Built from parts (Python's `svo.Scene`) or loaded from glTF / OBJ files.
 
-use super::textures::{Texture, TextureSlot};
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::Mesh;
+use crate::mesh::{Texture, TextureSlot};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -49,7 +49,7 @@ impl AlphaMode {
 
 /// glTF's metallic-roughness model; `specular` scales the dielectric reflectance
 /// F0 = 0.08 * specular (glTF's 0.04 is 0.5); `emissive` is radiance. `maps` are its textures in
-/// [`textures::SLOTS`](super::textures::SLOTS)' order (base colour, metallic-roughness, normal,
+/// [`SLOTS`](crate::mesh::SLOTS)' order (base colour, metallic-roughness, normal,
 /// occlusion, emissive), each multiplying its factor as glTF says and sampled per pixel by the
 /// camera pass (the voxels take the base-colour, metallic and emissive maps at the vertices).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -494,8 +494,59 @@ impl Scene {
     }
 
     /// Appends a part placed by `transform`; a `dynamic` part may move later
-    /// ([`Scene::set_transform`]). `name` (default `part<index>`) must be new. Its index.
+    /// ([`Scene::set_transform`]). `name` (default `part<index>`) must be new. Its index. The
+    /// material's maps name [`Scene::textures`]. A mesh's own texture (as the voxelizer reads it:
+    /// one texture on every vertex) is the material's base-colour map where the material has
+    /// none; other mesh textures are refused. Nothing changes on an error.
     pub fn add_part(
+        &mut self,
+        mesh: &Mesh,
+        transform: &[[f64; 4]; 4],
+        mut material: Material,
+        dynamic: bool,
+        name: Option<&str>,
+    ) -> Result<usize> {
+        // Alpha is the material's (alpha_mode): a mesh's cutoffs may only say opaque.
+        let opaque = mesh.alpha_cutoff.iter().flatten().all(|&c| c == -1.0);
+        if mesh.textures.is_empty() && mesh.texture_of.is_none() && mesh.alpha_cutoff.is_none() {
+            return self.add_part_checked(mesh, transform, material, dynamic, name);
+        }
+        let single = mesh.textures.len() == 1 && mesh.texture_of.iter().flatten().all(|&t| t == 0);
+        if !opaque {
+            return Err(SvoError::InvalidArgument(
+                "a scene part's alpha is its material's: give the alpha mode as the material's alpha_mode".into(),
+            ));
+        }
+        if mesh.textures.is_empty() && mesh.texture_of.is_none() {
+            let own = Mesh {
+                alpha_cutoff: None,
+                ..mesh.clone()
+            };
+            return self.add_part_checked(&own, transform, material, dynamic, name);
+        }
+        if !single || material.maps[0].is_some() {
+            return Err(SvoError::InvalidArgument(
+                "a scene part's textures are its material's: give the mesh's texture as the material's \
+                 base_color_texture"
+                    .into(),
+            ));
+        }
+        let before = self.textures.len();
+        material.maps[0] = Some(TextureSlot::new(self.texture_index(&mesh.textures[0])));
+        let own = Mesh {
+            textures: Vec::new(),
+            texture_of: None,
+            alpha_cutoff: None,
+            ..mesh.clone()
+        };
+        let added = self.add_part_checked(&own, transform, material, dynamic, name);
+        if added.is_err() {
+            self.textures.truncate(before);
+        }
+        added
+    }
+
+    fn add_part_checked(
         &mut self,
         mesh: &Mesh,
         transform: &[[f64; 4]; 4],
@@ -563,17 +614,7 @@ impl Scene {
         name: Option<&str>,
     ) -> Result<usize> {
         let before = self.textures.len();
-        let mut index = Vec::with_capacity(textures.len());
-        for t in textures {
-            let same = |s: &Texture| Arc::ptr_eq(&s.image, &t.image) && s.sampler == t.sampler;
-            index.push(match self.textures.iter().position(same) {
-                Some(k) => k as u32,
-                None => {
-                    self.textures.push(t.clone());
-                    self.textures.len() as u32 - 1
-                }
-            });
-        }
+        let index: Vec<u32> = textures.iter().map(|t| self.texture_index(t)).collect();
         for slot in material.maps.iter_mut().flatten() {
             match index.get(slot.texture as usize) {
                 Some(&k) => slot.texture = k,
@@ -592,6 +633,18 @@ impl Scene {
             self.textures.truncate(before);
         }
         added
+    }
+
+    /// The index of `t` among the scene's textures, added where it is new.
+    fn texture_index(&mut self, t: &Texture) -> u32 {
+        let same = |s: &Texture| Arc::ptr_eq(&s.image, &t.image) && s.sampler == t.sampler;
+        match self.textures.iter().position(same) {
+            Some(k) => k as u32,
+            None => {
+                self.textures.push(t.clone());
+                self.textures.len() as u32 - 1
+            }
+        }
     }
 
     /// The index of the part `key` names.
@@ -699,13 +752,68 @@ impl Scene {
     pub fn albedo_mesh_of(&self, dynamic: bool) -> Mesh {
         let keep = |p: &Part| p.dynamic == dynamic;
         let mut mesh = self.submesh(&self.mesh, keep);
-        let mut colors = Vec::with_capacity(mesh.positions.len());
-        for p in self.parts.iter().filter(|p| keep(p)) {
-            let m = &self.materials[p.material as usize];
-            colors.extend(p.vertices.clone().map(|v| self.vertex_albedo(v, m)));
-        }
-        mesh.colors = Some(colors);
+        let vertices: Vec<(usize, &Material)> = self
+            .parts
+            .iter()
+            .filter(|p| keep(p))
+            .flat_map(|p| {
+                p.vertices
+                    .clone()
+                    .map(move |v| (v, &self.materials[p.material as usize]))
+            })
+            .collect();
+        self.colour_for_voxels(&mut mesh, &vertices);
         mesh
+    }
+
+    /// Gives `mesh` (whose vertex i is the scene's `vertices[i].0`, of material `vertices[i].1`)
+    /// what the voxelizer reads: the diffuse albedo per vertex and the base-colour map it
+    /// samples per voxel fragment (its UVs mapped into the texture, its alpha cutoff).
+    fn colour_for_voxels(&self, mesh: &mut Mesh, vertices: &[(usize, &Material)]) {
+        mesh.colors = Some(vertices.iter().map(|&(v, m)| self.vertex_albedo(v, m)).collect());
+        let base = |m: &Material| m.maps[0].filter(|_| !m.unlit);
+        mesh.tangents = None;
+        mesh.normals = None;
+        if !vertices
+            .iter()
+            .any(|(_, m)| base(m).is_some() || matches!(m.alpha_mode, AlphaMode::Mask(_)))
+        {
+            mesh.uvs = [None, None];
+            return;
+        }
+        let uv_of = |v: usize, set: u32| {
+            self.mesh.uvs[set as usize]
+                .as_ref()
+                .and_then(|u| u.get(v))
+                .copied()
+                .unwrap_or([0.0; 2])
+        };
+        mesh.uvs = [
+            Some(
+                vertices
+                    .iter()
+                    .map(|&(v, m)| base(m).map_or([0.0; 2], |s| s.map(uv_of(v, s.uv_set))))
+                    .collect(),
+            ),
+            None,
+        ];
+        mesh.textures = self.textures.clone();
+        mesh.texture_of = Some(
+            vertices
+                .iter()
+                .map(|(_, m)| base(m).map_or(crate::mesh::NO_TEXTURE, |s| s.texture))
+                .collect(),
+        );
+        mesh.alpha_cutoff = Some(
+            vertices
+                .iter()
+                .map(|(_, m)| match m.alpha_mode {
+                    AlphaMode::Mask(c) => c.clamp(1e-6, 1.0),
+                    AlphaMode::Blend => 0.0,
+                    AlphaMode::Opaque => -1.0,
+                })
+                .collect(),
+        );
     }
 
     /// A map of material `m` at vertex `v` of the scene's mesh (the nearest texel at its UV; linear
@@ -719,24 +827,29 @@ impl Scene {
             .and_then(|u| u.get(v))
             .map_or([0.0; 2], |&uv| map.map(uv));
         let tex = self.textures[map.texture as usize].image.view();
-        match super::textures::SRGB_SLOTS[slot] {
+        match crate::mesh::SRGB_SLOTS[slot] {
             true => tex.sample(uv),
             false => tex.sample_data(uv),
         }
     }
 
-    /// Vertex `v`'s colour (linear RGBA8, alpha kept) times its material's diffuse albedo, base
-    /// colour x (1 - metallic), with the base-colour and metallic maps at its UV; black for an
-    /// unlit material (it glows instead: [`Scene::emission_mesh`]).
+    /// Vertex `v`'s colour (linear RGBA8) times its material's diffuse albedo, base colour x
+    /// (1 - metallic), with the metallic map at its UV (the voxelizer multiplies in the
+    /// base-colour map per fragment); alpha times the material's (BLEND's coverage of the voxels,
+    /// MASK's test), 1 where the material is opaque; black for an unlit material (it glows
+    /// instead: [`Scene::emission_mesh`]).
     fn vertex_albedo(&self, v: usize, m: &Material) -> [u8; 4] {
         let src = self.mesh.colors.as_ref().map_or([255; 4], |c| c[v]);
-        let base = self.map_at(m, 0, v);
         let diffuse = 1.0 - (m.metallic * self.map_at(m, 1, v).z).clamp(0.0, 1.0);
         let lit = if m.unlit { 0.0 } else { 1.0 };
         let mut c = src;
         for a in 0..3 {
-            c[a] = (src[a] as f32 * (m.base_color[a] * base[a]).min(1.0) * diffuse * lit).round() as u8;
+            c[a] = (src[a] as f32 * m.base_color[a].min(1.0) * diffuse * lit).round() as u8;
         }
+        c[3] = match m.alpha_mode {
+            AlphaMode::Opaque => 255,
+            _ => (src[3] as f32 * m.alpha).round() as u8,
+        };
         c
     }
 
@@ -762,14 +875,15 @@ impl Scene {
     /// part (a metal's reflection is all specular, which voxels do not keep).
     pub fn albedo_mesh(&self) -> Mesh {
         let mut mesh = self.mesh.clone();
-        let mut colors = vec![[255; 4]; self.mesh.positions.len()];
+        let default = Material::default();
+        let mut vertices: Vec<(usize, &Material)> = (0..self.mesh.positions.len()).map(|v| (v, &default)).collect();
         for (t, tri) in self.mesh.triangles.iter().enumerate() {
             let m = &self.materials[self.tri_material[t] as usize];
             for &v in tri {
-                colors[v as usize] = self.vertex_albedo(v as usize, m);
+                vertices[v as usize].1 = m;
             }
         }
-        mesh.colors = Some(colors);
+        self.colour_for_voxels(&mut mesh, &vertices);
         mesh
     }
 

@@ -47,6 +47,8 @@ pub(crate) struct ShadowMaps {
     pub matrices: wgpu::Buffer,
     pub sampler: wgpu::Sampler,
     pipeline: wgpu::RenderPipeline,
+    /// The pipeline whose fragments cut alpha-masked holes (made when a scene needs it).
+    masked: std::sync::OnceLock<wgpu::RenderPipeline>,
 }
 
 impl ShadowMaps {
@@ -94,8 +96,8 @@ impl ShadowMaps {
                 (texture, view)
             }
         };
-        let (sampler, pipeline) = match previous {
-            Some(p) => (p.sampler.clone(), p.pipeline.clone()),
+        let (sampler, pipeline, masked) = match previous {
+            Some(p) => (p.sampler.clone(), p.pipeline.clone(), p.masked.clone()),
             None => (
                 ctx.device.create_sampler(&wgpu::SamplerDescriptor {
                     label: Some("svo.render.shadow_cmp"),
@@ -105,6 +107,7 @@ impl ShadowMaps {
                     ..Default::default()
                 }),
                 shaders::RENDER_SHADOW.depth_pipeline(ctx, FORMAT, None),
+                Default::default(),
             ),
         };
         Ok(ShadowMaps {
@@ -114,6 +117,7 @@ impl ShadowMaps {
             matrices,
             sampler,
             pipeline,
+            masked,
         })
     }
 
@@ -127,12 +131,29 @@ impl ShadowMaps {
         geo: &Geometry,
     ) {
         let (positions, indices, vertices) = (&geo.positions, &geo.indices, geo.vertices);
-        let entries = [
+        let pipeline = match geo.masked {
+            true => self
+                .masked
+                .get_or_init(|| shaders::RENDER_SHADOW.depth_pipeline_with(ctx, FORMAT, Some(&[]), &[("MASKED", 1.0)])),
+            false => &self.pipeline,
+        };
+        let mut entries = vec![
             (0, positions.as_entire_binding()),
             (1, indices.as_entire_binding()),
             (2, self.matrices.as_entire_binding()),
+            (3, geo.uvs.as_entire_binding()),
+            (4, geo.colors.as_entire_binding()),
+            (5, geo.tri_material.as_entire_binding()),
+            (6, geo.materials.as_entire_binding()),
         ];
-        let group = ctx.bind_group(&self.pipeline.get_bind_group_layout(0), "svo.render_shadow", &entries);
+        if geo.masked {
+            // Only the fragment stage reads the maps.
+            entries.push((7, geo.maps.as_entire_binding()));
+        }
+        let group = ctx.bind_group(&pipeline.get_bind_group_layout(0), "svo.render_shadow", &entries);
+        let textures = geo
+            .masked
+            .then(|| geo.atlas.bind_group(ctx, &pipeline.get_bind_group_layout(1)));
         for (i, light) in lights.iter().enumerate() {
             let faces = if light.kind == LightKind::Directional { 1 } else { 6 };
             for f in 0..faces {
@@ -158,8 +179,11 @@ impl ShadowMaps {
                     occlusion_query_set: None,
                     multiview_mask: None,
                 });
-                pass.set_pipeline(&self.pipeline);
+                pass.set_pipeline(pipeline);
                 pass.set_bind_group(0, &group, &[]);
+                if let Some(t) = &textures {
+                    pass.set_bind_group(1, t, &[]);
+                }
                 pass.draw(0..vertices, layer..layer + 1);
             }
         }

@@ -99,7 +99,7 @@ pub(crate) struct GridParams {
     pub has_colors: u32,
     pub voxel_count: u32,
     pub list_capacity: u32,
-    pub _pad1: u32,
+    pub has_surface: u32,
 }
 
 impl GridParams {
@@ -122,7 +122,7 @@ impl GridParams {
 pub(crate) fn mirror() -> crate::shaders::Mirror {
     crate::shaders::mirror!(GridParams => "GridParams" in crate::shaders::VOXELIZE_SETUP;
         origin, inv_h, resolution, levels, mode, tri_count, frag_capacity, node_capacity,
-        voxel_capacity, eps, has_colors, voxel_count, list_capacity)
+        voxel_capacity, eps, has_colors, voxel_count, list_capacity, has_surface)
 }
 
 // Counter indices and flags, as in shaders/common/grid.wgsl.

@@ -6,14 +6,15 @@
 
 use super::grid::{GridBuffers, C_FLAGS, C_FRAGS};
 use crate::error::{Result, SvoError};
+use crate::gpu::textures::TextureAtlas;
 use crate::gpu::{bind, compute_pass, Context, Profiler, Size};
-use crate::mesh::Mesh;
+use crate::mesh::{Mesh, NO_TEXTURE};
 use crate::shaders;
 use std::sync::Arc;
 use wgpu::BufferUsages as U;
 
 /// Bytes of one `Tri` record (shaders/common/triangle.wgsl).
-pub(crate) const TRI_BYTES: u64 = 144;
+pub(crate) const TRI_BYTES: u64 = 176;
 /// Bytes of one voxel fragment.
 pub(crate) const FRAG_BYTES: u64 = 16;
 /// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
@@ -85,6 +86,10 @@ pub(crate) struct RasterInput {
     positions: wgpu::Buffer,
     indices: wgpu::Buffer,
     colors: wgpu::Buffer,
+    /// Per vertex: texture coordinates, atlas entry and alpha cutoff (`voxelize_setup.wgsl`).
+    surface: wgpu::Buffer,
+    /// The mesh's textures, where it has any.
+    atlas: Option<TextureAtlas>,
     tris: wgpu::Buffer,
     bounds: wgpu::Buffer,
     bounds_staging: wgpu::Buffer,
@@ -101,6 +106,28 @@ impl RasterInput {
         };
         let triangles = mesh.triangles.len() as u32;
         let batch = triangles.min(BATCH) as u64;
+        let (surface, atlas) = match (&mesh.texture_of, &mesh.uvs[0]) {
+            (Some(of), Some(uvs)) if !mesh.textures.is_empty() => {
+                let atlas = TextureAtlas::new(ctx, &mesh.textures, &vec![[false, true]; mesh.textures.len()])?;
+                let cutoff = mesh.alpha_cutoff.as_deref();
+                let words: Vec<[f32; 4]> = (0..mesh.positions.len())
+                    .map(|v| {
+                        let entry = match of[v] {
+                            NO_TEXTURE => NO_TEXTURE,
+                            t => atlas.entry_of[2 * t as usize + 1],
+                        };
+                        [
+                            uvs[v][0],
+                            uvs[v][1],
+                            f32::from_bits(entry),
+                            cutoff.map_or(0.0, |c| c[v]),
+                        ]
+                    })
+                    .collect();
+                (words, Some(atlas))
+            }
+            _ => (vec![[0.0; 4]], None),
+        };
         let attachment = ctx.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("svo.voxelize.attachment"),
             size: wgpu::Extent3d {
@@ -119,12 +146,19 @@ impl RasterInput {
             positions: ctx.storage_with("svo.mesh.positions", bytemuck::cast_slice(&mesh.positions), U::empty())?,
             indices: ctx.storage_with("svo.mesh.indices", bytemuck::cast_slice(&mesh.triangles), U::empty())?,
             colors: ctx.storage_with("svo.mesh.colors", bytemuck::cast_slice(&colors), U::empty())?,
+            surface: ctx.storage_with("svo.mesh.surface", bytemuck::cast_slice(&surface), U::empty())?,
+            atlas,
             tris: ctx.buffer("svo.voxelize.triangles", batch * TRI_BYTES, U::STORAGE)?,
             bounds: ctx.buffer("svo.voxelize.bounds", batch * 4, U::STORAGE | U::COPY_SRC)?,
             bounds_staging: ctx.buffer("svo.voxelize.bounds.readback", batch * 4, U::MAP_READ | U::COPY_DST)?,
             view: attachment.create_view(&Default::default()),
             triangles,
         })
+    }
+
+    /// Whether its triangles read textures.
+    pub fn textured(&self) -> bool {
+        self.atlas.is_some()
     }
 }
 
@@ -133,23 +167,30 @@ pub(crate) struct Raster {
     ctx: Arc<Context>,
     setup: wgpu::ComputePipeline,
     raster: wgpu::RenderPipeline,
+    /// The raster pipeline that samples textures, made for the first textured mesh.
+    textured: std::sync::OnceLock<wgpu::RenderPipeline>,
+    /// An atlas of no textures, bound where a mesh has none (the layout holds the group).
+    no_textures: std::sync::OnceLock<TextureAtlas>,
     fragment_args: wgpu::ComputePipeline,
 }
 
+/// The raster pass's colour target: it only sets the viewport, nothing is written.
+const TARGET: wgpu::ColorTargetState = wgpu::ColorTargetState {
+    format: ATTACHMENT_FORMAT,
+    blend: None,
+    write_mask: wgpu::ColorWrites::empty(),
+};
+
 impl Raster {
     pub fn new(ctx: &Arc<Context>) -> Raster {
-        // One pipeline for both modes: the fragment shader reads the mode from the grid. Its
-        // colour target only sets the viewport: nothing is written.
-        let target = wgpu::ColorTargetState {
-            format: ATTACHMENT_FORMAT,
-            blend: None,
-            write_mask: wgpu::ColorWrites::empty(),
-        };
-        let raster = shaders::VOXELIZE_RASTER.render_pipeline(ctx, Some(("fs_voxelize", &[Some(target)])), None);
+        // One pipeline for both modes: the fragment shader reads the mode from the grid.
+        let raster = shaders::VOXELIZE_RASTER.render_pipeline(ctx, Some(("fs_voxelize", &[Some(TARGET)])), None);
         Raster {
             ctx: ctx.clone(),
             setup: shaders::VOXELIZE_SETUP.compute_pipeline(ctx, "setup"),
             raster,
+            textured: Default::default(),
+            no_textures: Default::default(),
             fragment_args: shaders::INDIRECT_ARGS.compute_pipeline(ctx, "fragment_args"),
         }
     }
@@ -179,6 +220,7 @@ impl Raster {
             (3, input.colors.as_entire_binding()),
             (4, input.tris.as_entire_binding()),
             (5, input.bounds.as_entire_binding()),
+            (6, input.surface.as_entire_binding()),
         ];
         let bg = bind(ctx, &self.setup, "svo.voxelize_setup", &entries);
         let timing = prof.compute("setup");
@@ -223,7 +265,25 @@ impl Raster {
             (2, fl.frags.as_entire_binding()),
             (3, grid.counters.as_entire_binding()),
         ];
-        let bg = ctx.bind_group(&self.raster.get_bind_group_layout(0), "svo.voxelize_raster", &entries);
+        let pipeline = match &input.atlas {
+            Some(_) => self.textured.get_or_init(|| {
+                let fragment = Some(("fs_voxelize", &[Some(TARGET)][..]));
+                shaders::VOXELIZE_RASTER.specialized_render_pipeline(ctx, fragment, None, &[("TEXTURED", 1.0)])
+            }),
+            None => &self.raster,
+        };
+        let bg = ctx.bind_group(&pipeline.get_bind_group_layout(0), "svo.voxelize_raster", &entries);
+        let atlas = match &input.atlas {
+            Some(a) => a,
+            None => match self.no_textures.get() {
+                Some(a) => a,
+                None => {
+                    let made = TextureAtlas::new(ctx, &[], &[])?;
+                    self.no_textures.get_or_init(|| made)
+                }
+            },
+        };
+        let textures = atlas.bind_group(ctx, &pipeline.get_bind_group_layout(1));
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("svo.voxelize_raster"),
@@ -242,8 +302,9 @@ impl Raster {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.raster);
+            pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &bg, &[]);
+            pass.set_bind_group(1, &textures, &[]);
             pass.draw(range.start * 6..range.end * 6, 0..1);
         }
         self.record_fragment_args(&mut enc, grid);

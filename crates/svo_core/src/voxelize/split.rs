@@ -28,10 +28,15 @@ pub fn split_large<'a>(mesh: &'a Mesh, grid: &Grid, limit: u64) -> Cow<'a, Mesh>
     {
         return Cow::Borrowed(mesh);
     }
+    // What the voxelizer reads: positions, colours and the textures' UVs, cutoffs and indices.
     let mut out = Mesh {
         positions: mesh.positions.clone(),
         triangles: Vec::new(),
         colors: mesh.colors.clone(),
+        uvs: [mesh.uvs[0].clone(), None],
+        textures: mesh.textures.clone(),
+        texture_of: mesh.texture_of.clone(),
+        alpha_cutoff: mesh.alpha_cutoff.clone(),
         ..Mesh::default()
     };
     let mut stack: Vec<[u32; 3]> = mesh.triangles.clone();
@@ -44,9 +49,21 @@ pub fn split_large<'a>(mesh: &'a Mesh, grid: &Grid, limit: u64) -> Cow<'a, Mesh>
         let mid = |a: usize, b: usize, out: &mut Mesh| -> u32 {
             let (pa, pb) = (out.positions[t[a] as usize], out.positions[t[b] as usize]);
             out.positions.push(std::array::from_fn(|k| 0.5 * (pa[k] + pb[k])));
+            let (ia, ib) = (t[a] as usize, t[b] as usize);
             if let Some(c) = &mut out.colors {
-                let (ca, cb) = (c[t[a] as usize], c[t[b] as usize]);
+                let (ca, cb) = (c[ia], c[ib]);
                 c.push(std::array::from_fn(|k| (ca[k] as u16 + cb[k] as u16).div_ceil(2) as u8));
+            }
+            if let Some(uv) = &mut out.uvs[0] {
+                let (ua, ub) = (uv[ia], uv[ib]);
+                uv.push([0.5 * (ua[0] + ub[0]), 0.5 * (ua[1] + ub[1])]);
+            }
+            // A triangle's corners read one texture (they are one part's); the midpoint the same.
+            if let Some(k) = &mut out.texture_of {
+                k.push(k[ia]);
+            }
+            if let Some(c) = &mut out.alpha_cutoff {
+                c.push(c[ia]);
             }
             out.positions.len() as u32 - 1
         };
