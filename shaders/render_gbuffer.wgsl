@@ -57,8 +57,10 @@ fn vs(@builtin(vertex_index) vi: u32) -> Varyings {
     out.clip = view.view_proj * vec4<f32>(p, 1.0);
     out.world = p;
     out.color = unpack4x8unorm(colors[v]) * vec4<f32>(materials[mat].base_color, materials[mat].alpha);
-    out.uv = uvs[v];
-    out.tangent = tangents[v];
+    if MAPS_USED != 0u {
+        out.uv = uvs[v];
+        out.tangent = tangents[v];
+    }
     let cr = cross(b - a, c - a);
     out.normal = select(cr * inverseSqrt(dot(cr, cr)), vec3<f32>(0.0, 0.0, 1.0), dot(cr, cr) < 1e-30);
     out.material = mat;
@@ -78,6 +80,10 @@ struct Targets {
     @location(3) surface: vec4<f32>,    // metallic, roughness, occlusion
     @location(4) emission: vec4<f32>,
 }
+
+// Whether this pipeline's fragments may discard (alpha-tested materials; single-sided ones drawn
+// uncull). Without, the rasterizer tests depth before shading: each pixel is shaded about once.
+override DISCARDS: bool = true;
 
 fn map_of(material: u32, slot: u32) -> MapSlot {
     return maps[material * SLOTS + slot];
@@ -111,10 +117,10 @@ fn fs(in: Varyings) -> Targets {
     // The side facing the camera: the face normal decides, the shading normal follows it. A
     // single-sided surface seen from behind is not there.
     let behind = dot(in.normal, view.eye - in.world) < 0.0;
-    if behind && mat.double_sided == 0u { discard; }
+    if DISCARDS && behind && mat.double_sided == 0u { discard; }
     let base = in.color * sample_map(map_of(in.material, MAP_BASE_COLOR), MAP_BASE_COLOR, in.uv, uv_dx, uv_dy, vec4<f32>(1.0));
-    if mat.alpha_mode == ALPHA_MASK && base.a < mat.alpha_cutoff { discard; }
-    if mat.alpha_mode == ALPHA_BLEND && base.a <= screen_door(in.clip.xy) { discard; }
+    if DISCARDS && mat.alpha_mode == ALPHA_MASK && base.a < mat.alpha_cutoff { discard; }
+    if DISCARDS && mat.alpha_mode == ALPHA_BLEND && base.a <= screen_door(in.clip.xy) { discard; }
     // The normal as authored (front side), then the normal map in its tangent frame.
     var n = in.normal;
     if in.shaded_smooth == 1u {

@@ -55,8 +55,9 @@ fn list_pixel(list: u32, i: u32) {
     lists[list * params.width * params.height + atomicAdd(&list_counts[list], 1u)] = i;
 }
 
-// Roughness from which the specular cone is traced with the diffuse cones and upsampled.
-const ROUGH_UPSAMPLED: f32 = 0.3;
+// Roughness from which the specular cone is traced with the diffuse cones and upsampled (a
+// little below 0.3: the G-buffer's half floats round 0.3 to 0.2998).
+const ROUGH_UPSAMPLED: f32 = 0.2995;
 
 // The specular cone's half-angle tangent for a material.
 fn specular_tan(mat: Material) -> f32 {

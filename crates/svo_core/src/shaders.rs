@@ -237,16 +237,18 @@ impl Stage {
         fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
         depth_stencil: Option<wgpu::DepthStencilState>,
     ) -> wgpu::RenderPipeline {
-        self.specialized_render_pipeline(ctx, fragment, depth_stencil, &[])
+        self.specialized_render_pipeline(ctx, fragment, depth_stencil, &[], None)
     }
 
-    /// The same with the pipeline-overridable `constants` set (both stages).
+    /// The same with the pipeline-overridable `constants` set (both stages), culling `cull`
+    /// faces (counter-clockwise ones are the front, as glTF's).
     pub fn specialized_render_pipeline(
         &self,
         ctx: &Context,
         fragment: Option<(&str, &[Option<wgpu::ColorTargetState>])>,
         depth_stencil: Option<wgpu::DepthStencilState>,
         constants: &[(&str, f64)],
+        cull: Option<wgpu::Face>,
     ) -> wgpu::RenderPipeline {
         let module = self.module(ctx);
         let mut entries = vec![("vs", wgpu::ShaderStages::VERTEX)];
@@ -264,7 +266,10 @@ impl Stage {
                 },
                 buffers: &[],
             },
-            primitive: wgpu::PrimitiveState::default(),
+            primitive: wgpu::PrimitiveState {
+                cull_mode: cull,
+                ..Default::default()
+            },
             depth_stencil,
             multisample: Default::default(),
             fragment: fragment.map(|(entry, targets)| wgpu::FragmentState {
@@ -289,16 +294,17 @@ impl Stage {
         depth: wgpu::TextureFormat,
         targets: Option<&[Option<wgpu::ColorTargetState>]>,
     ) -> wgpu::RenderPipeline {
-        self.depth_pipeline_with(ctx, depth, targets, &[])
+        self.depth_pipeline_with(ctx, depth, targets, &[], None)
     }
 
-    /// [`Stage::depth_pipeline`] with the overridable `constants` set.
+    /// [`Stage::depth_pipeline`] with the overridable `constants` set, culling `cull` faces.
     pub fn depth_pipeline_with(
         &self,
         ctx: &Context,
         depth: wgpu::TextureFormat,
         targets: Option<&[Option<wgpu::ColorTargetState>]>,
         constants: &[(&str, f64)],
+        cull: Option<wgpu::Face>,
     ) -> wgpu::RenderPipeline {
         let depth = wgpu::DepthStencilState {
             format: depth,
@@ -307,7 +313,7 @@ impl Stage {
             stencil: Default::default(),
             bias: Default::default(),
         };
-        self.specialized_render_pipeline(ctx, targets.map(|t| ("fs", t)), Some(depth), constants)
+        self.specialized_render_pipeline(ctx, targets.map(|t| ("fs", t)), Some(depth), constants, cull)
     }
 
     /// The compute pipeline of entry point `entry`, with the device's node-pool page size.

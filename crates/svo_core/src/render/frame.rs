@@ -27,13 +27,12 @@ pub const OUTPUTS: [&str; 7] = [
     "normal",
 ];
 
-/// Position, normal and material, albedo, the maps' metallic-roughness-occlusion (full floats:
-/// the shading compares roughness with thresholds), emission.
+/// Position, normal and material, albedo, the maps' metallic-roughness-occlusion, emission.
 const TARGETS: [wgpu::TextureFormat; 5] = [
     wgpu::TextureFormat::Rgba32Float,
     wgpu::TextureFormat::Rgba32Float,
     wgpu::TextureFormat::Rgba16Float,
-    wgpu::TextureFormat::Rgba32Float,
+    wgpu::TextureFormat::Rgba16Float,
     wgpu::TextureFormat::Rgba16Float,
 ];
 const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -176,7 +175,7 @@ struct Targets {
 }
 
 pub(crate) struct CameraPass {
-    gbuffer: wgpu::RenderPipeline,
+    gbuffer: [wgpu::RenderPipeline; 3],
     diffuse: wgpu::ComputePipeline,
     shade: wgpu::ComputePipeline,
     list_dispatch: wgpu::ComputePipeline,
@@ -208,16 +207,22 @@ fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::
         .create_view(&Default::default())
 }
 
-/// The G-buffer pipeline sampling the maps `maps_used` names.
-fn gbuffer_pipeline(ctx: &Context, maps_used: u32) -> wgpu::RenderPipeline {
+/// The G-buffer pipelines of `Geometry::draws`' kinds, sampling the maps `maps_used` names:
+/// without discards (so the early depth test runs), the same culling back faces, and the one
+/// whose fragments may discard (alpha, single-sided).
+fn gbuffer_pipelines(ctx: &Context, maps_used: u32) -> [wgpu::RenderPipeline; 3] {
     let targets: Vec<Option<wgpu::ColorTargetState>> = TARGETS.iter().map(|&f| Some(f.into())).collect();
-    shaders::RENDER_GBUFFER.depth_pipeline_with(ctx, DEPTH, Some(&targets), &[("MAPS_USED", maps_used as f64)])
+    let make = |discards: bool, cull| {
+        let constants = [("MAPS_USED", maps_used as f64), ("DISCARDS", discards as u32 as f64)];
+        shaders::RENDER_GBUFFER.depth_pipeline_with(ctx, DEPTH, Some(&targets), &constants, cull)
+    };
+    [make(false, None), make(false, Some(wgpu::Face::Back)), make(true, None)]
 }
 
 impl CameraPass {
     /// The passes' pipelines, their cones tracing `octree` as `opts` say.
     pub fn new(ctx: &Context, octree: &Octree, opts: &RenderOptions) -> CameraPass {
-        let gbuffer = gbuffer_pipeline(ctx, 0);
+        let gbuffer = gbuffer_pipelines(ctx, 0);
         let constants = cone_constants(octree, opts);
         let shade = |entry| shaders::RENDER_SHADE.specialized_pipeline(ctx, entry, &constants);
         CameraPass {
@@ -331,7 +336,7 @@ impl CameraPass {
         };
         self.ensure_targets(ctx, width, height, indirect_step)?;
         if self.maps_used != geo.maps_used {
-            self.gbuffer = gbuffer_pipeline(ctx, geo.maps_used);
+            self.gbuffer = gbuffer_pipelines(ctx, geo.maps_used);
             self.maps_used = geo.maps_used;
         }
         let (gbuffer, diffuse, shade) = (&self.gbuffer, &self.diffuse, &self.shade);
@@ -356,8 +361,9 @@ impl CameraPass {
                 geo.maps.as_entire_binding(),
             ];
             let entries: Vec<_> = res.into_iter().enumerate().map(|(i, r)| (i as u32, r)).collect();
-            let group = ctx.bind_group(&gbuffer.get_bind_group_layout(0), "svo.render_gbuffer", &entries);
-            let textures = geo.atlas.bind_group(ctx, &gbuffer.get_bind_group_layout(1));
+            // The three pipelines share their layouts' shapes: one group each serves them all.
+            let group = ctx.bind_group(&gbuffer[2].get_bind_group_layout(0), "svo.render_gbuffer", &entries);
+            let textures = geo.atlas.bind_group(ctx, &gbuffer[2].get_bind_group_layout(1));
             let color: Vec<Option<wgpu::RenderPassColorAttachment>> = t
                 .views
                 .iter()
@@ -388,10 +394,14 @@ impl CameraPass {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(gbuffer);
             pass.set_bind_group(0, &group, &[]);
             pass.set_bind_group(1, &textures, &[]);
-            pass.draw(0..geo.vertices, 0..1);
+            for (pipeline, range) in gbuffer.iter().zip(&geo.draws) {
+                if !range.is_empty() {
+                    pass.set_pipeline(pipeline);
+                    pass.draw(range.clone(), 0..1);
+                }
+            }
         }
         // What the shading stages read: the G-buffer and materials; those tracing cones also the
         // octree's node pool and radiance (groups 1 and 2); those reading the indirect samples,

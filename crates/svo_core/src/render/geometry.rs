@@ -92,6 +92,10 @@ pub(crate) struct Geometry {
     pub maps_used: u32,
     /// Whether a material is alpha MASKed (the shadow maps then cut its holes).
     pub masked: bool,
+    /// The G-buffer's draws, vertex ranges of the triangles sorted by material kind: opaque
+    /// double-sided, opaque single-sided (culled by the rasterizer), alpha-tested (whose fragment
+    /// shader discards: only they lose the early depth test).
+    pub draws: [std::ops::Range<u32>; 3],
     pub vertices: u32,
 }
 
@@ -105,6 +109,23 @@ impl Geometry {
         let flat = vec![[0.0f32; 3]; m.positions.len().max(1)];
         let normals = m.normals.as_ref().filter(|n| !n.is_empty()).unwrap_or(&flat);
         let mats: Vec<GpuMaterial> = scene.materials.iter().map(GpuMaterial::from).collect();
+        // Triangles by draw kind (stable: the scene's order within each).
+        let kind = |t: usize| {
+            let mat = &scene.materials[scene.tri_material[t] as usize];
+            match (mat.alpha_mode, mat.double_sided) {
+                (AlphaMode::Opaque, true) => 0,
+                (AlphaMode::Opaque, false) => 1,
+                _ => 2,
+            }
+        };
+        let mut order: Vec<usize> = (0..m.triangles.len()).collect();
+        order.sort_by_key(|&t| kind(t));
+        let draws: [std::ops::Range<u32>; 3] = std::array::from_fn(|k| {
+            let first = order.partition_point(|&t| kind(t) < k) as u32 * 3;
+            first..order.partition_point(|&t| kind(t) <= k) as u32 * 3
+        });
+        let indices: Vec<[u32; 3]> = order.iter().map(|&t| m.triangles[t]).collect();
+        let tri_material: Vec<u32> = order.iter().map(|&t| scene.tri_material[t]).collect();
         // Which textures are read as colour and which as data.
         let mut srgb_use = vec![[false; 2]; scene.textures.len()];
         for m in &scene.materials {
@@ -150,12 +171,12 @@ impl Geometry {
         }
         Ok(Geometry {
             positions: ctx.storage_with("svo.render.positions", bytemuck::cast_slice(&m.positions), U::empty())?,
-            indices: ctx.storage_with("svo.render.indices", bytemuck::cast_slice(&m.triangles), U::empty())?,
+            indices: ctx.storage_with("svo.render.indices", bytemuck::cast_slice(&indices), U::empty())?,
             colors: ctx.storage_with("svo.render.colors", bytemuck::cast_slice(colors), U::empty())?,
             normals: ctx.storage_with("svo.render.normals", bytemuck::cast_slice(normals), U::empty())?,
             tri_material: ctx.storage_with(
                 "svo.render.tri_material",
-                bytemuck::cast_slice(&scene.tri_material),
+                bytemuck::cast_slice(&tri_material),
                 U::empty(),
             )?,
             materials: ctx.storage_with("svo.render.materials", bytemuck::cast_slice(&mats), U::empty())?,
@@ -178,6 +199,7 @@ impl Geometry {
                 .materials
                 .iter()
                 .any(|m| matches!(m.alpha_mode, AlphaMode::Mask(_))),
+            draws,
             vertices: vertices as u32,
         })
     }

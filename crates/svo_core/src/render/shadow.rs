@@ -132,9 +132,9 @@ impl ShadowMaps {
     ) {
         let (positions, indices, vertices) = (&geo.positions, &geo.indices, geo.vertices);
         let pipeline = match geo.masked {
-            true => self
-                .masked
-                .get_or_init(|| shaders::RENDER_SHADOW.depth_pipeline_with(ctx, FORMAT, Some(&[]), &[("MASKED", 1.0)])),
+            true => self.masked.get_or_init(|| {
+                shaders::RENDER_SHADOW.depth_pipeline_with(ctx, FORMAT, Some(&[]), &[("MASKED", 1.0)], None)
+            }),
             false => &self.pipeline,
         };
         let mut entries = vec![

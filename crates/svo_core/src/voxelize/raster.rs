@@ -268,7 +268,7 @@ impl Raster {
         let pipeline = match &input.atlas {
             Some(_) => self.textured.get_or_init(|| {
                 let fragment = Some(("fs_voxelize", &[Some(TARGET)][..]));
-                shaders::VOXELIZE_RASTER.specialized_render_pipeline(ctx, fragment, None, &[("TEXTURED", 1.0)])
+                shaders::VOXELIZE_RASTER.specialized_render_pipeline(ctx, fragment, None, &[("TEXTURED", 1.0)], None)
             }),
             None => &self.raster,
         };
