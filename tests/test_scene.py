@@ -219,3 +219,27 @@ def test_save_image_formats(tmp_path):
     assert png.shape == (4, 6, 3) and png[0, 0, 2] == 255 and 128 < png[0, 0, 1] < 255 and png[1, 1].max() == 0
     with pytest.raises(svo.ArgumentError):
         svo.save_image(img, tmp_path / "a.png", tonemap_kind="gamma")
+
+
+def test_default_camera_stands_inside_an_enclosed_scene():
+    """A closed room (its walls facing inwards) is seen from inside, a quarter of the way up from
+    its floor and looking along its longer side; a closed box (facing outwards) and an open one
+    are seen from outside."""
+
+    def box(lo, hi, inward):
+        import trimesh.creation as tc
+
+        m = tc.box(extents=np.subtract(hi, lo))
+        m.apply_translation(np.add(lo, hi) / 2)
+        faces = m.faces[:, ::-1] if inward else m.faces
+        return svo.Mesh(m.vertices, faces)
+
+    room = svo.Scene().add_mesh(box((-4, 0, -2), (4, 3, 2), inward=True))
+    cam = room.default_camera()
+    np.testing.assert_allclose(cam.eye, (0, 0.75, 0), atol=1e-6)
+    np.testing.assert_allclose(np.subtract(cam.target, cam.eye), (1, 0, 0), atol=1e-6)
+    solid = svo.Scene().add_mesh(box((-4, 0, -2), (4, 3, 2), inward=False)).default_camera()
+    assert np.linalg.norm(solid.eye) > 8
+    open_box = svo.Scene.cornell_box(mesh=None)
+    open_box.camera = None
+    assert open_box.default_camera().eye[2] > 1.0  # from the open front, outside

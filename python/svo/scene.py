@@ -267,7 +267,11 @@ class Scene:
         return np.stack([v.min(axis=0), v.max(axis=0)])
 
     def default_camera(self) -> Camera:
-        """The scene's camera, or one looking at its centre from the front, above and right."""
+        """The scene's camera, or one looking at its centre from the front, above and right; where
+        the scene is enclosed (from there its surfaces hide its centre, below the centre is a
+        floor and around the point a quarter of the way up from it walls face inwards on at
+        least 6 of 8 sides: a room, a courtyard), one standing at that point instead, looking
+        along the scene's longer horizontal side."""
         if self.camera is not None:
             return self.camera
         lo, hi = self.bounds()
@@ -276,7 +280,31 @@ class Scene:
         d = np.array([0.55, 0.45, 0.75]) / np.linalg.norm([0.55, 0.45, 0.75])
         fov = 40.0
         eye = centre + d * radius / math.sin(math.radians(fov / 2))
-        return Camera(tuple(eye), tuple(centre), fov=fov)
+        inside = self._inside_view(lo, hi, eye)
+        return inside or Camera(tuple(eye), tuple(centre), fov=fov)
+
+    def _inside_view(self, lo: np.ndarray, hi: np.ndarray, outside: np.ndarray) -> Camera | None:
+        """The view from inside an enclosed scene (see :meth:`default_camera`), else None."""
+        tris = np.concatenate([p.world_vertices()[p.mesh.faces] for p in self.parts]).astype(np.float64)
+        centre = (lo + hi) / 2
+        to_centre = float(np.linalg.norm(centre - outside))
+        if _first_hit(tris, outside, (centre - outside) / to_centre)[0] >= to_centre:
+            return None  # the outside view sees the centre
+        floor, facing = _first_hit(tris, centre, np.array([0.0, -1.0, 0.0]))
+        if not (math.isfinite(floor) and facing[1] > 0.7):
+            return None
+        eye = centre.copy()
+        eye[1] = centre[1] - floor + 0.25 * (hi[1] - lo[1])
+        walls = 0
+        for k in range(8):
+            a = k * math.pi / 4
+            t, n = _first_hit(tris, eye, np.array([math.cos(a), 0.0, math.sin(a)]))
+            walls += math.isfinite(t) and (n[0] * math.cos(a) + n[2] * math.sin(a)) < 0
+        if walls < 6:
+            return None
+        along = np.zeros(3)
+        along[0 if hi[0] - lo[0] >= hi[2] - lo[2] else 2] = 1.0
+        return Camera(tuple(eye), tuple(eye + along), fov=60.0)
 
     def triangle_count(self) -> int:
         return sum(len(p.mesh) for p in self.parts)
@@ -357,6 +385,29 @@ def _bunny() -> Mesh:
         box = trimesh.creation.box((1.2, 0.7, 1.2))
         box.apply_translation((0, 0.35, 0))
         return Mesh.from_trimesh(trimesh.util.concatenate([sphere, box]))
+
+
+def _first_hit(tris: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> tuple[float, np.ndarray]:
+    """The distance along the ray (unit ``direction``) to the nearest of ``tris`` (Moller-Trumbore,
+    double precision) and that triangle's unit normal (counter-clockwise); inf and zero where it
+    meets none."""
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    e1, e2 = b - a, c - a
+    p = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = origin - a
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ direction) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 1e-9)
+    if not hit.any():
+        return math.inf, np.zeros(3)
+    i = int(np.flatnonzero(hit)[np.argmin(t[hit])])
+    n = np.cross(e1[i], e2[i])
+    return float(t[i]), n / max(float(np.linalg.norm(n)), 1e-300)
 
 
 def shared_data() -> Path:
