@@ -438,3 +438,56 @@ def test_masked_texels_leave_no_voxels_and_files_carry_their_textures(tmp_path):
     (tmp_path / "half.png").unlink()
     with pytest.raises(svo.FileError, match="half.png"):
         svo.load_mesh(tmp_path / "q.obj")
+
+
+def textured_room():
+    """The Cornell box with checker-textured floor and back wall (a 16-texel checker repeated 4
+    times: 64 checks a side, trilinear: the camera's pixel footprint filters it, as Mitsuba's
+    supersampling does); the point light."""
+    box = svo.Scene.cornell_box(mesh=None)
+    checks = ((np.arange(16)[:, None] + np.arange(16)[None, :]) % 2 == 1)[..., None]
+    img = np.where(checks, np.array([235, 225, 210, 255], np.uint8), np.array([90, 60, 40, 255], np.uint8))
+    tex = svo.Texture(img)
+    material = svo.Material(base_color=(1, 1, 1), roughness=1.0, specular=0.0, base_color_texture=tex)
+    scene = svo.Scene()
+    for part in box.parts:
+        v = part.mesh.vertices
+        mesh, mat = part.mesh, part.material
+        if np.ptp(v[:, 1]) == 0 and v[0, 1] == 0:  # the floor: u along x, v along z
+            mesh, mat = svo.Mesh(v, mesh.faces, uvs=np.stack([(v[:, 0] + 1) * 2, (v[:, 2] + 1) * 2], axis=1)), material
+        elif np.ptp(v[:, 2]) == 0:  # the back wall: u along x, v down from the top
+            mesh, mat = svo.Mesh(v, mesh.faces, uvs=np.stack([(v[:, 0] + 1) * 2, (2 - v[:, 1]) * 2], axis=1)), material
+        scene.add_mesh(mesh, part.transform, mat)
+    for light in box.lights:
+        scene.add_light(light)
+    scene.camera = box.camera
+    return scene
+
+
+def test_textured_room_against_mitsuba():
+    """The textured room against Mitsuba 3's path tracer (the same scene, its bitmap texture the
+    map's texels): direct light HDR-FLIP below 0.08 (the issue's goal is 0.05) and the full image
+    below 0.2 (goal 0.1); each value is recorded in BENCHMARKS.md."""
+    from svo import mitsuba_ref
+
+    scene = textured_room()
+    size = 96
+    r = svo.Renderer(scene, levels=7)
+    direct = mitsuba_ref.compare(
+        r.render(size, size, output="direct"), mitsuba_ref.render_reference(scene, size, size, spp=64, max_depth=2)
+    )
+    full = mitsuba_ref.compare(
+        r.render(size, size), mitsuba_ref.render_reference(scene, size, size, spp=128, max_depth=3)
+    )
+    print("textured room FLIP: direct", direct["flip"], "full", full["flip"])
+    assert direct["flip"] < 0.08 and full["flip"] < 0.2, (direct["flip"], full["flip"])
+
+
+def test_mitsuba_reference_refuses_maps_it_does_not_model():
+    from svo import mitsuba_ref
+
+    nm = svo.Texture(tilted_normal_map(0.3))
+    scene = svo.Scene().add_mesh(square(), material=svo.Material(normal_texture=nm))
+    scene.add_light(svo.Light("directional", 1.0, direction=(0.0, 0.0, -1.0)))
+    with pytest.raises(svo.ArgumentError, match="normal"):
+        mitsuba_ref.to_mitsuba(scene, 8, 8, camera=CAMERA)

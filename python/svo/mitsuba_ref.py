@@ -107,10 +107,37 @@ def _look_at(mi, origin, target, up):
     return mi.ScalarTransform4f().look_at(origin=list(origin), target=list(target), up=list(up))
 
 
+_WRAPS = {"repeat": "repeat", "clamp": "clamp", "mirror": "mirror"}
+
+
+def _base_texture(mi, material: Material) -> dict:
+    """The base-colour map as a Mitsuba bitmap texture: its texels decoded from sRGB and times the
+    base colour factor (Mitsuba has no texture product), with its filter and wrap mode (one for
+    both axes: Mitsuba has no other). Mitsuba does not mip-map: its supersampling filters instead."""
+    t = material.base_color_texture
+    if t.wrap[0] != t.wrap[1]:
+        raise ArgumentError(f"the Mitsuba reference wraps both axes alike, not {t.wrap}")
+    c = t.image[..., :3].astype(np.float64) / 255.0
+    linear = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4) * np.asarray(material.base_color)
+    return {
+        "type": "bitmap",
+        "bitmap": mi.Bitmap(np.ascontiguousarray(linear, np.float32)),
+        "raw": True,
+        "filter_type": "bilinear" if t.mag_filter == "linear" else "nearest",
+        "wrap_mode": _WRAPS[t.wrap[0]],
+    }
+
+
 def _bsdf(mi, material: Material, colored: bool):
     """Two-sided diffuse (metallic = specular = 0) or principled BSDF; ``colored``: the base colour
-    is the mesh's ``vertex_color`` attribute (with the material's base colour multiplied in)."""
-    base = {"type": "mesh_attribute", "name": "vertex_color"} if colored else _rgb(material.base_color)
+    is the mesh's ``vertex_color`` attribute (with the material's base colour multiplied in), else
+    the base-colour map where the material has one."""
+    if material.base_color_texture is not None:
+        base = _base_texture(mi, material)
+    elif colored:
+        base = {"type": "mesh_attribute", "name": "vertex_color"}
+    else:
+        base = _rgb(material.base_color)
     if material.metallic == 0.0 and material.specular == 0.0:
         inner = {"type": "diffuse", "reflectance": base}
     else:
@@ -125,19 +152,22 @@ def _bsdf(mi, material: Material, colored: bool):
     return mi.load_dict({"type": "twosided", "bsdf": inner})
 
 
-def _mesh(mi, name: str, vertices: np.ndarray, faces: np.ndarray, colors, bsdf, emissive=None, normals=None):
-    """A Mitsuba mesh from arrays, with ``bsdf``, an optional area emitter of radiance ``emissive``
-    and optional shading ``normals`` (per vertex; without them Mitsuba shades it flat)."""
+def _mesh(mi, name: str, vertices: np.ndarray, faces: np.ndarray, colors, bsdf, emissive=None, normals=None, uvs=None):
+    """A Mitsuba mesh from arrays, with ``bsdf``, an optional area emitter of radiance ``emissive``,
+    optional shading ``normals`` (per vertex; without them Mitsuba shades it flat) and texture
+    coordinates ``uvs`` (glTF's: v = 0 at the image's top row, as Mitsuba's)."""
     props = mi.Properties()
     props["bsdf"] = bsdf
     if emissive is not None:
         props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(emissive)})
-    mesh = mi.Mesh(name, len(vertices), len(faces), props=props)
+    mesh = mi.Mesh(name, len(vertices), len(faces), props=props, has_vertex_texcoords=uvs is not None)
     params = mi.traverse(mesh)
     params["vertex_positions"] = type(params["vertex_positions"])(np.ascontiguousarray(vertices, np.float32).ravel())
     params["faces"] = type(params["faces"])(np.ascontiguousarray(faces, np.uint32).ravel())
     if normals is not None:
         params["vertex_normals"] = type(params["vertex_positions"])(np.ascontiguousarray(normals, np.float32).ravel())
+    if uvs is not None:
+        params["vertex_texcoords"] = type(params["vertex_positions"])(np.ascontiguousarray(uvs, np.float32).ravel())
     params.update()
     if colors is not None:
         mesh.add_attribute("vertex_color", 3, np.ascontiguousarray(colors, np.float32).ravel())
@@ -156,6 +186,30 @@ def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
 
 
+def _reference_uvs(part: Part) -> np.ndarray | None:
+    """The UVs the part's base-colour map reads (through its transform), None without one; the
+    maps the reference does not model (metallic-roughness, normal, occlusion, emissive, alpha,
+    unlit) are refused rather than left out."""
+    m = part.material
+    others = [
+        k for k in ("metallic_roughness", "normal", "occlusion", "emissive") if getattr(m, f"{k}_texture") is not None
+    ]
+    if others or m.alpha_mode != "opaque" or m.unlit:
+        raise ArgumentError(
+            f"the Mitsuba reference models base-colour maps only, not {', '.join(others) or 'alpha or unlit'}"
+        )
+    t = m.base_color_texture
+    if t is None:
+        return None
+    uv = part.mesh.uvs if t.uv_set == 0 else part.mesh.uvs1
+    if uv is None:
+        raise ArgumentError("a textured part needs the UVs its texture reads")
+    uv = uv.astype(np.float64)
+    if t.transform is not None:
+        uv = uv @ t.transform[:, :2].T + t.transform[:, 2]
+    return uv
+
+
 def _part_shapes(mi, i: int, part: Part, offset: float) -> dict:
     """The Mitsuba meshes of one part. Mitsuba's area emitters light only the side their normal faces,
     so an emissive part gets a reversed copy, moved back by ``offset``, that emits from the other side."""
@@ -165,6 +219,9 @@ def _part_shapes(mi, i: int, part: Part, offset: float) -> dict:
     colors = None
     if part.mesh.colors is not None:
         colors = part.mesh.colors[:, :3].astype(np.float32) / 255.0 * np.asarray(m.base_color, np.float32)
+    uvs = _reference_uvs(part)
+    if uvs is not None and colors is not None and not np.allclose(part.mesh.colors[:, :3], 255):
+        raise ArgumentError("the Mitsuba reference cannot multiply vertex colours with a texture")
     bsdf = _bsdf(mi, m, colors is not None)
     emissive = m.emissive if max(m.emissive) > 0.0 else None
     normals = None
@@ -174,7 +231,7 @@ def _part_shapes(mi, i: int, part: Part, offset: float) -> dict:
         n = part.mesh.normals.astype(np.float64) @ np.linalg.inv(linear)
         length = np.linalg.norm(n, axis=1, keepdims=True)
         normals = n / length if (length > 1e-12).all() else None
-    shapes = {f"part{i}": _mesh(mi, f"part{i}", v, f, colors, bsdf, emissive, normals)}
+    shapes = {f"part{i}": _mesh(mi, f"part{i}", v, f, colors, bsdf, emissive, normals, uvs)}
     if emissive is not None:
         back = v - (_vertex_normals(v, f) * offset).astype(np.float32)
         shapes[f"part{i}_back"] = _mesh(mi, f"part{i}_back", back, f[:, ::-1], colors, bsdf, emissive)
