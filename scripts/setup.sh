@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Installs what svo needs on Debian (run as root): Mesa's lavapipe Vulkan driver for machines
-# without a GPU, then svo itself (the Rust extension is built by maturin) with its test extras.
+# without a GPU, Xvfb for the viewer's tests, then svo itself (the Rust extension is built by maturin) with its test extras.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     export DEBIAN_FRONTEND=noninteractive
     apt-get update -qq
-    apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers libvulkan1 >/dev/null
+    # Xvfb and xdotool run the viewer's tests (a virtual X display); winit loads the X libraries.
+    apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers libvulkan1 xvfb xdotool \
+        libx11-xcb1 libxcursor1 libxrandr2 libxi6 libxkbcommon-x11-0 >/dev/null
 else
     echo "setup: not root or no apt-get; make sure a Vulkan driver is installed (mesa-vulkan-drivers)" >&2
 fi

@@ -43,6 +43,7 @@ from .mesh import Mesh, demo_scene, load_mesh
 from .octree import Octree, build_octree, load_octree
 from .render import RADIANCE_FILTERS, ConeOptions, Renderer, render
 from .scene import Camera, Environment, Light, Material, Scene, Texture, load_scene
+from .view import view
 from .voxels import Voxels, voxelize
 
 __version__ = _svo.__version__
@@ -132,6 +133,7 @@ __all__ = [
     "load_octree",
     "release_scratch",
     "save_image",
+    "view",
     "voxelize",
     "voxelize_many",
     "__version__",

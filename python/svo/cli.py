@@ -99,6 +99,42 @@ def _scene(path, sky=None, environment=None, rotation=0.0):
     return scene, path
 
 
+def _eye_target(text: str):
+    """EYE:TARGET as two comma-separated points."""
+    try:
+        eye, target = (tuple(float(v) for v in part.split(",")) for part in text.split(":"))
+        if len(eye) != 3 or len(target) != 3:
+            raise ValueError
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected EX,EY,EZ:TX,TY,TZ, not {text!r}") from None
+    return eye, target
+
+
+def _view(args) -> int:
+    from dataclasses import replace
+
+    from .render import Renderer
+    from .view import view
+
+    scene, _ = _scene(args.mesh, args.sky, args.environment, args.environment_rotation)
+    camera = scene.camera
+    if args.camera is not None:
+        camera = replace(camera, eye=args.camera[0], target=args.camera[1])
+    width, height = args.size
+    view(
+        Renderer(scene, levels=args.levels),
+        width,
+        height,
+        camera=camera,
+        output=args.output,
+        frames=args.frames,
+        screenshot=args.screenshot,
+    )
+    if args.screenshot is not None:
+        print(args.screenshot)
+    return 0
+
+
 def _render(args) -> int:
     if args.mode == "voxels":
         return _render_voxels(args)
@@ -346,6 +382,26 @@ def build_parser() -> argparse.ArgumentParser:
         "--orbit", action="store_true", help="turn the camera once around its target over the animation's frames"
     )
     r.set_defaults(run=_render)
+
+    w = sub.add_parser(
+        "view",
+        help="show a scene in a window, rendered with voxel cone traced global illumination",
+        description="Open a window on a scene (or the built-in Cornell box) and render it by voxel cone tracing "
+        "as the view moves: left drag orbits, middle or shift + left drag pans, the wheel zooms, F resets the "
+        "view, keys 1-7 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, "
+        "normal), Esc closes. Needs a display (DISPLAY or WAYLAND_DISPLAY); without one, use svo render.",
+    )
+    w.add_argument("mesh", metavar="SCENE", nargs="?", help="glTF / GLB / OBJ scene or mesh; omitted: the Cornell box")
+    w.add_argument("--size", type=_size, default=(1280, 720), help="window WIDTHxHEIGHT (default 1280x720)")
+    w.add_argument("--levels", type=int, default=8, help="octree levels (default 8)")
+    w.add_argument("--output", choices=OUTPUTS, default="color", help="the output shown first (default color)")
+    w.add_argument("--camera", type=_eye_target, metavar="EYE:TARGET", help="the first view, e.g. 0,1,4:0,1,0")
+    w.add_argument("--frames", type=int, help="present this many frames, then close (scripted runs)")
+    w.add_argument("--screenshot", help="with --frames: write what the window showed last to this PNG")
+    w.add_argument("--sky", type=_rgb, metavar="R,G,B", help="a uniform sky of this radiance")
+    w.add_argument("--environment", metavar="HDR", help="an equirectangular .hdr / .exr sky")
+    w.add_argument("--environment-rotation", type=float, default=0.0, help="the sky's turn about +y, degrees")
+    w.set_defaults(run=_view)
 
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
     b.add_argument("what", choices=("voxelize", "octree", "render", "dynamic"), help="what to benchmark")

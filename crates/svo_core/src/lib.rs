@@ -53,6 +53,8 @@ pub mod octree;
 pub mod reference;
 pub mod render;
 pub mod shaders;
+#[cfg(feature = "view")]
+pub mod view;
 pub mod voxelize;
 
 pub use build::{Builder, OctreeOptions, StaticOctree, Voxelizer};

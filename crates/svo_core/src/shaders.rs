@@ -172,6 +172,11 @@ pub const RENDER_GBUFFER: Stage = Stage {
     common: &[MATERIALS, TEXTURES],
     body: include_str!("../../../shaders/render_gbuffer.wgsl"),
 };
+pub const VIEW_BLIT: Stage = Stage {
+    name: "view_blit",
+    common: &[],
+    body: include_str!("../../../shaders/view_blit.wgsl"),
+};
 pub const RENDER_SHADE: Stage = Stage {
     name: "render_shade",
     common: &[
@@ -453,6 +458,7 @@ pub const ALL: &[&Stage] = &[
     &RENDER_SHADOW,
     &RENDER_GBUFFER,
     &RENDER_SHADE,
+    &VIEW_BLIT,
 ];
 
 /// A Rust struct that mirrors a WGSL struct, for the layout test: the WGSL name, a stage that

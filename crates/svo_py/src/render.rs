@@ -522,6 +522,35 @@ impl PyRenderer {
         })
     }
 
+    /// Shows the renderer in a window until it closes (or, with `frames`, for that many frames,
+    /// then writes `screenshot`), the GIL released.
+    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn view(
+        &self,
+        py: Python<'_>,
+        width: u32,
+        height: u32,
+        camera: Bound<'_, PyAny>,
+        frames: Option<u32>,
+        screenshot: Option<std::path::PathBuf>,
+        output: Option<String>,
+    ) -> PyResult<()> {
+        let output = output.unwrap_or_else(|| "color".into());
+        let camera = extract_arg::<PyCamera>(&camera, "camera")
+            .map_err(|e| py_err(py, e))?
+            .core();
+        let opts = svo_core::view::ViewOptions {
+            width,
+            height,
+            camera,
+            frames,
+            screenshot,
+            output,
+        };
+        run_detached(py, None, |_| self.with(|r| svo_core::view::view(r, &opts)))
+    }
+
     /// Renders a frame: a dict of the named outputs (None: every output), (height, width, 3)
     /// float32 linear. Only those asked for are decoded (all seven took ~70 ms of a 512x512 frame).
     #[pyo3(signature = (width, height, camera=None, outputs=None))]

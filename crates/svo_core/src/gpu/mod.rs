@@ -33,7 +33,9 @@ pub struct DeviceInfo {
 /// A wgpu device and queue. wgpu reports errors through a callback that would panic by default;
 /// here they are collected and turned into `SvoError::Gpu` / `OutOfMemory` by [`Context::check`].
 pub struct Context {
-    instance: wgpu::Instance,
+    /// The instance and adapter the device came from (windows' surfaces are made with them).
+    pub(crate) instance: wgpu::Instance,
+    pub(crate) adapter: wgpu::Adapter,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: DeviceInfo,
@@ -123,6 +125,7 @@ impl Context {
         let page_tiles = page_tiles(binding, settings.node_page_tiles);
         Ok(Context {
             instance,
+            adapter: adapter.clone(),
             device,
             queue,
             info,
@@ -256,6 +259,31 @@ impl Context {
             usage,
             mapped_at_creation: false,
         }))
+    }
+
+    /// A `w` x `h` 2D texture of one level.
+    pub fn texture_2d(
+        &self,
+        label: &str,
+        w: u32,
+        h: u32,
+        format: wgpu::TextureFormat,
+        usage: wgpu::TextureUsages,
+    ) -> wgpu::Texture {
+        self.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage,
+            view_formats: &[],
+        })
     }
 
     /// A storage buffer initialised with `data`.

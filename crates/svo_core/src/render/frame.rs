@@ -189,21 +189,8 @@ pub(crate) struct CameraPass {
 }
 
 fn texture(ctx: &Context, w: u32, h: u32, format: wgpu::TextureFormat) -> wgpu::TextureView {
-    ctx.device
-        .create_texture(&wgpu::TextureDescriptor {
-            label: Some("svo.render.gbuffer"),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        })
+    let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING;
+    ctx.texture_2d("svo.render.gbuffer", w, h, format, usage)
         .create_view(&Default::default())
 }
 

@@ -455,6 +455,11 @@ impl Renderer {
         &self.octree
     }
 
+    /// The GPU context it renders with.
+    pub fn context(&self) -> Arc<crate::gpu::Context> {
+        self.vox.context().clone()
+    }
+
     /// Bytes of GPU memory the materials' textures take (their atlas).
     pub fn texture_bytes(&self) -> u64 {
         self.geometry.atlas.bytes

@@ -1,0 +1,494 @@
+//! The interactive viewer: a renderer's frames in a window (winit, X11), presented through a
+//! wgpu surface of the renderer's own device by `shaders/view_blit.wgsl`. The mouse orbits
+//! (left drag), pans (middle or shift + left drag) and zooms (wheel); F resets the view, keys 1-7
+//! pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal). The
+//! window's title shows the frame time. A scripted run presents `frames` frames, writes what the
+//! last one showed (read back from the presented surface texture) and closes.
+
+use crate::camera::Camera;
+use crate::error::{Result, SvoError};
+use crate::gpu::Context;
+use crate::render::{Renderer, OUTPUTS};
+use crate::shaders;
+use glam::Vec3;
+use std::path::PathBuf;
+use std::sync::Arc;
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, EventLoop};
+use winit::keyboard::{Key, ModifiersState, NamedKey};
+use winit::window::{Window, WindowId};
+
+/// What a viewer shows and for how long.
+#[derive(Clone, Debug)]
+pub struct ViewOptions {
+    pub width: u32,
+    pub height: u32,
+    /// The first view (and F's).
+    pub camera: Camera,
+    /// Present this many frames, then close (None: until the window is closed).
+    pub frames: Option<u32>,
+    /// Where a scripted run writes its last frame (PNG, as the window showed it).
+    pub screenshot: Option<PathBuf>,
+    /// The output shown first (one of `OUTPUTS`).
+    pub output: String,
+}
+
+/// Whether a display is there to open a window on (X11's `DISPLAY`, or `WAYLAND_DISPLAY` for
+/// XWayland).
+fn check_display() -> Result<()> {
+    let set = |v: &str| std::env::var_os(v).is_some_and(|s| !s.is_empty());
+    if set("DISPLAY") || set("WAYLAND_DISPLAY") {
+        return Ok(());
+    }
+    Err(SvoError::Device(
+        "no display to open a window on: set DISPLAY (or WAYLAND_DISPLAY), run under Xvfb, or use `svo render` for images"
+            .into(),
+    ))
+}
+
+/// Opens the window and runs until it closes (or the scripted frames are done).
+pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
+    check_display()?;
+    if !OUTPUTS.contains(&opts.output.as_str()) {
+        return Err(SvoError::InvalidArgument(format!(
+            "output must be one of {}, not {:?}",
+            OUTPUTS.join(", "),
+            opts.output
+        )));
+    }
+    if opts.width == 0 || opts.height == 0 {
+        return Err(SvoError::InvalidArgument(
+            "the window needs a size of at least 1x1".into(),
+        ));
+    }
+    opts.camera.basis()?;
+    use winit::platform::x11::EventLoopBuilderExtX11;
+    let event_loop = EventLoop::builder().with_any_thread(true).build().map_err(|e| {
+        SvoError::Device(format!(
+            "cannot open a window ({e}): check DISPLAY, or use `svo render`; a process opens one viewer"
+        ))
+    })?;
+    let mut app = App {
+        ctx: renderer.context(),
+        renderer,
+        opts: opts.clone(),
+        camera: opts.camera,
+        output: opts.output.clone(),
+        window: None,
+        presented: 0,
+        drag: None,
+        modifiers: ModifiersState::empty(),
+        error: None,
+        dirty: true,
+    };
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| SvoError::Device(format!("the window's event loop failed: {e}")))?;
+    match app.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// A window with its surface and the present pass.
+struct Shown {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    blit: wgpu::RenderPipeline,
+    /// The last frame, linear RGBA32F, and its bind group.
+    frame: Option<(wgpu::Texture, wgpu::BindGroup)>,
+}
+
+struct App<'r> {
+    ctx: Arc<Context>,
+    renderer: &'r mut Renderer,
+    opts: ViewOptions,
+    camera: Camera,
+    output: String,
+    window: Option<Shown>,
+    presented: u32,
+    /// Where a drag started, and whether it pans.
+    drag: Option<((f64, f64), bool)>,
+    modifiers: ModifiersState,
+    error: Option<SvoError>,
+    /// The view changed since the last frame was rendered.
+    dirty: bool,
+}
+
+impl App<'_> {
+    fn fail(&mut self, el: &ActiveEventLoop, e: SvoError) {
+        self.error.get_or_insert(e);
+        el.exit();
+    }
+
+    fn open(&mut self, el: &ActiveEventLoop) -> Result<()> {
+        let attrs = Window::default_attributes()
+            .with_title("svo")
+            .with_inner_size(winit::dpi::PhysicalSize::new(self.opts.width, self.opts.height));
+        let window = Arc::new(
+            el.create_window(attrs)
+                .map_err(|e| SvoError::Device(format!("cannot open a window: {e}")))?,
+        );
+        let surface = self
+            .ctx
+            .instance
+            .create_surface(window.clone())
+            .map_err(|e| SvoError::Device(format!("cannot present to the window: {e}")))?;
+        let caps = surface.get_capabilities(&self.ctx.adapter);
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| matches!(f, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm))
+            .or_else(|| caps.formats.first().copied())
+            .ok_or_else(|| SvoError::Device("the window's surface offers no format".into()))?;
+        // The screenshot reads the presented texture back where the surface allows.
+        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | (caps.usages & wgpu::TextureUsages::COPY_SRC);
+        let size = window.inner_size();
+        let config = wgpu::SurfaceConfiguration {
+            usage,
+            format,
+            width: size.width.max(1),
+            height: size.height.max(1),
+            present_mode: wgpu::PresentMode::Fifo,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: caps
+                .alpha_modes
+                .first()
+                .copied()
+                .unwrap_or(wgpu::CompositeAlphaMode::Auto),
+            view_formats: vec![],
+            color_space: Default::default(),
+        };
+        surface.configure(&self.ctx.device, &config);
+        let target = wgpu::ColorTargetState::from(format);
+        let srgb = format.is_srgb() as u32 as f64;
+        let blit = shaders::VIEW_BLIT.specialized_render_pipeline(
+            &self.ctx,
+            Some(("fs", &[Some(target)])),
+            None,
+            &[("SURFACE_SRGB", srgb)],
+            None,
+        );
+        self.ctx.check()?;
+        self.window = Some(Shown {
+            window,
+            surface,
+            config,
+            blit,
+            frame: None,
+        });
+        Ok(())
+    }
+
+    /// Renders the view into the frame texture (at the window's size).
+    fn render(&mut self) -> Result<()> {
+        let shown = self.window.as_mut().expect("opened");
+        let (w, h) = (shown.config.width, shown.config.height);
+        let start = std::time::Instant::now();
+        let frame = self.renderer.render(w, h, Some(&self.camera))?;
+        let rgb = frame.output(&self.output)?;
+        let texels: Vec<[f32; 4]> = rgb.iter().map(|c| [c[0], c[1], c[2], 1.0]).collect();
+        let usage = wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST;
+        let texture = self
+            .ctx
+            .texture_2d("svo.view.frame", w, h, wgpu::TextureFormat::Rgba32Float, usage);
+        self.ctx.queue.write_texture(
+            texture.as_image_copy(),
+            bytemuck::cast_slice(&texels),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(w * 16),
+                rows_per_image: Some(h),
+            },
+            texture.size(),
+        );
+        let view = texture.create_view(&Default::default());
+        let shown_as: u32 = match self.output.as_str() {
+            "ao" | "albedo" => 1,
+            "normal" => 2,
+            _ => 0,
+        };
+        let mode = self.ctx.storage_with(
+            "svo.view.shown_as",
+            bytemuck::bytes_of(&shown_as),
+            wgpu::BufferUsages::empty(),
+        )?;
+        let group = self.ctx.bind_group(
+            &shown.blit.get_bind_group_layout(0),
+            "svo.view_blit",
+            &[
+                (0, wgpu::BindingResource::TextureView(&view)),
+                (1, mode.as_entire_binding()),
+            ],
+        );
+        shown.frame = Some((texture, group));
+        shown.window.set_title(&format!(
+            "svo - {} - {:.0} ms a frame ({}x{}, {})",
+            self.output,
+            start.elapsed().as_secs_f64() * 1e3,
+            w,
+            h,
+            self.ctx.info.name
+        ));
+        self.dirty = false;
+        Ok(())
+    }
+
+    /// Presents the frame (and, on a scripted run's last frame, writes the screenshot).
+    fn present(&mut self) -> Result<()> {
+        let last = self.opts.frames.is_some_and(|n| self.presented + 1 >= n);
+        let shown = self.window.as_ref().expect("opened");
+        let Some((_, group)) = &shown.frame else {
+            return Ok(());
+        };
+        let texture = match shown.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                // Resized or lost: configure again and draw on the next redraw.
+                shown.surface.configure(&self.ctx.device, &shown.config);
+                return Ok(());
+            }
+            other => return Err(SvoError::Device(format!("the window's surface failed: {other:?}"))),
+        };
+        let target = texture.texture.create_view(&Default::default());
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("svo.view_blit"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &target,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&shown.blit);
+            pass.set_bind_group(0, group, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        let shot = match (&self.opts.screenshot, last) {
+            (Some(path), true) => Some((path.clone(), self.read_back(&mut enc, &texture.texture)?)),
+            _ => None,
+        };
+        self.ctx.queue.submit([enc.finish()]);
+        if let Some((path, (buffer, row))) = shot {
+            self.write_screenshot(
+                &path,
+                &buffer,
+                row,
+                shown.config.format,
+                shown.config.width,
+                shown.config.height,
+            )?;
+        }
+        self.ctx.queue.present(texture);
+        self.ctx.check()?;
+        self.presented += 1;
+        Ok(())
+    }
+
+    /// Records a copy of the presented texture into a buffer: it and its padded row bytes.
+    fn read_back(&self, enc: &mut wgpu::CommandEncoder, texture: &wgpu::Texture) -> Result<(wgpu::Buffer, u32)> {
+        let shown = self.window.as_ref().expect("opened");
+        if !shown.config.usage.contains(wgpu::TextureUsages::COPY_SRC) {
+            return Err(SvoError::Device(
+                "this display's surface cannot be read back for a screenshot".into(),
+            ));
+        }
+        let row = (shown.config.width * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
+        let buffer = self.ctx.buffer(
+            "svo.view.screenshot",
+            row as u64 * shown.config.height as u64,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        )?;
+        enc.copy_texture_to_buffer(
+            texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(row),
+                    rows_per_image: None,
+                },
+            },
+            texture.size(),
+        );
+        Ok((buffer, row))
+    }
+
+    fn write_screenshot(
+        &self,
+        path: &std::path::Path,
+        buffer: &wgpu::Buffer,
+        row: u32,
+        format: wgpu::TextureFormat,
+        w: u32,
+        h: u32,
+    ) -> Result<()> {
+        let bytes = self.ctx.map_read(buffer, row as u64 * h as u64)?;
+        let bgra = matches!(
+            format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        );
+        let mut rgba = Vec::with_capacity((w * h * 4) as usize);
+        for y in 0..h as usize {
+            for px in bytes[y * row as usize..][..w as usize * 4].chunks_exact(4) {
+                match bgra {
+                    true => rgba.extend_from_slice(&[px[2], px[1], px[0], 255]),
+                    false => rgba.extend_from_slice(&[px[0], px[1], px[2], 255]),
+                }
+            }
+        }
+        image::save_buffer(path, &rgba, w, h, image::ColorType::Rgba8).map_err(|e| SvoError::io(path, e))
+    }
+
+    /// Orbits the camera about its target by pixel deltas.
+    fn orbit(&mut self, dx: f64, dy: f64) {
+        let (eye, target) = (Vec3::from(self.camera.eye), Vec3::from(self.camera.target));
+        let up = Vec3::from(self.camera.up).normalize_or(Vec3::Y);
+        let offset = eye - target;
+        let yaw = glam::Quat::from_axis_angle(up, -dx as f32 * 0.01);
+        let right = offset.cross(up).normalize_or(Vec3::X);
+        let pitched = glam::Quat::from_axis_angle(right, dy as f32 * 0.01) * (yaw * offset);
+        // Stop short of the poles, where the view would flip.
+        let next = if pitched.normalize().dot(up).abs() < 0.99 {
+            pitched
+        } else {
+            yaw * offset
+        };
+        self.camera.eye = (target + next).into();
+        self.dirty = true;
+    }
+
+    fn pan(&mut self, dx: f64, dy: f64) {
+        let (eye, target) = (Vec3::from(self.camera.eye), Vec3::from(self.camera.target));
+        let up = Vec3::from(self.camera.up).normalize_or(Vec3::Y);
+        let forward = (target - eye).normalize_or(Vec3::NEG_Z);
+        let right = forward.cross(up).normalize_or(Vec3::X);
+        let true_up = right.cross(forward);
+        let h = self.window.as_ref().map_or(1, |s| s.config.height) as f32;
+        let scale = 2.0 * (target - eye).length() * (self.camera.fov_y.to_radians() * 0.5).tan() / h;
+        let shift = (-right * dx as f32 + true_up * dy as f32) * scale;
+        self.camera.eye = (eye + shift).into();
+        self.camera.target = (target + shift).into();
+        self.dirty = true;
+    }
+
+    fn zoom(&mut self, steps: f32) {
+        let (eye, target) = (Vec3::from(self.camera.eye), Vec3::from(self.camera.target));
+        self.camera.eye = (target + (eye - target) * 0.9f32.powf(steps)).into();
+        self.dirty = true;
+    }
+}
+
+impl ApplicationHandler for App<'_> {
+    fn resumed(&mut self, el: &ActiveEventLoop) {
+        if self.window.is_none() {
+            if let Err(e) = self.open(el) {
+                self.fail(el, e);
+            }
+        }
+    }
+
+    fn window_event(&mut self, el: &ActiveEventLoop, _: WindowId, event: WindowEvent) {
+        let result = match event {
+            WindowEvent::CloseRequested => {
+                el.exit();
+                Ok(())
+            }
+            WindowEvent::Resized(size) => {
+                if let Some(shown) = &mut self.window {
+                    // Minimised: nothing to draw until it has a size again.
+                    if size.width > 0 && size.height > 0 {
+                        shown.config.width = size.width;
+                        shown.config.height = size.height;
+                        shown.surface.configure(&self.ctx.device, &shown.config);
+                        self.dirty = true;
+                    }
+                }
+                Ok(())
+            }
+            WindowEvent::ModifiersChanged(m) => {
+                self.modifiers = m.state();
+                Ok(())
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                self.drag = match (state, button) {
+                    (ElementState::Pressed, MouseButton::Left) => {
+                        Some(((f64::NAN, f64::NAN), self.modifiers.shift_key()))
+                    }
+                    (ElementState::Pressed, MouseButton::Middle) => Some(((f64::NAN, f64::NAN), true)),
+                    _ => None,
+                };
+                Ok(())
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                if let Some(((x0, y0), pan)) = self.drag {
+                    let (dx, dy) = (position.x - x0, position.y - y0);
+                    if dx.is_finite() && dy.is_finite() {
+                        if pan {
+                            self.pan(dx, dy);
+                        } else {
+                            self.orbit(dx, dy);
+                        }
+                    }
+                    self.drag = Some(((position.x, position.y), pan));
+                }
+                Ok(())
+            }
+            WindowEvent::MouseWheel { delta, .. } => {
+                let steps = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => y,
+                    MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
+                };
+                self.zoom(steps);
+                Ok(())
+            }
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+                match event.logical_key {
+                    Key::Named(NamedKey::Escape) => el.exit(),
+                    Key::Character(ref c) if c.eq_ignore_ascii_case("f") => {
+                        self.camera = self.opts.camera;
+                        self.dirty = true;
+                    }
+                    Key::Character(ref c) => {
+                        if let Some(k) = c.parse::<usize>().ok().filter(|k| (1..=OUTPUTS.len()).contains(k)) {
+                            self.output = OUTPUTS[k - 1].to_string();
+                            self.dirty = true;
+                        }
+                    }
+                    _ => {}
+                }
+                Ok(())
+            }
+            WindowEvent::RedrawRequested => {
+                let r = if self.dirty { self.render() } else { Ok(()) };
+                r.and_then(|_| self.present()).map(|_| {
+                    if self.opts.frames.is_some_and(|n| self.presented >= n) {
+                        el.exit();
+                    }
+                })
+            }
+            _ => Ok(()),
+        };
+        if let Err(e) = result {
+            self.fail(el, e);
+        }
+    }
+
+    fn about_to_wait(&mut self, _: &ActiveEventLoop) {
+        if let Some(shown) = &self.window {
+            shown.window.request_redraw();
+        }
+    }
+}

@@ -1,0 +1,40 @@
+"""The interactive viewer: :func:`view` shows a renderer's frames in a window (X11, or XWayland)."""
+
+from __future__ import annotations
+
+import os
+
+from .errors import ArgumentError
+from .render import OUTPUTS, Renderer
+from .scene import Camera, Scene
+
+
+def view(
+    scene: Scene | Renderer | None = None,
+    width: int = 1280,
+    height: int = 720,
+    *,
+    camera: Camera | None = None,
+    levels: int = 8,
+    output: str = "color",
+    frames: int | None = None,
+    screenshot: str | os.PathLike | None = None,
+) -> None:
+    """Shows ``scene`` (an :class:`svo.Scene`, a built :class:`svo.Renderer`, or None: the
+    Cornell box) in a ``width`` x ``height`` window, rendered by voxel cone tracing, until the
+    window closes; the GIL is released meanwhile. Left drag orbits about the target, middle (or
+    shift + left) drag pans, the wheel zooms, F resets the view, keys 1-7 show the outputs
+    (color, direct, indirect_diffuse, indirect_specular, ao, albedo, normal), Esc closes. The
+    title shows the frame time. ``frames``: present that many frames and close, writing what the
+    window showed to ``screenshot`` (PNG). Without a display (``DISPLAY``, ``WAYLAND_DISPLAY``)
+    it raises :class:`svo.DeviceError`."""
+    if output not in OUTPUTS:
+        raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
+    if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int) or frames < 1):
+        raise ArgumentError(f"frames must be a positive integer, not {frames!r}")
+    if screenshot is not None and frames is None:
+        raise ArgumentError("a screenshot is written by a scripted run: pass frames as well")
+    renderer = scene if isinstance(scene, Renderer) else Renderer(scene or Scene.cornell_box(), levels=levels)
+    cam = camera or renderer.scene.camera or renderer.scene.default_camera()
+    path = None if screenshot is None else os.fspath(screenshot)
+    renderer._inner.view(int(width), int(height), cam, frames, path, output)
