@@ -110,3 +110,31 @@ def test_bad_view_arguments():
         svo_module.view(frames=0)
     with pytest.raises(svo_module.ArgumentError, match="screenshot"):
         svo_module.view(screenshot="x.png")
+
+
+def peak_rss_kib(display, frames):
+    """The peak resident memory of a process that shows the Cornell box spinning for `frames`
+    rendered frames, and its stderr."""
+    code = (
+        "import resource, svo\n"
+        f"svo.view(None, 64, 48, levels=4, frames={frames}, spin=3.0)\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "DISPLAY": display},
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    return int(done.stdout.strip().splitlines()[-1]), done.stderr
+
+
+def test_spinning_frames_keep_memory_flat(display):
+    """300 frames, each rendered from a new view, peak no higher than 100 do (within 5%; the first
+    tens of frames warm the allocators up): the per-frame textures and buffers are released."""
+    short, _ = peak_rss_kib(display, 100)
+    long, stderr = peak_rss_kib(display, 300)
+    assert "300 frames rendered" in stderr, stderr
+    assert long < 1.05 * short, (short, long)

@@ -146,6 +146,7 @@ class Renderer:
         frames: int | None = None,
         screenshot: str | PathLike[str] | None = None,
         output: str | None = None,
+        spin: float = 0.0,
     ) -> None: ...
 
 def load_scene(path: str | PathLike[str]) -> dict: ...

@@ -129,6 +129,7 @@ def _view(args) -> int:
         output=args.output,
         frames=args.frames,
         screenshot=args.screenshot,
+        spin=args.spin,
     )
     if args.screenshot is not None:
         print(args.screenshot)
@@ -398,6 +399,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--camera", type=_eye_target, metavar="EYE:TARGET", help="the first view, e.g. 0,1,4:0,1,0")
     w.add_argument("--frames", type=int, help="present this many frames, then close (scripted runs)")
     w.add_argument("--screenshot", help="with --frames: write what the window showed last to this PNG")
+    w.add_argument(
+        "--spin", type=float, default=0.0, help="turn the view this many degrees before each frame (a scripted orbit)"
+    )
     w.add_argument("--sky", type=_rgb, metavar="R,G,B", help="a uniform sky of this radiance")
     w.add_argument("--environment", metavar="HDR", help="an equirectangular .hdr / .exr sky")
     w.add_argument("--environment-rotation", type=float, default=0.0, help="the sky's turn about +y, degrees")

@@ -19,6 +19,7 @@ def view(
     output: str = "color",
     frames: int | None = None,
     screenshot: str | os.PathLike | None = None,
+    spin: float = 0.0,
 ) -> None:
     """Shows ``scene`` (an :class:`svo.Scene`, a built :class:`svo.Renderer`, or None: the
     Cornell box) in a ``width`` x ``height`` window, rendered by voxel cone tracing, until the
@@ -26,7 +27,9 @@ def view(
     shift + left) drag pans, the wheel zooms, F resets the view, keys 1-7 show the outputs
     (color, direct, indirect_diffuse, indirect_specular, ao, albedo, normal), Esc closes. The
     title shows the frame time. ``frames``: present that many frames and close, writing what the
-    window showed to ``screenshot`` (PNG). Without a display (``DISPLAY``, ``WAYLAND_DISPLAY``)
+    window showed to ``screenshot`` (PNG); ``spin``: turn the view that many degrees about its
+    target before each frame (a scripted orbit, so that every frame is rendered; the frames'
+    mean time goes to stderr). Without a display (``DISPLAY``, ``WAYLAND_DISPLAY``)
     it raises :class:`svo.DeviceError`."""
     if output not in OUTPUTS:
         raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
@@ -37,4 +40,6 @@ def view(
     renderer = scene if isinstance(scene, Renderer) else Renderer(scene or Scene.cornell_box(), levels=levels)
     cam = camera or renderer.scene.camera or renderer.scene.default_camera()
     path = None if screenshot is None else os.fspath(screenshot)
-    renderer._inner.view(int(width), int(height), cam, frames, path, output)
+    if not isinstance(spin, (int, float)) or isinstance(spin, bool) or spin != spin or abs(spin) > 360:
+        raise ArgumentError(f"spin must be degrees a frame in [-360, 360], not {spin!r}")
+    renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin))

@@ -524,7 +524,7 @@ impl PyRenderer {
 
     /// Shows the renderer in a window until it closes (or, with `frames`, for that many frames,
     /// then writes `screenshot`), the GIL released.
-    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None))]
+    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None, spin=0.0))]
     #[allow(clippy::too_many_arguments)]
     fn view(
         &self,
@@ -535,6 +535,7 @@ impl PyRenderer {
         frames: Option<u32>,
         screenshot: Option<std::path::PathBuf>,
         output: Option<String>,
+        spin: f32,
     ) -> PyResult<()> {
         let output = output.unwrap_or_else(|| "color".into());
         let camera = extract_arg::<PyCamera>(&camera, "camera")
@@ -547,6 +548,7 @@ impl PyRenderer {
             frames,
             screenshot,
             output,
+            spin,
         };
         run_detached(py, None, |_| self.with(|r| svo_core::view::view(r, &opts)))
     }

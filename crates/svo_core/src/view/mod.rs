@@ -2,8 +2,10 @@
 //! wgpu surface of the renderer's own device by `shaders/view_blit.wgsl`. The mouse orbits
 //! (left drag), pans (middle or shift + left drag) and zooms (wheel); F resets the view, keys 1-7
 //! pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal). The
-//! window's title shows the frame time. A scripted run presents `frames` frames, writes what the
-//! last one showed (read back from the presented surface texture) and closes.
+//! window's title shows the frame time. A scripted run presents `frames` frames (turning the
+//! view by `spin` degrees before each, where asked), writes what the last one showed (read back
+//! from the presented surface texture) and closes; the frames rendered and their mean time go
+//! to stderr.
 
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
@@ -32,6 +34,9 @@ pub struct ViewOptions {
     pub screenshot: Option<PathBuf>,
     /// The output shown first (one of `OUTPUTS`).
     pub output: String,
+    /// Turn the view this many degrees about its target before each frame (0: still): a
+    /// scripted run then renders every frame it presents.
+    pub spin: f32,
 }
 
 /// Whether a display is there to open a window on (X11's `DISPLAY`, or `WAYLAND_DISPLAY` for
@@ -81,10 +86,20 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         modifiers: ModifiersState::empty(),
         error: None,
         dirty: true,
+        rendered: 0,
+        render_seconds: 0.0,
     };
     event_loop
         .run_app(&mut app)
         .map_err(|e| SvoError::Device(format!("the window's event loop failed: {e}")))?;
+    if app.rendered > 0 && app.error.is_none() {
+        eprintln!(
+            "svo view: {} frames rendered, {:.1} ms each on average ({:.2} frames/s)",
+            app.rendered,
+            app.render_seconds * 1e3 / app.rendered as f64,
+            app.rendered as f64 / app.render_seconds.max(1e-9)
+        );
+    }
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -115,6 +130,9 @@ struct App<'r> {
     error: Option<SvoError>,
     /// The view changed since the last frame was rendered.
     dirty: bool,
+    /// Frames rendered and the seconds they took.
+    rendered: u32,
+    render_seconds: f64,
 }
 
 impl App<'_> {
@@ -234,6 +252,8 @@ impl App<'_> {
             self.ctx.info.name
         ));
         self.dirty = false;
+        self.rendered += 1;
+        self.render_seconds += start.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -472,6 +492,10 @@ impl ApplicationHandler for App<'_> {
                 Ok(())
             }
             WindowEvent::RedrawRequested => {
+                if self.opts.spin != 0.0 {
+                    // orbit() turns 0.01 radians a pixel.
+                    self.orbit(self.opts.spin.to_radians() as f64 / 0.01, 0.0);
+                }
                 let r = if self.dirty { self.render() } else { Ok(()) };
                 r.and_then(|_| self.present()).map(|_| {
                     if self.opts.frames.is_some_and(|n| self.presented >= n) {
