@@ -155,7 +155,7 @@ impl Voxelizer {
         let max_frags = self.fragment_limit();
         let mesh = split_large(mesh, &b.grid, max_frags as u64 / 2);
         b.gpu.params.has_colors = mesh.colors.is_some() as u32;
-        let input = RasterInput::new(ctx, &mesh, b.grid.resolution)?;
+        let input = RasterInput::new(ctx, &mesh, b.grid.resolution, self.raster.atlas_for(&mesh)?)?;
         b.gpu.params.has_surface = input.textured() as u32;
         ctx.trace(wall, "uploaded");
         let ntri = input.triangles;

@@ -341,11 +341,7 @@ pub fn check_transform(transform: &[[f64; 4]; 4]) -> Result<&[[f64; 4]; 4]> {
 /// (its 3x3 part invertible), so that the part can be posed again from its own vertices.
 pub fn check_pose(transform: &[[f64; 4]; 4]) -> Result<&[[f64; 4]; 4]> {
     let t = check_transform(transform)?;
-    let m = glam::DMat3::from_cols_array_2d(&[
-        [t[0][0], t[1][0], t[2][0]],
-        [t[0][1], t[1][1], t[2][1]],
-        [t[0][2], t[1][2], t[2][2]],
-    ]);
+    let m = linear_part(t);
     let scale = m.to_cols_array().iter().fold(0.0f64, |a, v| a.max(v.abs()));
     if t[3] != [0.0, 0.0, 0.0, 1.0] {
         return Err(SvoError::InvalidArgument(format!(
@@ -383,14 +379,19 @@ fn place(positions: &[[f32; 3]], t: &[[f64; 4]; 4]) -> Vec<[f32; 3]> {
         .collect()
 }
 
-/// `normals` turned by the inverse transpose of `t`'s linear part, unit length (zero stays
-/// zero: flat).
-fn place_normals(normals: &[[f32; 3]], t: &[[f64; 4]; 4]) -> Vec<[f32; 3]> {
-    let m = glam::DMat3::from_cols_array_2d(&[
+/// The linear (upper-left 3x3) part of a placement.
+fn linear_part(t: &[[f64; 4]; 4]) -> glam::DMat3 {
+    glam::DMat3::from_cols_array_2d(&[
         [t[0][0], t[1][0], t[2][0]],
         [t[0][1], t[1][1], t[2][1]],
         [t[0][2], t[1][2], t[2][2]],
-    ]);
+    ])
+}
+
+/// `normals` turned by the inverse transpose of `t`'s linear part, unit length (zero stays
+/// zero: flat).
+fn place_normals(normals: &[[f32; 3]], t: &[[f64; 4]; 4]) -> Vec<[f32; 3]> {
+    let m = linear_part(t);
     let n = m.inverse().transpose();
     normals
         .iter()
@@ -406,11 +407,7 @@ fn place_normals(normals: &[[f32; 3]], t: &[[f64; 4]; 4]) -> Vec<[f32; 3]> {
 /// `tangents` turned by `t`'s linear part, unit length, their bitangent sign flipped where `t`
 /// mirrors (zero stays zero: derived by the renderer).
 fn place_tangents(tangents: &[[f32; 4]], t: &[[f64; 4]; 4]) -> Vec<[f32; 4]> {
-    let m = glam::DMat3::from_cols_array_2d(&[
-        [t[0][0], t[1][0], t[2][0]],
-        [t[0][1], t[1][1], t[2][1]],
-        [t[0][2], t[1][2], t[2][2]],
-    ]);
+    let m = linear_part(t);
     let mirror = if m.determinant() < 0.0 { -1.0 } else { 1.0 };
     tangents
         .iter()

@@ -112,6 +112,8 @@ struct Shown {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     blit: wgpu::RenderPipeline,
+    /// How the blit shows the output (`view_blit.wgsl`'s `shown_as`).
+    shown_as: wgpu::Buffer,
     /// The last frame, linear RGBA32F, and its bind group.
     frame: Option<(wgpu::Texture, wgpu::BindGroup)>,
 }
@@ -191,11 +193,15 @@ impl App<'_> {
             None,
         );
         self.ctx.check()?;
+        let shown_as = self
+            .ctx
+            .storage_with("svo.view.shown_as", &[0; 4], wgpu::BufferUsages::empty())?;
         self.window = Some(Shown {
             window,
             surface,
             config,
             blit,
+            shown_as,
             frame: None,
         });
         Ok(())
@@ -209,10 +215,28 @@ impl App<'_> {
         let frame = self.renderer.render(w, h, Some(&self.camera))?;
         let rgb = frame.output(&self.output)?;
         let texels: Vec<[f32; 4]> = rgb.iter().map(|c| [c[0], c[1], c[2], 1.0]).collect();
-        let usage = wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST;
-        let texture = self
-            .ctx
-            .texture_2d("svo.view.frame", w, h, wgpu::TextureFormat::Rgba32Float, usage);
+        // The frame texture and its bind group are kept while the window's size is.
+        if shown
+            .frame
+            .as_ref()
+            .is_none_or(|(t, _)| (t.width(), t.height()) != (w, h))
+        {
+            let usage = wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST;
+            let texture = self
+                .ctx
+                .texture_2d("svo.view.frame", w, h, wgpu::TextureFormat::Rgba32Float, usage);
+            let view = texture.create_view(&Default::default());
+            let group = self.ctx.bind_group(
+                &shown.blit.get_bind_group_layout(0),
+                "svo.view_blit",
+                &[
+                    (0, wgpu::BindingResource::TextureView(&view)),
+                    (1, shown.shown_as.as_entire_binding()),
+                ],
+            );
+            shown.frame = Some((texture, group));
+        }
+        let texture = &shown.frame.as_ref().expect("made above").0;
         self.ctx.queue.write_texture(
             texture.as_image_copy(),
             bytemuck::cast_slice(&texels),
@@ -223,26 +247,14 @@ impl App<'_> {
             },
             texture.size(),
         );
-        let view = texture.create_view(&Default::default());
         let shown_as: u32 = match self.output.as_str() {
             "ao" | "albedo" => 1,
             "normal" => 2,
             _ => 0,
         };
-        let mode = self.ctx.storage_with(
-            "svo.view.shown_as",
-            bytemuck::bytes_of(&shown_as),
-            wgpu::BufferUsages::empty(),
-        )?;
-        let group = self.ctx.bind_group(
-            &shown.blit.get_bind_group_layout(0),
-            "svo.view_blit",
-            &[
-                (0, wgpu::BindingResource::TextureView(&view)),
-                (1, mode.as_entire_binding()),
-            ],
-        );
-        shown.frame = Some((texture, group));
+        self.ctx
+            .queue
+            .write_buffer(&shown.shown_as, 0, bytemuck::bytes_of(&shown_as));
         shown.window.set_title(&format!(
             "svo - {} - {:.0} ms a frame ({}x{}, {})",
             self.output,

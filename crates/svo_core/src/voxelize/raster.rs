@@ -89,7 +89,7 @@ pub(crate) struct RasterInput {
     /// Per vertex: texture coordinates, atlas entry and alpha cutoff (`voxelize_setup.wgsl`).
     surface: wgpu::Buffer,
     /// The mesh's textures, where it has any.
-    atlas: Option<TextureAtlas>,
+    atlas: Option<Arc<TextureAtlas>>,
     tris: wgpu::Buffer,
     bounds: wgpu::Buffer,
     bounds_staging: wgpu::Buffer,
@@ -98,17 +98,17 @@ pub(crate) struct RasterInput {
 }
 
 impl RasterInput {
-    /// Uploads `mesh` for a `resolution`^3 viewport.
-    pub fn new(ctx: &Context, mesh: &Mesh, resolution: u32) -> Result<RasterInput> {
+    /// Uploads `mesh` for a `resolution`^3 viewport; its textures are `atlas` (from
+    /// [`Raster::atlas_for`]).
+    pub fn new(ctx: &Context, mesh: &Mesh, resolution: u32, atlas: Option<Arc<TextureAtlas>>) -> Result<RasterInput> {
         let colors: Vec<u32> = match &mesh.colors {
             Some(c) => c.iter().map(|c| u32::from_le_bytes(*c)).collect(),
             None => vec![0],
         };
         let triangles = mesh.triangles.len() as u32;
         let batch = triangles.min(BATCH) as u64;
-        let (surface, atlas) = match (&mesh.texture_of, &mesh.uvs[0]) {
-            (Some(of), Some(uvs)) if !mesh.textures.is_empty() => {
-                let atlas = TextureAtlas::new(ctx, &mesh.textures, &vec![[false, true]; mesh.textures.len()])?;
+        let (surface, atlas) = match (&mesh.texture_of, &mesh.uvs[0], atlas) {
+            (Some(of), Some(uvs), Some(atlas)) => {
                 let cutoff = mesh.alpha_cutoff.as_deref();
                 let words: Vec<[f32; 4]> = (0..mesh.positions.len())
                     .map(|v| {
@@ -171,6 +171,9 @@ pub(crate) struct Raster {
     textured: std::sync::OnceLock<wgpu::RenderPipeline>,
     /// An atlas of no textures, bound where a mesh has none (the layout holds the group).
     no_textures: std::sync::OnceLock<TextureAtlas>,
+    /// The last textured mesh's atlas, kept for the next mesh with the same textures (a
+    /// renderer's every update): mip-mapping and uploading them again would cost each time.
+    last_atlas: std::sync::Mutex<Option<Arc<TextureAtlas>>>,
     fragment_args: wgpu::ComputePipeline,
 }
 
@@ -191,8 +194,25 @@ impl Raster {
             raster,
             textured: Default::default(),
             no_textures: Default::default(),
+            last_atlas: Default::default(),
             fragment_args: shaders::INDIRECT_ARGS.compute_pipeline(ctx, "fragment_args"),
         }
+    }
+
+    /// The atlas of a mesh's `textures` (read as colour), the last one where they are the same;
+    /// None without textures.
+    pub fn atlas_for(&self, mesh: &Mesh) -> Result<Option<Arc<TextureAtlas>>> {
+        if mesh.textures.is_empty() || mesh.texture_of.is_none() || mesh.uvs[0].is_none() {
+            return Ok(None);
+        }
+        let ways = vec![[false, true]; mesh.textures.len()];
+        let mut last = self.last_atlas.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(a) = last.as_ref().filter(|a| a.holds(&mesh.textures, &ways)) {
+            return Ok(Some(a.clone()));
+        }
+        let atlas = Arc::new(TextureAtlas::new(&self.ctx, &mesh.textures, &ways)?);
+        *last = Some(atlas.clone());
+        Ok(Some(atlas))
     }
 
     /// Sets up triangles `b0..b0 + n` of `input` and returns each one's fragment bound.
@@ -273,7 +293,7 @@ impl Raster {
             None => &self.raster,
         };
         let bg = ctx.bind_group(&pipeline.get_bind_group_layout(0), "svo.voxelize_raster", &entries);
-        let atlas = match &input.atlas {
+        let atlas = match input.atlas.as_deref() {
             Some(a) => a,
             None => match self.no_textures.get() {
                 Some(a) => a,
