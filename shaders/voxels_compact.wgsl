@@ -1,4 +1,5 @@
-// Turns each voxel's sums into its values, in place (each invocation owns its voxel's entries):
+// Turns each voxel's sums into its values (common/voxel_means.wgsl), in place (each invocation
+// owns its voxel's entries):
 // r, g, b become x, y, z; a the mean colour (RGBA8, rounded); nx, ny, nz the normalised mean
 // normal (f32 bits); count the coverage, the fraction of the 4 MSAA sample positions covered.
 
@@ -20,18 +21,13 @@ fn compact(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
     let i = linear_id(wid, nwg, lid);
     if i >= grid.voxel_count { return; }
     let cm = acc_count[i];
-    let count = max(cm >> 4u, 1u);
-    let sum = vec4<u32>(acc_r[i], acc_g[i], acc_b[i], acc_a[i]);
-    let mean = min((sum + vec4<u32>(count / 2u)) / count, vec4<u32>(255u));
-    let nsum = vec3<f32>(vec3<i32>(bitcast<i32>(acc_nx[i]), bitcast<i32>(acc_ny[i]), bitcast<i32>(acc_nz[i])));
-    let len = length(nsum);
-    var n = vec3<f32>(0.0);
-    if len > 0.0 { n = nsum / len; }
+    let color = mean_color(vec4<u32>(acc_r[i], acc_g[i], acc_b[i], acc_a[i]), cm);
+    let n = mean_normal(vec3<u32>(acc_nx[i], acc_ny[i], acc_nz[i]));
     let xy = voxel_xy[i];
     acc_r[i] = xy & 0xffffu;
     acc_g[i] = xy >> 16u;
     acc_b[i] = voxel_z[i];
-    acc_a[i] = mean.x | (mean.y << 8u) | (mean.z << 16u) | (mean.w << 24u);
+    acc_a[i] = color;
     acc_nx[i] = bitcast<u32>(n.x);
     acc_ny[i] = bitcast<u32>(n.y);
     acc_nz[i] = bitcast<u32>(n.z);

@@ -14,6 +14,8 @@ const RADIANCE_FETCH: &str = include_str!("../../../shaders/common/radiance_fetc
 const NODES_PAGE: &str = include_str!("../../../shaders/common/nodes_page.wgsl");
 const NODES_GET: &str = include_str!("../../../shaders/common/nodes_get.wgsl");
 const NODE_VALUES: &str = include_str!("../../../shaders/common/node_values.wgsl");
+const VOXEL_MEANS: &str = include_str!("../../../shaders/common/voxel_means.wgsl");
+const BRICK_BLOCK: &str = include_str!("../../../shaders/common/brick_block.wgsl");
 const NODES_READ: &str = include_str!("../../../shaders/common/nodes_read.wgsl");
 const NODES_RW: &str = include_str!("../../../shaders/common/nodes_rw.wgsl");
 const NODES_ATOMIC: &str = include_str!("../../../shaders/common/nodes_atomic.wgsl");
@@ -90,12 +92,12 @@ pub const OCTREE_INIT: Stage = Stage {
 };
 pub const VOXELS_MERGE: Stage = Stage {
     name: "voxels_merge",
-    common: &[GRID, NODES_PAGE, NODES_READ, NODES_GET],
+    common: &[GRID, NODES_PAGE, NODES_READ, NODES_GET, VOXEL_MEANS],
     body: include_str!("../../../shaders/voxels_merge.wgsl"),
 };
 pub const VOXELS_COMPACT: Stage = Stage {
     name: "voxels_compact",
-    common: &[GRID],
+    common: &[GRID, VOXEL_MEANS],
     body: include_str!("../../../shaders/voxels_compact.wgsl"),
 };
 
@@ -111,8 +113,29 @@ pub const OCTREE_MIPMAP: Stage = Stage {
 };
 pub const BRICKS_WRITE: Stage = Stage {
     name: "bricks_write",
-    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, NODE_VALUES],
+    common: &[
+        GRID,
+        OCTREE,
+        NODES_PAGE,
+        NODES_READ,
+        NODES_GET,
+        NODE_VALUES,
+        BRICK_BLOCK,
+    ],
     body: include_str!("../../../shaders/bricks_write.wgsl"),
+};
+pub const BRICKS_UPDATE: Stage = Stage {
+    name: "bricks_update",
+    common: &[
+        GRID,
+        OCTREE,
+        NODES_PAGE,
+        NODES_READ,
+        NODES_GET,
+        NODE_VALUES,
+        BRICK_BLOCK,
+    ],
+    body: include_str!("../../../shaders/bricks_update.wgsl"),
 };
 pub const OCTREE_SAMPLE: Stage = Stage {
     name: "octree_sample",
@@ -139,7 +162,15 @@ pub const RADIANCE_MIPMAP: Stage = Stage {
 };
 pub const RADIANCE_BRICKS: Stage = Stage {
     name: "radiance_bricks",
-    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, RADIANCE_VALUES],
+    common: &[
+        GRID,
+        OCTREE,
+        NODES_PAGE,
+        NODES_READ,
+        NODES_GET,
+        RADIANCE_VALUES,
+        BRICK_BLOCK,
+    ],
     body: include_str!("../../../shaders/bricks_write.wgsl"),
 };
 pub const LIGHT_INJECT: Stage = Stage {
@@ -448,6 +479,7 @@ pub const ALL: &[&Stage] = &[
     &OCTREE_LEVELS,
     &OCTREE_MIPMAP,
     &BRICKS_WRITE,
+    &BRICKS_UPDATE,
     &OCTREE_SAMPLE,
     &OCTREE_LEAF_NORMALS,
     &OCTREE_RAYCAST,

@@ -5,6 +5,7 @@
 use proptest::prelude::*;
 use std::collections::BTreeMap;
 use std::sync::Arc;
+use svo_core::build::Region;
 use svo_core::render::{PartKey, IDENTITY};
 use svo_core::{Builder, Context, Material, Mesh, Mode, OctreeOptions, RenderOptions, Renderer, Scene, Voxelizer};
 
@@ -75,6 +76,100 @@ fn assert_same_octree(a: &svo_core::Octree, b: &svo_core::Octree) {
     }
 }
 
+/// Every brick's texels by the place of its node (level and coordinates): bricks sit where their
+/// tiles' indices put them, which the allocator's order chooses.
+fn bricks_by_place(o: &svo_core::Octree) -> BTreeMap<(u32, [u32; 3]), Vec<[u8; 4]>> {
+    let words = o.read_nodes().unwrap();
+    let texels = o.read_bricks().unwrap();
+    let l = o.layout();
+    let [w, h, _] = l.extent();
+    let mut out = BTreeMap::new();
+    let mut stack: Vec<(usize, u32, [u32; 3])> = vec![(0, 0, [0; 3])];
+    while let Some((n, lv, c)) = stack.pop() {
+        if lv == o.levels || words[n] & 0x8000_0000 == 0 {
+            continue;
+        }
+        let t = words[n] & 0x7fff_ffff;
+        let base = [t % l.cols, (t / l.cols) % l.rows, t / (l.cols * l.rows)].map(|v| 3 * v);
+        let mut brick = Vec::with_capacity(27);
+        for z in 0..3 {
+            for y in 0..3 {
+                for x in 0..3 {
+                    let i = (((base[2] + z) * h + base[1] + y) * w + base[0] + x) as usize * 4;
+                    brick.push(texels[i..i + 4].try_into().unwrap());
+                }
+            }
+        }
+        out.insert((lv, c), brick);
+        for k in 0..8usize {
+            let m = t as usize * 8 + k;
+            if words[m] & 0x8000_0000 != 0 {
+                stack.push((m, lv + 1, [0, 1, 2].map(|a| 2 * c[a] + ((k >> a) & 1) as u32)));
+            }
+        }
+    }
+    out
+}
+
+/// The conservative octree of `meshes` together on `grid`, built from scratch.
+fn build_of(b: &Builder, meshes: &[&Mesh], grid: &svo_core::Grid, keep_leaves: bool) -> svo_core::Octree {
+    let mut all = Mesh::default();
+    for m in meshes {
+        all.append(m);
+    }
+    let opts = OctreeOptions {
+        levels: grid.levels(),
+        mode: Mode::Conservative,
+        origin: Some(grid.origin),
+        size: Some(grid.size),
+        keep_leaves,
+    };
+    b.build(&all, &opts, &mut |_, _| {}).unwrap()
+}
+
+/// The boxes of voxels of `grid` that `mesh` can mark (one box: the tests move one part).
+fn regions(grid: &svo_core::Grid, mesh: &Mesh) -> Vec<Region> {
+    match mesh.positions.is_empty() {
+        true => Vec::new(),
+        false => {
+            let (lo, hi) = mesh.bounds();
+            Region::around(grid, lo, hi).into_iter().collect()
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
+
+    /// Updates in place: after any sequence of poses (some with the part gone) the octree is the
+    /// from-scratch build of the last, every node, leaf normal, value and brick texel, though
+    /// only the tiles around where the part was and is were redone.
+    #[test]
+    fn updates_in_place_give_the_build_of_the_last(
+        poses in prop::collection::vec((-0.6f32..0.6, -0.6f32..0.6, 0.05f32..0.5, 0u8..4), 1..5)
+    ) {
+        let b = builder();
+        let levels = 5;
+        let statics = octahedron([0.0; 3], 0.7, [200, 40, 40, 255]);
+        let grid = svo_core::Grid { origin: [-1.2; 3], size: 2.4, resolution: 1 << levels };
+        let kept = b.build_static(&statics, grid, true, &mut |_, _| {}).unwrap();
+        let first = octahedron([0.5, 0.5, 0.3], 0.2, [40, 40, 220, 255]);
+        let mut o = b.build_over(&kept, &first, &regions(&grid, &first), &mut |_, _| {}).unwrap();
+        let mut moving = first;
+        for &(x, y, r, gone) in &poses {
+            moving = match gone {
+                0 => Mesh::default(),
+                _ => octahedron([x, y, 0.3], r, [40, 40, 220, 255]),
+            };
+            let done = b.update_over(&kept, &moving, &mut o, &regions(&grid, &moving), &mut |_, _| {}).unwrap();
+            prop_assert!(done, "the octree had room for the part");
+        }
+        let fresh = build_of(&b, &[&statics, &moving], &grid, true);
+        assert_same_octree(&o, &fresh);
+        prop_assert_eq!(bricks_by_place(&o), bricks_by_place(&fresh));
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
 
@@ -92,19 +187,10 @@ proptest! {
         let mut last = None;
         for &(x, y, r) in &poses {
             let moving = octahedron([x, y, 0.3], r, [40, 40, 220, 255]);
-            last = Some((b.build_over(&kept, &moving, &mut |_, _| {}).unwrap(), moving));
+            last = Some((b.build_over(&kept, &moving, &[], &mut |_, _| {}).unwrap(), moving));
         }
         let (updated, moving) = last.unwrap();
-        let mut both = statics.clone();
-        both.append(&moving);
-        let opts = OctreeOptions {
-            levels,
-            mode: Mode::Conservative,
-            origin: Some(grid.origin),
-            size: Some(grid.size),
-            keep_leaves: false,
-        };
-        let fresh = b.build(&both, &opts, &mut |_, _| {}).unwrap();
+        let fresh = build_of(&b, &[&statics, &moving], &grid, false);
         assert_same_octree(&updated, &fresh);
     }
 }
@@ -121,16 +207,9 @@ fn a_part_that_leaves_leaves_the_static_octree() {
     };
     let kept = b.build_static(&statics, grid, false, &mut |_, _| {}).unwrap();
     let near = octahedron([0.3, 0.0, 0.0], 0.5, [0, 0, 255, 255]);
-    let with = b.build_over(&kept, &near, &mut |_, _| {}).unwrap();
-    let gone = b.build_over(&kept, &Mesh::default(), &mut |_, _| {}).unwrap();
-    let opts = OctreeOptions {
-        levels: 5,
-        mode: Mode::Conservative,
-        origin: Some(grid.origin),
-        size: Some(grid.size),
-        keep_leaves: false,
-    };
-    let alone = b.build(&statics, &opts, &mut |_, _| {}).unwrap();
+    let with = b.build_over(&kept, &near, &[], &mut |_, _| {}).unwrap();
+    let gone = b.build_over(&kept, &Mesh::default(), &[], &mut |_, _| {}).unwrap();
+    let alone = build_of(&b, &[&statics], &grid, false);
     assert!(with.node_count() > alone.node_count());
     assert_same_octree(&gone, &alone);
 }
@@ -193,4 +272,38 @@ fn renderer_updates_match_a_new_renderer() {
         r.scene().parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(),
         ["part0", "cube"]
     );
+}
+
+/// A part that needs more tiles than the octree has room for is refused in place (false, the
+/// octree as it was), and a new build over the static scene takes it.
+#[test]
+fn an_update_beyond_the_room_changes_nothing_and_a_build_takes_it() {
+    let b = builder();
+    let levels = 5;
+    let grid = svo_core::Grid {
+        origin: [-1.2; 3],
+        size: 2.4,
+        resolution: 1 << levels,
+    };
+    let kept = b
+        .build_static(&octahedron([0.0; 3], 0.7, [200; 4]), grid, true, &mut |_, _| {})
+        .unwrap();
+    let small = octahedron([0.5, 0.5, 0.5], 0.05, [0, 0, 255, 255]);
+    let mut o = b
+        .build_over(&kept, &small, &regions(&grid, &small), &mut |_, _| {})
+        .unwrap();
+    let before = (nodes_by_place(&o), bricks_by_place(&o), o.level_nodes.clone());
+    // Small triangles all through the grid: a tile for nearly every node of every level.
+    let mut big = Mesh::default();
+    for i in 0..4096u32 {
+        let c = [i % 16, (i / 16) % 16, i / 256].map(|v| -1.1 + (v as f32 + 0.5) * 2.2 / 16.0);
+        big.append(&octahedron(c, 0.02, [0, 255, 0, 255]));
+    }
+    let refused = b.update_over(&kept, &big, &mut o, &regions(&grid, &big), &mut |_, _| {});
+    assert!(!refused.unwrap(), "the part needs more tiles than the room");
+    assert_eq!((nodes_by_place(&o), bricks_by_place(&o), o.level_nodes.clone()), before);
+    let rebuilt = b
+        .build_over(&kept, &big, &regions(&grid, &big), &mut |_, _| {})
+        .unwrap();
+    assert!(rebuilt.tile_count() > o.tile_count() + 1024);
 }

@@ -101,8 +101,10 @@ def bench_scene(name, scene, part, pose) -> list[str]:
             {
                 "raster": octree.get("fragment_list", 0.0),
                 "insert": octree.get("octree", 0.0),
-                "values": octree.get("write", 0.0) + octree.get("mipmap", 0.0),
-                "bricks": octree.get("bricks_wall", 0.0),
+                "mipmap": octree.get("mipmap", 0.0),
+                # An update in place: its one submission of lists, MIP-map, bricks and node
+                # words; a rebuild over the static voxelization: its MIP-map and brick passes.
+                "values": octree.get("values_wall", octree.get("mipmap_wall", 0.0) + octree.get("bricks_wall", 0.0)),
                 "octree": update["octree"],
                 "light_gpu": gpu["light_total"],
                 "light": update["light"],
@@ -119,7 +121,15 @@ def bench_scene(name, scene, part, pose) -> list[str]:
         rebuilds.append(((time.perf_counter() - t) * 1e3 + _frame_ms(fresh), fresh.octree["timings"]["wall"]))
         del fresh
     rebuild_total = statistics.median(t for t, _ in rebuilds)
-    full_octree = statistics.median(w for _, w in rebuilds)
+    over_static = statistics.median(w for _, w in rebuilds)
+    # The octree of the same scene built from scratch: every part static, on the same grid.
+    still = replace(r.scene, parts=[replace(p, dynamic=False) for p in r.scene.parts])
+    scratch = []
+    for _ in range(3):
+        fresh = svo.Renderer(still, origin=o["origin"], size=o["size"])
+        scratch.append(fresh.octree["timings"]["wall"])
+        del fresh
+    full_octree = statistics.median(scratch)
     dyn_tris = sum(len(p.mesh) for p in r.scene.parts if p.dynamic)
     total = med["octree"] + med["light"] + med["frame"]
     return [
@@ -127,16 +137,17 @@ def bench_scene(name, scene, part, pose) -> list[str]:
         f"{dyn_tris} / {r.scene.triangle_count()}",
         f"{med['raster']:.1f}",
         f"{med['insert']:.1f}",
-        f"{med['values']:.1f}",
-        f"{med['bricks']:.0f}",
+        f"{med['mipmap']:.1f}",
+        f"{med['values']:.0f}",
         f"{med['octree']:.0f}",
+        f"{full_octree:.0f}",
+        f"{med['octree'] / full_octree:.3f}" if part else "-",
+        f"{over_static:.0f}",
         f"{med['light_gpu']:.0f}",
         f"{med['light']:.0f}",
         f"{med['frame']:.0f}",
         f"{total:.0f}",
-        f"{full_octree:.0f}",
         f"{rebuild_total:.0f}",
-        f"{med['octree'] / full_octree:.2f}" if part else "-",
         f"{total / rebuild_total:.2f}",
         f"{med['memory']:.1f}",
     ]
@@ -159,12 +170,16 @@ def run(args) -> str:
         rows.append(bench_scene(name, scene, part, pose))
         print(" | ".join(rows[-1]), flush=True)
     head = (
-        "| scene | dynamic / all triangles | raster GPU ms | insert GPU ms | values + MIP-map GPU ms "
-        "| bricks wall ms | octree update ms | light GPU ms | light pass ms | 512x512 frame ms | frame total ms "
-        "| full octree build ms | full rebuild + frame ms | update / build | frame / rebuild | octree MiB |"
+        "| scene | dynamic / all triangles | raster GPU ms | insert GPU ms | MIP-map GPU ms | values wall ms "
+        "| octree update ms | octree from scratch ms | update / from scratch | rebuild over static ms "
+        "| light GPU ms | light pass ms | 512x512 frame ms | frame total ms | full rebuild + frame ms "
+        "| frame / rebuild | octree MiB |"
     )
     return (
         header(device) + f"Default renderer ({_DEFAULTS['levels']} levels); medians of {FRAMES} frames, "
-        "wall-clock unless GPU; the rebuild (median of 3) is a new Renderer of the last pose on the same grid "
-        "and its first frame.\n\n" + md_table(head, rows)
+        "wall-clock unless GPU. The octree update is in place (only the tiles around where the part was and is "
+        "are redone: values wall is that one submission); from scratch is the octree of the same scene with every "
+        "part static, on the same grid (median of 3); the rebuild over static is the octree of a new Renderer, "
+        "which voxelizes only the dynamic parts into the kept static voxelization but finishes every tile; the "
+        "full rebuild (median of 3) is that new Renderer and its first frame.\n\n" + md_table(head, rows)
     )

@@ -4,8 +4,11 @@
 
 mod octree;
 mod tiled;
+mod update;
 mod voxelizer;
 
 pub use octree::{Builder, OctreeOptions, StaticOctree};
 pub use tiled::{tile_bytes, tile_plan, TilePlan, Tiling, MIN_TILE_LEVELS, TILE_BYTES_PER_VOXEL};
+pub use update::Region;
+pub(crate) use update::Updatable;
 pub use voxelizer::Voxelizer;

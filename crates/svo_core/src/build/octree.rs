@@ -7,7 +7,9 @@ use super::voxelizer::{Built, Snapshot, Voxelizer};
 use crate::error::{Result, SvoError};
 use crate::gpu::{bind, compute_pass, Profiler, Size};
 use crate::mesh::Mesh;
-use crate::octree::values::{brick_texture, encode_mipmap, write_bricks, BrickTarget, LevelLists, ValuePass, Values};
+use crate::octree::values::{
+    brick_texture, encode_levels, encode_mipmap, write_bricks, BrickTarget, LevelLists, ValuePass, Values,
+};
 use crate::octree::{node_pages, nodes_group, BrickLayout, Leaves, Octree, OctreeGroups, OctreePipelines, MAX_LEVELS};
 use crate::shaders::NODES_WRITE_GROUP;
 use crate::voxelize::{Grid, Mode, VoxelizeOptions, Voxels};
@@ -30,9 +32,12 @@ pub struct OctreeOptions {
 /// that each update of a dynamic scene only voxelizes the parts that move
 /// ([`Builder::build_over`]).
 pub struct StaticOctree {
-    snapshot: Snapshot,
-    levels: u32,
-    keep_leaves: bool,
+    pub(super) snapshot: Snapshot,
+    /// The static voxels' colours and normals (x, y, z), from their sums: what an update in
+    /// place starts from (`build::update`).
+    pub(super) values: Vec<wgpu::Buffer>,
+    pub(super) levels: u32,
+    pub(super) keep_leaves: bool,
 }
 
 impl StaticOctree {
@@ -173,23 +178,28 @@ impl Builder {
         let mut b = vox.begin(grid, Mode::Conservative)?;
         vox.add_mesh(&mut b, mesh, progress)?;
         let snapshot = vox.snapshot(&b)?;
+        vox.compact(&mut b)?;
+        let ctx = vox.context();
+        let bytes = b.voxel_count() as u64 * 4;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        let [nx, ny, nz] = b.values.normals();
+        let values = [b.values.colors(), nx, ny, nz].map(|from| {
+            let to = ctx.buffer("svo.dynamic.static_values", bytes, U::COPY_SRC | U::COPY_DST)?;
+            if bytes > 0 {
+                enc.copy_buffer_to_buffer(from, 0, &to, 0, bytes);
+            }
+            Ok::<_, SvoError>(to)
+        });
+        let values = values.into_iter().collect::<Result<Vec<_>>>()?;
+        ctx.queue.submit([enc.finish()]);
+        ctx.check()?;
         vox.recycle(b);
         Ok(StaticOctree {
             snapshot,
+            values,
             levels,
             keep_leaves,
         })
-    }
-
-    /// The octree of the static scene `s` with `dynamic` (triangles on its grid) added: the
-    /// octree a build of both together gives, their fragments merged exactly (integer sums),
-    /// whatever `dynamic` was before.
-    pub fn build_over(&self, s: &StaticOctree, dynamic: &Mesh, progress: &mut dyn FnMut(&str, f64)) -> Result<Octree> {
-        let vox = &self.voxelizer;
-        let mut b = vox.resume(&s.snapshot)?;
-        vox.add_mesh(&mut b, dynamic, progress)?;
-        vox.compact(&mut b)?;
-        self.finish(b, s.levels, s.keep_leaves, progress)
     }
 
     pub(crate) fn check_levels(&self, levels: u32) -> Result<()> {
@@ -205,25 +215,30 @@ impl Builder {
     /// MIP-maps a built tree's values and writes its bricks; with `keep_leaves`, the octree
     /// keeps what the renderer's light pass needs (leaf colours, level lists).
     fn finish(&self, b: Built, levels: u32, keep_leaves: bool, progress: &mut dyn FnMut(&str, f64)) -> Result<Octree> {
-        self.finish_with(b, levels, keep_leaves, true, progress).map(|(o, _)| o)
+        self.finish_with(b, levels, keep_leaves, true, 0, progress)
+            .map(|(o, _)| o)
     }
 
     /// [`Builder::finish`], the bricks written only `with_bricks` (a tile of a tiled build has
-    /// none: its bricks need its neighbours'); also returns the interior nodes' values (RGBA16
-    /// by child tile).
+    /// none: its bricks need its neighbours'), with `room` tiles more than the tree holds in its
+    /// pools (an updatable octree's: see `build::update`); also returns the interior nodes'
+    /// values (RGBA16 by child tile).
     pub(crate) fn finish_with(
         &self,
         mut b: Built,
         levels: u32,
         keep_leaves: bool,
         with_bricks: bool,
+        room: u32,
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<(Octree, [wgpu::Buffer; 2])> {
         let ctx = self.voxelizer.context();
         let tiles = b.tile_count();
+        let capacity = tiles.saturating_add(room);
         let meta = b.pools.nodes.meta.bufs[0].clone();
         let tree = Tree {
             tiles,
+            capacity,
             levels,
             meta: &meta,
             nodes: b.pools.nodes.read_group(),
@@ -232,43 +247,19 @@ impl Builder {
         };
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         let v = self.value_passes(&tree, &mut enc, &mut b.prof, b.wall, with_bricks, progress)?;
-        let nodes = node_pages(ctx, tiles)?;
+        let nodes = node_pages(ctx, capacity)?;
         let leaf_colors = match keep_leaves {
-            true => ctx.buffer("svo.octree.leaf_colors", tiles as u64 * 32, U::STORAGE | U::COPY_SRC)?,
+            true => ctx.buffer("svo.octree.leaf_colors", capacity as u64 * 32, U::STORAGE | U::COPY_SRC)?,
             false => b.pools.nodes.dummy().clone(),
         };
-        let p = &*self.pipes;
         let bricks_start = std::time::Instant::now();
-        // The octree keeps an exactly sized copy of the node pool; the build's pools are scratch.
-        for (from, to) in b.pools.nodes.pages.iter().zip(&nodes) {
-            enc.copy_buffer_to_buffer(from, 0, to, 0, to.size());
-        }
+        // The octree keeps its own copy of the node pool; the build's pools are scratch.
+        copy_pages(&mut enc, &b.pools.nodes.pages, &nodes, tiles);
         if keep_leaves {
             enc.copy_buffer_to_buffer(&meta, 0, &v.lists.meta, 0, tiles as u64 * 8);
         }
-        {
-            let [nx, ny, nz] = b.values.normals();
-            let entries = [
-                (0, v.lists.layout.as_entire_binding()),
-                (2, meta.as_entire_binding()),
-                (3, nx.as_entire_binding()),
-                (4, ny.as_entire_binding()),
-                (5, nz.as_entire_binding()),
-                (6, b.values.colors().as_entire_binding()),
-                (7, leaf_colors.as_entire_binding()),
-            ];
-            let g = bind(ctx, &p.leaf_normals, "svo.octree_leaf_normals", &entries);
-            let pool = nodes_group(ctx, &NODES_WRITE_GROUP, &nodes, b.pools.nodes.dummy());
-            let t = b.prof.compute("leaf_normals");
-            compute_pass(
-                &mut enc,
-                "svo.octree_leaf_normals",
-                t,
-                &p.leaf_normals,
-                &[(0, &g), (1, &pool)],
-                Size::Invocations(tiles),
-            );
-        }
+        let pool = nodes_group(ctx, &NODES_WRITE_GROUP, &nodes, b.pools.nodes.dummy());
+        self.leaf_pass(&mut enc, &mut b, &v.lists.layout, tiles, &pool, &leaf_colors);
         b.prof.resolve(&mut enc);
         ctx.queue.submit([enc.finish()]);
         ctx.check()?;
@@ -288,6 +279,7 @@ impl Builder {
             lists: v.lists,
         });
         let dummy = b.pools.nodes.dummy().clone();
+        let p = &*self.pipes;
         let groups = OctreeGroups::new(ctx, p, &layout_buf, &nodes, &dummy, &v.bricks);
         let octree = Octree {
             ctx: ctx.clone(),
@@ -303,9 +295,46 @@ impl Builder {
             bricks: v.bricks,
             groups,
             leaves,
+            updatable: None,
         };
         self.voxelizer.recycle(b);
         Ok((octree, v.values))
+    }
+
+    /// Records the leaves' pass over the first `tiles` tiles: each leaf's node word in `pool`
+    /// (the octree's pages, a copy of the build's) becomes its voxel's normal, and its colour is
+    /// copied out by node word into `leaf_colors` where that holds them.
+    pub(super) fn leaf_pass(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        b: &mut Built,
+        layout: &wgpu::Buffer,
+        tiles: u32,
+        pool: &wgpu::BindGroup,
+        leaf_colors: &wgpu::Buffer,
+    ) {
+        let ctx = self.voxelizer.context();
+        let p = &*self.pipes;
+        let [nx, ny, nz] = b.values.normals();
+        let entries = [
+            (0, layout.as_entire_binding()),
+            (2, b.pools.nodes.meta.bufs[0].as_entire_binding()),
+            (3, nx.as_entire_binding()),
+            (4, ny.as_entire_binding()),
+            (5, nz.as_entire_binding()),
+            (6, b.values.colors().as_entire_binding()),
+            (7, leaf_colors.as_entire_binding()),
+        ];
+        let g = bind(ctx, &p.leaf_normals, "svo.octree_leaf_normals", &entries);
+        let t = b.prof.compute("leaf_normals");
+        compute_pass(
+            enc,
+            "svo.octree_leaf_normals",
+            t,
+            &p.leaf_normals,
+            &[(0, &g), (1, pool)],
+            Size::Invocations(tiles),
+        );
     }
 
     /// Records a tree's value passes into `enc`: the tile lists by level, the MIP-map (submitted,
@@ -321,9 +350,15 @@ impl Builder {
         progress: &mut dyn FnMut(&str, f64),
     ) -> Result<TreeValues> {
         let ctx = self.voxelizer.context();
-        let Tree { tiles, levels, .. } = *tree;
+        let Tree {
+            tiles,
+            capacity,
+            levels,
+            ..
+        } = *tree;
+        let max_dim = ctx.limits.max_texture_dimension_3d;
         let layout = match with_bricks {
-            true => BrickLayout::new(tiles, levels, ctx.limits.max_texture_dimension_3d)?,
+            true => BrickLayout::with_room(tiles, capacity, levels, max_dim)?,
             false => BrickLayout {
                 cols: tiles.max(1),
                 rows: 1,
@@ -334,7 +369,7 @@ impl Builder {
         let layout_buf = ctx.buffer("svo.octree.layout", 16, U::STORAGE | U::COPY_DST)?;
         ctx.queue.write_buffer(&layout_buf, 0, bytemuck::bytes_of(&layout));
         let texture_layout = match with_bricks {
-            true => layout,
+            true => layout.holding(capacity),
             false => BrickLayout {
                 cols: 1,
                 rows: 1,
@@ -342,13 +377,15 @@ impl Builder {
                 levels,
             },
         };
-        let bricks = brick_texture(ctx, &texture_layout, wgpu::TextureFormat::Rgba8Unorm);
-        // Leaf-valued trees keep their leaves' values after the interior ones'.
+        // Room for more tiles: an updatable octree's, whose bricks are rewritten in place.
+        let storage = capacity > tiles;
+        let bricks = brick_texture(ctx, &texture_layout, wgpu::TextureFormat::Rgba8Unorm, storage);
+        // Leaf-valued trees (no room) keep their leaves' values after the interior ones'.
         let leaves = tree.leaf_values.map_or(0, |v| v.len() as u64);
         let usage = U::STORAGE | U::COPY_SRC | U::COPY_DST;
         let values = [
-            ctx.buffer("svo.octree.values", (tiles as u64 + leaves) * 4, usage)?,
-            ctx.buffer("svo.octree.values", (tiles as u64 + leaves) * 4, usage)?,
+            ctx.buffer("svo.octree.values", (capacity as u64 + leaves) * 4, usage)?,
+            ctx.buffer("svo.octree.values", (capacity as u64 + leaves) * 4, usage)?,
         ];
         if let Some(v) = tree.leaf_values {
             for (c, buf) in values.iter().enumerate() {
@@ -357,56 +394,11 @@ impl Builder {
                     .write_buffer(buf, tiles as u64 * 4, bytemuck::cast_slice(&words));
             }
         }
-        let lists = LevelLists {
-            layout: layout_buf,
-            meta: ctx.buffer("svo.octree.tile_meta", tiles as u64 * 8, U::STORAGE | U::COPY_DST)?,
-            info: ctx.storage_with("svo.octree.level_info", &[0u8; 48 * 4], U::COPY_SRC)?,
-            level_tiles: ctx.buffer("svo.octree.level_tiles", tiles as u64 * 4, U::STORAGE)?,
-            args: ctx.buffer("svo.octree.level_args", 16 * 16, U::STORAGE | U::INDIRECT)?,
-        };
+        let lists = LevelLists::new(ctx, layout_buf, capacity)?;
         let info_staging = ctx.buffer("svo.octree.level_info.readback", 48 * 4, U::MAP_READ | U::COPY_DST)?;
         let p = &*self.pipes;
-        let levels_res = [
-            lists.layout.as_entire_binding(),
-            tree.meta.as_entire_binding(),
-            lists.info.as_entire_binding(),
-            lists.level_tiles.as_entire_binding(),
-            lists.args.as_entire_binding(),
-        ];
-        let levels_group = |pipe: &wgpu::ComputePipeline, used: &[u32]| {
-            let entries: Vec<_> = used.iter().map(|&i| (i, levels_res[i as usize].clone())).collect();
-            bind(ctx, pipe, "svo.octree_levels", &entries)
-        };
         ctx.trace(wall, "octree buffers created");
-        let t = prof.compute("levels");
-        let g = levels_group(&p.count, &[0, 1, 2]);
-        compute_pass(
-            enc,
-            "svo.octree_levels",
-            t,
-            &p.count,
-            &[(0, &g)],
-            Size::Invocations(tiles),
-        );
-        let g = levels_group(&p.offsets, &[2, 4]);
-        compute_pass(
-            enc,
-            "svo.octree_levels",
-            None,
-            &p.offsets,
-            &[(0, &g)],
-            Size::Invocations(1),
-        );
-        let g = levels_group(&p.scatter, &[0, 1, 2, 3]);
-        let t = prof.compute("levels");
-        compute_pass(
-            enc,
-            "svo.octree_levels",
-            t,
-            &p.scatter,
-            &[(0, &g)],
-            Size::Invocations(tiles),
-        );
+        encode_levels(ctx, enc, prof, p, &lists, (tree.meta, tiles), None);
         let bindings: &Values = &[
             (8, tree.colors.as_entire_binding()),
             (9, values[0].as_entire_binding()),
@@ -465,6 +457,8 @@ impl Builder {
 /// after the interior nodes').
 pub(crate) struct Tree<'a> {
     pub tiles: u32,
+    /// Tiles the octree made from it has room for (at least `tiles`).
+    pub capacity: u32,
     pub levels: u32,
     pub meta: &'a wgpu::Buffer,
     pub nodes: &'a wgpu::BindGroup,
@@ -484,10 +478,23 @@ pub(crate) struct TreeValues {
     pub bricks_wall: f64,
 }
 
+/// Records copies of the first `tiles` tiles of the node pages `from` into `to` (pages of the
+/// same size, `to`'s possibly fewer or shorter).
+pub(super) fn copy_pages(enc: &mut wgpu::CommandEncoder, from: &[wgpu::Buffer], to: &[wgpu::Buffer], tiles: u32) {
+    let mut left = tiles as u64 * 32;
+    for (f, t) in from.iter().zip(to) {
+        let n = left.min(f.size()).min(t.size());
+        if n > 0 {
+            enc.copy_buffer_to_buffer(f, 0, t, 0, n);
+        }
+        left -= n;
+    }
+}
+
 /// The seed's table from the stage times: fragment list (setup + raster), flag, create, init,
 /// octree (their sum), write (the leaves' values: merge, compact, leaf normals; and the bricks),
 /// mipmap (the tile lists by level and the MIP-map), total; then wall.
-fn seed_breakdown(stages: &[(String, f64)]) -> Vec<(String, f64)> {
+pub(super) fn seed_breakdown(stages: &[(String, f64)]) -> Vec<(String, f64)> {
     let get = |names: &[&str]| -> f64 {
         stages
             .iter()

@@ -175,7 +175,7 @@ impl Builder {
             vox.recycle(b);
             return Ok(None);
         }
-        let (octree, values) = self.finish_with(b, t.levels, true, false, &mut |_, _| {})?;
+        let (octree, values) = self.finish_with(b, t.levels, true, false, 0, &mut |_, _| {})?;
         let tiles = octree.tile_count() as u64;
         let colors = &octree.leaves.as_ref().expect("kept leaves").colors;
         // One read-back: the node pages, the leaves' colours, the values.
@@ -268,6 +268,7 @@ impl Builder {
         )?;
         let tree = Tree {
             tiles,
+            capacity: tiles,
             levels,
             meta: &meta,
             nodes: &read_group,
@@ -396,6 +397,7 @@ impl Builder {
             bricks: v.bricks,
             groups,
             leaves,
+            updatable: None,
         })
     }
 }

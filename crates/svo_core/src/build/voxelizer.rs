@@ -5,7 +5,7 @@
 //! octree build as a [`Built`].
 
 use crate::error::{Result, SvoError};
-use crate::gpu::{Context, Profiler};
+use crate::gpu::{Context, Growable, Profiler};
 use crate::mesh::Mesh;
 use crate::octree::{node_pages, Insert, InsertPools};
 use crate::voxelize::{
@@ -25,6 +25,13 @@ pub struct Voxelizer {
     merge: Merge,
     /// The last build's pools, kept for the next one (see `release_scratch`).
     pools: Mutex<Option<(InsertPools, VoxelValues)>>,
+}
+
+impl Snapshot {
+    /// Node tiles the build had allocated.
+    pub fn tiles(&self) -> u32 {
+        self.last[C_NODE_TILES]
+    }
 }
 
 /// A copy of a [`Built`] taken before its sums become values (a static scene's, in a dynamic
@@ -47,6 +54,9 @@ pub(crate) struct Built {
     pub gpu: GridBuffers,
     pub pools: InsertPools,
     pub values: VoxelValues,
+    /// Where given, the colour and normal of each voxel the fragments touch, written as they
+    /// are merged (an update in place's: see `Merge::merge`).
+    pub touched: Option<Growable>,
     pub prof: Profiler,
     pub fragments: u64,
     pub wall: Instant,
@@ -322,6 +332,7 @@ impl Voxelizer {
             gpu: GridBuffers::new(ctx, params)?,
             pools,
             values,
+            touched: None,
             prof: Profiler::new(ctx)?,
             fragments: 0,
             wall,
@@ -340,8 +351,12 @@ impl Voxelizer {
         let voxels = b.voxel_count();
         let hint = (voxels as f64 / share * 1.1).min(b.pools.store.cap as f64);
         b.values.ensure(&self.ctx, voxels, hint as u32)?;
+        if let Some(t) = b.touched.as_mut() {
+            t.ensure(&self.ctx, voxels, hint as u32)?;
+        }
+        let nodes = b.pools.nodes.read_group();
         self.merge
-            .merge(&mut b.gpu, &mut b.prof, fl, b.pools.nodes.read_group(), &b.values)?;
+            .merge(&mut b.gpu, &mut b.prof, fl, nodes, &b.values, b.touched.as_ref())?;
         self.ctx.trace(b.wall, "merge done");
         Ok(())
     }

@@ -4,6 +4,7 @@ use super::{workgroups, Context};
 
 /// How a compute dispatch is sized: by invocation count (256-wide workgroups) or by the
 /// workgroup counts the GPU wrote into an indirect-args buffer.
+#[derive(Clone, Copy)]
 pub enum Size<'a> {
     Invocations(u32),
     Indirect(&'a wgpu::Buffer, u64),

@@ -75,7 +75,12 @@ impl Octree {
                     rows_per_image: Some(h),
                 },
             },
-            self.bricks.size(),
+            // The layout's bricks (an updatable octree's texture has room for more).
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: d,
+            },
         );
         ctx.queue.submit([enc.finish()]);
         ctx.map_read_with(&staging, |b| {
@@ -178,7 +183,7 @@ impl Octree {
             at += page.size() as usize;
         }
         let dummy = ctx.buffer("svo.octree.nodes.unused_page", 32, U::STORAGE)?;
-        let bricks = brick_texture(ctx, &layout, wgpu::TextureFormat::Rgba8Unorm);
+        let bricks = brick_texture(ctx, &layout, wgpu::TextureFormat::Rgba8Unorm, false);
         ctx.queue.write_texture(
             bricks.as_image_copy(),
             bricks_data,
@@ -211,6 +216,7 @@ impl Octree {
             bricks,
             groups,
             leaves: None,
+            updatable: None,
         })
     }
 }

@@ -67,6 +67,21 @@ impl BrickLayout {
         Ok(layout)
     }
 
+    /// The layout of `count` bricks arranged as `capacity` would be, so that up to `capacity`
+    /// bricks keep their places as the count changes (an updatable octree's).
+    pub fn with_room(count: u32, capacity: u32, levels: u32, max_dim: u32) -> Result<BrickLayout> {
+        let full = BrickLayout::new(capacity.max(count), levels, max_dim)?;
+        Ok(BrickLayout { count, ..full })
+    }
+
+    /// This arrangement holding `capacity` bricks (the texture an updatable octree allocates).
+    pub fn holding(&self, capacity: u32) -> BrickLayout {
+        BrickLayout {
+            count: capacity.max(self.count),
+            ..*self
+        }
+    }
+
     /// Refuses a layout whose texture exceeds `max_dim` texels on a side.
     pub fn check(&self, max_dim: u32) -> Result<()> {
         let [w, h, d] = self.extent();
@@ -112,6 +127,8 @@ pub struct Octree {
     pub(crate) groups: OctreeGroups,
     /// What the renderer's light pass needs, kept where the build was asked to.
     pub(crate) leaves: Option<Leaves>,
+    /// What an update in place needs (a dynamic scene's octree, `crate::build::update`).
+    pub(crate) updatable: Option<crate::build::Updatable>,
 }
 
 /// The shared groups every reader of a built octree binds, made with it: its node pool
@@ -177,9 +194,12 @@ impl Octree {
         self.layout.count
     }
 
-    /// GPU bytes held: the node pool and the brick pool texture.
+    /// GPU bytes held: the node pool and the brick pool texture (with an updatable octree's
+    /// room for more tiles).
     pub fn memory_bytes(&self) -> u64 {
-        self.nodes.iter().map(|b| b.size()).sum::<u64>() + self.layout.bytes()
+        let t = self.bricks.size();
+        let bricks = t.width as u64 * t.height as u64 * t.depth_or_array_layers as u64 * 4;
+        self.nodes.iter().map(|b| b.size()).sum::<u64>() + bricks
     }
 
     pub fn layout(&self) -> BrickLayout {
@@ -196,9 +216,13 @@ impl Octree {
         )?;
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         let mut at = 0;
+        // An updatable octree's pages have room beyond the tiles in use.
         for page in &self.nodes {
-            enc.copy_buffer_to_buffer(page, 0, &staging, at, page.size());
-            at += page.size();
+            let n = page.size().min(size - at);
+            if n > 0 {
+                enc.copy_buffer_to_buffer(page, 0, &staging, at, n);
+            }
+            at += n;
         }
         self.ctx.queue.submit([enc.finish()]);
         self.ctx

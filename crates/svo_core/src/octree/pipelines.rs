@@ -17,9 +17,16 @@ pub(crate) struct OctreePipelines {
     pub raycast: wgpu::ComputePipeline,
     pub leaf_normals: wgpu::ComputePipeline,
     pub sampler: wgpu::Sampler,
+    /// What the tile lists' count and scatter bind for an update's lists where there is none
+    /// (`octree_levels.wgsl`: a level info and a tile list, never written then).
+    pub no_dirty_lists: [wgpu::Buffer; 2],
     /// The MIP-map and brick pass of a tree whose leaves carry MIP values (`LEAF_VALUES`), made
     /// when first needed.
     leaf_valued: std::sync::OnceLock<[wgpu::ComputePipeline; 2]>,
+    /// An update in place's: the lists of the tiles it redoes (`count_dirty`, `scatter_dirty`),
+    /// their bricks (`update_bricks`) and node words (`stage_words`, `apply_words`), made when
+    /// first needed.
+    updates: std::sync::OnceLock<[wgpu::ComputePipeline; 5]>,
 }
 
 impl OctreePipelines {
@@ -39,8 +46,31 @@ impl OctreePipelines {
                 min_filter: wgpu::FilterMode::Linear,
                 ..Default::default()
             }),
+            no_dirty_lists: [48 * 4, 16].map(|size| {
+                ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("svo.octree.no_dirty_lists"),
+                    size,
+                    usage: U::STORAGE,
+                    mapped_at_creation: false,
+                })
+            }),
             leaf_valued: std::sync::OnceLock::new(),
+            updates: std::sync::OnceLock::new(),
         }
+    }
+
+    /// An update in place's pipelines: count and scatter of the tiles it redoes, their bricks,
+    /// their words staged and applied.
+    pub fn update_pipelines(&self, ctx: &Context) -> &[wgpu::ComputePipeline; 5] {
+        self.updates.get_or_init(|| {
+            [
+                shaders::OCTREE_LEVELS.compute_pipeline(ctx, "count_dirty"),
+                shaders::OCTREE_LEVELS.compute_pipeline(ctx, "scatter_dirty"),
+                shaders::BRICKS_UPDATE.compute_pipeline(ctx, "update_bricks"),
+                shaders::OCTREE_LEAF_NORMALS.compute_pipeline(ctx, "stage_words"),
+                shaders::OCTREE_LEAF_NORMALS.compute_pipeline(ctx, "apply_words"),
+            ]
+        })
     }
 
     /// The MIP-map and brick pipelines for leaves valued as `leaf_values` says.

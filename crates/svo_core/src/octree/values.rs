@@ -3,7 +3,7 @@
 //! the MIP-map, one indirect dispatch per level from the bottom, and the brick pass, a range of
 //! texture slabs at a time through a staging buffer one storage binding holds.
 
-use super::BrickLayout;
+use super::{BrickLayout, OctreePipelines};
 use crate::error::Result;
 use crate::gpu::{bind, compute_pass, Context, Profiler, Size};
 use wgpu::BufferUsages as U;
@@ -18,6 +18,27 @@ pub(crate) struct LevelLists {
     pub info: wgpu::Buffer,
     pub level_tiles: wgpu::Buffer,
     pub args: wgpu::Buffer,
+}
+
+/// Bytes of the level lists' `info` (48 words).
+pub(crate) const LEVEL_INFO_BYTES: u64 = 48 * 4;
+
+impl LevelLists {
+    /// Empty lists for up to `capacity` tiles over the layout in `layout` (the tiles' metadata
+    /// copied into `meta` by whoever keeps it); args: one dispatch per level and, at 16, all.
+    pub fn new(ctx: &Context, layout: wgpu::Buffer, capacity: u32) -> Result<LevelLists> {
+        Ok(LevelLists {
+            layout,
+            meta: ctx.buffer("svo.octree.tile_meta", capacity as u64 * 8, U::STORAGE | U::COPY_DST)?,
+            info: ctx.storage_with(
+                "svo.octree.level_info",
+                &[0u8; LEVEL_INFO_BYTES as usize],
+                U::COPY_SRC | U::COPY_DST,
+            )?,
+            level_tiles: ctx.buffer("svo.octree.level_tiles", capacity.max(1) as u64 * 4, U::STORAGE)?,
+            args: ctx.buffer("svo.octree.level_args", 17 * 16, U::STORAGE | U::INDIRECT)?,
+        })
+    }
 }
 
 /// The value bindings (8 and up) a value stage reads: see `common/node_values.wgsl` and
@@ -61,6 +82,90 @@ pub(crate) struct BrickTarget<'a> {
     pub textures: &'a [&'a wgpu::Texture],
     pub texel_bytes: u32,
     pub staging: Option<&'a wgpu::Buffer>,
+}
+
+/// Records the tile lists by level (`octree_levels.wgsl`) of the tiles `of` holds (their
+/// metadata, and how many) into `lists` (its `info` zero). With `dirty` (the update's pipelines, the regions they test,
+/// a word per tile to mark them in, and lists of their own), the tiles an update redoes are
+/// listed there too, in the same passes.
+pub(crate) fn encode_levels(
+    ctx: &Context,
+    enc: &mut wgpu::CommandEncoder,
+    prof: &mut Profiler,
+    pipes: &OctreePipelines,
+    lists: &LevelLists,
+    of: (&wgpu::Buffer, u32),
+    dirty: Option<DirtyLists<'_>>,
+) {
+    let (meta, tiles) = of;
+    let res = [
+        Some(lists.layout.as_entire_binding()),
+        Some(meta.as_entire_binding()),
+        Some(lists.info.as_entire_binding()),
+        Some(lists.level_tiles.as_entire_binding()),
+        Some(lists.args.as_entire_binding()),
+        dirty.as_ref().map(|d| d.regions.as_entire_binding()),
+        dirty.as_ref().map(|d| d.marks.as_entire_binding()),
+        Some(
+            dirty
+                .as_ref()
+                .map_or(&pipes.no_dirty_lists[0], |d| &d.lists.info)
+                .as_entire_binding(),
+        ),
+        Some(
+            dirty
+                .as_ref()
+                .map_or(&pipes.no_dirty_lists[1], |d| &d.lists.level_tiles)
+                .as_entire_binding(),
+        ),
+    ];
+    let (count, scatter) = match &dirty {
+        Some(d) => (d.count, d.scatter),
+        None => (&pipes.count, &pipes.scatter),
+    };
+    let passes: [(&wgpu::ComputePipeline, &[u32]); 2] =
+        [(count, &[0, 1, 2, 5, 6, 7]), (scatter, &[0, 1, 2, 3, 6, 7, 8])];
+    for (i, (pipe, used)) in passes.into_iter().enumerate() {
+        let entries: Vec<_> = used
+            .iter()
+            .filter_map(|&b| res[b as usize].clone().map(|r| (b, r)))
+            .collect();
+        let g = bind(ctx, pipe, "svo.octree_levels", &entries);
+        compute_pass(
+            enc,
+            "svo.octree_levels",
+            prof.compute("levels"),
+            pipe,
+            &[(0, &g)],
+            Size::Invocations(tiles),
+        );
+        if i == 0 {
+            // Each list's offsets and dispatches, once counted.
+            let own = std::iter::once(lists).chain(dirty.as_ref().map(|d| d.lists));
+            for l in own {
+                let entries = [(2, l.info.as_entire_binding()), (4, l.args.as_entire_binding())];
+                let g = bind(ctx, &pipes.offsets, "svo.octree_levels", &entries);
+                compute_pass(
+                    enc,
+                    "svo.octree_levels",
+                    None,
+                    &pipes.offsets,
+                    &[(0, &g)],
+                    Size::Invocations(1),
+                );
+            }
+        }
+    }
+}
+
+/// What `encode_levels` needs to list an update's tiles too: its count and scatter pipelines,
+/// the changed regions, a word per tile, and the lists to fill.
+pub(crate) struct DirtyLists<'a> {
+    pub count: &'a wgpu::ComputePipeline,
+    pub scatter: &'a wgpu::ComputePipeline,
+    pub regions: &'a wgpu::Buffer,
+    pub marks: &'a wgpu::Buffer,
+    pub lists: &'a LevelLists,
 }
 
 /// Records the MIP-map of levels `levels - 1` down to 0; `level(l)` is the parameter buffer of level l.
@@ -224,8 +329,17 @@ pub(crate) fn write_bricks(
     Ok(())
 }
 
-/// A 3D texture of the brick pool's extent.
-pub(crate) fn brick_texture(ctx: &Context, layout: &BrickLayout, format: wgpu::TextureFormat) -> wgpu::Texture {
+/// A 3D texture of the brick pool's extent (`storage`: also bound as storage, for updates in place).
+pub(crate) fn brick_texture(
+    ctx: &Context,
+    layout: &BrickLayout,
+    format: wgpu::TextureFormat,
+    storage: bool,
+) -> wgpu::Texture {
+    let extra = match storage {
+        true => wgpu::TextureUsages::STORAGE_BINDING,
+        false => wgpu::TextureUsages::empty(),
+    };
     let [w, h, d] = layout.extent();
     ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some("svo.octree.bricks"),
@@ -238,7 +352,10 @@ pub(crate) fn brick_texture(ctx: &Context, layout: &BrickLayout, format: wgpu::T
         sample_count: 1,
         dimension: wgpu::TextureDimension::D3,
         format,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::COPY_DST,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::COPY_DST
+            | extra,
         view_formats: &[],
     })
 }

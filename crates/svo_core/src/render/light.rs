@@ -184,7 +184,7 @@ impl LightPass {
             .iter()
             .enumerate()
             .map(|(i, &k)| {
-                let texture = brick_texture(ctx, &octree.layout, wgpu::TextureFormat::Rgba16Float);
+                let texture = brick_texture(ctx, &octree.layout, wgpu::TextureFormat::Rgba16Float, false);
                 // The pool's range of the node values (its place among the pools filtered with it).
                 let values_at = ((i % pools_at_once) as u64 * tiles * 8) as u32;
                 Ok(Filter {

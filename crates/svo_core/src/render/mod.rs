@@ -23,7 +23,7 @@ pub use scene::{
     Scene, IDENTITY,
 };
 
-use crate::build::{Builder, OctreeOptions, StaticOctree, Voxelizer};
+use crate::build::{Builder, OctreeOptions, Region, StaticOctree, Voxelizer};
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::Mesh;
@@ -252,9 +252,16 @@ impl RenderOptions {
     }
 }
 
+/// The boxes of finest voxels of `grid` the scene's dynamic parts can mark, one a part.
+fn dynamic_regions(scene: &Scene, grid: &Grid) -> Vec<Region> {
+    let boxes = scene.dynamic_bounds().into_iter();
+    boxes.filter_map(|(lo, hi)| Region::around(grid, lo, hi)).collect()
+}
+
 /// A scene's octree kept on the GPU with its lights' radiance, rendering many frames. Dynamic
 /// parts move, come and go between frames: the static parts' voxelization is kept, and the next
-/// frame voxelizes only the dynamic parts into it and re-runs the light pass
+/// frame voxelizes only the dynamic parts into it, updates the octree where they were and are, and
+/// re-runs the light pass
 /// ([`Renderer::update`]). The grid is fixed when the renderer is made (the scene's bounding
 /// cube then): what moves outside it is not voxelized, though it is still drawn.
 pub struct Renderer {
@@ -300,7 +307,8 @@ impl Renderer {
         let (statics, octree) = match scene.has_dynamic_parts() {
             true => {
                 let statics = builder.build_static(&scene.albedo_mesh_of(false), grid, true, progress)?;
-                let octree = builder.build_over(&statics, &scene.albedo_mesh_of(true), progress)?;
+                let regions = dynamic_regions(&scene, &grid);
+                let octree = builder.build_over(&statics, &scene.albedo_mesh_of(true), &regions, progress)?;
                 (Some(statics), octree)
             }
             false => {
@@ -449,9 +457,11 @@ impl Renderer {
 
     /// Brings the octree and the light up to the dynamic parts as they are now (the next
     /// [`Renderer::render`] does it where needed): the dynamic parts voxelized into the static
-    /// parts' kept voxelization, the geometry uploaded again, and the whole light pass re-run, as
-    /// a moving part changes shadows and bounced light anywhere. On an error nothing changes and
-    /// the update is tried again at the next call.
+    /// parts' kept voxelization and the octree updated in place around where they were and are
+    /// ([`Builder::update_over`]; rebuilt where it lacks room), the geometry uploaded again, and
+    /// the whole light pass re-run, as a moving part changes shadows and bounced light anywhere.
+    /// On an error the update is tried again at the next call (a failed update in place leaves
+    /// the octree to be rebuilt then); the scene's parts keep their new places.
     pub fn update(&mut self, progress: &mut dyn FnMut(&str, f64)) -> Result<()> {
         if !self.stale {
             return Ok(());
@@ -468,20 +478,28 @@ impl Renderer {
         }
         let statics = self.statics.as_ref().expect("made above");
         let t = std::time::Instant::now();
-        let octree = self
-            .builder
-            .build_over(statics, &self.scene.albedo_mesh_of(true), progress)?;
+        let (dynamic, regions) = (
+            self.scene.albedo_mesh_of(true),
+            dynamic_regions(&self.scene, &self.octree.grid),
+        );
+        // In place where the octree has room (its own values kept: see `build::update`), else
+        // a new one.
+        let b = &self.builder;
+        if !b.update_over(statics, &dynamic, &mut self.octree, &regions, progress)? {
+            self.octree = b.build_over(statics, &dynamic, &regions, progress)?;
+        }
         timings.push(("octree".to_string(), ms(t)));
         let t = std::time::Instant::now();
         let ctx = self.vox.context().clone();
+        let octree = &self.octree;
         let geometry = geometry::Geometry::new(&ctx, &self.scene, Some(&self.geometry))?;
-        let light = self.light.for_octree(&self.vox, &octree, &self.scene, &self.opts)?;
-        let light_timings = light.run(&self.vox, &octree, &self.scene, &geometry)?;
+        let light = self.light.for_octree(&self.vox, octree, &self.scene, &self.opts)?;
+        let light_timings = light.run(&self.vox, octree, &self.scene, &geometry)?;
         timings.push(("light".to_string(), ms(t)));
-        if !self.camera.serves(&octree) {
-            self.camera = frame::CameraPass::new(&ctx, &octree, &self.opts);
+        if !self.camera.serves(octree) {
+            self.camera = frame::CameraPass::new(&ctx, octree, &self.opts);
         }
-        (self.octree, self.geometry, self.light, self.light_timings) = (octree, geometry, light, light_timings);
+        (self.geometry, self.light, self.light_timings) = (geometry, light, light_timings);
         self.stale = false;
         timings.push(("update".to_string(), ms(start)));
         self.update_timings = timings;

@@ -716,6 +716,24 @@ impl Scene {
         self.parts.iter().any(|p| p.dynamic)
     }
 
+    /// World-space boxes (min, max) of the dynamic parts as placed now, one a part.
+    pub fn dynamic_bounds(&self) -> Vec<([f32; 3], [f32; 3])> {
+        self.parts
+            .iter()
+            .filter(|p| p.dynamic && !p.vertices.is_empty())
+            .map(|p| {
+                let v = &self.mesh.positions[p.vertices.clone()];
+                let lo = v
+                    .iter()
+                    .fold([f32::INFINITY; 3], |m, q| std::array::from_fn(|a| m[a].min(q[a])));
+                let hi = v
+                    .iter()
+                    .fold([f32::NEG_INFINITY; 3], |m, q| std::array::from_fn(|a| m[a].max(q[a])));
+                (lo, hi)
+            })
+            .collect()
+    }
+
     /// The parts in world space with their materials (vertex colours white where a part had none).
     pub fn part_meshes(&self) -> Vec<(Mesh, Material)> {
         self.parts

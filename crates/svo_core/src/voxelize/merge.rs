@@ -51,6 +51,14 @@ pub(crate) struct Merge {
     ctx: Arc<Context>,
     merge: wgpu::ComputePipeline,
     compact: wgpu::ComputePipeline,
+    /// `compact_touched`, made when an update in place first needs it.
+    touched: std::sync::OnceLock<wgpu::ComputePipeline>,
+}
+
+/// The colour and normal (x, y, z) of each voxel, apart from the sums: the voxels an update in
+/// place touches are written into them as they are merged ([`Merge::merge`]).
+pub(crate) fn touched_values() -> Growable {
+    Growable::new("touched voxel values", &[4; 4])
 }
 
 impl Merge {
@@ -59,11 +67,13 @@ impl Merge {
             ctx: ctx.clone(),
             merge: shaders::VOXELS_MERGE.compute_pipeline(ctx, "merge"),
             compact: shaders::VOXELS_COMPACT.compute_pipeline(ctx, "compact"),
+            touched: std::sync::OnceLock::new(),
         }
     }
 
     /// Adds the fragments of `fl` (their voxels found through the node pool's read-only group
-    /// `nodes`) to the sums in `values`.
+    /// `nodes`) to the sums in `values`, and where `touched` is given ([`touched_values`]),
+    /// writes the values of the voxels they touched there.
     pub fn merge(
         &self,
         grid: &mut GridBuffers,
@@ -71,6 +81,7 @@ impl Merge {
         fl: &FragmentList,
         nodes: &wgpu::BindGroup,
         values: &VoxelValues,
+        touched: Option<&Growable>,
     ) -> Result<()> {
         let mut entries = vec![
             (0, grid.params_buffer.as_entire_binding()),
@@ -96,6 +107,29 @@ impl Merge {
             &[(0, &bg), (1, nodes)],
             Size::Indirect(&grid.args, 0),
         );
+        if let Some(out) = touched {
+            let pipe = self
+                .touched
+                .get_or_init(|| shaders::VOXELS_MERGE.compute_pipeline(&self.ctx, "compact_touched"));
+            // All but the fragments themselves: only their voxels.
+            entries.retain(|(i, _)| *i != 1);
+            entries.extend(
+                out.bufs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, b)| (13 + i as u32, b.as_entire_binding())),
+            );
+            let bg = bind(&self.ctx, pipe, "svo.voxels_merge", &entries);
+            let timing = prof.compute("compact");
+            compute_pass(
+                &mut enc,
+                "svo.voxels_merge",
+                timing,
+                pipe,
+                &[(0, &bg), (1, nodes)],
+                Size::Indirect(&grid.args, 0),
+            );
+        }
         grid.submit_and_read(&self.ctx, enc, prof)
     }
 

@@ -19,7 +19,7 @@ pub(crate) use grid::{
     GridBuffers, GridParams, C_FLAGS, C_FRAGS, C_NODE_TILES, C_VOXELS, FLAG_FRAG_OVERFLOW, FLAG_NODE_OVERFLOW,
     FLAG_VOXEL_OVERFLOW,
 };
-pub(crate) use merge::{Merge, VoxelValues};
+pub(crate) use merge::{touched_values, Merge, VoxelValues};
 pub(crate) use raster::{plan_chunks, Chunk, FragmentList, Raster, RasterInput, BATCH, FRAG_BYTES};
 pub(crate) use sort::sort;
 pub(crate) use split::split_large;
