@@ -109,7 +109,7 @@ def test_bad_view_arguments():
     with pytest.raises(svo_module.ArgumentError, match="frames"):
         svo_module.view(frames=0)
     with pytest.raises(svo_module.ArgumentError, match="screenshot"):
-        svo_module.view(screenshot="x.png")
+        svo_module.view(screenshot="x.jpg")
 
 
 def peak_rss_kib(display, frames):
@@ -138,3 +138,136 @@ def test_spinning_frames_keep_memory_flat(display):
     long, stderr = peak_rss_kib(display, 300)
     assert "300 frames rendered" in stderr, stderr
     assert long < 1.05 * short, (short, long)
+
+
+class Window:
+    """`svo view` running on `display` (its P key writing `shot`), driven by xdotool: the window
+    focused, keys and the pointer through XTEST as a person's would be."""
+
+    def __init__(self, display, tmp_path, *args, shot="shot.png"):
+        assert shutil.which("xdotool"), "xdotool drives the viewer's tests: apt-get install xdotool"
+        self.env = {**os.environ, "DISPLAY": display}
+        self.shot = tmp_path / shot
+        cmd = [sys.executable, "-m", "svo", "view", "--size", "160x120", "--levels", "5"]
+        self.proc = subprocess.Popen(
+            [*cmd, "--screenshot", str(self.shot), *args],
+            env=self.env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        found = self.xdo("search", "--sync", "--onlyvisible", "--name", "^svo", timeout=300)
+        self.window = found.stdout.split()[0]
+        self.xdo("windowfocus", "--sync", self.window)
+
+    def xdo(self, *args, timeout=60):
+        return subprocess.run(
+            ["xdotool", *args], env=self.env, capture_output=True, text=True, check=True, timeout=timeout
+        )
+
+    def snap(self):
+        """What the window shows, through its screenshot key."""
+        if self.shot.exists():
+            self.shot.unlink()
+        self.xdo("key", "p")
+        for _ in range(600):
+            if self.shot.exists():
+                try:
+                    return read(self.shot)
+                except (OSError, SyntaxError, RuntimeError):
+                    pass  # still being written
+            assert self.proc.poll() is None, self.proc.communicate()[1]
+            time.sleep(0.1)
+        pytest.fail("the viewer wrote no screenshot")
+
+    def drag(self, x0, y0, x1, y1, button="1"):
+        self.xdo("mousemove", "--window", self.window, str(x0), str(y0))
+        self.xdo("mousedown", button)
+        # The first move after the press only marks where the drag starts.
+        self.xdo("mousemove", "--window", self.window, str(x0 + 1), str(y0))
+        time.sleep(0.3)
+        self.xdo("mousemove", "--window", self.window, str(x1 + 1), str(y1))
+        time.sleep(0.3)
+        self.xdo("mouseup", button)
+
+
+def read(path):
+    """A PNG's grey levels, or an EXR's linear values."""
+    if path.suffix == ".exr":
+        import mitsuba as mi
+
+        return np.asarray(mi.Bitmap(str(path)), np.float64)
+    return image(path)
+
+
+def turned(eye, target, angle):
+    """`eye` turned by `angle` radians about the vertical through `target` (as the viewer's orbit)."""
+    v = np.subtract(eye, target)
+    c, s = np.cos(angle), np.sin(angle)
+    return tuple(np.add(target, (v[0] * c + v[2] * s, v[1], -v[0] * s + v[2] * c)))
+
+
+def rendered(tmp_path, eye, target, output="color"):
+    out = tmp_path / f"render-{output}.png"
+    done = svo(
+        "render", "--size", "160x120", "--levels", "5", "--output", output, "-o", str(out),
+        "--eye", *(repr(float(v)) for v in eye), "--target", *(repr(float(v)) for v in target),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return image(out)
+
+
+def assert_close(a, b):
+    """The same renderer and camera (to float rounding): within a grey level but at a few edges."""
+    assert a.shape == b.shape
+    off = np.abs(a - b).max(axis=2) > 2.0
+    assert off.mean() < 0.01, (off.mean(), np.abs(a - b).max())
+
+
+def test_the_mouse_and_keys_drive_the_view(display, tmp_path):
+    """In a real window: a 40-pixel orbit drag turns the view 0.4 radians about the target (the
+    picture is `svo render`'s from there), two wheel clicks bring it closer (0.9 as far a step),
+    key 6 shows the albedo, Escape closes with exit code 0."""
+    eye, target = (0.0, 1.0, 3.9), (0.0, 1.0, 0.0)  # the Cornell box's camera
+    w = Window(display, tmp_path)
+    start = w.snap()
+    assert_close(start, rendered(tmp_path, eye, target))
+    w.drag(80, 60, 120, 60)
+    after = w.snap()
+    eye = turned(eye, target, -0.4)
+    assert np.abs(after - start).mean() > 3
+    assert_close(after, rendered(tmp_path, eye, target))
+    w.xdo("click", "4")
+    w.xdo("click", "4")
+    closer = w.snap()
+    # Each wheel step brings the eye 0.9 as far; X delivers a click through XTEST as one step or
+    # two (a button and a scroll valuator), so the test finds how many.
+    views = [tuple(np.add(target, np.subtract(eye, target) * 0.9**n)) for n in (2, 3, 4)]
+    offs = [np.mean(np.abs(closer - rendered(tmp_path, e, target)).max(axis=2) > 2.0) for e in views]
+    eye = views[int(np.argmin(offs))]
+    assert_close(closer, rendered(tmp_path, eye, target))
+    w.xdo("key", "6")
+    assert_close(w.snap(), rendered(tmp_path, eye, target, "albedo"))
+    w.xdo("key", "Escape")
+    out, err = w.proc.communicate(timeout=120)
+    assert w.proc.returncode == 0, err
+
+
+def test_flying_and_exr_screenshots(display, tmp_path):
+    """W flies forward by a twentieth of the distance to the target (the target with it); an .exr
+    screenshot holds the shown output's linear values, the renderer's own."""
+    import svo as svo_module
+
+    eye, target = (0.0, 1.0, 3.9), (0.0, 1.0, 0.0)
+    w = Window(display, tmp_path, "--output", "albedo", shot="shot.exr")
+    w.xdo("key", "w")
+    flown = w.snap()
+    w.xdo("key", "Escape")
+    assert w.proc.wait(120) == 0
+    step = 0.05 * 3.9
+    camera = svo_module.Camera((eye[0], eye[1], eye[2] - step), (target[0], target[1], target[2] - step), fov=37.0)
+    r = svo_module.Renderer(svo_module.Scene.cornell_box(), levels=5)
+    want = r.render(160, 120, camera, output="albedo")
+    assert flown.shape == want.shape == (120, 160, 3)
+    off = np.abs(flown - want).max(axis=2) > 1e-3
+    assert off.mean() < 0.01 and want.std() > 0.05, (off.mean(), want.std())

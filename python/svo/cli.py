@@ -215,7 +215,7 @@ def _view(args) -> int:
         screenshot=args.screenshot,
         spin=args.spin,
     )
-    if args.screenshot is not None:
+    if args.screenshot is not None and args.frames is not None:
         print(args.screenshot)
     return 0
 
@@ -513,9 +513,11 @@ def build_parser() -> argparse.ArgumentParser:
         "view",
         help="show a scene in a window, rendered with voxel cone traced global illumination",
         description="Open a window on a scene (or the built-in Cornell box) and render it by voxel cone tracing "
-        "as the view moves: left drag orbits, middle or shift + left drag pans, the wheel zooms, F resets the "
-        "view, keys 1-7 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, "
-        "normal), Esc closes. Needs a display (DISPLAY or WAYLAND_DISPLAY); without one, use svo render.",
+        "as the view moves: left drag orbits, middle or shift + left drag pans, right drag looks around, the "
+        "wheel zooms, W/S A/D Q/E fly, F resets the view, keys 1-7 pick the output (color, direct, indirect "
+        "diffuse, indirect specular, ao, albedo, normal), P writes a screenshot, Space plays and pauses the "
+        "scene's animations and the arrow keys step them, Esc closes. Needs a display (DISPLAY or "
+        "WAYLAND_DISPLAY); without one, use svo render.",
     )
     w.add_argument("mesh", metavar="SCENE", nargs="?", help="glTF / GLB / OBJ scene or mesh; omitted: the Cornell box")
     w.add_argument("--size", type=_size, default=(1280, 720), help="window WIDTHxHEIGHT (default 1280x720)")
@@ -523,7 +525,11 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--output", choices=OUTPUTS, default="color", help="the output shown first (default color)")
     w.add_argument("--camera", type=_eye_target, metavar="EYE:TARGET", help="the first view, e.g. 0,1,4:0,1,0")
     w.add_argument("--frames", type=int, help="present this many frames, then close (scripted runs)")
-    w.add_argument("--screenshot", help="with --frames: write what the window showed last to this PNG")
+    w.add_argument(
+        "--screenshot",
+        help="where the P key writes a screenshot (and, with --frames, the last frame): a .png of what the window "
+        "shows or an .exr of the output's linear values (default svo-view.png)",
+    )
     w.add_argument(
         "--spin", type=float, default=0.0, help="turn the view this many degrees before each frame (a scripted orbit)"
     )

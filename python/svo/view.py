@@ -24,10 +24,14 @@ def view(
     """Shows ``scene`` (an :class:`svo.Scene`, a built :class:`svo.Renderer`, or None: the
     Cornell box) in a ``width`` x ``height`` window, rendered by voxel cone tracing, until the
     window closes; the GIL is released meanwhile. Left drag orbits about the target, middle (or
-    shift + left) drag pans, the wheel zooms, F resets the view, keys 1-7 show the outputs
-    (color, direct, indirect_diffuse, indirect_specular, ao, albedo, normal), Esc closes. The
-    title shows the frame time. ``frames``: present that many frames and close, writing what the
-    window showed to ``screenshot`` (PNG); ``spin``: turn the view that many degrees about its
+    shift + left) drag pans, right drag looks around, the wheel zooms; W/S, A/D and Q/E fly
+    forward and back, left and right, down and up (a twentieth of the distance to the target a
+    press); F resets the view, keys 1-7 show the outputs (color, direct, indirect_diffuse,
+    indirect_specular, ao, albedo, normal), P writes a screenshot, Space plays and pauses the
+    scene's animations and the arrow keys step them by 1/24 s, Esc closes. The title shows the
+    frame time. ``screenshot``: where P writes (default ``svo-view.png``): a ``.png`` of what the
+    window shows, or an ``.exr`` of the output's linear values. ``frames``: present that many
+    frames and close, writing the last to ``screenshot``; ``spin``: turn the view that many degrees about its
     target before each frame (a scripted orbit, so that every frame is rendered; the frames'
     mean time goes to stderr). Without a display (``DISPLAY``, ``WAYLAND_DISPLAY``)
     it raises :class:`svo.DeviceError`."""
@@ -35,8 +39,8 @@ def view(
         raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
     if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int) or frames < 1):
         raise ArgumentError(f"frames must be a positive integer, not {frames!r}")
-    if screenshot is not None and frames is None:
-        raise ArgumentError("a screenshot is written by a scripted run: pass frames as well")
+    if screenshot is not None and os.path.splitext(os.fspath(screenshot))[1].lower() not in (".png", ".exr"):
+        raise ArgumentError(f"a screenshot is a .png (as shown) or an .exr (linear values), not {screenshot!r}")
     renderer = scene if isinstance(scene, Renderer) else Renderer(scene or Scene.cornell_box(), levels=levels)
     cam = camera or renderer.scene.camera or renderer.scene.default_camera()
     path = None if screenshot is None else os.fspath(screenshot)

@@ -864,21 +864,12 @@ pub fn write_exr(py: Python<'_>, image: PyReadonlyArray3<'_, f32>, path: std::pa
             SvoError::InvalidArgument(format!("an EXR image must be (H, W, 3), not {shape:?}")),
         ));
     }
-    let data: Vec<u8> = bytemuck::cast_slice(
+    let rgb: Vec<[f32; 3]> = bytemuck::cast_slice(
         image
             .as_slice()
             .map_err(|_| py_err(py, SvoError::InvalidArgument("image must be contiguous".into())))?,
     )
     .to_vec();
-    py.detach(|| {
-        image::save_buffer_with_format(
-            &path,
-            &data,
-            shape[1] as u32,
-            shape[0] as u32,
-            image::ExtendedColorType::Rgb32F,
-            image::ImageFormat::OpenExr,
-        )
-    })
-    .map_err(|e| py_err(py, SvoError::io(&path, e)))
+    py.detach(|| svo_core::render::write_exr(&path, &rgb, shape[1] as u32, shape[0] as u32))
+        .map_err(|e| py_err(py, e))
 }

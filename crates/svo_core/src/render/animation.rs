@@ -76,6 +76,11 @@ pub struct Animations {
 }
 
 impl Animations {
+    /// The longest clip's duration (0 without clips).
+    pub fn duration(&self) -> f64 {
+        self.clips.iter().map(Clip::duration).fold(0.0, f64::max)
+    }
+
     pub fn is_empty(&self) -> bool {
         self.clips.is_empty()
     }

@@ -477,3 +477,23 @@ impl CameraPass {
         Ok((Frame { width, height, words }, prof.totals()))
     }
 }
+
+/// Writes `w` x `h` linear RGB values (rows from the top) to `path` as 32-bit float OpenEXR.
+pub fn write_exr(path: &std::path::Path, rgb: &[[f32; 3]], w: u32, h: u32) -> Result<()> {
+    if rgb.len() != w as usize * h as usize {
+        return Err(SvoError::InvalidArgument(format!(
+            "an EXR image of {w}x{h} needs {} pixels, not {}",
+            w as usize * h as usize,
+            rgb.len()
+        )));
+    }
+    image::save_buffer_with_format(
+        path,
+        bytemuck::cast_slice(rgb),
+        w,
+        h,
+        image::ExtendedColorType::Rgb32F,
+        image::ImageFormat::OpenExr,
+    )
+    .map_err(|e| SvoError::io(path, e))
+}

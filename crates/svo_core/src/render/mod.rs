@@ -16,7 +16,7 @@ mod scene;
 mod shadow;
 
 pub use crate::mesh::{Image, Mipmaps, Sampler, Texture, TextureSlot, Wrap, SLOTS, SRGB_SLOTS};
-pub use frame::{Frame, OUTPUTS};
+pub use frame::{write_exr, Frame, OUTPUTS};
 pub use load::load_scene;
 pub use scene::{
     check_pose, check_transform, AlphaMode, Environment, EnvironmentMap, Light, LightKind, Material, Part, PartKey,

@@ -1,16 +1,18 @@
 //! The interactive viewer: a renderer's frames in a window (winit, X11), presented through a
 //! wgpu surface of the renderer's own device by `shaders/view_blit.wgsl`. The mouse orbits
-//! (left drag), pans (middle or shift + left drag) and zooms (wheel); F resets the view, keys 1-7
-//! pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal). The
-//! window's title shows the frame time. A scripted run presents `frames` frames (turning the
-//! view by `spin` degrees before each, where asked), writes what the last one showed (read back
-//! from the presented surface texture) and closes; the frames rendered and their mean time go
-//! to stderr.
+//! (left drag), pans (middle or shift + left drag), looks around (right drag) and zooms (wheel);
+//! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, keys
+//! 1-7 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal),
+//! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
+//! plays and pauses the scene's animations and the arrow keys step them. The window's title
+//! shows the frame time. A scripted run presents `frames` frames (turning the view by `spin`
+//! degrees before each, where asked), writes what the last one showed and closes; the frames
+//! rendered and their mean time go to stderr.
 
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
-use crate::render::{Renderer, OUTPUTS};
+use crate::render::{write_exr, Renderer, OUTPUTS};
 use crate::shaders;
 use glam::Vec3;
 use std::path::PathBuf;
@@ -30,13 +32,19 @@ pub struct ViewOptions {
     pub camera: Camera,
     /// Present this many frames, then close (None: until the window is closed).
     pub frames: Option<u32>,
-    /// Where a scripted run writes its last frame (PNG, as the window showed it).
+    /// Where a scripted run writes its last frame, and the P key the one shown (`.png`: as the
+    /// window shows it, tone-mapped; `.exr`: the output's linear values). P without one writes
+    /// `svo-view.png` in the working folder.
     pub screenshot: Option<PathBuf>,
     /// The output shown first (one of `OUTPUTS`).
     pub output: String,
     /// Turn the view this many degrees about its target before each frame (0: still): a
     /// scripted run then renders every frame it presents.
     pub spin: f32,
+}
+
+fn is_exr(path: &std::path::Path) -> bool {
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"))
 }
 
 /// Whether a display is there to open a window on (X11's `DISPLAY`, or `WAYLAND_DISPLAY` for
@@ -88,6 +96,10 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         dirty: true,
         rendered: 0,
         render_seconds: 0.0,
+        linear: Vec::new(),
+        shoot: false,
+        time: 0.0,
+        playing: None,
     };
     event_loop
         .run_app(&mut app)
@@ -126,8 +138,8 @@ struct App<'r> {
     output: String,
     window: Option<Shown>,
     presented: u32,
-    /// Where a drag started, and whether it pans.
-    drag: Option<((f64, f64), bool)>,
+    /// Where a drag is, and what it does.
+    drag: Option<((f64, f64), Drag)>,
     modifiers: ModifiersState,
     error: Option<SvoError>,
     /// The view changed since the last frame was rendered.
@@ -135,7 +147,25 @@ struct App<'r> {
     /// Frames rendered and the seconds they took.
     rendered: u32,
     render_seconds: f64,
+    /// The shown output's linear values, for an EXR screenshot.
+    linear: Vec<[f32; 3]>,
+    /// P was pressed: the next present writes the screenshot.
+    shoot: bool,
+    /// The animations' time, and since when they play (None: paused).
+    time: f64,
+    playing: Option<std::time::Instant>,
 }
+
+/// What a mouse drag does.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Drag {
+    Orbit,
+    Pan,
+    Look,
+}
+
+/// Seconds the arrow keys step the animations.
+const ANIMATION_STEP: f64 = 1.0 / 24.0;
 
 impl App<'_> {
     fn fail(&mut self, el: &ActiveEventLoop, e: SvoError) {
@@ -215,6 +245,7 @@ impl App<'_> {
         let frame = self.renderer.render(w, h, Some(&self.camera))?;
         let rgb = frame.output(&self.output)?;
         let texels: Vec<[f32; 4]> = rgb.iter().map(|c| [c[0], c[1], c[2], 1.0]).collect();
+        self.linear = rgb;
         // The frame texture and its bind group are kept while the window's size is.
         if shown
             .frame
@@ -308,20 +339,27 @@ impl App<'_> {
             pass.set_bind_group(0, group, &[]);
             pass.draw(0..3, 0..1);
         }
-        let shot = match (&self.opts.screenshot, last) {
-            (Some(path), true) => Some((path.clone(), self.read_back(&mut enc, &texture.texture)?)),
+        let path = match (last, self.shoot) {
+            (true, _) => self.opts.screenshot.clone(),
+            (false, true) => Some(self.opts.screenshot.clone().unwrap_or_else(|| "svo-view.png".into())),
+            (false, false) => None,
+        };
+        self.shoot = false;
+        let exr = path.as_ref().is_some_and(|p| is_exr(p));
+        let shot = match (&path, exr) {
+            (Some(_), false) => Some(self.read_back(&mut enc, &texture.texture)?),
             _ => None,
         };
         self.ctx.queue.submit([enc.finish()]);
-        if let Some((path, (buffer, row))) = shot {
-            self.write_screenshot(
-                &path,
-                &buffer,
-                row,
-                shown.config.format,
-                shown.config.width,
-                shown.config.height,
-            )?;
+        let (w, h) = (shown.config.width, shown.config.height);
+        if let Some(path) = &path {
+            match shot {
+                Some((buffer, row)) => self.write_screenshot(path, &buffer, row, shown.config.format, w, h)?,
+                None => write_exr(path, &self.linear, w, h)?,
+            }
+            if self.opts.frames.is_none() {
+                eprintln!("svo view: wrote {}", path.display());
+            }
         }
         self.ctx.queue.present(texture);
         self.ctx.check()?;
@@ -416,6 +454,95 @@ impl App<'_> {
         self.dirty = true;
     }
 
+    /// Turns the view direction about the eye by pixel deltas (the target follows).
+    fn look(&mut self, dx: f64, dy: f64) {
+        let (eye, target) = (Vec3::from(self.camera.eye), Vec3::from(self.camera.target));
+        let up = Vec3::from(self.camera.up).normalize_or(Vec3::Y);
+        let ahead = target - eye;
+        let yaw = glam::Quat::from_axis_angle(up, -dx as f32 * 0.005);
+        let right = ahead.cross(up).normalize_or(Vec3::X);
+        let pitched = glam::Quat::from_axis_angle(right, -dy as f32 * 0.005) * (yaw * ahead);
+        let next = match pitched.normalize().dot(up).abs() < 0.99 {
+            true => pitched,
+            false => yaw * ahead,
+        };
+        self.camera.target = (eye + next).into();
+        self.dirty = true;
+    }
+
+    /// Flies eye and target together along the view's forward, right and up axes, by a twentieth
+    /// of the distance between them a step.
+    fn fly(&mut self, forward: f32, right: f32, up: f32) {
+        let (eye, target) = (Vec3::from(self.camera.eye), Vec3::from(self.camera.target));
+        let world_up = Vec3::from(self.camera.up).normalize_or(Vec3::Y);
+        let ahead = (target - eye).normalize_or(Vec3::NEG_Z);
+        let side = ahead.cross(world_up).normalize_or(Vec3::X);
+        let shift = (ahead * forward + side * right + side.cross(ahead) * up) * 0.05 * (target - eye).length();
+        self.camera.eye = (eye + shift).into();
+        self.camera.target = (target + shift).into();
+        self.dirty = true;
+    }
+
+    /// Poses the scene's animations at `t` (wrapped into their length).
+    fn pose(&mut self, t: f64) -> Result<()> {
+        let length = self.renderer.scene().animations.duration();
+        self.time = match length > 0.0 {
+            true => t.rem_euclid(length),
+            false => 0.0,
+        };
+        self.renderer.set_time(self.time)?;
+        self.dirty = true;
+        Ok(())
+    }
+
+    /// A key press: outputs, reset, flight, screenshots, animations.
+    fn key(&mut self, el: &ActiveEventLoop, key: Key) -> Result<()> {
+        let fly = |c: &str| match c {
+            "w" => Some((1.0, 0.0, 0.0)),
+            "s" => Some((-1.0, 0.0, 0.0)),
+            "d" => Some((0.0, 1.0, 0.0)),
+            "a" => Some((0.0, -1.0, 0.0)),
+            "e" => Some((0.0, 0.0, 1.0)),
+            "q" => Some((0.0, 0.0, -1.0)),
+            _ => None,
+        };
+        let animated = !self.renderer.scene().animations.is_empty();
+        match key {
+            Key::Named(NamedKey::Escape) => el.exit(),
+            Key::Named(NamedKey::Space) if animated => {
+                self.playing = match self.playing {
+                    Some(_) => None,
+                    None => Some(std::time::Instant::now() - std::time::Duration::from_secs_f64(self.time)),
+                };
+            }
+            Key::Named(k @ (NamedKey::ArrowLeft | NamedKey::ArrowRight)) if animated => {
+                self.playing = None;
+                let step = if k == NamedKey::ArrowLeft {
+                    -ANIMATION_STEP
+                } else {
+                    ANIMATION_STEP
+                };
+                self.pose(self.time + step)?;
+            }
+            Key::Character(ref c) => {
+                let c = c.to_lowercase();
+                if c == "f" {
+                    self.camera = self.opts.camera;
+                    self.dirty = true;
+                } else if c == "p" {
+                    self.shoot = true;
+                } else if let Some((f, r, u)) = fly(&c) {
+                    self.fly(f, r, u);
+                } else if let Some(k) = c.parse::<usize>().ok().filter(|k| (1..=OUTPUTS.len()).contains(k)) {
+                    self.output = OUTPUTS[k - 1].to_string();
+                    self.dirty = true;
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
     fn zoom(&mut self, steps: f32) {
         let (eye, target) = (Vec3::from(self.camera.eye), Vec3::from(self.camera.target));
         self.camera.eye = (target + (eye - target) * 0.9f32.powf(steps)).into();
@@ -455,26 +582,29 @@ impl ApplicationHandler for App<'_> {
                 Ok(())
             }
             WindowEvent::MouseInput { state, button, .. } => {
+                let start = (f64::NAN, f64::NAN);
                 self.drag = match (state, button) {
-                    (ElementState::Pressed, MouseButton::Left) => {
-                        Some(((f64::NAN, f64::NAN), self.modifiers.shift_key()))
+                    (ElementState::Pressed, MouseButton::Left) if self.modifiers.shift_key() => {
+                        Some((start, Drag::Pan))
                     }
-                    (ElementState::Pressed, MouseButton::Middle) => Some(((f64::NAN, f64::NAN), true)),
+                    (ElementState::Pressed, MouseButton::Left) => Some((start, Drag::Orbit)),
+                    (ElementState::Pressed, MouseButton::Middle) => Some((start, Drag::Pan)),
+                    (ElementState::Pressed, MouseButton::Right) => Some((start, Drag::Look)),
                     _ => None,
                 };
                 Ok(())
             }
             WindowEvent::CursorMoved { position, .. } => {
-                if let Some(((x0, y0), pan)) = self.drag {
+                if let Some(((x0, y0), what)) = self.drag {
                     let (dx, dy) = (position.x - x0, position.y - y0);
                     if dx.is_finite() && dy.is_finite() {
-                        if pan {
-                            self.pan(dx, dy);
-                        } else {
-                            self.orbit(dx, dy);
+                        match what {
+                            Drag::Orbit => self.orbit(dx, dy),
+                            Drag::Pan => self.pan(dx, dy),
+                            Drag::Look => self.look(dx, dy),
                         }
                     }
-                    self.drag = Some(((position.x, position.y), pan));
+                    self.drag = Some(((position.x, position.y), what));
                 }
                 Ok(())
             }
@@ -487,28 +617,18 @@ impl ApplicationHandler for App<'_> {
                 Ok(())
             }
             WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
-                match event.logical_key {
-                    Key::Named(NamedKey::Escape) => el.exit(),
-                    Key::Character(ref c) if c.eq_ignore_ascii_case("f") => {
-                        self.camera = self.opts.camera;
-                        self.dirty = true;
-                    }
-                    Key::Character(ref c) => {
-                        if let Some(k) = c.parse::<usize>().ok().filter(|k| (1..=OUTPUTS.len()).contains(k)) {
-                            self.output = OUTPUTS[k - 1].to_string();
-                            self.dirty = true;
-                        }
-                    }
-                    _ => {}
-                }
-                Ok(())
+                self.key(el, event.logical_key)
             }
             WindowEvent::RedrawRequested => {
                 if self.opts.spin != 0.0 {
                     // orbit() turns 0.01 radians a pixel.
                     self.orbit(self.opts.spin.to_radians() as f64 / 0.01, 0.0);
                 }
-                let r = if self.dirty { self.render() } else { Ok(()) };
+                let posed = match self.playing {
+                    Some(since) => self.pose(since.elapsed().as_secs_f64()),
+                    None => Ok(()),
+                };
+                let r = posed.and_then(|_| if self.dirty { self.render() } else { Ok(()) });
                 r.and_then(|_| self.present()).map(|_| {
                     if self.opts.frames.is_some_and(|n| self.presented >= n) {
                         el.exit();
