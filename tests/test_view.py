@@ -271,3 +271,30 @@ def test_flying_and_exr_screenshots(display, tmp_path):
     assert flown.shape == want.shape == (120, 160, 3)
     off = np.abs(flown - want).max(axis=2) > 1e-3
     assert off.mean() < 0.01 and want.std() > 0.05, (off.mean(), want.std())
+
+
+def test_frames_are_rendered_smaller_while_the_view_moves(display, tmp_path):
+    """During a drag the frames are rendered at half the window's size (the title names the
+    frame's size); at rest the full frame follows."""
+    w = Window(display, tmp_path)
+    w.snap()
+
+    def title():
+        return w.xdo("getwindowname", w.window).stdout
+
+    w.xdo("mousemove", "--window", w.window, "80", "60")
+    w.xdo("mousedown", "1")
+    seen = []
+    for i in range(20):
+        w.xdo("mousemove", "--window", w.window, str(81 + 2 * i), "60")
+        time.sleep(0.05)
+        seen.append(title())
+    w.xdo("mouseup", "1")
+    assert any("(80x60," in t for t in seen), seen
+    for _ in range(200):
+        if "(160x120," in title():
+            break
+        time.sleep(0.1)
+    assert "(160x120," in title(), title()
+    w.xdo("key", "Escape")
+    assert w.proc.wait(120) == 0

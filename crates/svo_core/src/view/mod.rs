@@ -4,7 +4,9 @@
 //! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, keys
 //! 1-7 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal),
 //! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
-//! plays and pauses the scene's animations and the arrow keys step them. The window's title
+//! plays and pauses the scene's animations and the arrow keys step them. While the view moves
+//! under the mouse or keys, frames are rendered at half the window's size (a quarter of the
+//! pixels) and shown enlarged; once it rests, the full frame follows. The window's title
 //! shows the frame time. A scripted run presents `frames` frames (turning the view by `spin`
 //! degrees before each, where asked), writes what the last one showed and closes; the frames
 //! rendered and their mean time go to stderr.
@@ -100,6 +102,8 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         shoot: false,
         time: 0.0,
         playing: None,
+        moved: None,
+        coarse: false,
     };
     event_loop
         .run_app(&mut app)
@@ -124,7 +128,7 @@ struct Shown {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     blit: wgpu::RenderPipeline,
-    /// How the blit shows the output (`view_blit.wgsl`'s `shown_as`).
+    /// How the blit shows the output, and the window's size (`view_blit.wgsl`'s `shown`).
     shown_as: wgpu::Buffer,
     /// The last frame, linear RGBA32F, and its bind group.
     frame: Option<(wgpu::Texture, wgpu::BindGroup)>,
@@ -154,7 +158,14 @@ struct App<'r> {
     /// The animations' time, and since when they play (None: paused).
     time: f64,
     playing: Option<std::time::Instant>,
+    /// When the mouse or a key last moved the view, and whether the frame shown was rendered
+    /// small for it.
+    moved: Option<std::time::Instant>,
+    coarse: bool,
 }
+
+/// How long after the last move the view counts as moving (frames rendered small).
+const MOVING: std::time::Duration = std::time::Duration::from_millis(250);
 
 /// What a mouse drag does.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -225,7 +236,7 @@ impl App<'_> {
         self.ctx.check()?;
         let shown_as = self
             .ctx
-            .storage_with("svo.view.shown_as", &[0; 4], wgpu::BufferUsages::empty())?;
+            .storage_with("svo.view.shown_as", &[0; 16], wgpu::BufferUsages::empty())?;
         self.window = Some(Shown {
             window,
             surface,
@@ -237,10 +248,27 @@ impl App<'_> {
         Ok(())
     }
 
-    /// Renders the view into the frame texture (at the window's size).
+    /// Whether the mouse or keys moved the view a moment ago.
+    fn moving(&self) -> bool {
+        self.moved.is_some_and(|t| t.elapsed() < MOVING)
+    }
+
+    /// Notes a move by the mouse or keys: the view changed, and frames go small for a moment.
+    fn moved(&mut self) {
+        self.moved = Some(std::time::Instant::now());
+        self.dirty = true;
+    }
+
+    /// Renders the view into the frame texture: at the window's size, or half of it while the
+    /// view moves.
     fn render(&mut self) -> Result<()> {
+        let coarse = self.moving();
         let shown = self.window.as_mut().expect("opened");
-        let (w, h) = (shown.config.width, shown.config.height);
+        let (win_w, win_h) = (shown.config.width, shown.config.height);
+        let (w, h) = match coarse {
+            true => (win_w.div_ceil(2), win_h.div_ceil(2)),
+            false => (win_w, win_h),
+        };
         let start = std::time::Instant::now();
         let frame = self.renderer.render(w, h, Some(&self.camera))?;
         let rgb = frame.output(&self.output)?;
@@ -285,7 +313,7 @@ impl App<'_> {
         };
         self.ctx
             .queue
-            .write_buffer(&shown.shown_as, 0, bytemuck::bytes_of(&shown_as));
+            .write_buffer(&shown.shown_as, 0, bytemuck::cast_slice(&[shown_as, win_w, win_h, 0]));
         shown.window.set_title(&format!(
             "svo - {} - {:.0} ms a frame ({}x{}, {})",
             self.output,
@@ -295,6 +323,7 @@ impl App<'_> {
             self.ctx.info.name
         ));
         self.dirty = false;
+        self.coarse = coarse;
         self.rendered += 1;
         self.render_seconds += start.elapsed().as_secs_f64();
         Ok(())
@@ -530,9 +559,13 @@ impl App<'_> {
                     self.camera = self.opts.camera;
                     self.dirty = true;
                 } else if c == "p" {
+                    // The screenshot shows the full frame, at rest.
                     self.shoot = true;
+                    self.moved = None;
+                    self.dirty |= self.coarse;
                 } else if let Some((f, r, u)) = fly(&c) {
                     self.fly(f, r, u);
+                    self.moved();
                 } else if let Some(k) = c.parse::<usize>().ok().filter(|k| (1..=OUTPUTS.len()).contains(k)) {
                     self.output = OUTPUTS[k - 1].to_string();
                     self.dirty = true;
@@ -603,6 +636,7 @@ impl ApplicationHandler for App<'_> {
                             Drag::Pan => self.pan(dx, dy),
                             Drag::Look => self.look(dx, dy),
                         }
+                        self.moved();
                     }
                     self.drag = Some(((position.x, position.y), what));
                 }
@@ -614,6 +648,7 @@ impl ApplicationHandler for App<'_> {
                     MouseScrollDelta::PixelDelta(p) => p.y as f32 / 40.0,
                 };
                 self.zoom(steps);
+                self.moved();
                 Ok(())
             }
             WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
@@ -628,6 +663,8 @@ impl ApplicationHandler for App<'_> {
                     Some(since) => self.pose(since.elapsed().as_secs_f64()),
                     None => Ok(()),
                 };
+                // At rest again after moving: the full frame.
+                self.dirty |= self.coarse && !self.moving();
                 let r = posed.and_then(|_| if self.dirty { self.render() } else { Ok(()) });
                 r.and_then(|_| self.present()).map(|_| {
                     if self.opts.frames.is_some_and(|n| self.presented >= n) {
