@@ -180,6 +180,8 @@ def test_a_static_scene_can_take_parts_later():
 
 
 def test_many_updates_keep_memory_and_gpu_objects_flat():
+    """500 updates in a row after 20 to warm up: resident memory grows by under 8 MiB and no
+    GPU object is left behind (the octree is updated in place, its pools recycled)."""
     r = renderer(room_with_ball())
 
     def step(i):
@@ -190,7 +192,7 @@ def test_many_updates_keep_memory_and_gpu_objects_flat():
         step(i)
     gc.collect()
     objects, before = svo.gpu_objects(), resident_mib()
-    for i in range(20, 320):
+    for i in range(20, 520):
         step(i)
     gc.collect()
     assert resident_mib() - before < 8.0
