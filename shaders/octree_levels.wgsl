@@ -14,7 +14,12 @@ struct Region {
     lo: vec4<u32>,
     hi: vec4<u32>,
 }
-@group(0) @binding(5) var<storage, read> regions: array<Region>;
+const MAX_REGIONS: u32 = 64u;
+struct Regions {
+    count: vec4<u32>,    // x: boxes in use
+    boxes: array<Region, MAX_REGIONS>,
+}
+@group(0) @binding(5) var<storage, read> regions: Regions;
 // Each tile's test, made once by count_dirty for scatter_dirty (1: listed), and the lists of
 // the tiles it marks (as info and level_tiles).
 @group(0) @binding(6) var<storage, read_write> marks: array<u32>;
@@ -39,8 +44,8 @@ fn dirty(t: u32) -> bool {
     let lo = (2 * p - vec3<i32>(1)) << vec3<u32>(s);
     let hi = (2 * p + vec3<i32>(3)) << vec3<u32>(s);
     var hit = false;
-    for (var r = 0u; r < arrayLength(&regions); r++) {
-        let b = regions[r];
+    for (var r = 0u; r < regions.count.x; r++) {
+        let b = regions.boxes[r];
         hit = hit || (all(lo < vec3<i32>(b.hi.xyz)) && all(hi > vec3<i32>(b.lo.xyz)));
     }
     return hit;

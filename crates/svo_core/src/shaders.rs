@@ -633,6 +633,7 @@ mod tests {
             crate::voxelize::mirrors(),
             crate::octree::mirrors(),
             crate::render::mirrors(),
+            vec![crate::build::shared().0],
         ]
         .into_iter()
         .flatten()
@@ -679,7 +680,8 @@ mod tests {
     /// Every Rust constant that a shader declares too has the shader's value.
     #[test]
     fn shared_constants_match_their_wgsl_values() {
-        let shared = [crate::voxelize::constants(), crate::render::constants()].concat();
+        let mut shared = [crate::voxelize::constants(), crate::render::constants()].concat();
+        shared.push(crate::build::shared().1);
         assert!(shared.len() >= 10);
         for (name, stage, value) in shared {
             let module = parse(stage);

@@ -9,6 +9,8 @@ mod voxelizer;
 
 pub use octree::{Builder, OctreeOptions, StaticOctree};
 pub use tiled::{tile_bytes, tile_plan, TilePlan, Tiling, MIN_TILE_LEVELS, TILE_BYTES_PER_VOXEL};
+#[cfg(test)]
+pub(crate) use update::shared;
 pub use update::Region;
 pub(crate) use update::Updatable;
 pub use voxelizer::Voxelizer;

@@ -9,6 +9,7 @@ use crate::gpu::{bind, compute_pass, Profiler, Size};
 use crate::mesh::Mesh;
 use crate::octree::values::{
     brick_texture, encode_levels, encode_mipmap, write_bricks, BrickTarget, LevelLists, ValuePass, Values,
+    LEVEL_INFO_BYTES,
 };
 use crate::octree::{node_pages, nodes_group, BrickLayout, Leaves, Octree, OctreeGroups, OctreePipelines, MAX_LEVELS};
 use crate::shaders::NODES_WRITE_GROUP;
@@ -178,9 +179,15 @@ impl Builder {
         let mut b = vox.begin(grid, Mode::Conservative)?;
         vox.add_mesh(&mut b, mesh, progress)?;
         let snapshot = vox.snapshot(&b)?;
-        vox.compact(&mut b)?;
+        // What an update in place starts from; only an octree with its leaves kept is updated so.
+        let bytes = match keep_leaves {
+            true => b.voxel_count() as u64 * 4,
+            false => 0,
+        };
+        if keep_leaves {
+            vox.compact(&mut b)?;
+        }
         let ctx = vox.context();
-        let bytes = b.voxel_count() as u64 * 4;
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         let [nx, ny, nz] = b.values.normals();
         let values = [b.values.colors(), nx, ny, nz].map(|from| {
@@ -304,7 +311,7 @@ impl Builder {
     /// Records the leaves' pass over the first `tiles` tiles: each leaf's node word in `pool`
     /// (the octree's pages, a copy of the build's) becomes its voxel's normal, and its colour is
     /// copied out by node word into `leaf_colors` where that holds them.
-    pub(super) fn leaf_pass(
+    fn leaf_pass(
         &self,
         enc: &mut wgpu::CommandEncoder,
         b: &mut Built,
@@ -395,7 +402,11 @@ impl Builder {
             }
         }
         let lists = LevelLists::new(ctx, layout_buf, capacity)?;
-        let info_staging = ctx.buffer("svo.octree.level_info.readback", 48 * 4, U::MAP_READ | U::COPY_DST)?;
+        let info_staging = ctx.buffer(
+            "svo.octree.level_info.readback",
+            LEVEL_INFO_BYTES,
+            U::MAP_READ | U::COPY_DST,
+        )?;
         let p = &*self.pipes;
         ctx.trace(wall, "octree buffers created");
         encode_levels(ctx, enc, prof, p, &lists, (tree.meta, tiles), None);
@@ -421,7 +432,7 @@ impl Builder {
         encode_mipmap(ctx, enc, prof, &pass(mipmap, "mipmap"), levels, &level);
         // Both value stages are timed by the wall clock around their own submission as well:
         // lavapipe's timestamps under-report the brick pass several times over.
-        enc.copy_buffer_to_buffer(&lists.info, 0, &info_staging, 0, 48 * 4);
+        enc.copy_buffer_to_buffer(&lists.info, 0, &info_staging, 0, LEVEL_INFO_BYTES);
         prof.resolve(enc);
         let e = std::mem::replace(enc, ctx.device.create_command_encoder(&Default::default()));
         let t0 = std::time::Instant::now();
@@ -480,7 +491,7 @@ pub(crate) struct TreeValues {
 
 /// Records copies of the first `tiles` tiles of the node pages `from` into `to` (pages of the
 /// same size, `to`'s possibly fewer or shorter).
-pub(super) fn copy_pages(enc: &mut wgpu::CommandEncoder, from: &[wgpu::Buffer], to: &[wgpu::Buffer], tiles: u32) {
+fn copy_pages(enc: &mut wgpu::CommandEncoder, from: &[wgpu::Buffer], to: &[wgpu::Buffer], tiles: u32) {
     let mut left = tiles as u64 * 32;
     for (f, t) in from.iter().zip(to) {
         let n = left.min(f.size()).min(t.size());

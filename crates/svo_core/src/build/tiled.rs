@@ -18,9 +18,13 @@ use wgpu::BufferUsages as U;
 /// (one voxel of margin: more than the conservative tolerance) reach it.
 pub type TilePlan = Vec<([u32; 3], Vec<u32>)>;
 
-/// Triangle `tri`'s corners in voxel units of `grid`, and the tiles of `2^k` voxels (of a grid
-/// `2^levels` a side) its box grown by one voxel reaches; none where the box misses the grid.
-fn reach(mesh: &Mesh, tri: &[u32; 3], grid: &Grid, levels: u32, k: u32) -> ([[f64; 3]; 3], Vec<[u32; 3]>) {
+/// What [`reach`] finds of a triangle: its corners, its grown box's extent, the tiles it reaches.
+type Reach = ([[f64; 3]; 3], [f64; 3], Vec<[u32; 3]>);
+
+/// Triangle `tri`'s corners in voxel units of `grid`, the extent of its box grown by one voxel
+/// each side, and the tiles of `2^k` voxels (of a grid `2^levels` a side) that box reaches; none
+/// where it misses the grid.
+fn reach(mesh: &Mesh, tri: &[u32; 3], grid: &Grid, levels: u32, k: u32) -> Reach {
     let r = 1u64 << levels;
     let inv_h = grid.resolution as f64 / grid.size as f64;
     let g = tri.map(|v| {
@@ -29,8 +33,9 @@ fn reach(mesh: &Mesh, tri: &[u32; 3], grid: &Grid, levels: u32, k: u32) -> ([[f6
     });
     let lo = [0, 1, 2].map(|a| g.iter().map(|q| q[a]).fold(f64::INFINITY, f64::min) - 1.0);
     let hi = [0, 1, 2].map(|a| g.iter().map(|q| q[a]).fold(f64::NEG_INFINITY, f64::max) + 1.0);
+    let extent = [0, 1, 2].map(|a| hi[a] - lo[a]);
     if (0..3).any(|a| hi[a] < 0.0 || lo[a] >= r as f64) {
-        return (g, Vec::new());
+        return (g, extent, Vec::new());
     }
     let span = |a: usize| (lo[a].max(0.0) as u64 >> k) as u32..=((hi[a].min((r - 1) as f64) as u64) >> k) as u32;
     let mut tiles = Vec::new();
@@ -39,14 +44,14 @@ fn reach(mesh: &Mesh, tri: &[u32; 3], grid: &Grid, levels: u32, k: u32) -> ([[f6
             tiles.extend(span(0).map(|x| [x, y, z]));
         }
     }
-    (g, tiles)
+    (g, extent, tiles)
 }
 
 /// Bins `mesh`'s triangles into the tiles of `2^tile_levels` voxels of `grid` (2^levels a side).
 pub fn tile_plan(mesh: &Mesh, grid: &Grid, levels: u32, tile_levels: u32) -> TilePlan {
     let mut tiles: std::collections::BTreeMap<u64, ([u32; 3], Vec<u32>)> = Default::default();
     for (t, tri) in mesh.triangles.iter().enumerate() {
-        for c in reach(mesh, tri, grid, levels, tile_levels).1 {
+        for c in reach(mesh, tri, grid, levels, tile_levels).2 {
             tiles
                 .entry(morton(c))
                 .or_insert_with(|| (c, Vec::new()))
@@ -73,7 +78,7 @@ pub fn tile_bytes(mesh: &Mesh, grid: &Grid, levels: u32, k: u32, max_frags: u64)
     let s = (1u64 << k) as f64;
     let mut per_tile: std::collections::HashMap<u64, (f64, f64)> = Default::default();
     for tri in &mesh.triangles {
-        let (g, tiles) = reach(mesh, tri, grid, levels, k);
+        let (g, mut ext, tiles) = reach(mesh, tri, grid, levels, k);
         let e = |i: usize, j: usize| [0, 1, 2].map(|a| g[j][a] - g[i][a]);
         let (e0, e1, e2) = (e(0, 1), e(0, 2), e(1, 2));
         let c = [
@@ -84,13 +89,6 @@ pub fn tile_bytes(mesh: &Mesh, grid: &Grid, levels: u32, k: u32, max_frags: u64)
         let area = 0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
         let len = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         let voxels = (1.8 * area + len(e0) + len(e1) + len(e2) + 2.0).min(3.5 * s * s);
-        // The box grown by a voxel each side, as `reach` grows it.
-        let mut ext = [0, 1, 2].map(|a| {
-            let (lo, hi) = g.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), q| {
-                (l.min(q[a]), h.max(q[a]))
-            });
-            hi - lo + 2.0
-        });
         ext.sort_by(|a, b| b.total_cmp(a));
         // The setup pass's bound, within a tile (its pixels, 4 voxels deep at most).
         let frags = ((ext[0] + 2.0) * (ext[1] + 2.0) * 4.0).min(4.0 * s * s);

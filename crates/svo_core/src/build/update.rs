@@ -17,7 +17,7 @@ use crate::error::Result;
 use crate::gpu::{bind, compute_pass, Growable, Size};
 use crate::mesh::Mesh;
 use crate::octree::values::{
-    encode_levels, encode_mipmap, DirtyLists, LevelLists, ValuePass, Values, LEVEL_INFO_BYTES,
+    encode_levels, encode_mipmap, DirtyLists, LevelLists, ValuePass, Values, ALL_LEVELS_ARGS, LEVEL_INFO_BYTES,
 };
 use crate::octree::{nodes_group, BrickLayout, Octree};
 use crate::shaders::NODES_WRITE_GROUP;
@@ -25,7 +25,7 @@ use crate::voxelize::{touched_values, Grid};
 use wgpu::BufferUsages as U;
 
 /// A box of finest voxels `lo <= c < hi` whose leaves an update may change; mirrors `Region`
-/// in `shaders/octree_levels.wgsl`.
+/// in `shaders/octree_levels.wgsl` (whose `Regions` holds `MAX_REGIONS` after a count).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct Region {
@@ -59,14 +59,30 @@ impl Region {
     }
 }
 
-/// Most boxes an update tests every tile against; more are joined into their bounding box.
+/// Most boxes an update tests every tile against (`MAX_REGIONS` in `octree_levels.wgsl`); more
+/// are joined into their bounding box.
 const MAX_REGIONS: usize = 64;
+
+/// The update's struct and constant that `octree_levels.wgsl` declares too.
+#[cfg(test)]
+pub(crate) fn shared() -> (crate::shaders::Mirror, crate::shaders::SharedConstant) {
+    use crate::shaders::{self, mirror};
+    (
+        mirror!(Region => "Region" in shaders::OCTREE_LEVELS; lo, hi),
+        ("MAX_REGIONS", &shaders::OCTREE_LEVELS, MAX_REGIONS as f64),
+    )
+}
 
 /// What an octree keeps to be updated in place: its room, its interior nodes' values, the lists
 /// of the tiles an update redoes, and the boxes its dynamic parts covered.
 pub(crate) struct Updatable {
     capacity: u32,
     values: [wgpu::Buffer; 2],
+    /// The boxes an update tests (`Regions`), the read-back of its level counts, and the
+    /// octree's node pool bound writable: made once.
+    regions_buf: wgpu::Buffer,
+    info_staging: wgpu::Buffer,
+    pool: wgpu::BindGroup,
     /// Every voxel's colour and normal: the static ones', then the touched ones' of an update.
     voxels: Growable,
     dirty: LevelLists,
@@ -104,9 +120,21 @@ impl Builder {
         let (mut octree, values) = self.finish_with(b, s.levels, true, true, room, progress)?;
         let ctx = self.voxelizer.context();
         let capacity = tiles.saturating_add(room);
+        let dummy = self.pipes.unused[1].clone();
         octree.updatable = Some(Updatable {
             capacity,
             values,
+            regions_buf: ctx.buffer(
+                "svo.octree.regions",
+                16 + MAX_REGIONS as u64 * 32,
+                U::STORAGE | U::COPY_DST,
+            )?,
+            info_staging: ctx.buffer(
+                "svo.octree.level_info.readback",
+                LEVEL_INFO_BYTES,
+                U::MAP_READ | U::COPY_DST,
+            )?,
+            pool: nodes_group(ctx, &NODES_WRITE_GROUP, &octree.nodes, &dummy),
             dirty: LevelLists::new(ctx, octree.layout_buf.clone(), capacity)?,
             staged: ctx.buffer("svo.octree.staged_words", capacity as u64 * 32, U::STORAGE)?,
             marks: ctx.buffer("svo.octree.dirty_marks", capacity as u64 * 4, U::STORAGE)?,
@@ -174,22 +202,19 @@ impl Builder {
         };
         let [color, nx, ny, nz] = [0, 1, 2, 3].map(|i| &voxels.bufs[i]);
         // Where the leaves change: where the dynamic parts were and where they are.
-        let mut changed = joined(up.regions.iter().chain(now).copied().collect());
-        if changed.is_empty() {
-            changed.push(Region::default());
+        let changed = joined(up.regions.iter().chain(now).copied().collect());
+        let count = [changed.len() as u32, 0, 0, 0];
+        ctx.queue.write_buffer(&up.regions_buf, 0, bytemuck::cast_slice(&count));
+        if !changed.is_empty() {
+            ctx.queue
+                .write_buffer(&up.regions_buf, 16, bytemuck::cast_slice(&changed));
         }
-        let regions = ctx.storage_with("svo.octree.regions", bytemuck::cast_slice(&changed), U::empty())?;
         let layout = BrickLayout {
             count: tiles,
             ..octree.layout
         };
         ctx.queue
             .write_buffer(&octree.layout_buf, 0, bytemuck::bytes_of(&layout));
-        let info_staging = ctx.buffer(
-            "svo.octree.level_info.readback",
-            LEVEL_INFO_BYTES,
-            U::MAP_READ | U::COPY_DST,
-        )?;
         let p = &*self.pipes;
         let [count_dirty, scatter_dirty, update_bricks, stage_words, apply_words] = p.update_pipelines(ctx);
         let meta = b.pools.nodes.meta.bufs[0].clone();
@@ -203,7 +228,7 @@ impl Builder {
         let dirty = DirtyLists {
             count: count_dirty,
             scatter: scatter_dirty,
-            regions: &regions,
+            regions: &up.regions_buf,
             marks: &up.marks,
             lists: &up.dirty,
         };
@@ -246,7 +271,7 @@ impl Builder {
             t,
             update_bricks,
             &[(0, &g), (1, b.pools.nodes.read_group())],
-            Size::Indirect(&up.dirty.args, 16 * 16),
+            Size::Indirect(&up.dirty.args, ALL_LEVELS_ARGS),
         );
         // The redone tiles' node words: the build's, leaves turned into normals and their
         // colours copied out, staged and then written into the octree's pool (every other
@@ -265,7 +290,7 @@ impl Builder {
         ];
         let g = bind(ctx, stage_words, "svo.octree_leaf_normals", &entries);
         let t = b.prof.compute("leaf_normals");
-        let all_listed = Size::Indirect(&up.dirty.args, 16 * 16);
+        let all_listed = Size::Indirect(&up.dirty.args, ALL_LEVELS_ARGS);
         let build_pool = b.pools.nodes.write_group();
         compute_pass(
             &mut enc,
@@ -276,21 +301,21 @@ impl Builder {
             all_listed,
         );
         let g = bind(ctx, apply_words, "svo.octree_leaf_normals", &entries[7..]);
-        let pool = nodes_group(ctx, &NODES_WRITE_GROUP, &octree.nodes, b.pools.nodes.dummy());
         let t = b.prof.compute("leaf_normals");
         compute_pass(
             &mut enc,
             "svo.octree_leaf_normals",
             t,
             apply_words,
-            &[(0, &g), (1, &pool)],
+            &[(0, &g), (1, &up.pool)],
             all_listed,
         );
-        enc.copy_buffer_to_buffer(&leaves.lists.info, 0, &info_staging, 0, LEVEL_INFO_BYTES);
+        enc.copy_buffer_to_buffer(&leaves.lists.info, 0, &up.info_staging, 0, LEVEL_INFO_BYTES);
         b.prof.resolve(&mut enc);
         let start = std::time::Instant::now();
         ctx.queue.submit([enc.finish()]);
-        let counts: Vec<u32> = ctx.map_read_with(&info_staging, |bytes| bytemuck::pod_collect_to_vec(&bytes[..64]))?;
+        let counts: Vec<u32> =
+            ctx.map_read_with(&up.info_staging, |bytes| bytemuck::pod_collect_to_vec(&bytes[..64]))?;
         let values_wall = start.elapsed().as_secs_f64() * 1e3;
         ctx.check()?;
         b.prof.collect(ctx)?;

@@ -27,13 +27,6 @@ pub struct Voxelizer {
     pools: Mutex<Option<(InsertPools, VoxelValues)>>,
 }
 
-impl Snapshot {
-    /// Node tiles the build had allocated.
-    pub fn tiles(&self) -> u32 {
-        self.last[C_NODE_TILES]
-    }
-}
-
 /// A copy of a [`Built`] taken before its sums become values (a static scene's, in a dynamic
 /// renderer): the used node tiles, their metadata, the voxel store and the sums, the counters.
 pub(crate) struct Snapshot {
@@ -45,6 +38,13 @@ pub(crate) struct Snapshot {
     meta: wgpu::Buffer,
     store: Vec<wgpu::Buffer>,
     sums: Vec<wgpu::Buffer>,
+}
+
+impl Snapshot {
+    /// Node tiles the build had allocated.
+    pub fn tiles(&self) -> u32 {
+        self.last[C_NODE_TILES]
+    }
 }
 
 /// A voxelization left on the GPU: the octree's node pool (with each tile's metadata), the voxel

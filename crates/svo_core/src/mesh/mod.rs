@@ -191,9 +191,15 @@ impl Mesh {
 
     /// Axis-aligned bounds of the vertices that triangles use.
     pub fn bounds(&self) -> ([f32; 3], [f32; 3]) {
+        self.bounds_of(0..self.triangles.len())
+    }
+
+    /// Axis-aligned bounds of the vertices that the triangles in `range` use (infinite and
+    /// inverted where there are none).
+    pub fn bounds_of(&self, range: std::ops::Range<usize>) -> ([f32; 3], [f32; 3]) {
         let mut lo = [f32::INFINITY; 3];
         let mut hi = [f32::NEG_INFINITY; 3];
-        for t in &self.triangles {
+        for t in &self.triangles[range] {
             for &i in t {
                 let p = self.positions[i as usize];
                 for a in 0..3 {

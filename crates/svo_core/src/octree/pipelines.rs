@@ -17,9 +17,10 @@ pub(crate) struct OctreePipelines {
     pub raycast: wgpu::ComputePipeline,
     pub leaf_normals: wgpu::ComputePipeline,
     pub sampler: wgpu::Sampler,
-    /// What the tile lists' count and scatter bind for an update's lists where there is none
-    /// (`octree_levels.wgsl`: a level info and a tile list, never written then).
-    pub no_dirty_lists: [wgpu::Buffer; 2],
+    /// Small storage buffers bound where a binding is left unused: a level info and a tile list
+    /// for the plain tile lists' dirty-list bindings (`octree_levels.wgsl`, never written then),
+    /// the second also for unused node pages.
+    pub unused: [wgpu::Buffer; 2],
     /// The MIP-map and brick pass of a tree whose leaves carry MIP values (`LEAF_VALUES`), made
     /// when first needed.
     leaf_valued: std::sync::OnceLock<[wgpu::ComputePipeline; 2]>,
@@ -46,9 +47,9 @@ impl OctreePipelines {
                 min_filter: wgpu::FilterMode::Linear,
                 ..Default::default()
             }),
-            no_dirty_lists: [48 * 4, 16].map(|size| {
+            unused: [super::values::LEVEL_INFO_BYTES, 16].map(|size| {
                 ctx.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("svo.octree.no_dirty_lists"),
+                    label: Some("svo.octree.unused"),
                     size,
                     usage: U::STORAGE,
                     mapped_at_creation: false,

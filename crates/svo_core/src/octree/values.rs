@@ -23,6 +23,10 @@ pub(crate) struct LevelLists {
 /// Bytes of the level lists' `info` (48 words).
 pub(crate) const LEVEL_INFO_BYTES: u64 = 48 * 4;
 
+/// Where in a level list's `args` the dispatch over every level's entries lies (after the 16
+/// per-level ones; `octree_levels.wgsl`'s `offsets`).
+pub(crate) const ALL_LEVELS_ARGS: u64 = 16 * 16;
+
 impl LevelLists {
     /// Empty lists for up to `capacity` tiles over the layout in `layout` (the tiles' metadata
     /// copied into `meta` by whoever keeps it); args: one dispatch per level and, at 16, all.
@@ -36,7 +40,7 @@ impl LevelLists {
                 U::COPY_SRC | U::COPY_DST,
             )?,
             level_tiles: ctx.buffer("svo.octree.level_tiles", capacity.max(1) as u64 * 4, U::STORAGE)?,
-            args: ctx.buffer("svo.octree.level_args", 17 * 16, U::STORAGE | U::INDIRECT)?,
+            args: ctx.buffer("svo.octree.level_args", ALL_LEVELS_ARGS + 16, U::STORAGE | U::INDIRECT)?,
         })
     }
 }
@@ -85,9 +89,9 @@ pub(crate) struct BrickTarget<'a> {
 }
 
 /// Records the tile lists by level (`octree_levels.wgsl`) of the tiles `of` holds (their
-/// metadata, and how many) into `lists` (its `info` zero). With `dirty` (the update's pipelines, the regions they test,
-/// a word per tile to mark them in, and lists of their own), the tiles an update redoes are
-/// listed there too, in the same passes.
+/// metadata, and how many) into `lists` (its `info` zero). With `dirty` (the update's
+/// pipelines, the regions they test, a word per tile to mark them in, and lists of their own),
+/// the tiles an update redoes are listed there too, in the same passes.
 pub(crate) fn encode_levels(
     ctx: &Context,
     enc: &mut wgpu::CommandEncoder,
@@ -109,13 +113,13 @@ pub(crate) fn encode_levels(
         Some(
             dirty
                 .as_ref()
-                .map_or(&pipes.no_dirty_lists[0], |d| &d.lists.info)
+                .map_or(&pipes.unused[0], |d| &d.lists.info)
                 .as_entire_binding(),
         ),
         Some(
             dirty
                 .as_ref()
-                .map_or(&pipes.no_dirty_lists[1], |d| &d.lists.level_tiles)
+                .map_or(&pipes.unused[1], |d| &d.lists.level_tiles)
                 .as_entire_binding(),
         ),
     ];

@@ -716,21 +716,12 @@ impl Scene {
         self.parts.iter().any(|p| p.dynamic)
     }
 
-    /// World-space boxes (min, max) of the dynamic parts as placed now, one a part.
+    /// World-space boxes (min, max) of the dynamic parts' triangles as placed now, one a part.
     pub fn dynamic_bounds(&self) -> Vec<([f32; 3], [f32; 3])> {
         self.parts
             .iter()
-            .filter(|p| p.dynamic && !p.vertices.is_empty())
-            .map(|p| {
-                let v = &self.mesh.positions[p.vertices.clone()];
-                let lo = v
-                    .iter()
-                    .fold([f32::INFINITY; 3], |m, q| std::array::from_fn(|a| m[a].min(q[a])));
-                let hi = v
-                    .iter()
-                    .fold([f32::NEG_INFINITY; 3], |m, q| std::array::from_fn(|a| m[a].max(q[a])));
-                (lo, hi)
-            })
+            .filter(|p| p.dynamic && !p.triangles.is_empty())
+            .map(|p| self.mesh.bounds_of(p.triangles.clone()))
             .collect()
     }
 
