@@ -95,10 +95,20 @@ fn screen_door(p: vec2<f32>) -> f32 {
 }
 
 // The normal map's tangent and bitangent sign at the fragment: the vertices' where they have one,
-// else solved from the screen derivatives of the position and the map's UV (dp = T du + B dv;
-// the map's +y, cross(n, T) x sign, runs up the image: along -B, as v runs down).
-fn tangent_frame(in: Varyings, n: vec3<f32>, u: MapUv, p_dx: vec3<f32>, p_dy: vec3<f32>) -> vec4<f32> {
-    if dot(in.tangent.xyz, in.tangent.xyz) > 1e-12 && in.shaded_smooth == 1u { return in.tangent; }
+// turned into the map's transformed UVs, else solved from the screen derivatives of the position
+// and the map's UV (dp = T du + B dv; the map's +y, cross(n, T) x sign, runs up the image: along
+// -B, as v runs down).
+fn tangent_frame(in: Varyings, n: vec3<f32>, m: MapSlot, u: MapUv, p_dx: vec3<f32>, p_dy: vec3<f32>) -> vec4<f32> {
+    if dot(in.tangent.xyz, in.tangent.xyz) > 1e-12 && in.shaded_smooth == 1u {
+        // The map reads uv' = L uv + t: its +u' is dp/du' = T Li00 + dp/dv Li10 and its +y' is
+        // -dp/dv' = -(T Li01 + dp/dv Li11), with dp/dv = -y (Li: L's inverse).
+        let y = cross(n, in.tangent.xyz) * in.tangent.w;
+        let det = m.row0.x * m.row1.y - m.row0.y * m.row1.x;
+        if abs(det) < 1e-30 { return vec4<f32>(0.0); }
+        let t = (in.tangent.xyz * m.row1.y + y * m.row1.x) / det;
+        let b = (in.tangent.xyz * m.row0.y + y * m.row0.x) / det;
+        return vec4<f32>(t, select(-1.0, 1.0, dot(cross(n, t), b) >= 0.0));
+    }
     let det = u.dx.x * u.dy.y - u.dx.y * u.dy.x;
     if abs(det) < 1e-30 { return vec4<f32>(0.0); }
     let t = (p_dx * u.dy.y - p_dy * u.dx.y) / det;
@@ -129,7 +139,7 @@ fn fs(in: Varyings) -> Targets {
     let nm = map_of(in.material, MAP_NORMAL);
     if (MAPS_USED & (1u << MAP_NORMAL)) != 0u && nm.entry != NO_TEXTURE {
         let u = map_uv(nm, in.uv, uv_dx, uv_dy);
-        let frame = tangent_frame(in, n, u, p_dx, p_dy);
+        let frame = tangent_frame(in, n, nm, u, p_dx, p_dy);
         let t = frame.xyz - n * dot(n, frame.xyz);
         if dot(t, t) > 1e-20 {
             let tn = normalize(t);

@@ -12,6 +12,7 @@ import pytest
 from PIL import Image
 
 import svo
+from svo import reference as ref
 
 # A square filling a 45-degree view from z = 1 / tan(22.5 deg): pixel centres map to UVs linearly.
 SQUARE = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
@@ -174,6 +175,27 @@ def test_normal_map_bends_the_normal_in_the_tangent_frame(tangents):
     scaled = render(svo.Material(normal_texture=nm, normal_scale=2.0), output="normal", mesh=square(**kw), size=16)
     bent = np.array([2 * m[0], 0, m[2]]) / np.linalg.norm([2 * m[0], 0, m[2]])
     np.testing.assert_allclose(scaled[8, 8], bent, atol=0.02)
+
+
+@pytest.mark.parametrize("degrees", [90.0, -30.0, 180.0])
+def test_a_texture_transform_turns_the_tangent_frame(degrees):
+    """A map tilted towards its +u, read through KHR_texture_transform's rotation (and a mirroring
+    scale at 180 degrees): the mesh's own tangents (along the untransformed +u) are turned into the
+    map's UVs, so they bend the normal as the frame derived from the transformed UVs' derivatives
+    does. Measured: both agree within 0.01; the untransformed tangent would lean 40 degrees the other
+    way."""
+    angle = np.radians(40.0)
+    a = np.radians(degrees)
+    flip = -1.0 if degrees == 180.0 else 1.0
+    transform = np.array([[np.cos(a), np.sin(a), 0.25], [-np.sin(a) * flip, np.cos(a) * flip, 0.5]])
+    nm = svo.Texture(tilted_normal_map(angle), mag_filter="nearest", transform=transform)
+    normals = np.tile([0.0, 0.0, 1.0], (4, 1))
+    given = square(normals=normals, tangents=np.tile([1.0, 0.0, 0.0, 1.0], (4, 1)))
+    got = render(svo.Material(normal_texture=nm), output="normal", mesh=given, size=16)[8, 8]
+    derived = render(svo.Material(normal_texture=nm), output="normal", mesh=square(normals=normals), size=16)[8, 8]
+    np.testing.assert_allclose(got, derived, atol=0.01)
+    plain = render(svo.Material(normal_texture=svo.Texture(tilted_normal_map(angle))), "normal", 16, mesh=given)[8, 8]
+    assert np.linalg.norm(got - plain) > 0.3, (got, plain)
 
 
 def test_a_flipped_uv_flips_the_derived_bitangent():
@@ -408,6 +430,60 @@ def test_voxel_colours_are_the_textures_mean_over_each_voxels_footprint():
     want = means[vox.coords[:, 1], vox.coords[:, 0]]
     np.testing.assert_allclose(got, want, atol=2.5 / 255)
     assert got.std(axis=0).min() > 0.02  # the texture's detail, not one colour
+
+
+def test_voxels_take_the_metallic_map_per_fragment(tmp_path):
+    """A noise base-colour map and a noise metallic map (blue) on a square filling an 8^3 grid:
+    each leaf's colour is the box-filtered mean over its 8x8 texels of base x (1 - metallic x
+    blue), the diffuse albedo texel by texel (within 3/255), not the maps at the corners."""
+    rng = np.random.default_rng(5)
+    opaque = np.full((64, 64, 1), 255, np.uint8)
+    base = np.concatenate([rng.integers(0, 256, (64, 64, 3), dtype=np.uint8), opaque], 2)
+    metal = np.concatenate([rng.integers(0, 256, (64, 64, 3), dtype=np.uint8), opaque], 2)
+    material = svo.Material(
+        base_color=(1, 1, 1),
+        metallic=0.7,
+        base_color_texture=svo.Texture(base),
+        metallic_roughness_texture=svo.Texture(metal),
+    )
+    v = np.array([[0, 0, 0.4375], [1, 0, 0.4375], [1, 1, 0.4375], [0, 1, 0.4375]], np.float64)
+    scene = svo.Scene().add_mesh(svo.Mesh(v, FACES, uvs=v[:, :2]), material=material)
+    scene.build_octree(3, tmp_path / "q.svo", tile_levels=3, origin=(0, 0, 0), size=1.0)
+    octree = svo.load_octree(tmp_path / "q.svo")
+    leaves = octree.leaf_coords()
+    assert len(leaves) == 64 and (leaves[:, 2] == 3).all()
+    diffuse = srgb_decode(base[..., :3]) * (1 - 0.7 * metal[..., 2:3] / 255.0)
+    means = diffuse.reshape(8, 8, 8, 8, 3).mean(axis=(1, 3))  # [v block, u block]
+    # The leaves' values as the reference octree holds them; sampled through the brick lattice.
+    values = [np.zeros((1 << d,) * 3 + (4,)) for d in range(4)]
+    values[3][leaves[:, 0], leaves[:, 1], leaves[:, 2], :3] = means[leaves[:, 1], leaves[:, 0]]
+    values[3][leaves[:, 0], leaves[:, 1], leaves[:, 2], 3] = 1.0
+    values[2][..., 3] = values[3][..., 3].reshape(4, 2, 4, 2, 4, 2).max(axis=(1, 3, 5))
+    u = leaves + 0.5
+    got = octree.sample(octree.origin + u * octree.voxel_size)
+    want = ref.octree_sample(values, u, 3, quantize=False)
+    np.testing.assert_allclose(got, want, atol=3 / 255 + 0.01)
+    # The voxels differ far more than the tolerance: their detail is what is compared.
+    assert np.abs(got[:, :3] - want[:, :3]).max() < 0.5 * np.abs(want[:, :3] - want[:, :3].mean(0)).max()
+
+
+def test_an_emissive_maps_detail_glows_into_the_cones():
+    """A glowing wall whose emissive map is black at its corners and white in a stripe down the
+    middle lights the floor below it: the voxels take the map per fragment (read at the
+    vertices, the wall would glow not at all)."""
+    img = np.zeros((16, 16, 4), np.uint8)
+    img[..., 3] = 255
+    img[:, 6:10, :3] = 255
+    wall = svo.Material((0, 0, 0), emissive=(4.0, 4.0, 4.0), emissive_texture=svo.Texture(img))
+    lit = {}
+    for glowing in (True, False):
+        scene = svo.Scene().add_mesh(square(), material=wall if glowing else svo.Material((0, 0, 0)))
+        floor = svo.Mesh(np.array([[-1, -1, 0], [1, -1, 0], [1, -1, 2], [-1, -1, 2]], float), FACES)
+        scene.add_mesh(floor, material=svo.Material((0.8, 0.8, 0.8), roughness=1.0, specular=0.0))
+        scene.camera = svo.Camera((0.0, 0.6, 3.2), (0.0, -0.6, 0.0), fov=50.0)
+        lit[glowing] = svo.Renderer(scene, levels=5).render(48, 48, output="indirect_diffuse")
+    floor_px = np.s_[34:46, 8:40]
+    assert lit[True][floor_px].mean() > 0.02 and lit[False][floor_px].max() == 0.0, lit[True][floor_px].mean()
 
 
 def test_masked_texels_leave_no_voxels_and_files_carry_their_textures(tmp_path):

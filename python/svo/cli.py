@@ -543,7 +543,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"
     )
-    b.add_argument("--meshes", nargs="*", default=None, help="mesh names: bunny dragon sponza (default: all)")
+    b.add_argument(
+        "--meshes",
+        nargs="*",
+        default=None,
+        help="mesh or scene names: bunny dragon sponza; render: cornell sponza helmet (default: all)",
+    )
     b.add_argument("--resolutions", type=int, nargs="*", default=[128, 512, 1024], help="voxelize: grid resolutions")
     b.add_argument("--levels", type=int, nargs="*", default=[9, 10], help="octree: levels (default 9 10)")
     b.add_argument("--modes", nargs="*", default=["conservative", "thin"], choices=("conservative", "thin"))

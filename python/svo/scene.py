@@ -41,7 +41,9 @@ class Material:
     stay two-sided).
 
     Maps (:class:`Texture`, each multiplying its factor as glTF says, sampled per pixel by the
-    camera; the voxels take the base colour, metallic and emissive maps at the vertices):
+    camera; the voxels take them per voxel fragment too: the base colour darkened by the metallic map
+    texel by texel, where both read the same UVs, else by its value at the vertices, and the emissive
+    map):
     ``base_color_texture`` (sRGB RGBA), ``metallic_roughness_texture`` (roughness in green,
     metallic in blue), ``normal_texture`` (tangent space, xy scaled by ``normal_scale``),
     ``occlusion_texture`` (red; darkens indirect light, by ``occlusion_strength``) and

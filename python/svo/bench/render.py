@@ -1,6 +1,7 @@
 """``svo bench render``: per-pass GPU milliseconds of the renderer (light pass and frames) at
-512x512 and 1920x1080 for the Cornell box and Sponza, with each radiance filter (lobe, axes,
-isotropic) and the default 12 diffuse cones, and the lobe with 6 and 16; in the same run, the error of
+512x512 and 1920x1080 for the Cornell box, Sponza and the textured DamagedHelmet (under a sky, with
+its texture memory), with each radiance filter (lobe, axes, isotropic) and the default 12 diffuse
+cones, and the lobe with 6 and 16; in the same run, the error of
 Cornell box frames (128x128 and 512x512 by default; Sponza at the first size) against a
 path-traced Mitsuba 3 reference (HDR-FLIP, relative RMSE) for each of those, with Mitsuba's
 time to reach the same FLIP (its samples per pixel doubled until it does, then bisected)."""
@@ -30,6 +31,16 @@ def sponza(data: Path):
     span = hi - lo
     eye = (lo[0] + 0.1 * span[0], lo[1] + 0.25 * span[1], c[2])
     scene.camera = svo.Camera(eye, (hi[0], lo[1] + 0.35 * span[1], c[2]), fov=60)
+    return scene
+
+
+def helmet(data: Path):
+    """The DamagedHelmet glTF (five 2048^2 maps) under a uniform sky and a sun from the upper left."""
+    import svo
+
+    scene = svo.load_scene(data / "gltf" / "DamagedHelmet" / "DamagedHelmet.glb")
+    scene.environment = svo.Environment(color=(0.6, 0.7, 0.9), intensity=1.0)
+    scene.add_light(svo.Light("directional", intensity=3.0, direction=(0.4, -0.6, -0.7)))
     return scene
 
 
@@ -131,8 +142,11 @@ def run(args) -> str:
 
     data = find_data(args.data)
     scenes = {"cornell": svo.Scene.cornell_box}
-    if "sponza" in (args.meshes or ["cornell", "sponza"]):
+    wanted = args.meshes or ["cornell", "sponza", "helmet"]
+    if "sponza" in wanted:
         scenes["sponza"] = lambda: sponza(data)
+    if "helmet" in wanted:
+        scenes["helmet"] = lambda: helmet(data)
     levels = 8 if args.levels == [9, 10] else args.levels[0]  # 9 10 is the octree table's default
     quality_sizes = [] if args.no_peers else [(q, q) for q in args.quality_size]
     rows, quality = [], []
@@ -168,10 +182,11 @@ def scene_tables(args, name, scene, levels, quality_sizes, mitsuba):
                 [name, filt, str(cones), f"{size[0]}x{size[1]}", str(levels), f"{build_s:.2f}"]
                 + [f"{light[k]:.1f}" for k in ("shadow", "inject", "filter")]
                 + [f"{gpu[k]:.1f}" for k in PASSES]
-                + [f"{wall:.0f}"]
+                + [f"{wall:.0f}", f"{renderer.texture_memory_bytes / 2**20:.1f}"]
             )
             print(" | ".join(rows[-1]), flush=True)
-        # Sponza's comparison at the first size only: its reference costs as much as Cornell's.
+        # Sponza's and the helmet's comparisons at the first size only: a reference costs as much
+        # as Cornell's.
         for size in quality_sizes if name == "cornell" else quality_sizes[:1]:
             if size not in references:
                 t = time.perf_counter()
@@ -192,7 +207,7 @@ def tables(args, device, rows, quality) -> str:
 
     head = (
         "| scene | filter | cones | size | levels | build s | shadow ms | inject ms | filter ms | gbuffer ms "
-        "| diffuse ms | shade ms | edges ms | specular ms | frame GPU ms | frame wall ms |"
+        "| diffuse ms | shade ms | edges ms | specular ms | frame GPU ms | frame wall ms | texture MiB |"
     )
     out = header(device) + md_table(head, rows)
     if quality:

@@ -7,19 +7,10 @@
 
 use super::Context;
 use crate::error::{Result, SvoError};
-use crate::mesh::texture::srgb_to_linear;
+use crate::mesh::texture::{linear_to_srgb, srgb_to_linear};
 use crate::mesh::{Image, Texture};
 use std::collections::HashMap;
 use std::sync::Arc;
-
-fn linear_to_srgb(l: f32) -> u8 {
-    let s = if l <= 0.0031308 {
-        l * 12.92
-    } else {
-        1.055 * l.powf(1.0 / 2.4) - 0.055
-    };
-    (s.clamp(0.0, 1.0) * 255.0).round() as u8
-}
 
 /// The next mip level of a `w` x `h` RGBA8 level: each texel the mean of the 2x2 it covers (2x3
 /// or 3x3 where a side is odd, so every texel counts), colour channels averaged as linear light where `srgb`.

@@ -24,6 +24,16 @@ pub(crate) fn srgb_to_linear(v: u8) -> f32 {
     }
 }
 
+/// Linear light in [0, 1] to an sRGB-encoded byte (rounded in the encoded space).
+pub(crate) fn linear_to_srgb(l: f32) -> u8 {
+    let s = if l <= 0.0031308 {
+        l * 12.92
+    } else {
+        1.055 * l.powf(1.0 / 2.4) - 0.055
+    };
+    (s.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
 impl Texel<'_> {
     /// The nearest texel's bytes at `uv` (v = 0 at the top row), wrapping; None where the image
     /// is empty or has an unknown layout.
@@ -229,6 +239,55 @@ impl Image {
     }
 }
 
+impl Image {
+    /// The diffuse albedo of a metallic-roughness material as one colour map, texel by texel:
+    /// `base` (sRGB, white where there is none) x (1 - `metallic` x the metallic map's blue, its
+    /// nearest texel at each texel's centre), sRGB-encoded, alpha the base's. The voxelizer filters
+    /// it per fragment as it does a base-colour map (the product filtered, where two maps would
+    /// multiply filtered values). At the base map's size, else the metallic map's.
+    pub(crate) fn diffuse_of(base: Option<&Image>, metal: &Image, metallic: f32) -> Image {
+        let (w, h) = base.map_or((metal.width, metal.height), |b| (b.width, b.height));
+        // Encoding by the byte thresholds (the linear values at which rounding in sRGB flips)
+        // equals linear_to_srgb, without a power per channel.
+        let decode: Vec<f32> = (0..=255u8).map(srgb_to_linear).collect();
+        let flips: Vec<f32> = (0..255)
+            .map(|i| {
+                let s = (i as f32 + 0.5) / 255.0;
+                if s <= 0.04045 {
+                    s / 12.92
+                } else {
+                    ((s + 0.055) / 1.055).powf(2.4)
+                }
+            })
+            .collect();
+        let view = metal.view();
+        let mut pixels = vec![0u8; (w as usize) * (h as usize) * 4];
+        for y in 0..h as usize {
+            for x in 0..w as usize {
+                let uv = [(x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32];
+                let keep = 1.0 - (metallic * view.sample_data(uv).z).clamp(0.0, 1.0);
+                let i = (y * w as usize + x) * 4;
+                let texel = base.map_or([255; 4], |b| b.pixels[i..i + 4].try_into().unwrap());
+                for c in 0..3 {
+                    let l = decode[texel[c] as usize] * keep;
+                    pixels[i + c] = flips.partition_point(|&f| f <= l) as u8;
+                }
+                pixels[i + 3] = texel[3];
+            }
+        }
+        let name = match base {
+            Some(b) => format!("{} x (1 - metallic of {})", b.name, metal.name),
+            None => format!("1 - metallic of {}", metal.name),
+        };
+        Image {
+            name,
+            width: w,
+            height: h,
+            pixels,
+        }
+    }
+}
+
 /// An image and how it is sampled (glTF's texture).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Texture {
@@ -272,6 +331,37 @@ pub const SRGB_SLOTS: [bool; 5] = [true, false, false, false, true];
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn diffuse_maps_darken_the_base_by_the_metallic_map() {
+        let base = Image::new("b".into(), 2, 1, vec![200, 100, 0, 128, 255, 255, 255, 255]).unwrap();
+        // The metallic map at half the size: both texels read its one texel, blue 0.5.
+        let metal = Image::new("m".into(), 1, 1, vec![0, 255, 128, 255]).unwrap();
+        let d = Image::diffuse_of(Some(&base), &metal, 0.8);
+        assert_eq!((d.width, d.height), (2, 1));
+        let keep = 1.0 - 0.8 * 128.0 / 255.0;
+        for (i, &v) in d.pixels.iter().enumerate() {
+            let want = match i % 4 {
+                3 => base.pixels[i],
+                _ => linear_to_srgb(srgb_to_linear(base.pixels[i]) * keep),
+            };
+            assert_eq!(v, want, "byte {i}");
+        }
+        let grey = Image::diffuse_of(None, &metal, 1.0);
+        assert_eq!(
+            grey.pixels,
+            vec![linear_to_srgb(1.0 - 128.0 / 255.0); 3]
+                .into_iter()
+                .chain([255])
+                .collect::<Vec<u8>>()
+        );
+        // Every byte encodes as linear_to_srgb rounds.
+        let all: Vec<u8> = (0..=255u8).flat_map(|v| [v, v, v, 255]).collect();
+        let ramp = Image::new("r".into(), 256, 1, all).unwrap();
+        let black = Image::new("k".into(), 1, 1, vec![0, 0, 0, 255]).unwrap();
+        let same = Image::diffuse_of(Some(&ramp), &black, 1.0);
+        assert_eq!(same.pixels, ramp.pixels);
+    }
 
     #[test]
     fn sampler_names_round_trip() {

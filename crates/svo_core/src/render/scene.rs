@@ -4,7 +4,7 @@
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::mesh::Mesh;
-use crate::mesh::{Texture, TextureSlot};
+use crate::mesh::{Image, Texture, TextureSlot};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -51,7 +51,8 @@ impl AlphaMode {
 /// F0 = 0.08 * specular (glTF's 0.04 is 0.5); `emissive` is radiance. `maps` are its textures in
 /// [`SLOTS`](crate::mesh::SLOTS)' order (base colour, metallic-roughness, normal,
 /// occlusion, emissive), each multiplying its factor as glTF says and sampled per pixel by the
-/// camera pass (the voxels take the base-colour, metallic and emissive maps at the vertices).
+/// camera pass; the voxels take them per voxel fragment too: the base-colour map darkened by the
+/// metallic map texel by texel (where both read the same UVs) and the emissive map.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Material {
     pub base_color: [f32; 3],
@@ -223,6 +224,28 @@ impl Environment {
                 path.display()
             )));
         }
+        Ok(Environment {
+            map: Some(EnvironmentMap::load(path, rotation)?),
+            ..uniform
+        })
+    }
+}
+
+/// The maps decoded last, by file (path, size, modification time) and rotation: a program that
+/// checks an environment and then renders it (Python's `svo.Environment`) decodes it once.
+static RECENT_MAPS: std::sync::Mutex<Vec<(MapKey, Arc<EnvironmentMap>)>> = std::sync::Mutex::new(Vec::new());
+const RECENT_MAP_COUNT: usize = 2;
+type MapKey = (std::path::PathBuf, u64, Option<std::time::SystemTime>, u32);
+
+impl EnvironmentMap {
+    /// The map at `path`, decoded, or as decoded last where the file has not changed since.
+    fn load(path: &Path, rotation: f32) -> Result<Arc<EnvironmentMap>> {
+        let meta = std::fs::metadata(path).map_err(|e| SvoError::io(path, e))?;
+        let key: MapKey = (path.to_path_buf(), meta.len(), meta.modified().ok(), rotation.to_bits());
+        let mut recent = RECENT_MAPS.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(m) = recent.iter().find(|(k, _)| *k == key && k.2.is_some()) {
+            return Ok(m.1.clone());
+        }
         let reader = image::ImageReader::open(path).map_err(|e| SvoError::io(path, e))?;
         let not_readable =
             |e: image::ImageError| SvoError::Format(format!("{}: not a readable image: {e}", path.display()));
@@ -246,10 +269,10 @@ impl Environment {
             texels,
             rotation,
         };
-        Ok(Environment {
-            map: Some(Arc::new(map)),
-            ..uniform
-        })
+        let map = Arc::new(map);
+        recent.insert(0, (key, map.clone()));
+        recent.truncate(RECENT_MAP_COUNT);
+        Ok(map)
     }
 }
 
@@ -476,6 +499,58 @@ pub struct Scene {
     pub animations: super::animation::Animations,
     /// The textures the materials' maps name.
     pub textures: Vec<Texture>,
+    /// The diffuse maps baked for the voxels from base-colour and metallic maps, kept for the
+    /// next build (a dynamic scene's every update).
+    diffuse_maps: DiffuseMaps,
+}
+
+/// [`Scene::voxel_maps`]: the textures, and per material its voxel colours' map (with whether
+/// it is a baked diffuse map) and its emission's.
+#[derive(Default)]
+struct VoxelMaps {
+    textures: Vec<Texture>,
+    albedo: Vec<Option<(TextureSlot, bool)>>,
+    emission: Vec<Option<TextureSlot>>,
+}
+
+/// Baked diffuse maps ([`Image::diffuse_of`]) by their base and metallic images and factor
+/// (the images held, so their addresses stay theirs).
+#[derive(Clone, Default)]
+struct DiffuseMaps(Arc<std::sync::Mutex<Vec<Baked>>>);
+
+/// A baked diffuse map and what it was made of: base map, metallic image, metallic factor.
+type Baked = (Option<Texture>, Arc<Image>, f32, Texture);
+
+impl std::fmt::Debug for DiffuseMaps {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map_or(0, |m| m.len());
+        write!(f, "DiffuseMaps({n})")
+    }
+}
+
+impl DiffuseMaps {
+    /// The diffuse map of `base` (its sampler; the metallic map's where None) darkened by
+    /// `metal`'s blue times `metallic`, baked once.
+    fn get(&self, base: Option<&Texture>, metal: &Texture, metallic: f32) -> Texture {
+        let mut made = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        let same = |b: &Option<Texture>| match (b, base) {
+            (Some(a), Some(b)) => Arc::ptr_eq(&a.image, &b.image) && a.sampler == b.sampler,
+            (None, None) => true,
+            _ => false,
+        };
+        if let Some(d) = made
+            .iter()
+            .find(|d| same(&d.0) && Arc::ptr_eq(&d.1, &metal.image) && d.2 == metallic)
+        {
+            return d.3.clone();
+        }
+        let texture = Texture {
+            image: Arc::new(Image::diffuse_of(base.map(|b| &*b.image), &metal.image, metallic)),
+            sampler: base.unwrap_or(metal).sampler,
+        };
+        made.push((base.cloned(), metal.image.clone(), metallic, texture.clone()));
+        texture
+    }
 }
 
 impl Scene {
@@ -758,35 +833,119 @@ impl Scene {
     pub fn albedo_mesh_of(&self, dynamic: bool) -> Mesh {
         let keep = |p: &Part| p.dynamic == dynamic;
         let mut mesh = self.submesh(&self.mesh, keep);
-        let vertices: Vec<(usize, &Material)> = self
+        let vertices: Vec<(usize, Option<u32>)> = self
             .parts
             .iter()
             .filter(|p| keep(p))
-            .flat_map(|p| {
-                p.vertices
-                    .clone()
-                    .map(move |v| (v, &self.materials[p.material as usize]))
-            })
+            .flat_map(|p| p.vertices.clone().map(move |v| (v, Some(p.material))))
             .collect();
         self.colour_for_voxels(&mut mesh, &vertices);
         mesh
     }
 
-    /// Gives `mesh` (whose vertex i is the scene's `vertices[i].0`, of material `vertices[i].1`)
-    /// what the voxelizer reads: the diffuse albedo per vertex and the base-colour map it
-    /// samples per voxel fragment (its UVs mapped into the texture, its alpha cutoff).
-    fn colour_for_voxels(&self, mesh: &mut Mesh, vertices: &[(usize, &Material)]) {
-        mesh.colors = Some(vertices.iter().map(|&(v, m)| self.vertex_albedo(v, m)).collect());
-        let base = |m: &Material| m.maps[0].filter(|_| !m.unlit);
+    /// The maps the voxelizer reads, one list for the albedo and the emission meshes (so they
+    /// share an atlas), and where each material's voxel colours and emission read it.
+    fn voxel_maps(&self) -> VoxelMaps {
+        let mut maps = VoxelMaps::default();
+        let mut add = |t: Texture| match maps
+            .textures
+            .iter()
+            .position(|s| Arc::ptr_eq(&s.image, &t.image) && s.sampler == t.sampler)
+        {
+            Some(k) => k as u32,
+            None => {
+                maps.textures.push(t);
+                maps.textures.len() as u32 - 1
+            }
+        };
+        let mut albedo = Vec::new();
+        let mut emission = Vec::new();
+        for m in &self.materials {
+            let [base, metal] = [0, 1].map(|k| m.maps[k].filter(|_| !m.unlit));
+            let shared_uvs = |b: &TextureSlot, mr: &TextureSlot| b.uv_set == mr.uv_set && b.transform == mr.transform;
+            let slot = match (base, metal) {
+                // Metal darkens the diffuse albedo texel by texel, where both maps read the same UVs.
+                (b, Some(mr)) if m.metallic > 0.0 && b.is_none_or(|b| shared_uvs(&b, &mr)) => {
+                    let b = b.map(|b| &self.textures[b.texture as usize]);
+                    let texture = self
+                        .diffuse_maps
+                        .get(b, &self.textures[mr.texture as usize], m.metallic);
+                    let at = base.unwrap_or(mr);
+                    Some((
+                        TextureSlot {
+                            texture: add(texture),
+                            ..at
+                        },
+                        true,
+                    ))
+                }
+                (Some(b), _) => Some((
+                    TextureSlot {
+                        texture: add(self.textures[b.texture as usize].clone()),
+                        ..b
+                    },
+                    false,
+                )),
+                _ => None,
+            };
+            albedo.push(slot);
+            let glow = if m.unlit { m.maps[0] } else { m.maps[4] };
+            emission.push(glow.map(|g| TextureSlot {
+                texture: add(self.textures[g.texture as usize].clone()),
+                ..g
+            }));
+        }
+        maps.albedo = albedo;
+        maps.emission = emission;
+        maps
+    }
+
+    /// Gives `mesh` (whose vertex i is the scene's `vertices[i].0`, of material `vertices[i].1`,
+    /// the default where None) what the voxelizer reads: the diffuse albedo per vertex and the map
+    /// it samples per voxel fragment (the base-colour map, or the diffuse map the metallic map
+    /// darkens), its UVs mapped into the texture, its alpha cutoff.
+    fn colour_for_voxels(&self, mesh: &mut Mesh, vertices: &[(usize, Option<u32>)]) {
+        let maps = self.voxel_maps();
+        let default = Material::default();
+        let material = |k: Option<u32>| k.map_or(&default, |k| &self.materials[k as usize]);
+        let slot = |k: Option<u32>| k.and_then(|k| maps.albedo[k as usize]);
+        mesh.colors = Some(
+            vertices
+                .iter()
+                .map(|&(v, k)| self.vertex_albedo(v, material(k), slot(k).is_some_and(|s| s.1)))
+                .collect(),
+        );
         mesh.tangents = None;
         mesh.normals = None;
         if !vertices
             .iter()
-            .any(|(_, m)| base(m).is_some() || matches!(m.alpha_mode, AlphaMode::Mask(_)))
+            .any(|&(_, k)| slot(k).is_some() || matches!(material(k).alpha_mode, AlphaMode::Mask(_)))
         {
             mesh.uvs = [None, None];
             return;
         }
+        let slots: Vec<Option<TextureSlot>> = vertices.iter().map(|&(_, k)| slot(k).map(|s| s.0)).collect();
+        self.map_for_voxels(mesh, vertices.iter().map(|v| v.0).zip(slots), maps.textures);
+        mesh.alpha_cutoff = Some(
+            vertices
+                .iter()
+                .map(|&(_, k)| match material(k).alpha_mode {
+                    AlphaMode::Mask(c) => c.clamp(1e-6, 1.0),
+                    AlphaMode::Blend => 0.0,
+                    AlphaMode::Opaque => -1.0,
+                })
+                .collect(),
+        );
+    }
+
+    /// Gives `mesh` the map its vertices read, vertex i the scene's `vertex` through `slot`: its
+    /// UVs mapped into the texture, the texture.
+    fn map_for_voxels(
+        &self,
+        mesh: &mut Mesh,
+        slots: impl Iterator<Item = (usize, Option<TextureSlot>)>,
+        textures: Vec<Texture>,
+    ) {
         let uv_of = |v: usize, set: u32| {
             self.mesh.uvs[set as usize]
                 .as_ref()
@@ -794,32 +953,15 @@ impl Scene {
                 .copied()
                 .unwrap_or([0.0; 2])
         };
-        mesh.uvs = [
-            Some(
-                vertices
-                    .iter()
-                    .map(|&(v, m)| base(m).map_or([0.0; 2], |s| s.map(uv_of(v, s.uv_set))))
-                    .collect(),
-            ),
-            None,
-        ];
-        mesh.textures = self.textures.clone();
-        mesh.texture_of = Some(
-            vertices
-                .iter()
-                .map(|(_, m)| base(m).map_or(crate::mesh::NO_TEXTURE, |s| s.texture))
-                .collect(),
-        );
-        mesh.alpha_cutoff = Some(
-            vertices
-                .iter()
-                .map(|(_, m)| match m.alpha_mode {
-                    AlphaMode::Mask(c) => c.clamp(1e-6, 1.0),
-                    AlphaMode::Blend => 0.0,
-                    AlphaMode::Opaque => -1.0,
-                })
-                .collect(),
-        );
+        let (uvs, of): (Vec<[f32; 2]>, Vec<u32>) = slots
+            .map(|(v, s)| match s {
+                Some(s) => (s.map(uv_of(v, s.uv_set)), s.texture),
+                None => ([0.0; 2], crate::mesh::NO_TEXTURE),
+            })
+            .unzip();
+        mesh.uvs = [Some(uvs), None];
+        mesh.texture_of = Some(of);
+        mesh.textures = textures;
     }
 
     /// A map of material `m` at vertex `v` of the scene's mesh (the nearest texel at its UV; linear
@@ -840,13 +982,16 @@ impl Scene {
     }
 
     /// Vertex `v`'s colour (linear RGBA8) times its material's diffuse albedo, base colour x
-    /// (1 - metallic), with the metallic map at its UV (the voxelizer multiplies in the
-    /// base-colour map per fragment); alpha times the material's (BLEND's coverage of the voxels,
-    /// MASK's test), 1 where the material is opaque; black for an unlit material (it glows
-    /// instead: [`Scene::emission_mesh`]).
-    fn vertex_albedo(&self, v: usize, m: &Material) -> [u8; 4] {
+    /// (1 - metallic), with the metallic map at its UV unless `metal_mapped` (the voxelizer then
+    /// reads it per fragment, in the diffuse map, as it does the base-colour map); alpha times the
+    /// material's (BLEND's coverage of the voxels, MASK's test), 1 where the material is opaque;
+    /// black for an unlit material (it glows instead: [`Scene::emission_mesh`]).
+    fn vertex_albedo(&self, v: usize, m: &Material, metal_mapped: bool) -> [u8; 4] {
         let src = self.mesh.colors.as_ref().map_or([255; 4], |c| c[v]);
-        let diffuse = 1.0 - (m.metallic * self.map_at(m, 1, v).z).clamp(0.0, 1.0);
+        let diffuse = match metal_mapped {
+            true => 1.0,
+            false => 1.0 - (m.metallic * self.map_at(m, 1, v).z).clamp(0.0, 1.0),
+        };
         let lit = if m.unlit { 0.0 } else { 1.0 };
         let mut c = src;
         for a in 0..3 {
@@ -859,16 +1004,14 @@ impl Scene {
         c
     }
 
-    /// Vertex `v`'s emitted radiance: the emissive factor times its map, or an unlit material's
-    /// colour.
+    /// Vertex `v`'s emitted radiance, without its map (the voxelizer multiplies that in per
+    /// fragment): the emissive factor, or an unlit material's colour.
     fn vertex_emission(&self, v: usize, m: &Material) -> [f32; 3] {
         if m.unlit {
             let src = self.mesh.colors.as_ref().map_or([255; 4], |c| c[v]);
-            let base = self.map_at(m, 0, v);
-            return [0, 1, 2].map(|a| m.base_color[a] * base[a] * src[a] as f32 / 255.0);
+            return [0, 1, 2].map(|a| m.base_color[a] * src[a] as f32 / 255.0);
         }
-        let e = self.map_at(m, 4, v);
-        [0, 1, 2].map(|a| m.emissive[a] * e[a])
+        m.emissive
     }
 
     pub fn add_light(&mut self, light: Light) -> Result<()> {
@@ -881,12 +1024,10 @@ impl Scene {
     /// part (a metal's reflection is all specular, which voxels do not keep).
     pub fn albedo_mesh(&self) -> Mesh {
         let mut mesh = self.mesh.clone();
-        let default = Material::default();
-        let mut vertices: Vec<(usize, &Material)> = (0..self.mesh.positions.len()).map(|v| (v, &default)).collect();
+        let mut vertices: Vec<(usize, Option<u32>)> = (0..self.mesh.positions.len()).map(|v| (v, None)).collect();
         for (t, tri) in self.mesh.triangles.iter().enumerate() {
-            let m = &self.materials[self.tri_material[t] as usize];
             for &v in tri {
-                vertices[v as usize].1 = m;
+                vertices[v as usize].1 = Some(self.tri_material[t]);
             }
         }
         self.colour_for_voxels(&mut mesh, &vertices);
@@ -894,16 +1035,20 @@ impl Scene {
     }
 
     /// The emissive triangles (and unlit ones) with their emission as vertex colours, as a
-    /// fraction of the returned scale (the largest emission); None when nothing glows.
+    /// fraction of the returned scale (the largest emission), and the emissive map (an unlit
+    /// material's base-colour map) the voxelizer multiplies in per fragment; None when nothing
+    /// glows.
     pub fn emission_mesh(&self) -> Option<(Mesh, f32)> {
         if !self.materials.iter().any(Material::glows) {
             return None;
         }
+        let maps = self.voxel_maps();
         let mut tris = Vec::new();
         for (t, tri) in self.mesh.triangles.iter().enumerate() {
-            let m = &self.materials[self.tri_material[t] as usize];
+            let k = self.tri_material[t];
+            let m = &self.materials[k as usize];
             if m.glows() {
-                tris.push((*tri, tri.map(|v| self.vertex_emission(v as usize, m))));
+                tris.push((*tri, tri.map(|v| self.vertex_emission(v as usize, m)), k));
             }
         }
         let scale = tris.iter().flat_map(|t| t.1).flatten().fold(0.0f32, f32::max);
@@ -912,7 +1057,8 @@ impl Scene {
         }
         let mut mesh = Mesh::default();
         let mut colors = Vec::new();
-        for (tri, e) in tris {
+        let mut slots = Vec::new();
+        for (tri, e, k) in tris {
             let base = mesh.positions.len() as u32;
             mesh.positions
                 .extend(tri.iter().map(|&v| self.mesh.positions[v as usize]));
@@ -921,8 +1067,14 @@ impl Scene {
                 let q = c.map(|v| (v / scale * 255.0).round() as u8);
                 [q[0], q[1], q[2], 255]
             }));
+            slots.extend(tri.map(|v| (v as usize, maps.emission[k as usize])));
         }
         mesh.colors = Some(colors);
+        if slots.iter().any(|s| s.1.is_some()) {
+            let n = slots.len();
+            self.map_for_voxels(&mut mesh, slots.into_iter(), maps.textures);
+            mesh.alpha_cutoff = Some(vec![-1.0; n]); // an emissive map's alpha is not coverage
+        }
         Some((mesh, scale))
     }
 
@@ -946,6 +1098,28 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_unchanged_map_is_decoded_once() {
+        let dir = std::env::temp_dir().join(format!("svo-env-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("sky.exr");
+        let write = |w: u32, v: f32| {
+            image::Rgb32FImage::from_pixel(w, 2, image::Rgb([v, v, v]))
+                .save(&path)
+                .unwrap()
+        };
+        write(4, 0.5);
+        let a = Environment::load(&path, [1.0; 3], 1.0, 0.0).unwrap().map.unwrap();
+        let b = Environment::load(&path, [1.0; 3], 2.0, 0.0).unwrap().map.unwrap();
+        assert!(Arc::ptr_eq(&a, &b));
+        let turned = Environment::load(&path, [1.0; 3], 1.0, 90.0).unwrap().map.unwrap();
+        assert_eq!((turned.rotation, turned.texels.clone()), (90.0, a.texels.clone()));
+        write(8, 0.25); // another size: decoded again
+        let c = Environment::load(&path, [1.0; 3], 1.0, 0.0).unwrap().map.unwrap();
+        assert_eq!((c.width, c.texels[0]), (8, [0.25; 3]));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     fn triangle(z: f32) -> Mesh {
         Mesh::new(vec![[0.0, 0.0, z], [1.0, 0.0, z], [0.0, 1.0, z]], vec![[0, 1, 2]], None).unwrap()
