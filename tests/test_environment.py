@@ -304,3 +304,41 @@ def test_the_cli_takes_an_environment_map(tmp_path):
     assert "adding a directional light" not in done.stderr and _png(out).mean() > 0.05
     bad = subprocess.run(args + ["--environment", str(tmp_path / "none.hdr")], capture_output=True, text=True)
     assert bad.returncode != 0 and "none.hdr" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_white_sphere_under_a_uniform_sky():
+    """A white Lambertian sphere (albedo rho) on a grey floor under a uniform sky of radiance L:
+    the top of the sphere sees the whole upper hemisphere of sky, so its radiance is rho L (an exact
+    answer; measured 0.7993-0.7998 for rho = 0.8), and where it meets the floor both darken (ambient
+    occlusion; measured: the floor beside the contact 0.42 of the floor far off, itself 0.47 for an
+    albedo of 0.5 as it sees a little of the ball; the underside 0.38 of the top)."""
+    rho, floor_rho = 0.8, 0.5
+    sky = svo.Environment((1.0, 1.0, 1.0), intensity=2.0)
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
+    ball.apply_translation((0, 0.5, 0))
+    scene = svo.Scene(environment=sky)
+    scene.add_mesh(plane(), material=svo.Material.diffuse((floor_rho,) * 3))
+    sphere = svo.Mesh(ball.vertices, ball.faces, normals=ball.vertex_normals)
+    scene.add_mesh(sphere, material=svo.Material.diffuse((rho,) * 3))
+    scene.camera = svo.Camera((0.0, 1.6, 2.4), (0.0, 0.35, 0.0), fov=45)
+    frame = svo.Renderer(scene, levels=7).render_all(96, 96)
+    albedo, normal, light = frame["albedo"][..., 0], frame["normal"], frame["indirect_diffuse"].mean(-1) / 2.0
+    on_ball = np.abs(albedo - rho) < 0.05
+    on_floor = np.abs(albedo - floor_rho) < 0.05
+    top = on_ball & (normal[..., 1] > 0.97)
+    assert top.sum() >= 4
+    np.testing.assert_allclose(light[top], rho, rtol=0.03)
+    # The floor just below the ball's silhouette against the floor at the image's lower corners.
+    rows, cols = np.nonzero(on_ball)
+    mid = slice(cols.min() + (cols.max() - cols.min()) // 3, cols.max() - (cols.max() - cols.min()) // 3)
+    contact = np.zeros_like(on_floor)
+    contact[rows.max() + 1 : rows.max() + 8, mid] = True
+    far = np.zeros_like(on_floor)
+    far[-8:, :10] = far[-8:, -10:] = True
+    contact &= on_floor
+    far &= on_floor
+    assert contact.sum() > 10 and far.sum() > 10
+    np.testing.assert_allclose(light[far], floor_rho, rtol=0.15)
+    assert light[contact].mean() < 0.5 * light[far].mean(), (light[contact].mean(), light[far].mean())
+    under = on_ball & (normal[..., 1] < -0.2)
+    assert under.sum() > 0 and light[under].mean() < 0.6 * light[top].mean()

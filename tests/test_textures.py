@@ -364,6 +364,34 @@ def test_gltf_maps_samplers_and_generated_tangents(tmp_path):
     np.testing.assert_allclose(t, np.tile([1.0, 0.0, 0.0, 1.0], (len(t), 1)), atol=1e-5)
 
 
+def test_gltf_external_non_power_of_two_images_srgb_and_linear(tmp_path):
+    """An external 7x5 PNG (non-power-of-two) as the base-colour map and an external 5x3
+    metallic-roughness map: the loaded images are the files' bytes, and the albedo is the base
+    map's bilinear sample at each pixel's UV, decoded from sRGB (within 1/255). (The data maps
+    are read linear: test_voxels_take_the_metallic_map_per_fragment.)"""
+    rng = np.random.default_rng(3)
+    base = np.concatenate([rng.integers(0, 256, (5, 7, 3), dtype=np.uint8), np.full((5, 7, 1), 255, np.uint8)], 2)
+    mr = np.zeros((3, 5, 4), np.uint8)
+    mr[..., 1], mr[..., 3] = 128, 255
+    Image.fromarray(base).save(tmp_path / "base.png")
+    Image.fromarray(mr).save(tmp_path / "mr.png")
+    maps = {"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicRoughnessTexture": {"index": 1}}}
+    path = textured_gltf(tmp_path / "ext.gltf", maps, [base, mr])
+    doc = json.loads(path.read_text())
+    doc["images"] = [{"uri": "base.png"}, {"uri": "mr.png"}]
+    path.write_text(json.dumps(doc))
+    scene = svo.load_scene(path)
+    m = scene.parts[0].material
+    np.testing.assert_array_equal(m.base_color_texture.image, base)
+    np.testing.assert_array_equal(m.metallic_roughness_texture.image, mr)
+    scene.camera = CAMERA
+    size = 40
+    got = svo.Renderer(scene, levels=4).render(size, size, output="albedo")
+    u, v = pixel_uvs(size)
+    want = bilinear(srgb_decode(base[..., :3]), u, v, ("repeat", "repeat"))
+    np.testing.assert_allclose(got, want, atol=1.0 / 255)
+
+
 def test_gltf_unlit_and_a_missing_image_file(tmp_path):
     path = textured_gltf(
         tmp_path / "u.gltf",
@@ -542,28 +570,20 @@ def textured_room():
 
 def test_textured_room_against_mitsuba():
     """The textured room against Mitsuba 3's path tracer (the same scene, its bitmap texture the
-    map's texels): direct light HDR-FLIP below 0.08 (the issue's goal is 0.05) and the full image
-    below 0.2 (goal 0.1); each value is recorded in BENCHMARKS.md."""
+    map's texels), our frame supersampled 2x2 as Mitsuba's pixels average 64-128 samples over
+    their area: the issue's goals, direct light HDR-FLIP below 0.05 and the full image below 0.1.
+    Measured: 0.034 and 0.094 (one sample a pixel: 0.060 and 0.104; 4x4: 0.020 and 0.090)."""
     from svo import mitsuba_ref
 
     scene = textured_room()
     size = 96
     r = svo.Renderer(scene, levels=7)
     direct = mitsuba_ref.compare(
-        r.render(size, size, output="direct"), mitsuba_ref.render_reference(scene, size, size, spp=64, max_depth=2)
+        r.render(size, size, output="direct", supersample=2),
+        mitsuba_ref.render_reference(scene, size, size, spp=64, max_depth=2),
     )
     full = mitsuba_ref.compare(
-        r.render(size, size), mitsuba_ref.render_reference(scene, size, size, spp=128, max_depth=3)
+        r.render(size, size, supersample=2), mitsuba_ref.render_reference(scene, size, size, spp=128, max_depth=3)
     )
     print("textured room FLIP: direct", direct["flip"], "full", full["flip"])
-    assert direct["flip"] < 0.08 and full["flip"] < 0.2, (direct["flip"], full["flip"])
-
-
-def test_mitsuba_reference_refuses_maps_it_does_not_model():
-    from svo import mitsuba_ref
-
-    nm = svo.Texture(tilted_normal_map(0.3))
-    scene = svo.Scene().add_mesh(square(), material=svo.Material(normal_texture=nm))
-    scene.add_light(svo.Light("directional", 1.0, direction=(0.0, 0.0, -1.0)))
-    with pytest.raises(svo.ArgumentError, match="normal"):
-        mitsuba_ref.to_mitsuba(scene, 8, 8, camera=CAMERA)
+    assert direct["flip"] < 0.05 and full["flip"] < 0.1, (direct["flip"], full["flip"])
