@@ -48,6 +48,10 @@ struct Shade {
 // The maps' values at the pixel: metallic, roughness, occlusion; emission.
 @group(0) @binding(11) var g_surface: texture_2d<f32>;
 @group(0) @binding(12) var g_emission: texture_2d<f32>;
+// The specular lobe's directional albedo, f0 a + b (render/specular.rs), by roughness (rows) and
+// cos of the view angle (columns), at cell centres.
+@group(0) @binding(13) var<storage, read> specular_albedo: array<vec2<f32>>;
+const SPECULAR_TABLE: u32 = 32u;
 const EDGES: u32 = 0u;
 const SPECULARS: u32 = 1u;
 
@@ -203,9 +207,23 @@ fn surface_at(px: vec2<i32>) -> Surface {
     return Surface(gp.xyz, gn.xyz, mat, albedo, normalize(params.eye - gp.xyz), diffuse, f0, occlusion);
 }
 
-// Fresnel at the view angle where the surface's specular cone is traced, else zero.
+// The lobe's (a, b) at cos(view) nv and roughness r, bilinear between the table's cell centres.
+fn lobe_albedo(nv: f32, r: f32) -> vec2<f32> {
+    let last = f32(SPECULAR_TABLE - 1u);
+    let q = clamp(vec2<f32>(nv, r) * f32(SPECULAR_TABLE) - vec2<f32>(0.5), vec2<f32>(0.0), vec2<f32>(last));
+    let i = vec2<u32>(floor(q));
+    let j = min(i + vec2<u32>(1u), vec2<u32>(SPECULAR_TABLE - 1u));
+    let f = q - floor(q);
+    let lo = mix(specular_albedo[i.y * SPECULAR_TABLE + i.x], specular_albedo[i.y * SPECULAR_TABLE + j.x], f.x);
+    let hi = mix(specular_albedo[j.y * SPECULAR_TABLE + i.x], specular_albedo[j.y * SPECULAR_TABLE + j.x], f.x);
+    return mix(lo, hi, f.y);
+}
+
+// What the specular cone's radiance is weighted by where it is traced, else zero: the lobe's
+// directional albedo (the cone stands for the whole lobe, as the split-sum approximation has it).
 fn specular_weight(s: Surface) -> vec3<f32> {
-    let fs = schlick(s.f0, dot(s.n, s.v));
+    let ab = lobe_albedo(clamp(dot(s.n, s.v), 0.0, 1.0), s.mat.roughness);
+    let fs = s.f0 * ab.x + vec3<f32>(ab.y);
     if glossy(s.mat) && max(fs.r, max(fs.g, fs.b)) > 1e-3 { return fs; }
     return vec3<f32>(0.0);
 }

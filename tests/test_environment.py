@@ -304,6 +304,17 @@ def test_the_cli_takes_an_environment_map(tmp_path):
     assert "adding a directional light" not in done.stderr and _png(out).mean() > 0.05
     bad = subprocess.run(args + ["--environment", str(tmp_path / "none.hdr")], capture_output=True, text=True)
     assert bad.returncode != 0 and "none.hdr" in bad.stderr and "Traceback" not in bad.stderr
+    # --sun: the map's sun as a light, which the direct light shows (without, only the sky is direct).
+    save_image(small_sun_sky(directions(128, 64))[0] * 0.05, tmp_path / "small_sun.exr")
+    env = ["--environment", str(tmp_path / "small_sun.exr"), "--output", "direct"]
+    for sun, name in (([], "gathered.png"), (["--sun"], "sun.png")):
+        args[6] = str(tmp_path / name)
+        done = subprocess.run(args + env + sun, capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    gathered, sun = _png(tmp_path / "gathered.png"), _png(tmp_path / "sun.png")
+    assert sun.mean() > gathered.mean() + 0.1, (sun.mean(), gathered.mean())
+    no_sun = subprocess.run(args + ["--sun"], capture_output=True, text=True)
+    assert no_sun.returncode == 2 and "--environment" in no_sun.stderr and "Traceback" not in no_sun.stderr
 
 
 def test_a_white_sphere_under_a_uniform_sky():
@@ -342,3 +353,60 @@ def test_a_white_sphere_under_a_uniform_sky():
     assert light[contact].mean() < 0.5 * light[far].mean(), (light[contact].mean(), light[far].mean())
     under = on_ball & (normal[..., 1] < -0.2)
     assert under.sum() > 0 and light[under].mean() < 0.6 * light[top].mean()
+
+
+def small_sun_sky(d):
+    """A blue sky over a dim ground, and a sun 3 degrees in radius, 30 degrees up towards +x, -z,
+    some 5000 times the sky: the light the cones under-sample."""
+    sun = np.array([np.cos(np.pi / 6) * np.sin(np.pi / 4), np.sin(np.pi / 6), -np.cos(np.pi / 6) * np.cos(np.pi / 4)])
+    disc = (d @ sun > np.cos(np.radians(3.0)))[..., None]
+    sky = np.where(d[..., 1:2] > 0, np.array([0.3, 0.5, 1.0]), np.array([0.12, 0.1, 0.08]))
+    return (sky + disc * np.array([3000.0, 2600.0, 2000.0])).astype(np.float32), sun
+
+
+def test_the_sun_taken_out_of_a_map_lights_as_a_path_tracer_does(tmp_path):
+    """A map with a small, bright sun, taken out as a directional light (sun=True): the plane's
+    direct light is its albedo / pi times the sun's irradiance (the disc's radiance over its
+    solid angle, from the map's texels) times the sine of its elevation, within 3%; the box's
+    shadow falls away from the sun; and the image is nearer Mitsuba's path tracing of the
+    untouched map than the cones gathering the sun themselves. Measured HDR-FLIP: 0.066 taken
+    out, 0.167 not. A uniform sky, or a map without a sun, refuses sun=True."""
+    from svo import mitsuba_ref
+
+    w, h = 512, 256
+    d = directions(w, h)
+    sky, towards = small_sun_sky(d)
+    path = tmp_path / "small_sun.exr"
+    save_image(sky, path)
+    intensity = 0.02
+    frames, flips = {}, {}
+    scene = box_on_plane()
+    for sun in (False, True):
+        scene.environment = svo.Environment.load(path, intensity=intensity, sun=sun)
+        frames[sun] = svo.Renderer(scene, levels=6).render_all(96, 96)
+    reference = mitsuba_ref.render_reference(scene, 96, 96, spp=256, max_depth=3)
+    for sun in (False, True):
+        flips[sun] = mitsuba_ref.compare(frames[sun]["color"], reference)["flip"]
+    print("sun taken out FLIP", flips[True], "gathered by the cones", flips[False])
+    assert flips[True] < 0.09 and flips[True] < 0.6 * flips[False], flips
+    # The sun's irradiance from the map: its disc's texels over their solid angles.
+    theta = np.pi * (np.arange(h) + 0.5) / h
+    solid = np.broadcast_to((2 * np.pi / w) * (np.pi / h) * np.sin(theta)[:, None], (h, w))
+    disc = (d @ towards) > np.cos(np.radians(3.0))
+    e_sun = (sky[disc] - np.where(d[disc][:, 1:2] > 0, [0.3, 0.5, 1.0], 0)).T @ solid[disc] * intensity
+    direct = frames[True]["direct"]
+    on_plane = np.abs(frames[True]["albedo"][..., 0] - 0.5) < 0.01
+    lit = on_plane & (direct.sum(-1) > 0)
+    want = 0.5 / np.pi * e_sun * np.sin(np.pi / 6)
+    np.testing.assert_allclose(np.median(direct[lit], axis=0), want, rtol=0.03)
+    assert (frames[False]["direct"][on_plane] == 0).all()
+    # The shadow: plane pixels in the dark lie on the far side of the box from the sun (left, in front).
+    dark = on_plane & (direct.sum(-1) == 0)
+    assert dark.sum() > 20
+    cols = np.nonzero(on_plane)[1]
+    assert np.nonzero(dark)[1].mean() < cols.mean()
+    with pytest.raises(svo.ArgumentError, match="uniform sky"):
+        svo.Renderer(dataclasses.replace(scene, environment=svo.Environment(sun=True)), levels=4)
+    save_image(linear_sky(d), tmp_path / "overcast.exr")
+    with pytest.raises(svo.ArgumentError, match="no sun"):
+        svo.Environment.load(tmp_path / "overcast.exr", sun=True)

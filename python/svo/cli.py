@@ -156,11 +156,11 @@ def _size(text: str) -> tuple[int, int]:
 SCENE_SUFFIXES = (".gltf", ".glb", ".obj")
 
 
-def _scene(path, sky=None, environment=None, rotation=0.0):
+def _scene(path, sky=None, environment=None, rotation=0.0, sun=False):
     """The scene to render: a glTF / OBJ scene file, any other mesh file with a default light, or
-    the built-in Cornell box, under the ``environment`` map (tinted by ``sky``) or the uniform
-    ``sky`` (RGB radiance) if given; lights and camera defaulted where the file has none (said on
-    stderr), except that a sky alone lights a scene."""
+    the built-in Cornell box, under the ``environment`` map (tinted by ``sky``; its sun taken out
+    as a light where ``sun``) or the uniform ``sky`` (RGB radiance) if given; lights and camera
+    defaulted where the file has none (said on stderr), except that a sky alone lights a scene."""
     from .mesh import load_mesh
     from .scene import Environment, Light, Scene, load_scene
 
@@ -171,7 +171,11 @@ def _scene(path, sky=None, environment=None, rotation=0.0):
     else:
         scene = Scene().add_mesh(load_mesh(path))
     if environment is not None:
-        scene.environment = Environment.load(environment, rotation=rotation, color=sky or (1.0, 1.0, 1.0))
+        scene.environment = Environment.load(environment, rotation=rotation, color=sky or (1.0, 1.0, 1.0), sun=sun)
+    elif sun:
+        from .errors import ArgumentError
+
+        raise ArgumentError("--sun takes the sun out of an --environment map: give one")
     elif sky is not None:
         scene.environment = Environment(color=sky)
     if not scene.lights and scene.environment is None:
@@ -200,7 +204,7 @@ def _view(args) -> int:
     from .render import Renderer
     from .view import view
 
-    scene, _ = _scene(args.mesh, args.sky, args.environment, args.environment_rotation)
+    scene, _ = _scene(args.mesh, args.sky, args.environment, args.environment_rotation, args.sun)
     camera = scene.camera
     if args.camera is not None:
         camera = replace(camera, eye=args.camera[0], target=args.camera[1])
@@ -227,7 +231,7 @@ def _render(args) -> int:
     from .progress import Progress
     from .render import Renderer
 
-    scene, name = _scene(args.mesh, args.sky, args.environment, args.environment_rotation)
+    scene, name = _scene(args.mesh, args.sky, args.environment, args.environment_rotation, args.sun)
     bar = Progress(f"octree of {name} ({scene.triangle_count()} triangles), {args.levels} levels")
     cones = ConeOptions(diffuse_cones=args.cones)
     renderer = Renderer(scene, levels=args.levels, radiance_filter=args.filter, cones=cones, progress=bar)
@@ -497,6 +501,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="turn the --environment sky by DEG degrees about +y (default 0)",
     )
     r.add_argument(
+        "--sun",
+        action="store_true",
+        help="take the --environment map's sun (its brightest spot) out as a directional light with shadows: "
+        "sharper shadows and less noise than the cones gathering it",
+    )
+    r.add_argument(
         "--frames",
         type=_frames,
         metavar="START:END:FPS",
@@ -536,6 +546,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--sky", type=_rgb, metavar="R,G,B", help="a uniform sky of this radiance")
     w.add_argument("--environment", metavar="HDR", help="an equirectangular .hdr / .exr sky")
     w.add_argument("--environment-rotation", type=float, default=0.0, help="the sky's turn about +y, degrees")
+    w.add_argument("--sun", action="store_true", help="the --environment map's sun as a directional light")
     w.set_defaults(run=_view)
 
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")

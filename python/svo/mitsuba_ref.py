@@ -11,10 +11,34 @@ directional intensities as irradiance in W/m^2. Images are (H, W, 3) float32, ro
 Surfaces are two-sided, the background is black. ``max_depth`` counts path vertices as Mitsuba's
 ``path`` integrator does: 1 shows only emitters, 2 adds direct light, 3 one indirect bounce, and so on.
 
+Materials: base colour, metallic-roughness (blue and green as single-channel textures), normal
+and emissive maps (emission sRGB-decoded times its factor, on an area emitter), alpha MASK and
+BLEND (Mitsuba's ``mask`` BSDF, traced with ``volpath``, whose shadow rays pass its holes) and
+unlit (an emitter of its base colour that reflects nothing), each map with its sampler's filter
+and wrap mode and its KHR_texture_transform (Mitsuba's ``to_uv``). Normal maps wrap the two-sided
+BSDF in ``normalmap`` with Mitsuba's bump-terminator shadowing off (the renderer has none) and
+their xy times ``normal_scale``. Mitsuba builds the map's frame from the mesh's UV
+parametrisation, x along dp/du and y = n x dp/du, which is glTF's +y (green up the image) where
+the image is upright on the surface: no green flip; faces whose UVs are mirrored get their own
+mesh with the green negated.
+
 What Mitsuba cannot model exactly: a spot light's glTF falloff is projected as a texture (exact up to
 bilinear filtering; light beyond 89 degrees off the axis is dropped), lights with a ``range`` are
 refused, non-Lambertian materials use Mitsuba's ``principled`` BSDF (Disney diffuse, not glTF's
-Lambertian lobe), vertex colour alpha is ignored and meshes are shaded with their face normals.
+Lambertian lobe: it differs most at grazing light, as on normal-mapped surfaces), vertex colour alpha
+is ignored (refused with MASK or BLEND) and meshes are shaded with their face normals. Mitsuba does
+not mip-map: it supersamples the full-resolution texels where the renderer filters mip levels (a
+minified normal map flattens in the renderer, not in Mitsuba). Occlusion maps are ignored: a path
+tracer finds occlusion itself. The normal map's frame is the UVs' (per face dp/du, turned to the
+shading normal, as the renderer derives it where a mesh has no tangents): a mesh whose glTF
+TANGENTs run otherwise (beyond a reversed sign, which is honoured) is out of scope. The maps of
+a part must read one UV set (one mesh has one); a normal map's transform sets the mesh's UVs.
+MASK is tested after the renderer's bilinear filter, so the reference thresholds the alpha
+bilinearly upsampled (up to 8x, MASK_UPSAMPLE_MAX texels a side), read with the nearest filter:
+edges may still differ by a fraction of a texel, and more where the renderer mip-maps the alpha.
+BLEND is an opacity of alpha here (fractional shadows too), screen-door transparency in the
+renderer's camera (and opaque in its shadow maps). Emitters (emissive or unlit) with MASK or
+BLEND are refused: Mitsuba's area emitters would glow through the holes.
 """
 
 from __future__ import annotations
@@ -108,59 +132,216 @@ def _look_at(mi, origin, target, up):
 
 
 _WRAPS = {"repeat": "repeat", "clamp": "clamp", "mirror": "mirror"}
+_MAPS = ("base_color", "metallic_roughness", "normal", "emissive")  # occlusion: a path tracer's own
+MASK_UPSAMPLE_MAX = 2048  # the most texels a side of a MASK's thresholded, upsampled alpha
 
 
-def _base_texture(mi, material: Material) -> dict:
-    """The base-colour map as a Mitsuba bitmap texture: its texels decoded from sRGB and times the
-    base colour factor (Mitsuba has no texture product), with its filter and wrap mode (one for
-    both axes: Mitsuba has no other). Mitsuba does not mip-map: its supersampling filters instead."""
-    t = material.base_color_texture
-    if t.wrap[0] != t.wrap[1]:
-        raise ArgumentError(f"the Mitsuba reference wraps both axes alike, not {t.wrap}")
-    c = t.image[..., :3].astype(np.float64) / 255.0
-    linear = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4) * np.asarray(material.base_color)
-    return {
+def _srgb_decode(c8: np.ndarray) -> np.ndarray:
+    c = c8.astype(np.float64) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _affine(t) -> np.ndarray:
+    """A texture's (2, 3) UV transform (None: identity) as a 3x3 matrix."""
+    m = np.eye(3)
+    if t is not None:
+        m[:2] = np.asarray(t, np.float64)
+    return m
+
+
+def _bitmap(mi, data: np.ndarray, texture, to_uv: np.ndarray | None, nearest: bool = False) -> dict:
+    """``data`` ((H, W, 1 | 3) linear values, row 0 the image's top) as a raw Mitsuba bitmap texture
+    with ``texture``'s filter and wrap mode (one for both axes: Mitsuba has no other), read through
+    ``to_uv`` (3x3, None: the mesh's UVs as they are). Mitsuba does not mip-map: its supersampling
+    filters instead."""
+    if texture.wrap[0] != texture.wrap[1]:
+        raise ArgumentError(f"the Mitsuba reference wraps both axes alike, not {texture.wrap}")
+    d = {
         "type": "bitmap",
-        "bitmap": mi.Bitmap(np.ascontiguousarray(linear, np.float32)),
+        "bitmap": mi.Bitmap(np.ascontiguousarray(data, np.float32)),
         "raw": True,
-        "filter_type": "bilinear" if t.mag_filter == "linear" else "nearest",
-        "wrap_mode": _WRAPS[t.wrap[0]],
+        "filter_type": "nearest" if nearest or texture.mag_filter == "nearest" else "bilinear",
+        "wrap_mode": _WRAPS[texture.wrap[0]],
     }
+    if to_uv is not None:
+        d["to_uv"] = mi.ScalarTransform3f(np.asarray(to_uv, np.float64).tolist())  # (u, v, 1) to the map's
+    return d
 
 
-def _bsdf(mi, material: Material, colored: bool):
+class _Maps:
+    """A part's maps and the one UV mapping Mitsuba's mesh carries for them: ``uvs`` (the UV set
+    every map reads, through the normal map's transform, or the first map's) and each map's
+    ``to_uv``, its own transform relative to that one (None where the same)."""
+
+    def __init__(self, part: Part):
+        m = part.material
+        names = ("base_color",) if m.unlit else _MAPS
+        self.textures = {k: getattr(m, f"{k}_texture") for k in names if getattr(m, f"{k}_texture") is not None}
+        self.uvs = None
+        self.to_uv: dict[str, np.ndarray | None] = {}
+        if not self.textures:
+            return
+        sets = sorted({t.uv_set for t in self.textures.values()})
+        if len(sets) > 1:
+            used = ", ".join(f"{k} reads uv_set {t.uv_set}" for k, t in self.textures.items())
+            raise ArgumentError(f"the Mitsuba reference gives a mesh one UV set, but the part's maps differ: {used}")
+        uv = part.mesh.uvs if sets[0] == 0 else part.mesh.uvs1
+        if uv is None:
+            raise ArgumentError(f"a textured part needs the UVs its maps read (uv_set {sets[0]})")
+        # The normal map's tangent frame follows its UVs' derivatives (dp/du): the mesh carries those.
+        primary = self.textures.get("normal", next(iter(self.textures.values())))
+        p = _affine(primary.transform)
+        self.uvs = uv.astype(np.float64) @ p[:2, :2].T + p[:2, 2]
+        for k, t in self.textures.items():
+            mk = _affine(t.transform)
+            if np.allclose(mk, p, rtol=0.0, atol=1e-12):
+                self.to_uv[k] = None
+                continue
+            if abs(np.linalg.det(p[:2, :2])) < 1e-12:
+                raise ArgumentError(f"the part's {k} map's UV transform differs from a degenerate one the mesh carries")
+            self.to_uv[k] = mk @ np.linalg.inv(p)
+
+    def texture(self, mi, name: str, data: np.ndarray, nearest: bool = False) -> dict:
+        return _bitmap(mi, data, self.textures[name], self.to_uv[name], nearest)
+
+
+def _base(mi, material: Material, maps: _Maps, colored: bool):
+    """The base colour: the map's texels decoded from sRGB and times the factor (Mitsuba has no
+    texture product), the mesh's ``vertex_color`` attribute (the factor multiplied in), or the factor."""
+    if "base_color" in maps.textures:
+        tex = maps.textures["base_color"]
+        return maps.texture(mi, "base_color", _srgb_decode(tex.image[..., :3]) * np.asarray(material.base_color))
+    if colored:
+        return {"type": "mesh_attribute", "name": "vertex_color"}
+    return _rgb(material.base_color)
+
+
+def _bilinear_upsampled(a: np.ndarray, k: int, wrap: tuple[str, str]) -> np.ndarray:
+    """The (H, W) image ``a`` bilinearly sampled (as the renderer's filter does, through ``wrap``)
+    at the centres of a k-times finer grid."""
+    h, w = a.shape
+
+    def axis(n, mode):
+        s = (np.arange(n * k) + 0.5) / k - 0.5
+        i0 = np.floor(s).astype(np.int64)
+        f = s - i0
+        idx = np.stack([i0, i0 + 1])
+        if mode == "clamp":
+            idx = np.clip(idx, 0, n - 1)
+        elif mode == "mirror":
+            m = np.mod(idx, 2 * n)
+            idx = np.where(m >= n, 2 * n - 1 - m, m)
+        else:
+            idx = np.mod(idx, n)
+        return idx, f
+
+    (y, fy), (x, fx) = axis(h, wrap[1]), axis(w, wrap[0])
+    rows = a[y[0]] * (1 - fy)[:, None] + a[y[1]] * fy[:, None]
+    return rows[:, x[0]] * (1 - fx)[None, :] + rows[:, x[1]] * fx[None, :]
+
+
+def _opacity(mi, material: Material, maps: _Maps):
+    """The ``mask`` BSDF's opacity: BLEND's alpha; MASK's alpha tested against the cutoff, 1 or 0
+    (the renderer tests the bilinearly filtered alpha: the map is upsampled so before the test, up
+    to MASK_UPSAMPLE_MAX texels a side, and read with the nearest filter)."""
+    tex = maps.textures.get("base_color")
+    if tex is None:
+        a = material.alpha
+        if material.alpha_mode == "mask":
+            a = 1.0 if a >= material.alpha_cutoff else 0.0
+        return float(a)
+    a = tex.image[..., 3].astype(np.float64) / 255.0 * material.alpha
+    if material.alpha_mode == "blend":
+        return maps.texture(mi, "base_color", a[..., None])
+    k = 1
+    if tex.mag_filter == "linear":
+        k = max(1, min(8, MASK_UPSAMPLE_MAX // max(a.shape)))
+        a = _bilinear_upsampled(a, k, tex.wrap)
+    return maps.texture(mi, "base_color", (a >= material.alpha_cutoff).astype(np.float64)[..., None], nearest=True)
+
+
+def _normal_texels(material: Material, flip: tuple[bool, bool]) -> np.ndarray:
+    """The normal map's texels for Mitsuba's ``normalmap``: decoded, x and y times the normal scale
+    (and negated where ``flip`` says: the renderer's tangent or bitangent runs against Mitsuba's on
+    those faces), encoded again as (n + 1) / 2 but not clamped nor renormalised, so that Mitsuba's
+    bilinear filter, decode and normalisation give what the renderer computes."""
+    m = material.normal_texture.image[..., :3].astype(np.float64) / 255.0 * 2.0 - 1.0
+    for axis in (0, 1):
+        m[..., axis] *= material.normal_scale * (-1.0 if flip[axis] else 1.0)
+    return m * 0.5 + 0.5
+
+
+def _bsdf(mi, material: Material, maps: _Maps, colored: bool, flip: tuple[bool, bool] = (False, False)):
     """Two-sided diffuse (metallic = specular = 0) or principled BSDF; ``colored``: the base colour
     is the mesh's ``vertex_color`` attribute (with the material's base colour multiplied in), else
-    the base-colour map where the material has one."""
-    if material.base_color_texture is not None:
-        base = _base_texture(mi, material)
-    elif colored:
-        base = {"type": "mesh_attribute", "name": "vertex_color"}
-    else:
-        base = _rgb(material.base_color)
-    if material.metallic == 0.0 and material.specular == 0.0:
-        inner = {"type": "diffuse", "reflectance": base}
+    the base-colour map where the material has one. The metallic-roughness map gives metallic
+    (blue) and roughness (green), times their factors, as single-channel textures. A normal map
+    wraps the two-sided BSDF in ``normalmap`` (outside ``twosided``: the back's normal is the
+    front's negated, as the renderer's), alpha MASK and BLEND all of it in ``mask``. Unlit: black."""
+    if material.unlit:
+        inner = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
+    elif material.metallic == 0.0 and material.specular == 0.0:
+        inner = {"type": "diffuse", "reflectance": _base(mi, material, maps, colored)}
     else:
         # Mitsuba's specular is glTF's: dielectric F0 = 0.08 * specular; alpha = roughness^2 in both.
+        metallic, roughness = material.metallic, material.roughness
+        if "metallic_roughness" in maps.textures:
+            mr = maps.textures["metallic_roughness"].image.astype(np.float64) / 255.0
+            metallic = maps.texture(mi, "metallic_roughness", mr[..., 2:3] * material.metallic)
+            roughness = maps.texture(mi, "metallic_roughness", mr[..., 1:2] * material.roughness)
         inner = {
             "type": "principled",
-            "base_color": base,
-            "metallic": material.metallic,
-            "roughness": material.roughness,
-            "specular": material.specular,
+            "base_color": _base(mi, material, maps, colored),
+            "metallic": metallic,
+            "roughness": roughness,
+            # Mitsuba's principled reflects nothing at specular 0, not even a metal's base colour.
+            "specular": max(material.specular, 1e-6),
         }
-    return mi.load_dict({"type": "twosided", "bsdf": inner})
+    bsdf = {"type": "twosided", "bsdf": inner}
+    if "normal" in maps.textures:
+        bsdf = {
+            "type": "normalmap",
+            "normalmap": maps.texture(mi, "normal", _normal_texels(material, flip)),
+            # The renderer has no bump-terminator term: Mitsuba's (Chiang et al. 2019), on by
+            # default, darkens what a bent normal sees towards the surface's grazing angles.
+            "use_shadowing_function": False,
+            "bsdf": bsdf,
+        }
+    if material.alpha_mode != "opaque":
+        bsdf = {"type": "mask", "opacity": _opacity(mi, material, maps), "bsdf": bsdf}
+    return mi.load_dict(bsdf)
 
 
-def _mesh(mi, name: str, vertices: np.ndarray, faces: np.ndarray, colors, bsdf, emissive=None, normals=None, uvs=None):
-    """A Mitsuba mesh from arrays, with ``bsdf``, an optional area emitter of radiance ``emissive``,
-    optional shading ``normals`` (per vertex; without them Mitsuba shades it flat) and texture
-    coordinates ``uvs`` (glTF's: v = 0 at the image's top row, as Mitsuba's)."""
+def _radiance(mi, material: Material, maps: _Maps, colored: bool):
+    """What the part emits (a Mitsuba texture or spectrum), None if nothing: an unlit part its base
+    colour, else the emissive factor times the emissive map (decoded from sRGB)."""
+    if material.unlit:
+        return _base(mi, material, maps, colored)
+    if max(material.emissive) <= 0.0:
+        return None
+    if "emissive" in maps.textures:
+        tex = maps.textures["emissive"]
+        return maps.texture(mi, "emissive", _srgb_decode(tex.image[..., :3]) * np.asarray(material.emissive))
+    return _rgb(material.emissive)
+
+
+def _mesh(mi, name: str, vertices: np.ndarray, faces: np.ndarray, colors, bsdf, radiance=None, normals=None, uvs=None):
+    """A Mitsuba mesh from arrays, with ``bsdf``, an optional area emitter of ``radiance`` (a
+    texture or spectrum dict), optional shading ``normals`` (per vertex; without them Mitsuba
+    shades it flat) and texture coordinates ``uvs`` (glTF's: v = 0 at the image's top row, as
+    Mitsuba's)."""
     props = mi.Properties()
     props["bsdf"] = bsdf
-    if emissive is not None:
-        props["emitter"] = mi.load_dict({"type": "area", "radiance": _rgb(emissive)})
-    mesh = mi.Mesh(name, len(vertices), len(faces), props=props, has_vertex_texcoords=uvs is not None)
+    if radiance is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": radiance})
+    mesh = mi.Mesh(
+        name,
+        len(vertices),
+        len(faces),
+        props=props,
+        has_vertex_normals=normals is not None,
+        has_vertex_texcoords=uvs is not None,
+    )
     params = mi.traverse(mesh)
     params["vertex_positions"] = type(params["vertex_positions"])(np.ascontiguousarray(vertices, np.float32).ravel())
     params["faces"] = type(params["faces"])(np.ascontiguousarray(faces, np.uint32).ravel())
@@ -186,44 +367,58 @@ def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
 
 
-def _reference_uvs(part: Part) -> np.ndarray | None:
-    """The UVs the part's base-colour map reads (through its transform), None without one; the
-    maps the reference does not model (metallic-roughness, normal, occlusion, emissive, alpha,
-    unlit) are refused rather than left out."""
-    m = part.material
-    others = [
-        k for k in ("metallic_roughness", "normal", "occlusion", "emissive") if getattr(m, f"{k}_texture") is not None
-    ]
-    if others or m.alpha_mode != "opaque" or m.unlit:
-        raise ArgumentError(
-            f"the Mitsuba reference models base-colour maps only, not {', '.join(others) or 'alpha or unlit'}"
-        )
-    t = m.base_color_texture
-    if t is None:
-        return None
-    uv = part.mesh.uvs if t.uv_set == 0 else part.mesh.uvs1
-    if uv is None:
-        raise ArgumentError("a textured part needs the UVs its texture reads")
-    uv = uv.astype(np.float64)
-    if t.transform is not None:
-        uv = uv @ t.transform[:, :2].T + t.transform[:, 2]
-    return uv
+def _normal_map_flips(part: Part, v: np.ndarray, f: np.ndarray, uvs: np.ndarray, smooth: bool) -> np.ndarray:
+    """Per face, whether the renderer's normal-map tangent (x) and bitangent (y) run against
+    Mitsuba's, (F, 2) bool. Mitsuba's frame is x along dp/du, y = n x dp/du, whichever way v runs;
+    the renderer's y is n x T times the sign glTF's TANGENT carries, or, derived from the UVs, the
+    sign that puts it against dp/dv (the map's +y runs up the image, v down it). A face whose UVs
+    are mirrored has y flipped in Mitsuba: the map's green is negated on it."""
+    p = v[f].astype(np.float64)
+    t = uvs[f]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
+    safe = np.where(np.abs(det) > 1e-30, det, 1.0)[:, None]
+    dp_du = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) / safe
+    dp_dv = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) / safe
+    n = np.cross(e1, e2)
+    y_mitsuba = np.cross(n, dp_du)
+    tangents = part.mesh.tangents
+    if tangents is not None and smooth:
+        linear = np.asarray(part.transform, np.float64)[:3, :3]
+        tw = tangents.astype(np.float64)
+        tw = np.concatenate([tw[:, :3] @ linear.T, tw[:, 3:4]], axis=1)[f].mean(axis=1)
+        x_svo = tw[:, :3]
+        y_svo = np.cross(n, x_svo) * np.where(tw[:, 3] < 0.0, -1.0, 1.0)[:, None]
+        flip_x = np.einsum("ij,ij->i", x_svo, dp_du) < 0.0
+    else:
+        y_svo = -dp_dv
+        flip_x = np.zeros(len(f), bool)
+    flip_y = np.einsum("ij,ij->i", y_svo, y_mitsuba) < 0.0
+    return np.stack([flip_x, flip_y], axis=1)
 
 
 def _part_shapes(mi, i: int, part: Part, offset: float) -> dict:
-    """The Mitsuba meshes of one part. Mitsuba's area emitters light only the side their normal faces,
-    so an emissive part gets a reversed copy, moved back by ``offset``, that emits from the other side."""
+    """The Mitsuba meshes of one part (one for each way its faces' normal-map frames run against
+    Mitsuba's, see :func:`_normal_map_flips`). Mitsuba's area emitters light only the side their
+    normal faces, so an emissive part gets a reversed copy, moved back by ``offset``, that emits
+    from the other side."""
     m = part.material
     v = part.world_vertices()
     f = np.asarray(part.mesh.faces, np.uint32)
     colors = None
     if part.mesh.colors is not None:
         colors = part.mesh.colors[:, :3].astype(np.float32) / 255.0 * np.asarray(m.base_color, np.float32)
-    uvs = _reference_uvs(part)
-    if uvs is not None and colors is not None and not np.allclose(part.mesh.colors[:, :3], 255):
+        if m.alpha_mode != "opaque" and (part.mesh.colors.shape[1] == 4 and (part.mesh.colors[:, 3] < 255).any()):
+            raise ArgumentError("the Mitsuba reference ignores vertex colour alpha: it cannot MASK or BLEND with it")
+    maps = _Maps(part)
+    if maps.uvs is not None and colors is not None and not np.allclose(part.mesh.colors[:, :3], 255):
         raise ArgumentError("the Mitsuba reference cannot multiply vertex colours with a texture")
-    bsdf = _bsdf(mi, m, colors is not None)
-    emissive = m.emissive if max(m.emissive) > 0.0 else None
+    radiance = _radiance(mi, m, maps, colors is not None)
+    if radiance is not None and m.alpha_mode != "opaque":
+        raise ArgumentError(
+            "the Mitsuba reference cannot cut alpha holes in an emitter: emissive or unlit with MASK/BLEND"
+        )
     normals = None
     if part.mesh.normals is not None:
         # Turned as the renderer turns them; a mesh with a zero normal stays flat in both.
@@ -231,10 +426,27 @@ def _part_shapes(mi, i: int, part: Part, offset: float) -> dict:
         n = part.mesh.normals.astype(np.float64) @ np.linalg.inv(linear)
         length = np.linalg.norm(n, axis=1, keepdims=True)
         normals = n / length if (length > 1e-12).all() else None
-    shapes = {f"part{i}": _mesh(mi, f"part{i}", v, f, colors, bsdf, emissive, normals, uvs)}
-    if emissive is not None:
-        back = v - (_vertex_normals(v, f) * offset).astype(np.float32)
-        shapes[f"part{i}_back"] = _mesh(mi, f"part{i}_back", back, f[:, ::-1], colors, bsdf, emissive)
+    smooth = part.mesh.normals is not None and bool((np.linalg.norm(part.mesh.normals, axis=1) > 0.5).all())
+    groups = [((False, False), f)]
+    if "normal" in maps.textures:
+        flips = _normal_map_flips(part, v, f, maps.uvs, smooth)
+        keys = flips[:, 0].astype(int) * 2 + flips[:, 1].astype(int)
+        groups = [((bool(k & 2), bool(k & 1)), f[keys == k]) for k in np.unique(keys)]
+    shapes = {}
+    for g, (flip, faces) in enumerate(groups):
+        name = f"part{i}" if g == 0 else f"part{i}_{g}"
+        bsdf = _bsdf(mi, m, maps, colors is not None, flip)
+        shapes[name] = _mesh(mi, name, v, faces, colors, bsdf, radiance, normals, maps.uvs)
+        if radiance is not None:
+            # Its reversed winding turns Mitsuba's normal and bitangent: the renderer's back, the
+            # front's bent normal negated, needs the map's x negated against the front's.
+            back = v - (_vertex_normals(v, f) * offset).astype(np.float32)
+            back_bsdf = (
+                _bsdf(mi, m, maps, colors is not None, (not flip[0], flip[1])) if "normal" in maps.textures else bsdf
+            )
+            shapes[f"{name}_back"] = _mesh(
+                mi, f"{name}_back", back, faces[:, ::-1], colors, back_bsdf, radiance, None, maps.uvs
+            )
     return shapes
 
 
@@ -308,9 +520,12 @@ def to_mitsuba(
     lo, hi = scene.bounds()
     diagonal = max(float(np.linalg.norm(hi - lo)), 1e-6)
     far = float(np.linalg.norm(np.asarray(cam.eye) - (lo + hi) / 2)) + diagonal
+    transparent = any(p.material.alpha_mode != "opaque" for p in scene.parts)
     d = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": int(max_depth)},
+        # volpath is path on surfaces, but passes null scattering (the mask BSDF's holes) without
+        # counting a bounce, and lets shadow rays through it.
+        "integrator": {"type": "volpath" if transparent else "path", "max_depth": int(max_depth)},
         "sensor": {
             "type": "perspective",
             "fov": float(cam.fov),

@@ -109,17 +109,23 @@ class Environment:
     direction, times an equirectangular image's where ``path`` names one (see :meth:`load`). It
     is the background, and the cones gather it where they leave the scene without meeting a
     surface, so an open scene is lit by its sky (in the ``indirect_diffuse`` and
-    ``indirect_specular`` outputs; the background is ``direct``) and a closed room is not."""
+    ``indirect_specular`` outputs; the background is ``direct``) and a closed room is not.
+    ``sun``: the map's sun is taken out of it as a directional light with shadows (see
+    :meth:`load`)."""
 
     color: Vec3 = (1.0, 1.0, 1.0)
     intensity: float = 1.0
     path: str | None = None
     rotation: float = 0.0
+    sun: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "color", _vec3(self.color, "color"))
         object.__setattr__(self, "intensity", _number(self.intensity, "intensity"))
         object.__setattr__(self, "rotation", _number(self.rotation, "rotation"))
+        if not isinstance(self.sun, (bool, np.bool_)):
+            raise ArgumentError(f"sun must be True or False, not {self.sun!r}")
+        object.__setattr__(self, "sun", bool(self.sun))
         if self.path is not None:
             if not isinstance(self.path, (str, os.PathLike)):
                 raise ArgumentError(f"path must be a file path, not {type(self.path).__name__}")
@@ -128,14 +134,26 @@ class Environment:
 
     @classmethod
     def load(
-        cls, path: str | os.PathLike, intensity: float = 1.0, rotation: float = 0.0, color: Vec3 = (1.0, 1.0, 1.0)
+        cls,
+        path: str | os.PathLike,
+        intensity: float = 1.0,
+        rotation: float = 0.0,
+        color: Vec3 = (1.0, 1.0, 1.0),
+        sun: bool = False,
     ) -> Environment:
         """The sky of an equirectangular HDR image (``.hdr`` or ``.exr``, linear RGB): its top row
         looks up (+y), its left column along -z, and its columns turn through +x (as Mitsuba's
         ``envmap`` reads it); ``rotation`` turns it by that many degrees about +y (right-handed,
         as Mitsuba's ``rotate``). The cones
-        read it box-filtered to their aperture (a mip chain)."""
-        return cls(color=color, intensity=intensity, path=os.fspath(path), rotation=rotation)
+        read it box-filtered to their aperture (a mip chain).
+
+        ``sun=True`` takes the map's sun out as a directional light with shadow maps, the last of
+        the renderer's lights, where the cones would under-sample a small, bright source: the
+        brightest texel and those within 10 degrees of it brighter than the geometric mean of its
+        radiance and the map's mean are clamped to that level, and the light they lose (over their
+        solid angle) is the sun's irradiance, from their mean direction. A map whose brightest
+        texel is under 16 times its mean has no sun (ArgumentError)."""
+        return cls(color=color, intensity=intensity, path=os.fspath(path), rotation=rotation, sun=sun)
 
     @property
     def radiance(self) -> Vec3:

@@ -253,13 +253,19 @@ struct PyEnvironment {
     path: Option<std::path::PathBuf>,
     #[pyo3(attribute)]
     rotation: f32,
+    #[pyo3(attribute)]
+    sun: bool,
 }
 
 impl PyEnvironment {
     fn core(&self) -> Result<Environment, SvoError> {
-        match &self.path {
-            Some(p) => Environment::load(p, self.color, self.intensity, self.rotation),
-            None => Environment::uniform(self.color, self.intensity),
+        let env = match &self.path {
+            Some(p) => Environment::load(p, self.color, self.intensity, self.rotation)?,
+            None => Environment::uniform(self.color, self.intensity)?,
+        };
+        match self.sun {
+            true => env.with_sun(),
+            false => Ok(env),
         }
     }
 }

@@ -172,6 +172,8 @@ struct Targets {
     /// The frame's parameters (`GpuView`, `ShadeParams`), rewritten each frame.
     view: wgpu::Buffer,
     params: wgpu::Buffer,
+    /// The specular lobe's albedo table (`super::specular`).
+    specular_albedo: wgpu::Buffer,
 }
 
 pub(crate) struct CameraPass {
@@ -252,6 +254,11 @@ impl CameraPass {
                     "svo.render.shade",
                     size_of::<ShadeParams>() as u64,
                     U::STORAGE | U::COPY_DST,
+                )?,
+                specular_albedo: ctx.storage_with(
+                    "svo.render.specular_albedo",
+                    bytemuck::cast_slice(super::specular::specular_albedo_table()),
+                    U::empty(),
                 )?,
             });
         }
@@ -428,7 +435,9 @@ impl CameraPass {
                 (9, t.lists.as_entire_binding()),
             ]
         };
+        let weighted = (13, t.specular_albedo.as_entire_binding());
         entries.extend(shaded());
+        entries.push(weighted.clone());
         let g = bind(ctx, shade, "svo.render_shade", &entries);
         enc.clear_buffer(&t.list_counts, 0, None);
         let timing = prof.compute("shade");
@@ -457,6 +466,9 @@ impl CameraPass {
         for (list, (pipeline, name)) in [(edges, "edges"), (speculars, "specular")].into_iter().enumerate() {
             let mut entries = surfaces();
             entries.extend(shaded());
+            if name == "specular" {
+                entries.push(weighted.clone());
+            }
             let g = bind(ctx, pipeline, "svo.render_shade", &entries);
             let timing = prof.compute(name);
             compute_pass(

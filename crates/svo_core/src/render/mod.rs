@@ -14,6 +14,7 @@ mod load;
 mod projection;
 mod scene;
 mod shadow;
+mod specular;
 
 pub use crate::mesh::{Image, Mipmaps, Sampler, Texture, TextureSlot, Wrap, SLOTS, SRGB_SLOTS};
 pub use frame::{write_exr, Frame, OUTPUTS};
@@ -60,6 +61,7 @@ pub(crate) fn constants() -> Vec<crate::shaders::SharedConstant> {
         ),
         ("LOBE", &RADIANCE_MIPMAP, RadianceFilter::Lobe.pools()[0] as f64),
         ("NODE_PAGES", &LIGHT_INJECT, crate::octree::NODE_PAGES as f64),
+        ("SPECULAR_TABLE", &RENDER_SHADE, specular::SPECULAR_TABLE as f64),
     ];
     for (name, filter) in [
         ("FILTER_ISOTROPIC", RadianceFilter::Isotropic),
@@ -326,14 +328,15 @@ impl Renderer {
     }
 
     /// The renderer of `scene` over `octree` (and the static parts' voxelization), its light
-    /// pass run.
+    /// pass run. The environment's sun joins the scene's lights, last.
     fn lit(
         builder: &Builder,
-        scene: Scene,
+        mut scene: Scene,
         opts: RenderOptions,
         octree: Octree,
         statics: Option<StaticOctree>,
     ) -> Result<Renderer> {
+        scene.lights.extend(scene.environment.sun);
         let vox = builder.voxelizer().clone();
         let ctx = vox.context().clone();
         let geometry = geometry::Geometry::new(&ctx, &scene, None)?;
@@ -529,9 +532,11 @@ impl Renderer {
         &self.opts
     }
 
-    /// Replaces the lights and re-runs the light and filtering passes; the octree is kept.
+    /// Replaces the lights (the environment's sun stays, last) and re-runs the light and filtering
+    /// passes; the octree is kept.
     pub fn set_lights(&mut self, lights: Vec<Light>) -> Result<()> {
-        let lights = lights.into_iter().map(Light::validated).collect::<Result<Vec<_>>>()?;
+        let mut lights = lights.into_iter().map(Light::validated).collect::<Result<Vec<_>>>()?;
+        lights.extend(self.scene.environment.sun);
         let old = std::mem::replace(&mut self.scene.lights, lights);
         if let Err(e) = self.light.set_lights(self.vox.context(), &self.scene, &self.opts) {
             self.scene.lights = old;

@@ -175,12 +175,20 @@ impl std::str::FromStr for LightKind {
 /// The light from beyond the scene: the sky's radiance (linear RGB, W/(m^2 sr)) in every
 /// direction, `radiance` times the `map` where there is one, else uniform. It is the background,
 /// and cones gather it where they leave the octree's cube without meeting a surface (so an open
-/// scene is lit by its sky; a closed room is not). The default is black: no sky.
+/// scene is lit by its sky; a closed room is not). The default is black: no sky. `sun` is the
+/// map's sun taken out of it ([`Environment::with_sun`]): a directional light with shadows that the
+/// renderer adds to the scene's lights, where cones would under-sample a bright, small source.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Environment {
     pub radiance: [f32; 3],
     pub map: Option<Arc<EnvironmentMap>>,
+    pub sun: Option<Light>,
 }
+
+/// How much brighter than the map's mean the brightest texel must be to be a sun.
+const SUN_MIN_CONTRAST: f32 = 16.0;
+/// The sun's texels lie within this many degrees of the brightest.
+const SUN_RADIUS_DEG: f32 = 10.0;
 
 /// An equirectangular sky image: row 0 looks up (+y), the last row down; column 0 looks along
 /// -z, and the columns turn through +x (Mitsuba's convention), the whole turned by `rotation`
@@ -205,7 +213,11 @@ impl Environment {
                 "an environment's color and intensity must be finite and not negative, not {color:?} x {intensity}"
             )));
         }
-        Ok(Environment { radiance, map: None })
+        Ok(Environment {
+            radiance,
+            map: None,
+            sun: None,
+        })
     }
 
     /// The equirectangular image at `path` (Radiance `.hdr` or OpenEXR `.exr`, linear), times
@@ -228,6 +240,100 @@ impl Environment {
             map: Some(EnvironmentMap::load(path, rotation)?),
             ..uniform
         })
+    }
+}
+
+impl Environment {
+    /// The environment with its map's sun taken out as a directional light (`sun`). The sun is
+    /// the brightest texel and the texels within `SUN_RADIUS_DEG` (10) of it brighter than the
+    /// geometric mean of its radiance and the map's mean: those are clamped to that level (their
+    /// hue kept) and what they lose, integrated over their solid angle, is the light's irradiance,
+    /// from their mean direction weighted by it. So the sky and the sun together hold the map's
+    /// light. Refused for a uniform sky and for a map whose brightest texel is less than
+    /// `SUN_MIN_CONTRAST` (16) times its mean (no sun to take).
+    pub fn with_sun(self) -> Result<Environment> {
+        let Some(map) = &self.map else {
+            return Err(SvoError::InvalidArgument(
+                "a uniform sky has no sun to take: give an environment map, or leave sun off".into(),
+            ));
+        };
+        let (sky, sun) = map.split_sun()?;
+        let mut light = Light::new(LightKind::Directional, 1.0, [1.0; 3])?;
+        light.rgb = std::array::from_fn(|c| sun.1[c] * self.radiance[c]);
+        light.direction = (-sun.0).to_array();
+        Ok(Environment {
+            map: Some(Arc::new(sky)),
+            sun: Some(light.validated()?),
+            ..self
+        })
+    }
+}
+
+impl EnvironmentMap {
+    /// The direction texel (x, y)'s centre looks along, the map turned as the cones read it.
+    pub fn direction(&self, x: u32, y: u32) -> glam::Vec3 {
+        let theta = std::f32::consts::PI * (y as f32 + 0.5) / self.height as f32;
+        let u = (x as f32 + 0.5) / self.width as f32 - self.rotation / 360.0;
+        let phi = std::f32::consts::TAU * u;
+        glam::Vec3::new(theta.sin() * phi.sin(), theta.cos(), -theta.sin() * phi.cos())
+    }
+
+    /// Texel row y's solid angle.
+    pub fn solid_angle(&self, y: u32) -> f32 {
+        let theta = std::f32::consts::PI * (y as f32 + 0.5) / self.height as f32;
+        std::f32::consts::TAU / self.width as f32 * std::f32::consts::PI / self.height as f32 * theta.sin()
+    }
+
+    /// The map without its sun and the sun: direction towards it and irradiance (RGB, the map's
+    /// units times steradians). See [`Environment::with_sun`].
+    fn split_sun(&self) -> Result<(EnvironmentMap, (glam::Vec3, [f32; 3]))> {
+        let lum = |t: &[f32; 3]| 0.2126 * t[0] + 0.7152 * t[1] + 0.0722 * t[2];
+        let w = self.width;
+        let at = |i: usize| ((i as u32) % w, (i as u32) / w);
+        let (mut power, mut peak) = (0.0f64, (0usize, 0.0f32));
+        for (i, t) in self.texels.iter().enumerate() {
+            let l = lum(t);
+            power += (l * self.solid_angle(at(i).1)) as f64;
+            if l > peak.1 {
+                peak = (i, l);
+            }
+        }
+        let mean = (power / (4.0 * std::f64::consts::PI)) as f32;
+        if peak.1 <= 0.0 || peak.1 < SUN_MIN_CONTRAST * mean {
+            return Err(SvoError::InvalidArgument(format!(
+                "the environment map has no sun: its brightest texel is {:.1} times its mean radiance \
+                 (a sun needs {SUN_MIN_CONTRAST}): leave sun off",
+                if mean > 0.0 { peak.1 / mean } else { 0.0 }
+            )));
+        }
+        let level = (peak.1 * mean).sqrt();
+        let towards = {
+            let (x, y) = at(peak.0);
+            self.direction(x, y)
+        };
+        let cos_cap = SUN_RADIUS_DEG.to_radians().cos();
+        let mut sky = self.clone();
+        let (mut irradiance, mut weighted) = ([0.0f64; 3], glam::DVec3::ZERO);
+        for (i, t) in sky.texels.iter_mut().enumerate() {
+            let l = lum(t);
+            if l <= level {
+                continue;
+            }
+            let (x, y) = at(i);
+            let d = self.direction(x, y);
+            if d.dot(towards) < cos_cap {
+                continue;
+            }
+            let keep = level / l;
+            let dw = self.solid_angle(y) as f64;
+            for c in 0..3 {
+                irradiance[c] += (t[c] * (1.0 - keep)) as f64 * dw;
+                t[c] *= keep;
+            }
+            weighted += d.as_dvec3() * ((l - level) as f64 * dw);
+        }
+        let direction = weighted.normalize_or(towards.as_dvec3()).as_vec3();
+        Ok((sky, (direction, irradiance.map(|v| v as f32))))
     }
 }
 
@@ -1098,6 +1204,72 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_sun_taken_out_keeps_the_maps_light() {
+        let (w, h) = (64u32, 32u32);
+        let mut texels = vec![[0.4f32, 0.5, 0.7]; (w * h) as usize];
+        let (sx, sy) = (40u32, 9u32);
+        texels[(sy * w + sx) as usize] = [3000.0, 2500.0, 2000.0];
+        texels[(sy * w + sx + 1) as usize] = [1000.0, 800.0, 700.0];
+        for rotation in [0.0f32, 90.0] {
+            let map = EnvironmentMap {
+                width: w,
+                height: h,
+                texels: texels.clone(),
+                rotation,
+            };
+            let radiance = [2.0, 1.0, 0.5];
+            let env = Environment {
+                radiance,
+                map: Some(Arc::new(map.clone())),
+                sun: None,
+            };
+            let lit = env.with_sun().unwrap();
+            let sky = lit.map.as_deref().unwrap();
+            let sun = lit.sun.unwrap();
+            // Sky and sun hold the map's light, channel by channel.
+            let total = |m: &EnvironmentMap, c: usize| -> f64 {
+                m.texels
+                    .iter()
+                    .enumerate()
+                    .map(|(i, t)| (t[c] * m.solid_angle(i as u32 / w)) as f64)
+                    .sum()
+            };
+            for (c, &r) in radiance.iter().enumerate() {
+                let sum = total(sky, c) * r as f64 + sun.rgb[c] as f64;
+                let want = total(&map, c) * r as f64;
+                assert!((sum / want - 1.0).abs() < 1e-4, "channel {c}: {sum} against {want}");
+            }
+            // From between the two bright texels (weighted to the brighter), turned with the map.
+            let d = -glam::Vec3::from(sun.direction);
+            let (a, b) = (map.direction(sx, sy), map.direction(sx + 1, sy));
+            assert!(d.dot(a) > d.dot(b) && d.dot(a) > (a.dot(b) + 1.0) / 2.0, "{d} {a} {b}");
+            assert!(d.dot((3.0 * a + b).normalize()) > 0.9999);
+            // The map turned right-handed about +y turns its texels' directions so.
+            let unturned = EnvironmentMap {
+                rotation: 0.0,
+                ..map.clone()
+            }
+            .direction(sx, sy);
+            assert!((a - glam::Quat::from_rotation_y(rotation.to_radians()) * unturned).length() < 1e-5);
+            assert!(sky.texels.iter().all(|t| t.iter().all(|v| *v < 100.0)));
+        }
+        // No sun in a uniform sky or a map without contrast.
+        let flat = EnvironmentMap {
+            width: w,
+            height: h,
+            texels: vec![[1.0; 3]; (w * h) as usize],
+            rotation: 0.0,
+        };
+        assert!(Environment::uniform([1.0; 3], 1.0).unwrap().with_sun().is_err());
+        let overcast = Environment {
+            radiance: [1.0; 3],
+            map: Some(Arc::new(flat)),
+            sun: None,
+        };
+        assert!(overcast.with_sun().is_err());
+    }
 
     #[test]
     fn an_unchanged_map_is_decoded_once() {
