@@ -144,11 +144,12 @@ class Window:
     """`svo view` running on `display` (its P key writing `shot`), driven by xdotool: the window
     focused, keys and the pointer through XTEST as a person's would be."""
 
-    def __init__(self, display, tmp_path, *args, shot="shot.png"):
+    def __init__(self, display, tmp_path, *args, shot="shot.png", overlay=False):
         assert shutil.which("xdotool"), "xdotool drives the viewer's tests: apt-get install xdotool"
         self.env = {**os.environ, "DISPLAY": display}
         self.shot = tmp_path / shot
         cmd = [sys.executable, "-m", "svo", "view", "--size", "160x120", "--levels", "5"]
+        cmd.append("--overlay" if overlay else "--no-overlay")
         self.proc = subprocess.Popen(
             [*cmd, "--screenshot", str(self.shot), *args],
             env=self.env,
@@ -298,3 +299,34 @@ def test_frames_are_rendered_smaller_while_the_view_moves(display, tmp_path):
     assert "(160x120," in title(), title()
     w.xdo("key", "Escape")
     assert w.proc.wait(120) == 0
+
+
+def test_the_overlay_panel_shows_and_h_hides_it(display, tmp_path):
+    """An interactive run shows the overlay panel (egui) over the frame at the start: the window
+    differs from `svo render` in the panel's corner and equals it elsewhere; H hides the panel and
+    the window is the frame again; a scripted run shows it only when asked (--overlay)."""
+    eye, target = (0.0, 1.0, 3.9), (0.0, 1.0, 0.0)
+    frame = rendered(tmp_path, eye, target)
+    w = Window(display, tmp_path, overlay=True)
+    shown = w.snap()
+    off = np.abs(shown - frame).max(axis=2) > 2.0
+    assert off[:30, :60].mean() > 0.3, off[:30, :60].mean()  # the panel's title bar, top left
+    w.xdo("key", "h")
+    hidden = w.snap()
+    assert_close(hidden, frame)
+    w.xdo("key", "h")
+    again = np.abs(w.snap() - frame).max(axis=2) > 2.0
+    assert again[:30, :60].mean() > 0.3, again[:30, :60].mean()
+    w.xdo("key", "Escape")
+    assert w.proc.wait(120) == 0
+    env = {**os.environ, "DISPLAY": display}
+    shots = []
+    for flag in ([], ["--overlay"]):
+        shot = tmp_path / f"scripted{len(shots)}.png"
+        done = svo(
+            "view", "--size", "160x120", "--levels", "5", "--frames", "2", "--screenshot", str(shot), *flag, env=env
+        )
+        assert done.returncode == 0, done.stderr
+        shots.append(image(shot))
+    assert_close(shots[0], frame)
+    assert (np.abs(shots[1] - frame).max(axis=2) > 2.0)[:30, :60].mean() > 0.3

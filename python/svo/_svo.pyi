@@ -207,6 +207,7 @@ class Renderer:
         screenshot: str | PathLike[str] | None = None,
         output: str | None = None,
         spin: float = 0.0,
+        overlay: bool | None = None,
     ) -> None: ...
 
 def load_scene(path: str | PathLike[str]) -> dict: ...

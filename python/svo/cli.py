@@ -218,6 +218,7 @@ def _view(args) -> int:
         frames=args.frames,
         screenshot=args.screenshot,
         spin=args.spin,
+        overlay=args.overlay,
     )
     if args.screenshot is not None and args.frames is not None:
         print(args.screenshot)
@@ -547,6 +548,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--environment", metavar="HDR", help="an equirectangular .hdr / .exr sky")
     w.add_argument("--environment-rotation", type=float, default=0.0, help="the sky's turn about +y, degrees")
     w.add_argument("--sun", action="store_true", help="the --environment map's sun as a directional light")
+    w.add_argument(
+        "--overlay",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="show the overlay panel (frame and pass times, memory, output, animations, lights; H toggles it) "
+        "at the start (default: in interactive runs, not with --frames)",
+    )
     w.set_defaults(run=_view)
 
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")

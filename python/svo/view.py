@@ -20,6 +20,7 @@ def view(
     frames: int | None = None,
     screenshot: str | os.PathLike | None = None,
     spin: float = 0.0,
+    overlay: bool | None = None,
 ) -> None:
     """Shows ``scene`` (an :class:`svo.Scene`, a built :class:`svo.Renderer`, or None: the
     Cornell box) in a ``width`` x ``height`` window, rendered by voxel cone tracing, until the
@@ -28,10 +29,14 @@ def view(
     forward and back, left and right, down and up (a twentieth of the distance to the target a
     press); F resets the view, keys 1-7 show the outputs (color, direct, indirect_diffuse,
     indirect_specular, ao, albedo, normal), P writes a screenshot, Space plays and pauses the
-    scene's animations and the arrow keys step them by 1/24 s, Esc closes. The title shows the
-    frame time. ``screenshot``: where P writes (default ``svo-view.png``): a ``.png`` of what the
-    window shows, or an ``.exr`` of the output's linear values. ``frames``: present that many
-    frames and close, writing the last to ``screenshot``; ``spin``: turn the view that many degrees about its
+    scene's animations and the arrow keys step them by 1/24 s, H shows and hides the overlay, Esc
+    closes. The title shows the frame time; the overlay panel (egui) the GPU time of each pass, the
+    octree's and the maps' memory and the adapter, with controls for the output, the animations'
+    time and the lights (place, direction, intensity). ``overlay``: show the panel at the start
+    (default: in interactive runs, not in scripted ones, so that their screenshot is the frame).
+    ``screenshot``: where P writes (default ``svo-view.png``): a ``.png`` of what the window
+    shows, or an ``.exr`` of the output's linear values. ``frames``: present that many frames and
+    close, writing the last to ``screenshot``; ``spin``: turn the view that many degrees about its
     target before each frame (a scripted orbit, so that every frame is rendered; the frames'
     mean time goes to stderr). Without a display (``DISPLAY``, ``WAYLAND_DISPLAY``)
     it raises :class:`svo.DeviceError`."""
@@ -46,4 +51,6 @@ def view(
     path = None if screenshot is None else os.fspath(screenshot)
     if not isinstance(spin, (int, float)) or isinstance(spin, bool) or spin != spin or abs(spin) > 360:
         raise ArgumentError(f"spin must be degrees a frame in [-360, 360], not {spin!r}")
-    renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin))
+    if overlay is not None and not isinstance(overlay, bool):
+        raise ArgumentError(f"overlay must be True, False or None, not {overlay!r}")
+    renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin), overlay)

@@ -3,20 +3,24 @@
 //! (left drag), pans (middle or shift + left drag), looks around (right drag) and zooms (wheel);
 //! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, keys
 //! 1-7 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal),
+//! H shows and hides the overlay panel,
 //! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
 //! plays and pauses the scene's animations and the arrow keys step them. While the view moves
 //! under the mouse or keys, frames are rendered at half the window's size (a quarter of the
 //! pixels) and shown enlarged; once it rests, the full frame follows. The window's title
-//! shows the frame time. A scripted run presents `frames` frames (turning the view by `spin`
+//! shows the frame time, and the overlay panel (`overlay`, H shows and hides it) the passes'
+//! GPU times, the memory, the adapter and controls for the output, the animations and the
+//! lights. A scripted run presents `frames` frames (turning the view by `spin`
 //! degrees before each, where asked), writes what the last one showed and closes; the frames
 //! rendered and their mean time go to stderr.
 
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
-use crate::render::{write_exr, Renderer, OUTPUTS};
+use crate::render::{write_exr, Light, Renderer, OUTPUTS};
 use crate::shaders;
 use glam::Vec3;
+use overlay::{Controls, Overlay, Stats};
 use std::path::PathBuf;
 use std::sync::Arc;
 use winit::application::ApplicationHandler;
@@ -24,6 +28,8 @@ use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, EventLoop};
 use winit::keyboard::{Key, ModifiersState, NamedKey};
 use winit::window::{Window, WindowId};
+
+mod overlay;
 
 /// What a viewer shows and for how long.
 #[derive(Clone, Debug)]
@@ -43,6 +49,9 @@ pub struct ViewOptions {
     /// Turn the view this many degrees about its target before each frame (0: still): a
     /// scripted run then renders every frame it presents.
     pub spin: f32,
+    /// Show the overlay panel at the start (None: in interactive runs, not in scripted ones,
+    /// whose screenshots are then the renderer's frame alone).
+    pub overlay: Option<bool>,
 }
 
 fn is_exr(path: &std::path::Path) -> bool {
@@ -84,6 +93,7 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
             "cannot open a window ({e}): check DISPLAY, or use `svo render`; a process opens one viewer"
         ))
     })?;
+    let lights = user_lights(renderer);
     let mut app = App {
         ctx: renderer.context(),
         renderer,
@@ -104,6 +114,17 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         playing: None,
         moved: None,
         coarse: false,
+        frame_ms: 0.0,
+        frame_size: (0, 0),
+        controls: Controls {
+            output: opts.output.clone(),
+            time: 0.0,
+            playing: false,
+            lights,
+            selected: 0,
+            lights_changed: false,
+            time_changed: false,
+        },
     };
     event_loop
         .run_app(&mut app)
@@ -132,6 +153,15 @@ struct Shown {
     shown_as: wgpu::Buffer,
     /// The last frame, linear RGBA32F, and its bind group.
     frame: Option<(wgpu::Texture, wgpu::BindGroup)>,
+    overlay: Overlay,
+}
+
+/// The renderer's lights as the scene gives them, without the environment's sun (which
+/// `Renderer::set_lights` adds itself).
+fn user_lights(renderer: &Renderer) -> Vec<Light> {
+    let scene = renderer.scene();
+    let sun = scene.environment.sun.is_some() as usize;
+    scene.lights[..scene.lights.len().saturating_sub(sun)].to_vec()
 }
 
 struct App<'r> {
@@ -162,6 +192,11 @@ struct App<'r> {
     /// small for it.
     moved: Option<std::time::Instant>,
     coarse: bool,
+    /// The last frame's time and size, for the overlay.
+    frame_ms: f64,
+    frame_size: (u32, u32),
+    /// What the overlay's controls edit.
+    controls: Controls,
 }
 
 /// How long after the last move the view counts as moving (frames rendered small).
@@ -237,6 +272,13 @@ impl App<'_> {
         let shown_as = self
             .ctx
             .storage_with("svo.view.shown_as", &[0; 16], wgpu::BufferUsages::empty())?;
+        let mut overlay = Overlay::new(
+            &window,
+            &self.ctx.device,
+            format,
+            self.ctx.limits.max_texture_dimension_2d,
+        );
+        overlay.visible = self.opts.overlay.unwrap_or(self.opts.frames.is_none());
         self.window = Some(Shown {
             window,
             surface,
@@ -244,6 +286,7 @@ impl App<'_> {
             blit,
             shown_as,
             frame: None,
+            overlay,
         });
         Ok(())
     }
@@ -324,6 +367,8 @@ impl App<'_> {
         ));
         self.dirty = false;
         self.coarse = coarse;
+        self.frame_ms = start.elapsed().as_secs_f64() * 1e3;
+        self.frame_size = (w, h);
         self.rendered += 1;
         self.render_seconds += start.elapsed().as_secs_f64();
         Ok(())
@@ -332,7 +377,22 @@ impl App<'_> {
     /// Presents the frame (and, on a scripted run's last frame, writes the screenshot).
     fn present(&mut self) -> Result<()> {
         let last = self.opts.frames.is_some_and(|n| self.presented + 1 >= n);
-        let shown = self.window.as_ref().expect("opened");
+        let passes = self.renderer.timings();
+        let stats = Stats {
+            frame_ms: self.frame_ms,
+            size: self.frame_size,
+            coarse: self.coarse,
+            passes: &passes,
+            octree_levels: self.renderer.options().levels,
+            octree_bytes: self.renderer.octree().memory_bytes(),
+            texture_bytes: self.renderer.texture_bytes(),
+            adapter: &self.ctx.info.name,
+            duration: self.renderer.scene().animations.duration(),
+        };
+        self.controls.output.clone_from(&self.output);
+        self.controls.time = self.time;
+        self.controls.playing = self.playing.is_some();
+        let shown = self.window.as_mut().expect("opened");
         let Some((_, group)) = &shown.frame else {
             return Ok(());
         };
@@ -368,6 +428,18 @@ impl App<'_> {
             pass.set_bind_group(0, group, &[]);
             pass.draw(0..3, 0..1);
         }
+        let size = (shown.config.width, shown.config.height);
+        let uploads = shown.overlay.draw(
+            &shown.window,
+            &self.ctx.device,
+            &self.ctx.queue,
+            &mut enc,
+            &target,
+            size,
+            &stats,
+            &mut self.controls,
+        );
+        let shown = self.window.as_ref().expect("opened");
         let path = match (last, self.shoot) {
             (true, _) => self.opts.screenshot.clone(),
             (false, true) => Some(self.opts.screenshot.clone().unwrap_or_else(|| "svo-view.png".into())),
@@ -379,7 +451,7 @@ impl App<'_> {
             (Some(_), false) => Some(self.read_back(&mut enc, &texture.texture)?),
             _ => None,
         };
-        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.queue.submit(uploads.into_iter().chain([enc.finish()]));
         let (w, h) = (shown.config.width, shown.config.height);
         if let Some(path) = &path {
             match shot {
@@ -558,6 +630,10 @@ impl App<'_> {
                 if c == "f" {
                     self.camera = self.opts.camera;
                     self.dirty = true;
+                } else if c == "h" {
+                    if let Some(shown) = &mut self.window {
+                        shown.overlay.visible = !shown.overlay.visible;
+                    }
                 } else if c == "p" {
                     // The screenshot shows the full frame, at rest.
                     self.shoot = true;
@@ -572,6 +648,28 @@ impl App<'_> {
                 }
             }
             _ => {}
+        }
+        Ok(())
+    }
+
+    /// Takes what the overlay's controls changed: the output, the animations, the lights.
+    fn apply_controls(&mut self) -> Result<()> {
+        if self.controls.output != self.output {
+            self.output.clone_from(&self.controls.output);
+            self.dirty = true;
+        }
+        if self.controls.playing != self.playing.is_some() {
+            self.playing = match self.controls.playing {
+                true => Some(std::time::Instant::now() - std::time::Duration::from_secs_f64(self.time)),
+                false => None,
+            };
+        }
+        if std::mem::take(&mut self.controls.time_changed) {
+            self.pose(self.controls.time)?;
+        }
+        if std::mem::take(&mut self.controls.lights_changed) {
+            self.renderer.set_lights(self.controls.lights.clone())?;
+            self.dirty = true;
         }
         Ok(())
     }
@@ -593,6 +691,12 @@ impl ApplicationHandler for App<'_> {
     }
 
     fn window_event(&mut self, el: &ActiveEventLoop, _: WindowId, event: WindowEvent) {
+        // The overlay sees every event first; what it takes (a click on the panel, keys while
+        // one of its fields is edited) does not move the view.
+        let taken = match &mut self.window {
+            Some(shown) => shown.overlay.on_event(&shown.window, &event),
+            None => false,
+        };
         let result = match event {
             WindowEvent::CloseRequested => {
                 el.exit();
@@ -614,6 +718,7 @@ impl ApplicationHandler for App<'_> {
                 self.modifiers = m.state();
                 Ok(())
             }
+            WindowEvent::MouseInput { state, .. } if taken && state == ElementState::Pressed => Ok(()),
             WindowEvent::MouseInput { state, button, .. } => {
                 let start = (f64::NAN, f64::NAN);
                 self.drag = match (state, button) {
@@ -642,6 +747,7 @@ impl ApplicationHandler for App<'_> {
                 }
                 Ok(())
             }
+            WindowEvent::MouseWheel { .. } if taken => Ok(()),
             WindowEvent::MouseWheel { delta, .. } => {
                 let steps = match delta {
                     MouseScrollDelta::LineDelta(_, y) => y,
@@ -651,7 +757,7 @@ impl ApplicationHandler for App<'_> {
                 self.moved();
                 Ok(())
             }
-            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed => {
+            WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed && !taken => {
                 self.key(el, event.logical_key)
             }
             WindowEvent::RedrawRequested => {
@@ -666,11 +772,13 @@ impl ApplicationHandler for App<'_> {
                 // At rest again after moving: the full frame.
                 self.dirty |= self.coarse && !self.moving();
                 let r = posed.and_then(|_| if self.dirty { self.render() } else { Ok(()) });
-                r.and_then(|_| self.present()).map(|_| {
-                    if self.opts.frames.is_some_and(|n| self.presented >= n) {
-                        el.exit();
-                    }
-                })
+                r.and_then(|_| self.present())
+                    .and_then(|_| self.apply_controls())
+                    .map(|_| {
+                        if self.opts.frames.is_some_and(|n| self.presented >= n) {
+                            el.exit();
+                        }
+                    })
             }
             _ => Ok(()),
         };

@@ -1,0 +1,240 @@
+//! The viewer's overlay panel, drawn with egui (through `egui-winit` for input and `egui-wgpu`
+//! onto the presented surface texture): the frame time, the last frame's and light pass's GPU
+//! times by pass, the octree's and the maps' memory, the adapter; and controls for the output,
+//! the animations' time, and the selected light (its place, direction and intensity, applied
+//! when a drag ends: a light pass costs about a second on lavapipe). H shows and hides it.
+
+use crate::render::{Light, LightKind, OUTPUTS};
+use winit::window::Window;
+
+/// The egui state the panel keeps between frames.
+pub(super) struct Overlay {
+    ctx: egui::Context,
+    input: egui_winit::State,
+    painter: egui_wgpu::Renderer,
+    pub visible: bool,
+}
+
+/// What the panel shows, read before it runs.
+pub(super) struct Stats<'a> {
+    pub frame_ms: f64,
+    pub size: (u32, u32),
+    pub coarse: bool,
+    pub passes: &'a [(String, f64)],
+    pub octree_levels: u32,
+    pub octree_bytes: u64,
+    pub texture_bytes: u64,
+    pub adapter: &'a str,
+    /// The animations' length in seconds (0: none).
+    pub duration: f64,
+}
+
+/// What the panel edits: the viewer's own state, changed in place.
+pub(super) struct Controls {
+    pub output: String,
+    pub time: f64,
+    pub playing: bool,
+    /// The scene's lights as the user placed them (the environment's sun left out), and the one
+    /// selected.
+    pub lights: Vec<Light>,
+    pub selected: usize,
+    /// The lights changed and a drag ended: the renderer should take them.
+    pub lights_changed: bool,
+    /// The time was scrubbed.
+    pub time_changed: bool,
+}
+
+impl Overlay {
+    pub fn new(window: &Window, device: &wgpu::Device, format: wgpu::TextureFormat, max_side: u32) -> Overlay {
+        let ctx = egui::Context::default();
+        let input = egui_winit::State::new(
+            ctx.clone(),
+            egui::ViewportId::ROOT,
+            window,
+            Some(window.scale_factor() as f32),
+            None,
+            Some(max_side as usize),
+        );
+        let painter = egui_wgpu::Renderer::new(device, format, egui_wgpu::RendererOptions::default());
+        Overlay {
+            ctx,
+            input,
+            painter,
+            visible: true,
+        }
+    }
+
+    /// Passes a window event to the panel; whether the panel took it (the mouse over it).
+    pub fn on_event(&mut self, window: &Window, event: &winit::event::WindowEvent) -> bool {
+        let response = self.input.on_window_event(window, event);
+        self.visible && response.consumed
+    }
+
+    /// Runs the panel and records its drawing over `target` (`size` pixels) into `enc`; the
+    /// command buffers egui's uploads need, to be submitted before `enc`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn draw(
+        &mut self,
+        window: &Window,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        enc: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        size: (u32, u32),
+        stats: &Stats<'_>,
+        controls: &mut Controls,
+    ) -> Vec<wgpu::CommandBuffer> {
+        let raw = self.input.take_egui_input(window);
+        let visible = self.visible;
+        let out = self.ctx.run_pass(raw, |ctx| {
+            if visible {
+                egui::Window::new("svo")
+                    .default_pos([8.0, 8.0])
+                    .default_open(true)
+                    .show(ctx, |ui| panel(ui, stats, controls));
+            }
+        });
+        self.input.handle_platform_output(window, out.platform_output);
+        let jobs = self.ctx.tessellate(out.shapes, out.pixels_per_point);
+        for (id, deltas) in &out.textures_delta.set {
+            for delta in deltas {
+                self.painter.update_texture(device, queue, *id, delta);
+            }
+        }
+        let screen = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [size.0, size.1],
+            pixels_per_point: out.pixels_per_point,
+        };
+        let uploads = self.painter.update_buffers(device, queue, enc, &jobs, &screen);
+        {
+            let mut pass = enc
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("svo.view.overlay"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: target,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Load,
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: None,
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                })
+                .forget_lifetime();
+            self.painter.render(&mut pass, &jobs, &screen);
+        }
+        for id in &out.textures_delta.free {
+            self.painter.free_texture(id);
+        }
+        uploads
+    }
+}
+
+/// Whether an edit is done: a click or typed value, or the end of a drag.
+fn settled(r: &egui::Response) -> bool {
+    r.drag_stopped() || (r.changed() && !r.dragged())
+}
+
+fn panel(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
+    let fps = 1e3 / stats.frame_ms.max(1e-6);
+    let moving = if stats.coarse { ", half size while moving" } else { "" };
+    ui.label(format!(
+        "{:.0} ms a frame ({fps:.1} frames/s), {}x{}{moving}",
+        stats.frame_ms, stats.size.0, stats.size.1
+    ));
+    ui.label(format!("adapter: {}", stats.adapter));
+    ui.label(format!(
+        "octree: {} levels, {:.1} MiB; maps {:.1} MiB",
+        stats.octree_levels,
+        stats.octree_bytes as f64 / 1048576.0,
+        stats.texture_bytes as f64 / 1048576.0
+    ));
+    egui::CollapsingHeader::new("GPU ms by pass")
+        .default_open(false)
+        .show(ui, |ui| {
+            egui::Grid::new("passes").striped(true).show(ui, |ui| {
+                for (name, ms) in stats.passes {
+                    ui.label(name);
+                    ui.label(format!("{ms:.1}"));
+                    ui.end_row();
+                }
+            });
+        });
+    ui.separator();
+    egui::ComboBox::from_label("output (keys 1-7)")
+        .selected_text(c.output.clone())
+        .show_ui(ui, |ui| {
+            for o in OUTPUTS {
+                ui.selectable_value(&mut c.output, o.to_string(), o.to_string());
+            }
+        });
+    if stats.duration > 0.0 {
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut c.playing, "play (Space)");
+            let r = ui.add(egui::Slider::new(&mut c.time, 0.0..=stats.duration).text("s"));
+            if r.changed() {
+                c.playing = false;
+                c.time_changed = true;
+            }
+        });
+    }
+    if c.lights.is_empty() {
+        return;
+    }
+    ui.separator();
+    let n = c.lights.len();
+    egui::ComboBox::from_label("light")
+        .selected_text(format!(
+            "{} ({})",
+            c.selected,
+            c.lights[c.selected.min(n - 1)].kind.name()
+        ))
+        .show_ui(ui, |ui| {
+            for (i, l) in c.lights.iter().enumerate() {
+                ui.selectable_value(&mut c.selected, i, format!("{i} ({})", l.kind.name()));
+            }
+        });
+    c.selected = c.selected.min(n - 1);
+    let light = &mut c.lights[c.selected];
+    let mut done = false;
+    let mut intensity = light.intensity_and_color().0;
+    let r = ui.add(
+        egui::DragValue::new(&mut intensity)
+            .speed(0.05)
+            .range(0.0..=f32::MAX)
+            .prefix("intensity "),
+    );
+    if r.changed() {
+        let (old, color) = light.intensity_and_color();
+        light.rgb = match old > 0.0 {
+            true => color.map(|c| c * intensity),
+            false => [intensity; 3],
+        };
+    }
+    done |= settled(&r);
+    if light.kind != LightKind::Directional {
+        ui.horizontal(|ui| {
+            for (axis, v) in ["x ", "y ", "z "].iter().zip(light.position.iter_mut()) {
+                let r = ui.add(egui::DragValue::new(v).speed(0.01).prefix(*axis));
+                done |= settled(&r);
+            }
+        });
+    }
+    if light.kind != LightKind::Point {
+        // The direction the light travels, as the azimuth and elevation it comes from.
+        let d = glam::Vec3::from(light.direction).normalize_or(glam::Vec3::NEG_Y);
+        let (mut azimuth, mut elevation) = ((-d.x).atan2(-d.z).to_degrees(), (-d.y).asin().to_degrees());
+        let a = ui.add(egui::Slider::new(&mut azimuth, -180.0..=180.0).text("azimuth"));
+        let e = ui.add(egui::Slider::new(&mut elevation, -89.0..=89.0).text("elevation"));
+        if a.changed() || e.changed() {
+            let (az, el) = (azimuth.to_radians(), elevation.to_radians());
+            light.direction = [-az.sin() * el.cos(), -el.sin(), -az.cos() * el.cos()];
+        }
+        done |= settled(&a) || settled(&e);
+    }
+    c.lights_changed |= done;
+}
