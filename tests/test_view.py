@@ -144,12 +144,13 @@ class Window:
     """`svo view` running on `display` (its P key writing `shot`), driven by xdotool: the window
     focused, keys and the pointer through XTEST as a person's would be."""
 
-    def __init__(self, display, tmp_path, *args, shot="shot.png", overlay=False):
+    def __init__(self, display, tmp_path, *args, shot="shot.png", overlay=False, refine=False):
         assert shutil.which("xdotool"), "xdotool drives the viewer's tests: apt-get install xdotool"
         self.env = {**os.environ, "DISPLAY": display}
         self.shot = tmp_path / shot
         cmd = [sys.executable, "-m", "svo", "view", "--size", "160x120", "--levels", "5"]
         cmd.append("--overlay" if overlay else "--no-overlay")
+        cmd.append("--refine" if refine else "--no-refine")
         self.proc = subprocess.Popen(
             [*cmd, "--screenshot", str(self.shot), *args],
             env=self.env,
@@ -330,3 +331,36 @@ def test_the_overlay_panel_shows_and_h_hides_it(display, tmp_path):
         shots.append(image(shot))
     assert_close(shots[0], frame)
     assert (np.abs(shots[1] - frame).max(axis=2) > 2.0)[:30, :60].mean() > 0.3
+
+
+def test_a_view_at_rest_is_refined_to_2x2_samples(display, tmp_path):
+    """Once the view rests, the window shows the frame of 2x2 samples a pixel: `svo render
+    --supersample 2`'s picture (the title says so); a move shows single samples again."""
+    w = Window(display, tmp_path, refine=True)
+
+    def title():
+        return w.xdo("getwindowname", w.window).stdout
+
+    for _ in range(300):
+        if "2x2 samples" in title():
+            break
+        time.sleep(0.1)
+    assert "2x2 samples" in title(), title()
+    out = tmp_path / "ss.png"
+    done = svo("render", "--size", "160x120", "--levels", "5", "--supersample", "2", "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    refined = w.snap()
+    assert_close(refined, image(out))
+    single = rendered(tmp_path, (0.0, 1.0, 3.9), (0.0, 1.0, 0.0))
+    assert (np.abs(refined - single).max(axis=2) > 2.0).mean() > 0.01  # not the single-sampled frame
+    w.xdo("key", "6")
+    seen = []
+    for _ in range(200):
+        seen.append(title())
+        if "albedo" in seen[-1] and "2x2 samples" in seen[-1]:
+            break
+        time.sleep(0.05)
+    assert any("albedo" in t and "samples" not in t for t in seen), seen
+    assert "albedo" in seen[-1] and "2x2 samples" in seen[-1], seen
+    w.xdo("key", "Escape")
+    assert w.proc.wait(120) == 0

@@ -208,6 +208,7 @@ class Renderer:
         output: str | None = None,
         spin: float = 0.0,
         overlay: bool | None = None,
+        refine: bool | None = None,
     ) -> None: ...
 
 def load_scene(path: str | PathLike[str]) -> dict: ...

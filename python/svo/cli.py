@@ -219,6 +219,7 @@ def _view(args) -> int:
         screenshot=args.screenshot,
         spin=args.spin,
         overlay=args.overlay,
+        refine=args.refine,
     )
     if args.screenshot is not None and args.frames is not None:
         print(args.screenshot)
@@ -554,6 +555,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="show the overlay panel (frame and pass times, memory, output, animations, lights; H toggles it) "
         "at the start (default: in interactive runs, not with --frames)",
+    )
+    w.add_argument(
+        "--refine",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="once the view rests, show a frame of 2x2 samples a pixel (as render --supersample 2; "
+        "default: in interactive runs, not with --frames)",
     )
     w.set_defaults(run=_view)
 

@@ -21,6 +21,7 @@ def view(
     screenshot: str | os.PathLike | None = None,
     spin: float = 0.0,
     overlay: bool | None = None,
+    refine: bool | None = None,
 ) -> None:
     """Shows ``scene`` (an :class:`svo.Scene`, a built :class:`svo.Renderer`, or None: the
     Cornell box) in a ``width`` x ``height`` window, rendered by voxel cone tracing, until the
@@ -34,6 +35,9 @@ def view(
     octree's and the maps' memory and the adapter, with controls for the output, the animations'
     time and the lights (place, direction, intensity). ``overlay``: show the panel at the start
     (default: in interactive runs, not in scripted ones, so that their screenshot is the frame).
+    ``refine``: once the view rests (300 ms), replace the frame by one of 2x2 samples a pixel, as
+    ``render(..., supersample=2)`` (default: in interactive runs; a scripted run's frames are
+    single-sampled, as ``svo render``'s by default).
     ``screenshot``: where P writes (default ``svo-view.png``): a ``.png`` of what the window
     shows, or an ``.exr`` of the output's linear values. ``frames``: present that many frames and
     close, writing the last to ``screenshot``; ``spin``: turn the view that many degrees about its
@@ -51,6 +55,7 @@ def view(
     path = None if screenshot is None else os.fspath(screenshot)
     if not isinstance(spin, (int, float)) or isinstance(spin, bool) or spin != spin or abs(spin) > 360:
         raise ArgumentError(f"spin must be degrees a frame in [-360, 360], not {spin!r}")
-    if overlay is not None and not isinstance(overlay, bool):
-        raise ArgumentError(f"overlay must be True, False or None, not {overlay!r}")
-    renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin), overlay)
+    for name, flag in (("overlay", overlay), ("refine", refine)):
+        if flag is not None and not isinstance(flag, bool):
+            raise ArgumentError(f"{name} must be True, False or None, not {flag!r}")
+    renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin), overlay, refine)

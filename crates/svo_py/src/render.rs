@@ -585,7 +585,7 @@ impl PyRenderer {
 
     /// Shows the renderer in a window until it closes (or, with `frames`, for that many frames,
     /// then writes `screenshot`), the GIL released.
-    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None, spin=0.0, overlay=None))]
+    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None, spin=0.0, overlay=None, refine=None))]
     #[allow(clippy::too_many_arguments)]
     fn view(
         &self,
@@ -598,6 +598,7 @@ impl PyRenderer {
         output: Option<String>,
         spin: f32,
         overlay: Option<bool>,
+        refine: Option<bool>,
     ) -> PyResult<()> {
         let output = output.unwrap_or_else(|| "color".into());
         let camera = extract_arg::<PyCamera>(&camera, "camera")
@@ -612,6 +613,7 @@ impl PyRenderer {
             output,
             spin,
             overlay,
+            refine,
         };
         run_detached(py, None, |_| self.with(|r| svo_core::view::view(r, &opts)))
     }

@@ -7,7 +7,8 @@
 //! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
 //! plays and pauses the scene's animations and the arrow keys step them. While the view moves
 //! under the mouse or keys, frames are rendered at half the window's size (a quarter of the
-//! pixels) and shown enlarged; once it rests, the full frame follows. The window's title
+//! pixels) and shown enlarged; once it rests, the full frame follows, and 300 ms later one of
+//! 2x2 samples a pixel (rendered at twice the size, box-filtered). The window's title
 //! shows the frame time, and the overlay panel (`overlay`, H shows and hides it) the passes'
 //! GPU times, the memory, the adapter and controls for the output, the animations and the
 //! lights. A scripted run presents `frames` frames (turning the view by `spin`
@@ -52,6 +53,9 @@ pub struct ViewOptions {
     /// Show the overlay panel at the start (None: in interactive runs, not in scripted ones,
     /// whose screenshots are then the renderer's frame alone).
     pub overlay: Option<bool>,
+    /// Once the view rests, replace the frame by one of 2x2 samples a pixel (None: in
+    /// interactive runs, not in scripted ones, whose frames are then `svo render`'s).
+    pub refine: Option<bool>,
 }
 
 fn is_exr(path: &std::path::Path) -> bool {
@@ -125,6 +129,9 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
             lights_changed: false,
             time_changed: false,
         },
+        refine: opts.refine.unwrap_or(opts.frames.is_none()),
+        refined: false,
+        rendered_at: std::time::Instant::now(),
     };
     event_loop
         .run_app(&mut app)
@@ -197,10 +204,40 @@ struct App<'r> {
     frame_size: (u32, u32),
     /// What the overlay's controls edit.
     controls: Controls,
+    /// Whether frames at rest are refined, whether the one shown is, and when it was rendered.
+    refine: bool,
+    refined: bool,
+    rendered_at: std::time::Instant,
 }
 
 /// How long after the last move the view counts as moving (frames rendered small).
 const MOVING: std::time::Duration = std::time::Duration::from_millis(250);
+/// How long the full frame stays before the refined one (REFINED x REFINED samples a pixel)
+/// replaces it, in interactive runs.
+const REFINE_AFTER: std::time::Duration = std::time::Duration::from_millis(300);
+const REFINED: u32 = 2;
+
+/// The mean of each k x k block of a (k w) x (k h) image; normals renormalised.
+fn box_filtered(rgb: &[[f32; 3]], w: u32, h: u32, k: u32, normals: bool) -> Vec<[f32; 3]> {
+    let (w, h, k) = (w as usize, h as usize, k as usize);
+    let mut out = vec![[0.0f32; 3]; w * h];
+    for (i, px) in out.iter_mut().enumerate() {
+        let (x, y) = (i % w, i / w);
+        let mut sum = glam::Vec3::ZERO;
+        for dy in 0..k {
+            for dx in 0..k {
+                sum += Vec3::from(rgb[(y * k + dy) * w * k + x * k + dx]);
+            }
+        }
+        let mean = sum / (k * k) as f32;
+        *px = match normals {
+            true if mean.length() > 1e-6 => mean.normalize().into(),
+            true => [0.0; 3],
+            false => mean.into(),
+        };
+    }
+    out
+}
 
 /// What a mouse drag does.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -303,9 +340,9 @@ impl App<'_> {
     }
 
     /// Renders the view into the frame texture: at the window's size, or half of it while the
-    /// view moves.
-    fn render(&mut self) -> Result<()> {
-        let coarse = self.moving();
+    /// view moves; `refine`: 2x2 samples a pixel (rendered at twice the size and box-filtered).
+    fn render(&mut self, refine: bool) -> Result<()> {
+        let coarse = !refine && self.moving();
         let shown = self.window.as_mut().expect("opened");
         let (win_w, win_h) = (shown.config.width, shown.config.height);
         let (w, h) = match coarse {
@@ -313,8 +350,12 @@ impl App<'_> {
             false => (win_w, win_h),
         };
         let start = std::time::Instant::now();
-        let frame = self.renderer.render(w, h, Some(&self.camera))?;
-        let rgb = frame.output(&self.output)?;
+        let k = if refine { REFINED } else { 1 };
+        let frame = self.renderer.render(w * k, h * k, Some(&self.camera))?;
+        let mut rgb = frame.output(&self.output)?;
+        if k > 1 {
+            rgb = box_filtered(&rgb, w, h, k, self.output == "normal");
+        }
         let texels: Vec<[f32; 4]> = rgb.iter().map(|c| [c[0], c[1], c[2], 1.0]).collect();
         self.linear = rgb;
         // The frame texture and its bind group are kept while the window's size is.
@@ -357,8 +398,13 @@ impl App<'_> {
         self.ctx
             .queue
             .write_buffer(&shown.shown_as, 0, bytemuck::cast_slice(&[shown_as, win_w, win_h, 0]));
+        let samples = if refine {
+            format!(", {k}x{k} samples")
+        } else {
+            String::new()
+        };
         shown.window.set_title(&format!(
-            "svo - {} - {:.0} ms a frame ({}x{}, {})",
+            "svo - {} - {:.0} ms a frame ({}x{}{samples}, {})",
             self.output,
             start.elapsed().as_secs_f64() * 1e3,
             w,
@@ -367,7 +413,11 @@ impl App<'_> {
         ));
         self.dirty = false;
         self.coarse = coarse;
-        self.frame_ms = start.elapsed().as_secs_f64() * 1e3;
+        self.refined = refine;
+        self.rendered_at = std::time::Instant::now();
+        if !refine {
+            self.frame_ms = start.elapsed().as_secs_f64() * 1e3;
+        }
         self.frame_size = (w, h);
         self.rendered += 1;
         self.render_seconds += start.elapsed().as_secs_f64();
@@ -771,7 +821,17 @@ impl ApplicationHandler for App<'_> {
                 };
                 // At rest again after moving: the full frame.
                 self.dirty |= self.coarse && !self.moving();
-                let r = posed.and_then(|_| if self.dirty { self.render() } else { Ok(()) });
+                // At rest for a moment with the full frame shown: the refined one.
+                let refine = !self.dirty
+                    && self.refine
+                    && !self.refined
+                    && !self.coarse
+                    && self.rendered_at.elapsed() >= REFINE_AFTER;
+                let r = posed.and_then(|_| match (self.dirty, refine) {
+                    (true, _) => self.render(false),
+                    (false, true) => self.render(true),
+                    _ => Ok(()),
+                });
                 r.and_then(|_| self.present())
                     .and_then(|_| self.apply_controls())
                     .map(|_| {

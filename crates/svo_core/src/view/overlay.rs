@@ -70,8 +70,8 @@ impl Overlay {
         self.visible && response.consumed
     }
 
-    /// Runs the panel and records its drawing over `target` (`size` pixels) into `enc`; the
-    /// command buffers egui's uploads need, to be submitted before `enc`.
+    /// Runs the panel, where shown, and records its drawing over `target` (`size` pixels) into
+    /// `enc`; the command buffers egui's uploads need, to be submitted before `enc`.
     #[allow(clippy::too_many_arguments)]
     pub fn draw(
         &mut self,
@@ -84,15 +84,16 @@ impl Overlay {
         stats: &Stats<'_>,
         controls: &mut Controls,
     ) -> Vec<wgpu::CommandBuffer> {
+        // Hidden, the panel only drains the input it was given (no pass, nothing drawn).
         let raw = self.input.take_egui_input(window);
-        let visible = self.visible;
+        if !self.visible {
+            return Vec::new();
+        }
         let out = self.ctx.run_pass(raw, |ctx| {
-            if visible {
-                egui::Window::new("svo")
-                    .default_pos([8.0, 8.0])
-                    .default_open(true)
-                    .show(ctx, |ui| panel(ui, stats, controls));
-            }
+            egui::Window::new("svo")
+                .default_pos([8.0, 8.0])
+                .default_open(true)
+                .show(ctx, |ui| panel(ui, stats, controls));
         });
         self.input.handle_platform_output(window, out.platform_output);
         let jobs = self.ctx.tessellate(out.shapes, out.pixels_per_point);
