@@ -60,6 +60,7 @@ def test_gltf_materials_lights_and_camera(tmp_path):
         {"translation": [0, 2, 0], "extensions": {"KHR_lights_punctual": {"light": 0}}},
         {"extensions": {"KHR_lights_punctual": {"light": 1}}, "rotation": [-0.7071068, 0, 0, 0.7071068]},
         {"camera": 0, "translation": [0, 0, 5]},
+        {"camera": 1, "translation": [3, 0, 0], "rotation": [0, 0.7071068, 0, 0.7071068]},
     ]
     path = write_gltf(
         tmp_path / "s.gltf",
@@ -67,7 +68,10 @@ def test_gltf_materials_lights_and_camera(tmp_path):
             "extensionsUsed": ["KHR_lights_punctual"],
             "extensions": lights,
             "nodes": nodes,
-            "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1}}],
+            "cameras": [
+                {"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1}},
+                {"type": "perspective", "perspective": {"yfov": 0.5, "znear": 0.1}},
+            ],
         },
     )
     scene = svo.load_scene(path)
@@ -87,6 +91,11 @@ def test_gltf_materials_lights_and_camera(tmp_path):
     np.testing.assert_allclose(scene.camera.eye, (0, 0, 5), atol=1e-6)
     np.testing.assert_allclose(scene.camera.target, (0, 0, 4), atol=1e-6)
     assert scene.camera.fov == pytest.approx(np.degrees(0.7), rel=1e-5)
+    # Every camera, in the file's order: the second turned 90 degrees about +y looks along -x.
+    assert len(scene.cameras) == 2 and scene.cameras[0] == scene.camera
+    np.testing.assert_allclose(scene.cameras[1].eye, (3, 0, 0), atol=1e-6)
+    np.testing.assert_allclose(scene.cameras[1].target, (2, 0, 0), atol=1e-5)
+    assert scene.cameras[1].fov == pytest.approx(np.degrees(0.5), rel=1e-5)
 
 
 def test_emissive_strength_sample_glows():

@@ -364,3 +364,39 @@ def test_a_view_at_rest_is_refined_to_2x2_samples(display, tmp_path):
     assert "albedo" in seen[-1] and "2x2 samples" in seen[-1], seen
     w.xdo("key", "Escape")
     assert w.proc.wait(120) == 0
+
+
+def test_c_steps_through_the_scenes_cameras(display, tmp_path):
+    """A glTF with two cameras: the viewer starts at the first, C shows the second (the picture is
+    `svo render`'s from its eye, target and field of view), C again the first."""
+    from test_scene import write_gltf
+
+    down = [-0.3826834, 0.0, 0.0, 0.9238795]  # -45 degrees about x: looking down and along -z
+    nodes = [
+        {"camera": 0, "translation": [0.4, 0.4, 3.0]},
+        {"camera": 1, "translation": [0.4, 2.0, 2.0], "rotation": down},
+    ]
+    cameras = [
+        {"type": "perspective", "perspective": {"yfov": 0.6, "znear": 0.1}},
+        {"type": "perspective", "perspective": {"yfov": 0.8, "znear": 0.1}},
+    ]
+    path = write_gltf(tmp_path / "two.gltf", {"nodes": nodes, "cameras": cameras})
+
+    def render_from(eye, target, fov, name):
+        out = tmp_path / name
+        view = ["--eye", *map(str, eye), "--target", *map(str, target), "--fov", str(fov)]
+        done = svo("render", str(path), "--size", "160x120", "--levels", "5", *view, "-o", str(out))
+        assert done.returncode == 0, done.stderr
+        return image(out)
+
+    first = render_from((0.4, 0.4, 3.0), (0.4, 0.4, 2.0), np.degrees(0.6), "first.png")
+    second = render_from((0.4, 2.0, 2.0), (0.4, 2.0 - 0.5**0.5, 2.0 - 0.5**0.5), np.degrees(0.8), "second.png")
+    assert np.abs(first - second).mean() > 3
+    w = Window(display, tmp_path, str(path))
+    assert_close(w.snap(), first)
+    w.xdo("key", "c")
+    assert_close(w.snap(), second)
+    w.xdo("key", "c")
+    assert_close(w.snap(), first)
+    w.xdo("key", "Escape")
+    assert w.proc.wait(120) == 0

@@ -242,6 +242,8 @@ class Scene:
     """Meshes with materials, lights and a camera. Build one with :meth:`add_mesh`,
     :meth:`add_light` and :attr:`camera`, load one with :func:`load_scene`, or start from
     :meth:`cornell_box`. ``environment`` is the sky (an :class:`svo.Environment`; None: black).
+    ``cameras`` are a loaded file's cameras in its order (the first is ``camera`` as loaded; the
+    viewer's C key steps through them).
     ``animation`` holds a loaded glTF file's animations (opaque; see :attr:`animations` and
     :meth:`svo.Renderer.set_time`)."""
 
@@ -250,6 +252,7 @@ class Scene:
     camera: Camera | None = None
     environment: Environment | None = None
     animation: _svo.Animations | None = field(default=None, repr=False)
+    cameras: list[Camera] = field(default_factory=list)
 
     @property
     def animations(self) -> list[tuple[str, float]]:
@@ -498,6 +501,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
         scene.add_light(Light(**light))
     if raw["camera"] is not None:
         scene.camera = Camera(**raw["camera"])
+    scene.cameras = [Camera(**c) for c in raw["cameras"]]
     scene.animation = raw["animation"]
     for message in raw["warnings"]:
         warnings.warn(message, stacklevel=2)

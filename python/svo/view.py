@@ -28,9 +28,10 @@ def view(
     window closes; the GIL is released meanwhile. Left drag orbits about the target, middle (or
     shift + left) drag pans, right drag looks around, the wheel zooms; W/S, A/D and Q/E fly
     forward and back, left and right, down and up (a twentieth of the distance to the target a
-    press); F resets the view, keys 1-7 show the outputs (color, direct, indirect_diffuse,
-    indirect_specular, ao, albedo, normal), P writes a screenshot, Space plays and pauses the
-    scene's animations and the arrow keys step them by 1/24 s, H shows and hides the overlay, Esc
+    press); F resets the view, C steps through a loaded scene's cameras, keys 1-7 show the outputs
+    (color, direct, indirect_diffuse, indirect_specular, ao, albedo, normal), P writes a
+    screenshot, Space plays and pauses the scene's animations and the arrow keys step them by
+    1/24 s, H shows and hides the overlay, Esc
     closes. The title shows the frame time; the overlay panel (egui) the GPU time of each pass, the
     octree's and the maps' memory and the adapter, with controls for the output, the animations'
     time and the lights (place, direction, intensity). ``overlay``: show the panel at the start

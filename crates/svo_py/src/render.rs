@@ -280,6 +280,8 @@ struct PyScene<'py> {
     #[pyo3(attribute)]
     camera: Option<PyCamera>,
     #[pyo3(attribute)]
+    cameras: Vec<PyCamera>,
+    #[pyo3(attribute)]
     environment: Option<PyEnvironment>,
     #[pyo3(attribute)]
     animation: Option<PyRef<'py, PyAnimations>>,
@@ -317,6 +319,7 @@ impl PyScene<'_> {
             scene.add_light(l.core()?)?;
         }
         scene.camera = self.camera.as_ref().map(PyCamera::core);
+        scene.cameras = self.cameras.iter().map(PyCamera::core).collect();
         if let Some(e) = &self.environment {
             scene.environment = e.core()?;
         }
@@ -783,7 +786,7 @@ impl PyRenderer {
 
 /// Loads a glTF / GLB or OBJ scene: {"parts": [(mesh keywords, material keywords (textures as
 /// dicts of `svo.Texture`'s keywords), name, transform, dynamic)], "lights":
-/// [light], "camera": camera or None}, materials, lights and the camera as dicts of the keywords
+/// [light], "camera": camera or None, "cameras": [camera]}, materials, lights and the camera as dicts of the keywords
 /// of `svo.Material`, `svo.Light` and `svo.Camera`.
 #[pyfunction]
 pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyDict>> {
@@ -838,18 +841,24 @@ pub fn load_scene<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bo
     d.set_item("parts", parts)?;
     d.set_item("warnings", &scene.warnings)?;
     d.set_item("lights", lights)?;
-    let camera = match scene.camera {
-        Some(c) => {
-            let cam = PyDict::new(py);
-            cam.set_item("eye", c.eye)?;
-            cam.set_item("target", c.target)?;
-            cam.set_item("up", c.up)?;
-            cam.set_item("fov", c.fov_y)?;
-            cam.into_any()
-        }
+    let camera_keywords = |c: &svo_core::Camera| -> PyResult<Bound<'py, PyDict>> {
+        let cam = PyDict::new(py);
+        cam.set_item("eye", c.eye)?;
+        cam.set_item("target", c.target)?;
+        cam.set_item("up", c.up)?;
+        cam.set_item("fov", c.fov_y)?;
+        Ok(cam)
+    };
+    let camera = match &scene.camera {
+        Some(c) => camera_keywords(c)?.into_any(),
         None => py.None().into_bound(py),
     };
     d.set_item("camera", camera)?;
+    let cameras = pyo3::types::PyList::empty(py);
+    for c in &scene.cameras {
+        cameras.append(camera_keywords(c)?)?;
+    }
+    d.set_item("cameras", cameras)?;
     let animation = match scene.animations.is_empty() {
         true => py.None().into_bound(py),
         false => Bound::new(

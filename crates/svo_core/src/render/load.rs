@@ -1,7 +1,6 @@
 //! Scenes from files: glTF 2.0 / GLB (meshes with their node transforms and shading normals,
-//! metallic-roughness factors, emission with KHR_materials_emissive_strength, the
-//! metallic-roughness and emissive textures as their mean over each primitive (materials are per
-//! primitive; the base-colour texture is sampled per vertex), the first camera,
+//! metallic-roughness materials with their five maps, samplers, UV sets and texture transforms,
+//! emission with KHR_materials_emissive_strength, its cameras (the first the scene's),
 //! KHR_lights_punctual lights) and OBJ + MTL (Kd and map_Kd as colours, Ks / Ns as specular and
 //! roughness, Ke as emission, `vn` as shading normals).
 
@@ -52,6 +51,8 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
         clips: animation::read_clips(&doc, &buffers)?,
         ..Animations::default()
     };
+    // The cameras by node, put in the file's node order after the walk.
+    let mut cameras = Vec::new();
     gltf_load::walk(&doc, &mut |node, world| {
         // Animated nodes' meshes are dynamic parts in their node's space, placed by its world
         // matrix (a rest pose that flattens them stays baked, and static).
@@ -104,22 +105,28 @@ fn load_gltf_scene(path: &Path) -> Result<Scene> {
                 anim.lights.push((scene.lights.len() - 1, node.index()));
             }
         }
-        if let (Some(cam), None) = (node.camera(), &scene.camera) {
+        if let Some(cam) = node.camera() {
             if let gltf::camera::Projection::Perspective(p) = cam.projection() {
                 let up = world.transform_vector3(Vec3::Y).normalize_or(Vec3::Y);
-                scene.camera = Some(Camera {
+                let camera = Camera {
                     eye: origin.into(),
                     target: (origin + forward).into(),
                     up: up.into(),
                     fov_y: p.yfov().to_degrees(),
-                });
-                if animation::moves(&anim.nodes, &anim.clips, node.index()) {
-                    anim.camera = Some(node.index());
-                }
+                };
+                cameras.push((node.index(), camera));
             }
         }
         Ok(())
     })?;
+    cameras.sort_by_key(|c| c.0);
+    if let Some(&(node, first)) = cameras.first() {
+        scene.camera = Some(first);
+        if animation::moves(&anim.nodes, &anim.clips, node) {
+            anim.camera = Some(node);
+        }
+    }
+    scene.cameras = cameras.into_iter().map(|c| c.1).collect();
     if scene.mesh.triangles.is_empty() {
         return Err(SvoError::Format(format!(
             "{}: the glTF scene has no triangles",

@@ -596,6 +596,9 @@ pub struct Scene {
     pub materials: Vec<Material>,
     pub lights: Vec<Light>,
     pub camera: Option<Camera>,
+    /// Every camera of the file the scene came from, in its order (the first is `camera` as
+    /// loaded; the viewer's C key steps through them).
+    pub cameras: Vec<Camera>,
     pub parts: Vec<Part>,
     /// The sky: the background and the light from beyond the scene.
     pub environment: Environment,

@@ -1,7 +1,8 @@
 //! The interactive viewer: a renderer's frames in a window (winit, X11), presented through a
 //! wgpu surface of the renderer's own device by `shaders/view_blit.wgsl`. The mouse orbits
 //! (left drag), pans (middle or shift + left drag), looks around (right drag) and zooms (wheel);
-//! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, keys
+//! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, C
+//! steps through the scene's cameras, keys
 //! 1-7 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal),
 //! H shows and hides the overlay panel,
 //! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
@@ -132,6 +133,7 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         refine: opts.refine.unwrap_or(opts.frames.is_none()),
         refined: false,
         rendered_at: std::time::Instant::now(),
+        camera_index: 0,
     };
     event_loop
         .run_app(&mut app)
@@ -208,6 +210,8 @@ struct App<'r> {
     refine: bool,
     refined: bool,
     rendered_at: std::time::Instant,
+    /// Which of the scene's cameras C last chose (the first is the scene's own).
+    camera_index: usize,
 }
 
 /// How long after the last move the view counts as moving (frames rendered small).
@@ -438,6 +442,7 @@ impl App<'_> {
             texture_bytes: self.renderer.texture_bytes(),
             adapter: &self.ctx.info.name,
             duration: self.renderer.scene().animations.duration(),
+            cameras: (self.camera_index, self.renderer.scene().cameras.len()),
         };
         self.controls.output.clone_from(&self.output);
         self.controls.time = self.time;
@@ -680,6 +685,14 @@ impl App<'_> {
                 if c == "f" {
                     self.camera = self.opts.camera;
                     self.dirty = true;
+                } else if c == "c" {
+                    // The scene's next camera.
+                    let cameras = &self.renderer.scene().cameras;
+                    if !cameras.is_empty() {
+                        self.camera_index = (self.camera_index + 1) % cameras.len();
+                        self.camera = cameras[self.camera_index];
+                        self.dirty = true;
+                    }
                 } else if c == "h" {
                     if let Some(shown) = &mut self.window {
                         shown.overlay.visible = !shown.overlay.visible;

@@ -27,6 +27,8 @@ pub(super) struct Stats<'a> {
     pub adapter: &'a str,
     /// The animations' length in seconds (0: none).
     pub duration: f64,
+    /// The scene's camera C last chose, and how many it has.
+    pub cameras: (usize, usize),
 }
 
 /// What the panel edits: the viewer's own state, changed in place.
@@ -154,6 +156,13 @@ fn panel(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
         stats.octree_bytes as f64 / 1048576.0,
         stats.texture_bytes as f64 / 1048576.0
     ));
+    if stats.cameras.1 > 1 {
+        ui.label(format!(
+            "camera {} of {} (C: the next)",
+            stats.cameras.0 + 1,
+            stats.cameras.1
+        ));
+    }
     egui::CollapsingHeader::new("GPU ms by pass")
         .default_open(false)
         .show(ui, |ui| {
