@@ -137,6 +137,22 @@ impl Overlay {
     }
 }
 
+/// The azimuth (degrees from +z towards +x) and elevation (degrees above the horizon) a light
+/// travelling along `direction` comes from.
+fn from_direction(direction: [f32; 3]) -> (f32, f32) {
+    let d = glam::Vec3::from(direction).normalize_or(glam::Vec3::NEG_Y);
+    (
+        (-d.x).atan2(-d.z).to_degrees(),
+        (-d.y).clamp(-1.0, 1.0).asin().to_degrees(),
+    )
+}
+
+/// The direction a light travels that comes from `azimuth` and `elevation` (degrees).
+fn to_direction(azimuth: f32, elevation: f32) -> [f32; 3] {
+    let (az, el) = (azimuth.to_radians(), elevation.to_radians());
+    [-az.sin() * el.cos(), -el.sin(), -az.cos() * el.cos()]
+}
+
 /// Whether an edit is done: a click or typed value, or the end of a drag.
 fn settled(r: &egui::Response) -> bool {
     r.drag_stopped() || (r.changed() && !r.dragged())
@@ -235,16 +251,30 @@ fn panel(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
         });
     }
     if light.kind != LightKind::Point {
-        // The direction the light travels, as the azimuth and elevation it comes from.
-        let d = glam::Vec3::from(light.direction).normalize_or(glam::Vec3::NEG_Y);
-        let (mut azimuth, mut elevation) = ((-d.x).atan2(-d.z).to_degrees(), (-d.y).asin().to_degrees());
+        let (mut azimuth, mut elevation) = from_direction(light.direction);
         let a = ui.add(egui::Slider::new(&mut azimuth, -180.0..=180.0).text("azimuth"));
         let e = ui.add(egui::Slider::new(&mut elevation, -89.0..=89.0).text("elevation"));
         if a.changed() || e.changed() {
-            let (az, el) = (azimuth.to_radians(), elevation.to_radians());
-            light.direction = [-az.sin() * el.cos(), -el.sin(), -az.cos() * el.cos()];
+            light.direction = to_direction(azimuth, elevation);
         }
         done |= settled(&a) || settled(&e);
     }
     c.lights_changed |= done;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lights_direction_and_its_azimuth_and_elevation_round_trip() {
+        // Straight down is from the zenith; along -z is from the +z horizon.
+        assert!((from_direction([0.0, -1.0, 0.0]).1 - 90.0).abs() < 1e-4);
+        let (az, el) = from_direction([0.0, 0.0, -1.0]);
+        assert!(az.abs() < 1e-4 && el.abs() < 1e-4);
+        for (az, el) in [(30.0f32, 45.0f32), (-120.0, 10.0), (170.0, -30.0)] {
+            let (a, e) = from_direction(to_direction(az, el));
+            assert!((a - az).abs() < 1e-3 && (e - el).abs() < 1e-3, "{az} {el}: {a} {e}");
+        }
+    }
 }
