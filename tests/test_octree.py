@@ -396,3 +396,22 @@ def test_bricks_in_several_ranges_and_progress(bunny6, bunny):
     pts, _ = world(octree, np.concatenate([voxels.coords + 0.5, voxels.coords + 0.05]))
     for lod in (0.0, 3.0):
         np.testing.assert_array_equal(split.sample(pts, lod), octree.sample(pts, lod))
+
+
+def test_a_level_is_drawn_as_its_nodes_cubes(bunny):
+    """Octree.render(level=k) ray-casts the occupied nodes of level k as cubes: every pixel that
+    meets a voxel of level k + 1 meets a node of level k (its cube holds the finer voxels; measured:
+    no pixel misses, 1 in 500 allowed for rays grazing a cube's edge), the
+    coarse levels cover more, the leaves' level is the default render, and a level outside
+    1..levels is refused."""
+    octree = svo.build_octree(bunny, 6)
+    cam = octree.default_camera()
+    masks = [octree._h.render_voxels(64, 64, cam, k)[..., 3] > 0 for k in range(1, 7)]
+    for coarse, fine in zip(masks, masks[1:]):
+        assert (fine & ~coarse).mean() <= 0.002, (fine & ~coarse).sum()
+    assert masks[2].sum() > 1.1 * masks[5].sum() > 0
+    np.testing.assert_array_equal(octree.render(64, 64, cam, level=6), octree.render(64, 64, cam))
+    assert np.abs(octree.render(64, 64, cam, level=4) - octree.render(64, 64, cam)).mean() > 0.01
+    for bad in (0, 7, 2.5):
+        with pytest.raises(svo.ArgumentError, match="level"):
+            octree.render(8, 8, cam, level=bad)

@@ -400,3 +400,29 @@ def test_c_steps_through_the_scenes_cameras(display, tmp_path):
     assert_close(w.snap(), first)
     w.xdo("key", "Escape")
     assert w.proc.wait(120) == 0
+
+
+def test_the_voxels_output_shows_the_octrees_levels(display, tmp_path):
+    """Output 8 (voxels) ray-casts the renderer's octree: the window shows the leaves as
+    Octree.render does for the same octree (Scene.build_octree builds the renderer's), [ a
+    coarser level (level 3 after two presses), ] a finer one again."""
+    import svo as svo_module
+
+    scene = svo_module.Scene.cornell_box()
+    scene.build_octree(5, tmp_path / "box.svo", tile_levels=5)
+    octree = svo_module.load_octree(tmp_path / "box.svo")
+
+    def shown(level):
+        lin = octree.render(160, 120, scene.camera, level=level).astype(np.float64)
+        s = np.where(lin <= 0.0031308, lin * 12.92, 1.055 * np.maximum(lin, 0) ** (1 / 2.4) - 0.055)
+        return np.round(np.clip(s, 0, 1) * 255)
+
+    w = Window(display, tmp_path, "--output", "voxels")
+    assert_close(w.snap(), shown(5))
+    w.xdo("key", "bracketleft")
+    w.xdo("key", "bracketleft")
+    assert_close(w.snap(), shown(3))
+    w.xdo("key", "bracketright")
+    assert_close(w.snap(), shown(4))
+    w.xdo("key", "Escape")
+    assert w.proc.wait(120) == 0

@@ -534,7 +534,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("mesh", metavar="SCENE", nargs="?", help="glTF / GLB / OBJ scene or mesh; omitted: the Cornell box")
     w.add_argument("--size", type=_size, default=(1280, 720), help="window WIDTHxHEIGHT (default 1280x720)")
     w.add_argument("--levels", type=int, default=8, help="octree levels (default 8)")
-    w.add_argument("--output", choices=OUTPUTS, default="color", help="the output shown first (default color)")
+    w.add_argument(
+        "--output",
+        choices=(*OUTPUTS, "voxels"),
+        default="color",
+        help="the output shown first (default color; voxels: the octree's nodes ray-cast, [ and ] their level)",
+    )
     w.add_argument("--camera", type=_eye_target, metavar="EYE:TARGET", help="the first view, e.g. 0,1,4:0,1,0")
     w.add_argument("--frames", type=int, help="present this many frames, then close (scripted runs)")
     w.add_argument(

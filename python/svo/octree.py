@@ -97,19 +97,26 @@ class Octree:
         eye, target, up, fov = self._h.default_camera()
         return Camera(eye, target, up, fov)
 
-    def render(self, width: int = 512, height: int = 512, camera: Camera | None = None) -> np.ndarray:
+    def render(
+        self, width: int = 512, height: int = 512, camera: Camera | None = None, level: int | None = None
+    ) -> np.ndarray:
         """Ray-casts the octree on the GPU: one primary ray per pixel through the node pool to the
         first leaf, shaded by its brick colour and the filtered opacity's normal. Returns
         (height, width, 3) float32 linear RGB, row 0 at the top. ``camera``: an
         :class:`svo.Camera` (default: :meth:`default_camera`; ``dataclasses.replace`` of it
-        changes a part)."""
+        changes a part). ``level`` (1 to :attr:`levels`; default the leaves): draw that level's
+        occupied nodes instead, each as its cube in its MIP-mapped colour."""
+        if level is not None and (
+            isinstance(level, bool) or not isinstance(level, (int, np.integer)) or not 1 <= level <= self.levels
+        ):
+            raise ArgumentError(f"level must be an integer from 1 to {self.levels}, not {level!r}")
         cam = self.default_camera() if camera is None else camera
         if not isinstance(cam, Camera):
             raise ArgumentError(f"camera must be an svo.Camera, not {type(cam).__name__}")
         for name, v in (("width", width), ("height", height)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise ArgumentError(f"{name} must be a positive integer, not {v!r}")
-        img = self._h.render_voxels(int(width), int(height), cam)
+        img = self._h.render_voxels(int(width), int(height), cam, None if level is None else int(level))
         return img[..., :3]
 
     def save(self, path: str | os.PathLike) -> Path:

@@ -8,6 +8,8 @@ from .errors import ArgumentError
 from .render import OUTPUTS, Renderer
 from .scene import Camera, Scene
 
+VIEW_OUTPUTS = (*OUTPUTS, "voxels")  # the renderer's outputs, then the octree's nodes ray-cast
+
 
 def view(
     scene: Scene | Renderer | None = None,
@@ -28,8 +30,9 @@ def view(
     window closes; the GIL is released meanwhile. Left drag orbits about the target, middle (or
     shift + left) drag pans, right drag looks around, the wheel zooms; W/S, A/D and Q/E fly
     forward and back, left and right, down and up (a twentieth of the distance to the target a
-    press); F resets the view, C steps through a loaded scene's cameras, keys 1-7 show the outputs
-    (color, direct, indirect_diffuse, indirect_specular, ao, albedo, normal), P writes a
+    press); F resets the view, C steps through a loaded scene's cameras, keys 1-8 show the outputs
+    (color, direct, indirect_diffuse, indirect_specular, ao, albedo, normal, and ``voxels``: the
+    octree's nodes ray-cast, at the level [ and ] choose, coarser and finer), P writes a
     screenshot, Space plays and pauses the scene's animations and the arrow keys step them by
     1/24 s, H shows and hides the overlay, Esc
     closes. The title shows the frame time; the overlay panel (egui) the GPU time of each pass, the
@@ -45,8 +48,8 @@ def view(
     target before each frame (a scripted orbit, so that every frame is rendered; the frames'
     mean time goes to stderr). Without a display (``DISPLAY``, ``WAYLAND_DISPLAY``)
     it raises :class:`svo.DeviceError`."""
-    if output not in OUTPUTS:
-        raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
+    if output not in VIEW_OUTPUTS:
+        raise ArgumentError(f"output must be one of {', '.join(VIEW_OUTPUTS)}, not {output!r}")
     if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int) or frames < 1):
         raise ArgumentError(f"frames must be a positive integer, not {frames!r}")
     if screenshot is not None and os.path.splitext(os.fspath(screenshot))[1].lower() not in (".png", ".exr"):

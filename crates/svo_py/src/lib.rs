@@ -458,18 +458,22 @@ impl PyOctree {
         let c = run_detached(py, None, |_| self.inner.framing_camera())?;
         Ok((c.eye, c.target, c.up, c.fov_y))
     }
-    /// Ray-casts the octree: (height, width, 4) float32, linear RGB and hit mask.
+    /// Ray-casts the octree's nodes of `level` (None: the leaves): (height, width, 4) float32,
+    /// linear RGB and hit mask.
+    #[pyo3(signature = (width, height, camera, level=None))]
     fn render_voxels<'py>(
         &self,
         py: Python<'py>,
         width: u32,
         height: u32,
         camera: Bound<'py, PyAny>,
+        level: Option<u32>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let cam = extract_arg::<render::PyCamera>(&camera, "camera")
             .map_err(|e| py_err(py, e))?
             .core();
-        let v = run_detached(py, None, |_| self.inner.render_voxels(width, height, &cam))?;
+        let level = level.unwrap_or(self.inner.levels);
+        let v = run_detached(py, None, |_| self.inner.render_level(width, height, &cam, level))?;
         Ok(PyArray1::from_vec(py, bytemuck::cast_vec::<[f32; 4], f32>(v))
             .reshape([height as usize, width as usize, 4])?
             .into_any())

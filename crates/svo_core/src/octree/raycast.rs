@@ -21,13 +21,13 @@ struct GpuCamera {
     up: [f32; 3],
     height: u32,
     light: [f32; 3],
-    _pad: u32,
+    level: u32,
 }
 
 #[cfg(test)]
 pub(super) fn mirror() -> crate::shaders::Mirror {
     crate::shaders::mirror!(GpuCamera => "Camera" in crate::shaders::OCTREE_RAYCAST;
-        eye, tan_half_fov, forward, aspect, right, width, up, height, light)
+        eye, tan_half_fov, forward, aspect, right, width, up, height, light, level)
 }
 
 impl Octree {
@@ -51,7 +51,19 @@ impl Octree {
 
     /// Renders `width` x `height` linear RGB + coverage (alpha 1 where a voxel was hit), row 0 at the top.
     pub fn render_voxels(&self, width: u32, height: u32, camera: &Camera) -> Result<Vec<[f32; 4]>> {
+        self.render_level(width, height, camera, self.levels)
+    }
+
+    /// [`Octree::render_voxels`] of the occupied nodes of `level` (1 to the leaves' level), each
+    /// drawn as its cube in its MIP-mapped colour: the octree as a coarser grid.
+    pub fn render_level(&self, width: u32, height: u32, camera: &Camera, level: u32) -> Result<Vec<[f32; 4]>> {
         let ctx = &*self.ctx;
+        if level == 0 || level > self.levels {
+            return Err(SvoError::InvalidArgument(format!(
+                "level must be from 1 to the octree's {}, not {level}",
+                self.levels
+            )));
+        }
         let max = ctx.limits.max_texture_dimension_2d;
         if width == 0 || height == 0 || width > max || height > max {
             return Err(SvoError::InvalidArgument(format!(
@@ -73,7 +85,7 @@ impl Octree {
             up: up.into(),
             height,
             light: light.into(),
-            _pad: 0,
+            level,
         };
         let n = width as u64 * height as u64;
         let cam = ctx.storage_with("svo.raycast.camera", bytemuck::bytes_of(&gpu), U::empty())?;

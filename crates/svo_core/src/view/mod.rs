@@ -3,7 +3,8 @@
 //! (left drag), pans (middle or shift + left drag), looks around (right drag) and zooms (wheel);
 //! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, C
 //! steps through the scene's cameras, keys
-//! 1-7 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal),
+//! 1-8 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal,
+//! and the octree's voxels ray-cast, at the level [ and ] choose),
 //! H shows and hides the overlay panel,
 //! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
 //! plays and pauses the scene's animations and the arrow keys step them. While the view moves
@@ -46,7 +47,8 @@ pub struct ViewOptions {
     /// window shows it, tone-mapped; `.exr`: the output's linear values). P without one writes
     /// `svo-view.png` in the working folder.
     pub screenshot: Option<PathBuf>,
-    /// The output shown first (one of `OUTPUTS`).
+    /// The output shown first (one of `VIEW_OUTPUTS`: the renderer's, or "voxels", the octree's
+    /// nodes at a chosen level ray-cast).
     pub output: String,
     /// Turn the view this many degrees about its target before each frame (0: still): a
     /// scripted run then renders every frame it presents.
@@ -79,10 +81,10 @@ fn check_display() -> Result<()> {
 /// Opens the window and runs until it closes (or the scripted frames are done).
 pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
     check_display()?;
-    if !OUTPUTS.contains(&opts.output.as_str()) {
+    if !VIEW_OUTPUTS.contains(&opts.output.as_str()) {
         return Err(SvoError::InvalidArgument(format!(
             "output must be one of {}, not {:?}",
-            OUTPUTS.join(", "),
+            VIEW_OUTPUTS.join(", "),
             opts.output
         )));
     }
@@ -99,6 +101,7 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         ))
     })?;
     let lights = user_lights(renderer);
+    let renderer_levels = renderer.options().levels;
     let mut app = App {
         ctx: renderer.context(),
         renderer,
@@ -129,6 +132,8 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
             selected: 0,
             lights_changed: false,
             time_changed: false,
+            level: renderer_levels,
+            level_changed: false,
         },
         refine: opts.refine.unwrap_or(opts.frames.is_none()),
         refined: false,
@@ -213,6 +218,11 @@ struct App<'r> {
     /// Which of the scene's cameras C last chose (the first is the scene's own).
     camera_index: usize,
 }
+
+/// What the viewer shows: the renderer's outputs, then the octree's nodes at a chosen level.
+pub const VIEW_OUTPUTS: [&str; 8] = [
+    OUTPUTS[0], OUTPUTS[1], OUTPUTS[2], OUTPUTS[3], OUTPUTS[4], OUTPUTS[5], OUTPUTS[6], "voxels",
+];
 
 /// How long after the last move the view counts as moving (frames rendered small).
 const MOVING: std::time::Duration = std::time::Duration::from_millis(250);
@@ -355,8 +365,17 @@ impl App<'_> {
         };
         let start = std::time::Instant::now();
         let k = if refine { REFINED } else { 1 };
-        let frame = self.renderer.render(w * k, h * k, Some(&self.camera))?;
-        let mut rgb = frame.output(&self.output)?;
+        let mut rgb = match self.output.as_str() {
+            "voxels" => {
+                self.renderer.update(&mut |_, _| {})?;
+                let cast = self
+                    .renderer
+                    .octree()
+                    .render_level(w * k, h * k, &self.camera, self.controls.level)?;
+                cast.iter().map(|c| [c[0], c[1], c[2]]).collect()
+            }
+            name => self.renderer.render(w * k, h * k, Some(&self.camera))?.output(name)?,
+        };
         if k > 1 {
             rgb = box_filtered(&rgb, w, h, k, self.output == "normal");
         }
@@ -395,7 +414,7 @@ impl App<'_> {
             texture.size(),
         );
         let shown_as: u32 = match self.output.as_str() {
-            "ao" | "albedo" => 1,
+            "ao" | "albedo" | "voxels" => 1,
             "normal" => 2,
             _ => 0,
         };
@@ -705,8 +724,17 @@ impl App<'_> {
                 } else if let Some((f, r, u)) = fly(&c) {
                     self.fly(f, r, u);
                     self.moved();
-                } else if let Some(k) = c.parse::<usize>().ok().filter(|k| (1..=OUTPUTS.len()).contains(k)) {
-                    self.output = OUTPUTS[k - 1].to_string();
+                } else if c == "[" || c == "]" {
+                    // The voxels' level: coarser or finer.
+                    let levels = self.renderer.options().levels;
+                    let level = match c.as_str() {
+                        "[" => self.controls.level.saturating_sub(1).max(1),
+                        _ => (self.controls.level + 1).min(levels),
+                    };
+                    self.dirty |= level != self.controls.level && self.output == "voxels";
+                    self.controls.level = level;
+                } else if let Some(k) = c.parse::<usize>().ok().filter(|k| (1..=VIEW_OUTPUTS.len()).contains(k)) {
+                    self.output = VIEW_OUTPUTS[k - 1].to_string();
                     self.dirty = true;
                 }
             }
@@ -717,6 +745,9 @@ impl App<'_> {
 
     /// Takes what the overlay's controls changed: the output, the animations, the lights.
     fn apply_controls(&mut self) -> Result<()> {
+        if std::mem::take(&mut self.controls.level_changed) && self.output == "voxels" {
+            self.dirty = true;
+        }
         if self.controls.output != self.output {
             self.output.clone_from(&self.controls.output);
             self.dirty = true;

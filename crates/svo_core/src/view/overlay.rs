@@ -4,7 +4,8 @@
 //! the animations' time, and the selected light (its place, direction and intensity, applied
 //! when a drag ends: a light pass costs about a second on lavapipe). H shows and hides it.
 
-use crate::render::{Light, LightKind, OUTPUTS};
+use super::VIEW_OUTPUTS;
+use crate::render::{Light, LightKind};
 use winit::window::Window;
 
 /// The egui state the panel keeps between frames.
@@ -44,6 +45,9 @@ pub(super) struct Controls {
     pub lights_changed: bool,
     /// The time was scrubbed.
     pub time_changed: bool,
+    /// The level the voxels output shows, and whether the panel changed it.
+    pub level: u32,
+    pub level_changed: bool,
 }
 
 impl Overlay {
@@ -191,13 +195,17 @@ fn panel(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
             });
         });
     ui.separator();
-    egui::ComboBox::from_label("output (keys 1-7)")
+    egui::ComboBox::from_label("output (keys 1-8)")
         .selected_text(c.output.clone())
         .show_ui(ui, |ui| {
-            for o in OUTPUTS {
+            for o in VIEW_OUTPUTS {
                 ui.selectable_value(&mut c.output, o.to_string(), o.to_string());
             }
         });
+    if c.output == "voxels" {
+        let r = ui.add(egui::Slider::new(&mut c.level, 1..=stats.octree_levels).text("level ([ ])"));
+        c.level_changed |= settled(&r);
+    }
     if stats.duration > 0.0 {
         ui.horizontal(|ui| {
             ui.checkbox(&mut c.playing, "play (Space)");
