@@ -4,7 +4,7 @@
 //! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, C
 //! steps through the scene's cameras, keys
 //! 1-8 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal,
-//! and the octree's voxels ray-cast, at the level [ and ] choose),
+//! and the octree's voxels ray-cast, at the level the `[` and `]` keys choose),
 //! H shows and hides the overlay panel,
 //! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
 //! plays and pauses the scene's animations and the arrow keys step them. While the view moves
