@@ -172,8 +172,6 @@ struct Targets {
     /// The frame's parameters (`GpuView`, `ShadeParams`), rewritten each frame.
     view: wgpu::Buffer,
     params: wgpu::Buffer,
-    /// The specular lobe's albedo table (`super::specular`).
-    specular_albedo: wgpu::Buffer,
 }
 
 pub(crate) struct CameraPass {
@@ -184,6 +182,8 @@ pub(crate) struct CameraPass {
     edges: wgpu::ComputePipeline,
     speculars: wgpu::ComputePipeline,
     targets: Option<Targets>,
+    /// The specular lobe's albedo table (`super::specular`), the same for every frame.
+    specular_albedo: wgpu::Buffer,
     /// The maps the G-buffer pipeline samples (`Geometry::maps_used`).
     maps_used: u32,
     /// The node pages the cone pipelines were specialised on.
@@ -210,11 +210,14 @@ fn gbuffer_pipelines(ctx: &Context, maps_used: u32) -> [wgpu::RenderPipeline; 3]
 
 impl CameraPass {
     /// The passes' pipelines, their cones tracing `octree` as `opts` say.
-    pub fn new(ctx: &Context, octree: &Octree, opts: &RenderOptions) -> CameraPass {
+    pub fn new(ctx: &Context, octree: &Octree, opts: &RenderOptions) -> Result<CameraPass> {
         let gbuffer = gbuffer_pipelines(ctx, 0);
         let constants = cone_constants(octree, opts);
         let shade = |entry| shaders::RENDER_SHADE.specialized_pipeline(ctx, entry, &constants);
-        CameraPass {
+        let table = super::specular::specular_albedo_table();
+        let specular_albedo =
+            ctx.storage_with("svo.render.specular_albedo", bytemuck::cast_slice(table), U::empty())?;
+        Ok(CameraPass {
             gbuffer,
             maps_used: 0,
             diffuse: shade("diffuse"),
@@ -223,8 +226,9 @@ impl CameraPass {
             edges: shade("edges"),
             speculars: shade("speculars"),
             targets: None,
+            specular_albedo,
             pages: octree.node_constants()[0].1,
-        }
+        })
     }
 
     /// Whether the pipelines serve `octree` (another build on the same grid) as well.
@@ -254,11 +258,6 @@ impl CameraPass {
                     "svo.render.shade",
                     size_of::<ShadeParams>() as u64,
                     U::STORAGE | U::COPY_DST,
-                )?,
-                specular_albedo: ctx.storage_with(
-                    "svo.render.specular_albedo",
-                    bytemuck::cast_slice(super::specular::specular_albedo_table()),
-                    U::empty(),
                 )?,
             });
         }
@@ -435,7 +434,7 @@ impl CameraPass {
                 (9, t.lists.as_entire_binding()),
             ]
         };
-        let weighted = (13, t.specular_albedo.as_entire_binding());
+        let weighted = (13, self.specular_albedo.as_entire_binding());
         entries.extend(shaded());
         entries.push(weighted.clone());
         let g = bind(ctx, shade, "svo.render_shade", &entries);

@@ -341,7 +341,7 @@ impl Renderer {
         let ctx = vox.context().clone();
         let geometry = geometry::Geometry::new(&ctx, &scene, None)?;
         let light = light::LightPass::new(&vox, &octree, &scene, &opts)?;
-        let camera = frame::CameraPass::new(&ctx, &octree, &opts);
+        let camera = frame::CameraPass::new(&ctx, &octree, &opts)?;
         let mut r = Renderer {
             builder: builder.clone(),
             vox,
@@ -500,7 +500,7 @@ impl Renderer {
         let light_timings = light.run(&self.vox, octree, &self.scene, &geometry)?;
         timings.push(("light".to_string(), ms(t)));
         if !self.camera.serves(octree) {
-            self.camera = frame::CameraPass::new(&ctx, octree, &self.opts);
+            self.camera = frame::CameraPass::new(&ctx, octree, &self.opts)?;
         }
         (self.geometry, self.light, self.light_timings) = (geometry, light, light_timings);
         self.stale = false;

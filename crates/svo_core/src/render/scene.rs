@@ -257,19 +257,37 @@ impl Environment {
                 "a uniform sky has no sun to take: give an environment map, or leave sun off".into(),
             ));
         };
-        let (sky, sun) = map.split_sun()?;
+        let (sky, sun) = map.without_sun()?;
         let mut light = Light::new(LightKind::Directional, 1.0, [1.0; 3])?;
         light.rgb = std::array::from_fn(|c| sun.1[c] * self.radiance[c]);
         light.direction = (-sun.0).to_array();
         Ok(Environment {
-            map: Some(Arc::new(sky)),
+            map: Some(sky),
             sun: Some(light.validated()?),
             ..self
         })
     }
 }
 
+/// The maps split last ([`EnvironmentMap::without_sun`]), by the map they came from (held, so
+/// its address stays its own): checking an environment and rendering it split the map once.
+static RECENT_SPLITS: std::sync::Mutex<Vec<(Arc<EnvironmentMap>, Sun)>> = std::sync::Mutex::new(Vec::new());
+type Sun = (Arc<EnvironmentMap>, (glam::Vec3, [f32; 3]));
+
 impl EnvironmentMap {
+    /// [`EnvironmentMap::split_sun`], or as split last for the same map.
+    fn without_sun(self: &Arc<Self>) -> Result<Sun> {
+        let mut recent = RECENT_SPLITS.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(s) = recent.iter().find(|(m, _)| Arc::ptr_eq(m, self)) {
+            return Ok(s.1.clone());
+        }
+        let (sky, sun) = self.split_sun()?;
+        let split = (Arc::new(sky), sun);
+        recent.insert(0, (self.clone(), split.clone()));
+        recent.truncate(RECENT_MAP_COUNT);
+        Ok(split)
+    }
+
     /// The direction texel (x, y)'s centre looks along, the map turned as the cones read it.
     pub fn direction(&self, x: u32, y: u32) -> glam::Vec3 {
         let theta = std::f32::consts::PI * (y as f32 + 0.5) / self.height as f32;
@@ -1258,6 +1276,20 @@ mod tests {
             assert!((a - glam::Quat::from_rotation_y(rotation.to_radians()) * unturned).length() < 1e-5);
             assert!(sky.texels.iter().all(|t| t.iter().all(|v| *v < 100.0)));
         }
+        // The same map split again: the split kept.
+        let map = Arc::new(EnvironmentMap {
+            width: w,
+            height: h,
+            texels: texels.clone(),
+            rotation: 0.0,
+        });
+        let env = Environment {
+            radiance: [1.0; 3],
+            map: Some(map),
+            sun: None,
+        };
+        let (a, b) = (env.clone().with_sun().unwrap(), env.with_sun().unwrap());
+        assert!(Arc::ptr_eq(a.map.as_ref().unwrap(), b.map.as_ref().unwrap()));
         // No sun in a uniform sky or a map without contrast.
         let flat = EnvironmentMap {
             width: w,
