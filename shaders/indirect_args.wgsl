@@ -1,5 +1,5 @@
 // Writes the workgroup counts of the octree build's dispatches from GPU counters, so the build
-// runs level after level without a read-back to the CPU. args: [fragments | create | init].
+// runs level after level without a read-back to the CPU. args: [fragments | create | init | unique].
 
 @group(0) @binding(0) var<storage, read> grid: GridParams;
 @group(0) @binding(1) var<storage, read_write> counters: array<atomic<u32>>;
@@ -15,6 +15,12 @@ fn write_args(slot: u32, n: u32) {
 @compute @workgroup_size(1)
 fn fragment_args() {
     write_args(0u, min(atomicLoad(&counters[C_FRAGS]), grid.frag_capacity));
+}
+
+// After the unique step (octree_unique.wgsl): the levels' list of one fragment per voxel.
+@compute @workgroup_size(1)
+fn unique_args() {
+    write_args(3u, min(atomicLoad(&counters[C_UNIQUE]), grid.frag_capacity));
 }
 
 // After a level's flag step: the create list's size; remembers where the new tiles will start.

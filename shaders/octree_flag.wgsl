@@ -1,4 +1,5 @@
-// Octree build, step 1 of 3 at each level (Crassin & Green): every voxel fragment descends one
+// Octree build, step 1 of 3 at each level (Crassin & Green): every voxel fragment (one per voxel
+// of the chunk: octree_unique.wgsl) descends one
 // level through the child pointer written by the previous level's create step and flags the node
 // it falls into. The first fragment to flag a node appends it to the create list.
 // The tree persists across chunks: a node flagged earlier keeps its children and is not listed.
@@ -14,7 +15,7 @@
 fn flag(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
     let f = linear_id(wid, nwg, lid);
-    if f >= min(atomicLoad(&counters[C_FRAGS]), grid.frag_capacity) { return; }
+    if f >= min(atomicLoad(&counters[C_UNIQUE]), grid.frag_capacity) { return; }
     let lvl = level.x;
     var n = 0u;
     if lvl > 0u {

@@ -72,13 +72,16 @@ def gpu_objects() -> dict[str, int]:
 def override_settings(**changes):
     """Overrides the GPU context's development and test settings inside a ``with`` block, then
     restores them: ``fragment_limit`` (fragments one list holds, at least 64: exercises chunking
-    on small meshes), ``brick_staging_bytes`` (bytes one range of the brick pass stages, and the node values of
-    the radiance pools one brick pass writes),
+    on small meshes), ``small_triangle_pixels`` (triangles whose pixel footprint is at most this
+    are voxelized by a compute pass, the rest by the rasterizer: 0 sends every one to the
+    rasterizer; the same voxels either way), ``brick_staging_bytes`` (bytes one range of the
+    brick pass stages, and the node values of the radiance pools one brick pass writes),
     ``shader_patch`` (text replacements applied to the WGSL of pipelines made inside the block:
     pairs ``old\\n----\\nnew`` separated by ``\\n====\\n``) and ``trace`` (print build steps'
     wall times). Outside a block they are what the environment gave when the GPU was first used
-    (``SVO_FRAGMENT_LIMIT``, ``SVO_BRICK_STAGING_BYTES``, ``SVO_SHADER_PATCH`` naming a file,
-    ``SVO_TRACE``, and ``SVO_NODE_PAGE_TILES``, which is fixed from then on)."""
+    (``SVO_FRAGMENT_LIMIT``, ``SVO_SMALL_TRIANGLE_PIXELS``, ``SVO_BRICK_STAGING_BYTES``,
+    ``SVO_SHADER_PATCH`` naming a file, ``SVO_TRACE``, and ``SVO_NODE_PAGE_TILES``, which is
+    fixed from then on)."""
     before = dict(_svo.settings())
     unknown = set(changes) - set(before)
     if unknown:
@@ -88,6 +91,8 @@ def override_settings(**changes):
             ok = isinstance(value, bool)
         elif name == "shader_patch":
             ok = value is None or isinstance(value, str)
+        elif name == "small_triangle_pixels":
+            ok = value is None or (isinstance(value, int) and not isinstance(value, bool) and 0 <= value < 2**32)
         else:
             ok = value is None or (isinstance(value, int) and not isinstance(value, bool) and value > 0)
         if not ok:

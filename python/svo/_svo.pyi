@@ -63,6 +63,7 @@ def settings() -> dict[str, object]: ...
 def set_settings(
     *,
     fragment_limit: int | None,
+    small_triangle_pixels: int | None,
     node_page_tiles: int | None,
     brick_staging_bytes: int | None,
     shader_patch: str | None,

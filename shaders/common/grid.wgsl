@@ -18,6 +18,10 @@ struct GridParams {
     has_surface: u32,     // the mesh's vertices carry texture coordinates and entries
     clip_lo: vec3<u32>,   // the voxels kept: clip_lo <= c < clip_hi (a tiled build's tile)
     clip_hi: vec3<u32>,
+    chunk_start: u32,     // the raster chunk's triangles: chunk_start <= t < chunk_end of the batch
+    chunk_end: u32,
+    small_pixels: u32,    // triangles of at most this many pixels go through the compute pass
+    hash_mask: u32,       // slots of the insertion's hash table of voxels, minus 1 (a power of 2)
 }
 
 // counters[] indices
@@ -27,6 +31,7 @@ const C_VOXELS: u32 = 2u;      // voxels allocated (dense ids 0..)
 const C_FLAGS: u32 = 3u;
 const C_FLAGGED: u32 = 4u;       // nodes newly flagged at the current level (the create list)
 const C_TILES_BEFORE: u32 = 5u;  // node tiles before the current level's create step
+const C_UNIQUE: u32 = 6u;        // the chunk's voxels (one fragment each: octree_unique.wgsl)
 
 const FLAG_FRAG_OVERFLOW: u32 = 1u;
 const FLAG_NODE_OVERFLOW: u32 = 2u;

@@ -25,6 +25,7 @@ const CONES: &str = include_str!("../../../shaders/common/cones.wgsl");
 const LEAF_TILES: &str = include_str!("../../../shaders/common/leaf_tiles.wgsl");
 const MATERIALS: &str = include_str!("../../../shaders/common/materials.wgsl");
 const TEXTURES: &str = include_str!("../../../shaders/common/textures.wgsl");
+const VOXEL_FRAGMENTS: &str = include_str!("../../../shaders/common/voxel_fragments.wgsl");
 
 /// What a stage that samples a built octree's albedo bricks includes.
 const ALBEDO_LOOKUP: &[&str] = &[
@@ -67,13 +68,23 @@ pub const VOXELIZE_SETUP: Stage = Stage {
 };
 pub const VOXELIZE_RASTER: Stage = Stage {
     name: "voxelize_raster",
-    common: &[GRID, TRIANGLE, TEXTURES],
+    common: &[GRID, TRIANGLE, TEXTURES, VOXEL_FRAGMENTS],
     body: include_str!("../../../shaders/voxelize_raster.wgsl"),
+};
+pub const VOXELIZE_COMPUTE: Stage = Stage {
+    name: "voxelize_compute",
+    common: &[GRID, TRIANGLE, TEXTURES, VOXEL_FRAGMENTS],
+    body: include_str!("../../../shaders/voxelize_compute.wgsl"),
 };
 pub const INDIRECT_ARGS: Stage = Stage {
     name: "indirect_args",
     common: &[GRID],
     body: include_str!("../../../shaders/indirect_args.wgsl"),
+};
+pub const OCTREE_UNIQUE: Stage = Stage {
+    name: "octree_unique",
+    common: &[GRID],
+    body: include_str!("../../../shaders/octree_unique.wgsl"),
 };
 pub const OCTREE_FLAG: Stage = Stage {
     name: "octree_flag",
@@ -470,7 +481,9 @@ impl SharedGroup {
 pub const ALL: &[&Stage] = &[
     &VOXELIZE_SETUP,
     &VOXELIZE_RASTER,
+    &VOXELIZE_COMPUTE,
     &INDIRECT_ARGS,
+    &OCTREE_UNIQUE,
     &OCTREE_FLAG,
     &OCTREE_CREATE,
     &OCTREE_INIT,

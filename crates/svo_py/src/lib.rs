@@ -186,6 +186,7 @@ fn settings(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let s = py.detach(voxelizer).map_err(|e| py_err(py, e))?.context().settings();
     let d = PyDict::new(py);
     d.set_item("fragment_limit", s.fragment_limit)?;
+    d.set_item("small_triangle_pixels", s.small_triangle_pixels)?;
     d.set_item("node_page_tiles", s.node_page_tiles)?;
     d.set_item("brick_staging_bytes", s.brick_staging_bytes)?;
     d.set_item("shader_patch", s.shader_patch.as_deref())?;
@@ -195,10 +196,12 @@ fn settings(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 
 /// Replaces the settings (every one: see `settings()`); work started afterwards follows them.
 #[pyfunction]
-#[pyo3(signature = (*, fragment_limit, node_page_tiles, brick_staging_bytes, shader_patch, trace))]
+#[pyo3(signature = (*, fragment_limit, small_triangle_pixels, node_page_tiles, brick_staging_bytes, shader_patch, trace))]
+#[allow(clippy::too_many_arguments)]
 fn set_settings(
     py: Python<'_>,
     fragment_limit: Option<u32>,
+    small_triangle_pixels: Option<u32>,
     node_page_tiles: Option<u32>,
     brick_staging_bytes: Option<u64>,
     shader_patch: Option<String>,
@@ -206,6 +209,7 @@ fn set_settings(
 ) -> PyResult<()> {
     let s = svo_core::gpu::Settings {
         fragment_limit,
+        small_triangle_pixels,
         node_page_tiles,
         brick_staging_bytes,
         shader_patch: shader_patch.map(|p| p.as_str().into()),

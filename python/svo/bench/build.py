@@ -107,7 +107,7 @@ def format_row(r: dict) -> str:
 
 
 def markdown(rows: list[dict], device: dict) -> str:
-    order = ["setup", "raster", "flag", "create", "init", "merge", "compact"]
+    order = ["setup", "compute", "raster", "unique", "flag", "create", "init", "resolve", "merge", "compact"]
     stages = sorted({s for r in rows for s in r["stages"]}, key=order.index)
     head = (
         "| mesh | triangles | R | mode | svo wall ms | svo GPU ms | "

@@ -502,7 +502,8 @@ fn copy_pages(enc: &mut wgpu::CommandEncoder, from: &[wgpu::Buffer], to: &[wgpu:
     }
 }
 
-/// The seed's table from the stage times: fragment list (setup + raster), flag, create, init,
+/// The seed's table from the stage times: fragment list (setup, compute and raster), flag (with
+/// the unique step before the levels and the resolve step after them), create, init,
 /// octree (their sum), write (the leaves' values: merge, compact, leaf normals; and the bricks),
 /// mipmap (the tile lists by level and the MIP-map), total; then wall.
 pub(super) fn seed_breakdown(stages: &[(String, f64)]) -> Vec<(String, f64)> {
@@ -513,8 +514,8 @@ pub(super) fn seed_breakdown(stages: &[(String, f64)]) -> Vec<(String, f64)> {
             .map(|(_, t)| t)
             .sum()
     };
-    let fragment_list = get(&["setup", "raster"]);
-    let (flag, create, init) = (get(&["flag"]), get(&["create"]), get(&["init"]));
+    let fragment_list = get(&["setup", "compute", "raster"]);
+    let (flag, create, init) = (get(&["unique", "flag", "resolve"]), get(&["create"]), get(&["init"]));
     let write = get(&["merge", "compact", "leaf_normals", "bricks"]);
     let mipmap = get(&["levels", "mipmap"]);
     let octree = flag + create + init;

@@ -70,10 +70,16 @@ pub const TILE_BYTES_PER_VOXEL: f64 = 200.0;
 /// many tiles.
 pub const MIN_TILE_LEVELS: u32 = 4;
 
+/// Bytes a fragment needs at most: 20 in the fragment list (the fragment, its node), 40 in the
+/// insertion's unique step (its representative, a unique list entry and its node, and up to
+/// four hash table slots).
+const FRAGMENT_BYTES: f64 = 60.0;
+
 /// An upper estimate of the bytes the largest tile of `2^k` voxels of `grid` (2^levels a side)
 /// needs: its voxels (each triangle's area and edges in voxels, at most the tile's largest
-/// cross-section), its fragment list (the triangles' fragment bounds, at most `max_frags`) and
-/// the raster target (a byte a pixel of the whole grid's viewport).
+/// cross-section), its fragment list and the insertion's unique step (the triangles' fragment
+/// bounds, at most `max_frags`) and the raster target (a byte a pixel of the whole grid's
+/// viewport).
 pub fn tile_bytes(mesh: &Mesh, grid: &Grid, levels: u32, k: u32, max_frags: u64) -> u64 {
     let s = (1u64 << k) as f64;
     let mut per_tile: std::collections::HashMap<u64, (f64, f64)> = Default::default();
@@ -100,7 +106,7 @@ pub fn tile_bytes(mesh: &Mesh, grid: &Grid, levels: u32, k: u32, max_frags: u64)
     }
     let worst = per_tile
         .values()
-        .map(|&(v, f)| v.min(s * s * s) * TILE_BYTES_PER_VOXEL + f.min(max_frags as f64) * 20.0)
+        .map(|&(v, f)| v.min(s * s * s) * TILE_BYTES_PER_VOXEL + f.min(max_frags as f64) * FRAGMENT_BYTES)
         .fold(0.0, f64::max);
     // The raster target: a byte a pixel of the whole grid's viewport.
     worst as u64 + (1u64 << (2 * levels))

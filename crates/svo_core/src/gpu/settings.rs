@@ -11,6 +11,11 @@ pub struct Settings {
     /// Fragments one fragment list holds, at most (`SVO_FRAGMENT_LIMIT`; None: what one storage
     /// binding holds). Small limits exercise chunking and triangle splitting on small meshes.
     pub fragment_limit: Option<u32>,
+    /// Triangles whose pixel footprint is at most this many pixels are voxelized by the compute
+    /// pass, the rest by the rasterizer (`SVO_SMALL_TRIANGLE_PIXELS`; None: the measured
+    /// default). 0 sends every triangle to the rasterizer, `u32::MAX` every one to compute:
+    /// both give the same voxels.
+    pub small_triangle_pixels: Option<u32>,
     /// Node tiles one page of the node pool holds, at most, rounded up to a power of two
     /// (`SVO_NODE_PAGE_TILES`; None: what one binding holds). Pipelines are specialised on the page
     /// size, so it is fixed when the context is made.
@@ -50,6 +55,7 @@ impl Settings {
         };
         Ok(Settings {
             fragment_limit: parsed("SVO_FRAGMENT_LIMIT")?,
+            small_triangle_pixels: parsed("SVO_SMALL_TRIANGLE_PIXELS")?,
             node_page_tiles: parsed("SVO_NODE_PAGE_TILES")?,
             brick_staging_bytes: parsed("SVO_BRICK_STAGING_BYTES")?,
             shader_patch,

@@ -104,6 +104,13 @@ pub(crate) struct GridParams {
     pub clip_lo: [u32; 3],
     pub pad0: u32,
     pub clip_hi: [u32; 3],
+    /// The triangles `chunk_start..chunk_end` of the batch that one raster chunk covers.
+    pub chunk_start: u32,
+    pub chunk_end: u32,
+    /// Triangles whose pixel footprint is at most this are voxelized by the compute pass.
+    pub small_pixels: u32,
+    /// Slots of the insertion's hash table of voxels, minus one (a power of two minus one).
+    pub hash_mask: u32,
     pub pad1: u32,
 }
 
@@ -128,7 +135,7 @@ impl GridParams {
 pub(crate) fn mirror() -> crate::shaders::Mirror {
     crate::shaders::mirror!(GridParams => "GridParams" in crate::shaders::VOXELIZE_SETUP;
         origin, inv_h, resolution, levels, mode, tri_count, frag_capacity, node_capacity,
-        voxel_capacity, eps, has_colors, voxel_count, list_capacity, has_surface, clip_lo, clip_hi)
+        voxel_capacity, eps, has_colors, voxel_count, list_capacity, has_surface, clip_lo, clip_hi, chunk_start, chunk_end, small_pixels, hash_mask)
 }
 
 // Counter indices and flags, as in shaders/common/grid.wgsl.
@@ -136,6 +143,7 @@ pub(crate) const C_FRAGS: usize = 0;
 pub(crate) const C_NODE_TILES: usize = 1;
 pub(crate) const C_VOXELS: usize = 2;
 pub(crate) const C_FLAGS: usize = 3;
+pub(crate) const C_UNIQUE: usize = 6;
 pub(crate) const FLAG_FRAG_OVERFLOW: u32 = 1;
 pub(crate) const FLAG_NODE_OVERFLOW: u32 = 2;
 pub(crate) const FLAG_VOXEL_OVERFLOW: u32 = 4;
@@ -149,6 +157,7 @@ pub(crate) fn constants() -> Vec<crate::shaders::SharedConstant> {
         ("C_NODE_TILES", C_NODE_TILES),
         ("C_VOXELS", C_VOXELS),
         ("C_FLAGS", C_FLAGS),
+        ("C_UNIQUE", C_UNIQUE),
     ];
     let flags = [
         ("FLAG_FRAG_OVERFLOW", FLAG_FRAG_OVERFLOW),
@@ -184,7 +193,7 @@ impl GridBuffers {
                 U::STORAGE | U::COPY_DST,
             )?,
             counters: ctx.storage_with("svo.voxelize.counters", bytemuck::cast_slice(&start), U::COPY_SRC)?,
-            args: ctx.buffer("svo.voxelize.indirect", 48, U::STORAGE | U::INDIRECT)?,
+            args: ctx.buffer("svo.voxelize.indirect", 64, U::STORAGE | U::INDIRECT)?,
             staging: ctx.buffer("svo.voxelize.counters.readback", 32, U::MAP_READ | U::COPY_DST)?,
             last: start,
         };

@@ -16,8 +16,8 @@ mod split;
 
 pub use grid::{Grid, MAX_RESOLUTION};
 pub(crate) use grid::{
-    GridBuffers, GridParams, C_FLAGS, C_FRAGS, C_NODE_TILES, C_VOXELS, FLAG_FRAG_OVERFLOW, FLAG_NODE_OVERFLOW,
-    FLAG_VOXEL_OVERFLOW,
+    GridBuffers, GridParams, C_FLAGS, C_FRAGS, C_NODE_TILES, C_UNIQUE, C_VOXELS, FLAG_FRAG_OVERFLOW,
+    FLAG_NODE_OVERFLOW, FLAG_VOXEL_OVERFLOW,
 };
 pub(crate) use merge::{touched_values, Merge, VoxelValues};
 pub(crate) use raster::{plan_chunks, Chunk, FragmentList, Raster, RasterInput, BATCH, FRAG_BYTES};

@@ -1,8 +1,9 @@
 //! The fragment list from the hardware rasterizer: per batch of triangles a setup pass
 //! (`shaders/voxelize_setup.wgsl`: the voxel-space triangle, its dominant axis, raster polygon
 //! and a bound of the fragments it can emit), then per chunk of triangles whose bounds fit one
-//! list a render pass (`shaders/voxelize_raster.wgsl`) that appends voxel fragments, and the
-//! arguments of the dispatches over them (`shaders/indirect_args.wgsl`).
+//! list a compute pass (`shaders/voxelize_compute.wgsl`) that voxelizes the small triangles and
+//! lists the rest for a render pass (`shaders/voxelize_raster.wgsl`), both appending the same
+//! voxel fragments, and the arguments of the dispatches over them (`shaders/indirect_args.wgsl`).
 
 use super::grid::{GridBuffers, C_FLAGS, C_FRAGS};
 use crate::error::{Result, SvoError};
@@ -19,6 +20,10 @@ pub(crate) const TRI_BYTES: u64 = 176;
 pub(crate) const FRAG_BYTES: u64 = 16;
 /// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
 pub(crate) const BATCH: u32 = 1 << 18;
+/// Triangles whose pixel footprint (their box in the dominant-axis projection, whole pixels) is
+/// at most this go through the compute pass instead of the rasterizer (measured: see
+/// BENCHMARKS.md; [`crate::gpu::Settings::small_triangle_pixels`] overrides it).
+pub(crate) const SMALL_PIXELS: u32 = 16;
 /// The raster pass needs a colour target of the viewport's size; nothing is written to it.
 const ATTACHMENT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
 
@@ -91,6 +96,10 @@ pub(crate) struct RasterInput {
     /// The mesh's textures, where it has any.
     atlas: Option<Arc<TextureAtlas>>,
     tris: wgpu::Buffer,
+    /// The chunk's triangles the compute pass leaves to the rasterizer, and the indirect draw
+    /// of them it writes.
+    large: wgpu::Buffer,
+    draw: wgpu::Buffer,
     bounds: wgpu::Buffer,
     bounds_staging: wgpu::Buffer,
     view: wgpu::TextureView,
@@ -149,6 +158,8 @@ impl RasterInput {
             surface: ctx.storage_with("svo.mesh.surface", bytemuck::cast_slice(&surface), U::empty())?,
             atlas,
             tris: ctx.buffer("svo.voxelize.triangles", batch * TRI_BYTES, U::STORAGE)?,
+            large: ctx.buffer("svo.voxelize.large_triangles", batch.max(1) * 4, U::STORAGE)?,
+            draw: ctx.buffer("svo.voxelize.draw", 16, U::STORAGE | U::INDIRECT | U::COPY_DST)?,
             bounds: ctx.buffer("svo.voxelize.bounds", batch * 4, U::STORAGE | U::COPY_SRC)?,
             bounds_staging: ctx.buffer("svo.voxelize.bounds.readback", batch * 4, U::MAP_READ | U::COPY_DST)?,
             view: attachment.create_view(&Default::default()),
@@ -166,9 +177,10 @@ impl RasterInput {
 pub(crate) struct Raster {
     ctx: Arc<Context>,
     setup: wgpu::ComputePipeline,
+    small: wgpu::ComputePipeline,
     raster: wgpu::RenderPipeline,
-    /// The raster pipeline that samples textures, made for the first textured mesh.
-    textured: std::sync::OnceLock<wgpu::RenderPipeline>,
+    /// The compute and raster pipelines that sample textures, made for the first textured mesh.
+    textured: std::sync::OnceLock<(wgpu::ComputePipeline, wgpu::RenderPipeline)>,
     /// An atlas of no textures, bound where a mesh has none (the layout holds the group).
     no_textures: std::sync::OnceLock<TextureAtlas>,
     /// The last textured mesh's atlas, kept for the next mesh with the same textures (a
@@ -191,6 +203,7 @@ impl Raster {
         Raster {
             ctx: ctx.clone(),
             setup: shaders::VOXELIZE_SETUP.compute_pipeline(ctx, "setup"),
+            small: shaders::VOXELIZE_COMPUTE.compute_pipeline(ctx, "voxelize_small"),
             raster,
             textured: Default::default(),
             no_textures: Default::default(),
@@ -262,9 +275,10 @@ impl Raster {
         Ok(bounds)
     }
 
-    /// Rasterizes the set-up triangles `range` of the batch into `fl` (the counters hold its
-    /// fragment count afterwards, and the overflow flag where it did not fit) and writes the
-    /// fragment dispatches' arguments.
+    /// Voxelizes the set-up triangles `range` of the batch into `fl`, the small ones by the
+    /// compute pass and the rest by the rasterizer (the counters hold its fragment count
+    /// afterwards, and the overflow flag where it did not fit), and writes the fragment
+    /// dispatches' arguments.
     pub fn rasterize(
         &self,
         grid: &mut GridBuffers,
@@ -275,24 +289,36 @@ impl Raster {
     ) -> Result<()> {
         let ctx = &*self.ctx;
         grid.params.frag_capacity = fl.cap;
+        grid.params.chunk_start = range.start;
+        grid.params.chunk_end = range.end;
+        grid.params.small_pixels = ctx.settings().small_triangle_pixels.unwrap_or(SMALL_PIXELS);
         grid.write_params(ctx);
         grid.set_counters(ctx, C_FRAGS, &[0]);
         grid.set_counters(ctx, C_FLAGS, &[0]);
+        ctx.queue
+            .write_buffer(&input.draw, 0, bytemuck::cast_slice(&[0u32, 1, 0, 0]));
         let mut enc = ctx.device.create_command_encoder(&Default::default());
-        let entries = [
+        let shared = [
             (0, grid.params_buffer.as_entire_binding()),
             (1, input.tris.as_entire_binding()),
             (2, fl.frags.as_entire_binding()),
             (3, grid.counters.as_entire_binding()),
+            (4, input.large.as_entire_binding()),
         ];
-        let pipeline = match &input.atlas {
-            Some(_) => self.textured.get_or_init(|| {
-                let fragment = Some(("fs_voxelize", &[Some(TARGET)][..]));
-                shaders::VOXELIZE_RASTER.specialized_render_pipeline(ctx, fragment, None, &[("TEXTURED", 1.0)], None)
-            }),
-            None => &self.raster,
+        let (small, raster) = match &input.atlas {
+            Some(_) => {
+                let (small, raster) = self.textured.get_or_init(|| {
+                    let fragment = Some(("fs_voxelize", &[Some(TARGET)][..]));
+                    let textured = &[("TEXTURED", 1.0)];
+                    (
+                        shaders::VOXELIZE_COMPUTE.specialized_pipeline(ctx, "voxelize_small", textured),
+                        shaders::VOXELIZE_RASTER.specialized_render_pipeline(ctx, fragment, None, textured, None),
+                    )
+                });
+                (small, raster)
+            }
+            None => (&self.small, &self.raster),
         };
-        let bg = ctx.bind_group(&pipeline.get_bind_group_layout(0), "svo.voxelize_raster", &entries);
         let atlas = match input.atlas.as_deref() {
             Some(a) => a,
             None => match self.no_textures.get() {
@@ -303,7 +329,20 @@ impl Raster {
                 }
             },
         };
-        let textures = atlas.bind_group(ctx, &pipeline.get_bind_group_layout(1));
+        let mut entries = shared.to_vec();
+        entries.push((5, input.draw.as_entire_binding()));
+        let bg = bind(ctx, small, "svo.voxelize_compute", &entries);
+        let textures = atlas.bind_group(ctx, &small.get_bind_group_layout(1));
+        compute_pass(
+            &mut enc,
+            "svo.voxelize_compute",
+            prof.compute("compute"),
+            small,
+            &[(0, &bg), (1, &textures)],
+            Size::Invocations(range.len() as u32),
+        );
+        let bg = ctx.bind_group(&raster.get_bind_group_layout(0), "svo.voxelize_raster", &shared);
+        let textures = atlas.bind_group(ctx, &raster.get_bind_group_layout(1));
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("svo.voxelize_raster"),
@@ -322,10 +361,10 @@ impl Raster {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(pipeline);
+            pass.set_pipeline(raster);
             pass.set_bind_group(0, &bg, &[]);
             pass.set_bind_group(1, &textures, &[]);
-            pass.draw(range.start * 6..range.end * 6, 0..1);
+            pass.draw_indirect(&input.draw, 0);
         }
         self.record_fragment_args(&mut enc, grid);
         grid.submit_and_read(ctx, enc, prof)
