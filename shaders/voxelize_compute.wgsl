@@ -1,6 +1,7 @@
 // The compute half of the hybrid voxelizer (Rauwendaal & Bailey 2013), run before each chunk's
 // raster pass: one invocation per triangle of the chunk. A triangle whose pixel footprint in its
-// dominant-axis projection is at most grid.small_pixels is voxelized here, pixel by pixel, by
+// dominant-axis projection is at most grid.small_pixels (and whose fragment bound is at most
+// LOOP_BOUND) is voxelized here, pixel by pixel, by
 // the raster pass's own per-pixel code (common/voxel_fragments.wgsl), so it emits exactly the
 // fragments the rasterizer would. The rest are listed for the raster pass, and counted into its
 // indirect draw's vertex count: the rasterizer's cost per triangle is what small ones cannot
@@ -10,6 +11,13 @@
 // The raster pass's draw: vertex count (six a listed triangle), instances, first vertex and
 // instance.
 @group(0) @binding(5) var<storage, read_write> draw: array<atomic<u32>>;
+// Each triangle's fragment bound (voxelize_setup.wgsl).
+@group(0) @binding(6) var<storage, read> bounds: array<u32>;
+
+// lavapipe cuts a long-running invocation's loops short: one flat triangle walked here lost
+// fragments from about 9000 on (measured, tests/test_hybrid.py). So a triangle whose fragment
+// bound passes this goes to the rasterizer whatever the threshold.
+const LOOP_BOUND: u32 = 2048u;
 
 @compute @workgroup_size(256)
 fn voxelize_small(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -20,7 +28,7 @@ fn voxelize_small(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
     let l = local(tri);
     let b = pixel_box(l);
     let size = max(b.zw - b.xy + vec2<f32>(1.0), vec2<f32>(0.0));
-    if size.x * size.y > f32(grid.small_pixels) {
+    if size.x * size.y > f32(grid.small_pixels) || bounds[t] > LOOP_BOUND {
         large[atomicAdd(&draw[0], 6u) / 6u] = t;
         return;
     }

@@ -72,16 +72,28 @@ def test_textured_and_coloured_meshes_give_the_same_voxels_both_ways():
     assert_same_voxels(*both_ways(mesh, 48))
 
 
-def test_the_default_split_takes_both_paths_and_matches_the_reference():
+def test_a_split_build_takes_both_paths_and_matches_the_reference():
     # Sponza at 100^3 has triangles of many pixels (floors, walls) and of a few (mouldings,
-    # plants): one build sends them both ways.
+    # plants): at 16 pixels one build sends them both ways.
     sponza = svo.load_mesh(shared("sponza-dabrovic/sponza.obj"))
-    cons, _, want = check(sponza, 100, max_extra=0.01)
-    box = np.ptp(sponza.vertices[sponza.faces], axis=1) / cons.voxel_size
-    pixels = np.prod(np.sort(box, axis=1)[:, :2] + 2, axis=1)  # a bound of the footprint, any axis
-    assert (pixels <= 16).mean() > 0.5 and (np.sort(box, axis=1)[:, 1] > 8).sum() > 100
-    raster, _ = both_ways(sponza, 100)
+    with svo.override_settings(small_triangle_pixels=16):
+        cons, _, want = check(sponza, 100, max_extra=0.01)
+    box = np.sort(np.ptp(sponza.vertices[sponza.faces], axis=1) / cons.voxel_size, axis=1)
+    assert (box[:, 1] < 2).mean() > 0.5 and (box[:, 1] > 8).sum() > 100
+    raster, compute = both_ways(sponza, 100)
     assert_same_voxels(raster, cons)
+    assert_same_voxels(compute, svo.voxelize(sponza, 100))  # the default
+
+
+def test_large_triangles_stay_exact_under_any_threshold():
+    # One invocation walks a small triangle's pixels; lavapipe cut such loops short past about
+    # 9000 fragments, so triangles of larger fragment bounds go to the rasterizer even when the
+    # threshold would send them to compute.
+    square = svo.Mesh([[0, 0, 0.5], [1, 0, 0.5], [1, 1, 0.5], [0, 1, 0.5]], [[0, 1, 2], [0, 2, 3]])
+    for resolution in (48, 96, 112, 160):
+        raster, compute = both_ways(square, resolution)
+        assert len(raster) == 2 * (resolution - 3) ** 2 or len(raster) > 2 * (resolution - 4) ** 2
+        assert_same_voxels(raster, compute)
 
 
 def test_tiled_builds_through_the_compute_path_equal_in_core(bunny, tmp_path):

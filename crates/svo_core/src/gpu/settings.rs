@@ -13,8 +13,8 @@ pub struct Settings {
     pub fragment_limit: Option<u32>,
     /// Triangles whose pixel footprint is at most this many pixels are voxelized by the compute
     /// pass, the rest by the rasterizer (`SVO_SMALL_TRIANGLE_PIXELS`; None: the measured
-    /// default). 0 sends every triangle to the rasterizer, `u32::MAX` every one to compute:
-    /// both give the same voxels.
+    /// default). 0 sends every triangle to the rasterizer, `u32::MAX` every one whose fragment
+    /// bound lavapipe's loops allow to compute: both give the same voxels.
     pub small_triangle_pixels: Option<u32>,
     /// Node tiles one page of the node pool holds, at most, rounded up to a power of two
     /// (`SVO_NODE_PAGE_TILES`; None: what one binding holds). Pipelines are specialised on the page

@@ -21,9 +21,13 @@ pub(crate) const FRAG_BYTES: u64 = 16;
 /// Triangles set up at once (a multiple of 64, so index-buffer offsets stay 256-byte aligned).
 pub(crate) const BATCH: u32 = 1 << 18;
 /// Triangles whose pixel footprint (their box in the dominant-axis projection, whole pixels) is
-/// at most this go through the compute pass instead of the rasterizer (measured: see
-/// BENCHMARKS.md; [`crate::gpu::Settings::small_triangle_pixels`] overrides it).
-pub(crate) const SMALL_PIXELS: u32 = 16;
+/// at most this go through the compute pass instead of the rasterizer, on a CPU adapter
+/// (lavapipe) and on a GPU ([`crate::gpu::Settings::small_triangle_pixels`] overrides both).
+/// On lavapipe the larger the threshold the faster, up to the fragment bound past which a
+/// triangle always goes to the rasterizer (`LOOP_BOUND` in the shader: lavapipe's loop limit);
+/// BENCHMARKS.md. On GPUs the rasterizer's cost per triangle is small and one invocation's long
+/// loop is slow: not yet measured there.
+pub(crate) const SMALL_PIXELS: [u32; 2] = [4096, 64];
 /// The raster pass needs a colour target of the viewport's size; nothing is written to it.
 const ATTACHMENT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
 
@@ -291,7 +295,8 @@ impl Raster {
         grid.params.frag_capacity = fl.cap;
         grid.params.chunk_start = range.start;
         grid.params.chunk_end = range.end;
-        grid.params.small_pixels = ctx.settings().small_triangle_pixels.unwrap_or(SMALL_PIXELS);
+        let default = SMALL_PIXELS[(ctx.info.device_type != "Cpu") as usize];
+        grid.params.small_pixels = ctx.settings().small_triangle_pixels.unwrap_or(default);
         grid.write_params(ctx);
         grid.set_counters(ctx, C_FRAGS, &[0]);
         grid.set_counters(ctx, C_FLAGS, &[0]);
@@ -330,7 +335,10 @@ impl Raster {
             },
         };
         let mut entries = shared.to_vec();
-        entries.push((5, input.draw.as_entire_binding()));
+        entries.extend([
+            (5, input.draw.as_entire_binding()),
+            (6, input.bounds.as_entire_binding()),
+        ]);
         let bg = bind(ctx, small, "svo.voxelize_compute", &entries);
         let textures = atlas.bind_group(ctx, &small.get_bind_group_layout(1));
         compute_pass(
