@@ -12,16 +12,23 @@
 @group(0) @binding(5) var<storage, read_write> bounds: array<u32>;
 // Per vertex: texture coordinates, bitcast atlas entry (NO_SURFACE: none), alpha cutoff.
 @group(0) @binding(6) var<storage, read> surface: array<vec4<f32>>;
+// A batch's (grid.batched): each vertex's mesh, and each mesh's grid origin and voxels per unit.
+@group(0) @binding(7) var<storage, read> vertex_mesh: array<u32>;
+@group(0) @binding(8) var<storage, read> mesh_grids: array<vec4<f32>>;
 
 // Raster dilation beyond half a pixel: larger than the rasterizer's sub-pixel snapping (1/256).
 const DILATE: f32 = 0.515625;
 // How far (pixels) a dilated corner may reach beyond the triangle's box (about a 15 degree angle).
 const SPIKE: f32 = 4.0;
 
+// Vertex i in voxels of its grid: the build's, or in a batch its mesh's (the same arithmetic, so
+// a mesh gives the same fragments alone and in a batch).
 fn vertex(i: u32) -> vec3<f32> {
     let b = 3u * i;
     let p = vec3<f32>(positions[b], positions[b + 1u], positions[b + 2u]);
-    return (p - grid.origin) * grid.inv_h;
+    var g = vec4<f32>(grid.origin, grid.inv_h);
+    if grid.batched != 0u { g = mesh_grids[vertex_mesh[i]]; }
+    return (p - g.xyz) * g.w;
 }
 
 fn vertex_color(i: u32) -> u32 {
@@ -144,6 +151,7 @@ fn setup(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     var tri: Tri;
     var info = axis;
     if degenerate { info |= INFO_DEGENERATE; }
+    if grid.batched != 0u { info |= vertex_mesh[i0] << INFO_SLOT_SHIFT; }
     // The plane-only test inside the projected triangle needs a trustworthy normal.
     if !degenerate && abs(area2) >= 4.0 && depth_err < grid.eps { info |= INFO_INTERIOR_OK; }
     tri.p0 = vec4<f32>(p0, bitcast<f32>(info));

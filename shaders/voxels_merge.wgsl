@@ -20,6 +20,8 @@
 @group(0) @binding(14) var<storage, read_write> out_nx: array<f32>;
 @group(0) @binding(15) var<storage, read_write> out_ny: array<f32>;
 @group(0) @binding(16) var<storage, read_write> out_nz: array<f32>;
+// A batch's fragments per mesh (grid.batched).
+@group(0) @binding(17) var<storage, read_write> slot_frags: array<atomic<u32>>;
 
 fn fragment_voxel(f: u32) -> u32 {
     return node_get(frag_node[f]) & NODE_CHILD;
@@ -43,6 +45,7 @@ fn merge(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     atomicAdd(&acc_nz[s], bitcast<u32>(n.z));
     atomicAdd(&acc_count[s], 16u);
     atomicOr(&acc_count[s], (fr.y >> 16u) & 0xfu);
+    if grid.batched != 0u { atomicAdd(&slot_frags[slot_of(unpack_coords(fr), grid.slot_bits, grid.slot_scale)], 1u); }
 }
 
 // After the chunk's merge: each fragment's voxel from its sums so far (a voxel that a later chunk

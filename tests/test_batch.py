@@ -32,10 +32,37 @@ def test_voxelize_many_equals_one_call_per_mesh_in_order():
     assert len(got) == len(batch)
     for mesh, vox in zip(batch, got):
         one = svo.voxelize(mesh, 32)
-        np.testing.assert_array_equal(vox.coords, one.coords)
-        np.testing.assert_array_equal(vox.colors, one.colors)
-        assert vox.origin == pytest.approx(one.origin) and vox.size == pytest.approx(one.size)
+        assert_same_voxels(vox, one)
     assert stages == sorted(stages) and stages[-1] == 1.0 and len(stages) > len(batch)
+
+
+def assert_same_voxels(vox, one):
+    np.testing.assert_array_equal(vox.coords, one.coords)
+    np.testing.assert_array_equal(vox.colors, one.colors)
+    np.testing.assert_array_equal(vox.normals, one.normals)
+    np.testing.assert_array_equal(vox.coverage, one.coverage)
+    assert vox.fragments == one.fragments and vox.mode == one.mode
+    assert vox.origin == pytest.approx(one.origin, abs=0) and vox.size == one.size
+
+
+@pytest.mark.parametrize("mode", ["conservative", "thin"])
+def test_a_batch_of_many_slots_equals_one_call_per_mesh(mode):
+    # 70 meshes (slots 4 a side, in one build): spheres, boxes and tori of many sizes, vertex
+    # colours on some, a textured glTF and a mesh read from a file among them.
+    from conftest import shared
+
+    rng = np.random.default_rng(9)
+    batch = []
+    for k in range(68):
+        m = [tc.icosphere, tc.box, lambda: tc.torus(1.0, 0.25)][k % 3]()
+        m.apply_transform(trimesh_rotation(rng) @ np.diag([*(0.2 + 3 * rng.random(3)), 1.0]))
+        colors = rng.integers(0, 256, (len(m.vertices), 4), np.uint8) if k % 4 == 0 else None
+        batch.append(svo.Mesh(m.vertices, m.faces, colors=colors))
+    batch += [shared("gltf/DamagedHelmet/DamagedHelmet.glb"), shared("teapot/teapot.obj")]
+    got = svo.voxelize_many(batch, 40, mode)
+    for mesh, vox in zip(batch, got):
+        assert_same_voxels(vox, svo.voxelize(mesh, 40, mode))
+    assert len(np.unique(got[-2].colors.view(np.uint32))) > 100
 
 
 def test_a_bad_mesh_is_named_or_collected():

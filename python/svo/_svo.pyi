@@ -44,6 +44,7 @@ __all__ = [
     "tile_levels_for",
     "tile_plan",
     "voxelize",
+    "voxelize_many",
     "write_exr",
     "write_png",
 ]
@@ -69,6 +70,12 @@ def set_settings(
     shader_patch: str | None,
     trace: bool,
 ) -> None: ...
+def voxelize_many(
+    meshes: list[object],
+    resolution: int,
+    mode: str,
+    progress: Callable[[str, float], None] | None = None,
+) -> list[dict[str, object] | BaseException]: ...
 def voxelize(
     mesh: object,
     resolution: int,

@@ -20,11 +20,7 @@ def _run(
     errors: str,
     progress: Callable[[str, float], None] | None,
 ) -> list[T | SvoError]:
-    if errors not in ERRORS:
-        raise ArgumentError(f"errors must be one of {', '.join(ERRORS)}, not {errors!r}")
-    if isinstance(meshes, (str, bytes)) or not isinstance(meshes, Iterable):
-        raise ArgumentError(f"meshes must be a list of meshes (or paths), not {type(meshes).__name__}")
-    items = list(meshes)
+    items = _items(meshes, errors)
     out: list[T | SvoError] = []
     for i, mesh in enumerate(items):
         # Each mesh's own stages report as its share of the whole list.
@@ -48,6 +44,14 @@ def _run(
     return out
 
 
+def _items(meshes: Iterable, errors: str) -> list:
+    if errors not in ERRORS:
+        raise ArgumentError(f"errors must be one of {', '.join(ERRORS)}, not {errors!r}")
+    if isinstance(meshes, (str, bytes)) or not isinstance(meshes, Iterable):
+        raise ArgumentError(f"meshes must be a list of meshes (or paths), not {type(meshes).__name__}")
+    return list(meshes)
+
+
 def voxelize_many(
     meshes: Iterable,
     resolution: int,
@@ -58,13 +62,47 @@ def voxelize_many(
 ) -> list:
     """:func:`svo.voxelize` of each of ``meshes`` (:class:`svo.Mesh`, ``trimesh.Trimesh`` or
     paths) at ``resolution``, each on its own grid (its bounding cube with the default margin),
-    returned in order. A mesh that cannot be voxelized raises its error (an
-    :class:`svo.SvoError` subclass) naming its index; with ``errors="collect"`` the error is
-    returned in its place and the rest go on (bad arguments, such as the resolution, raise
-    :class:`svo.ArgumentError` either way). ``progress(stage, fraction)`` covers the list."""
-    from .voxels import voxelize
+    returned in order. The meshes are voxelized together, in as few GPU builds as fit (each
+    mesh's grid in a slot of one octree): a result equals the single call's, voxel for voxel.
+    A mesh that cannot be voxelized raises its error (an :class:`svo.SvoError` subclass) naming
+    its index; with ``errors="collect"`` the error is returned in its place and the rest go on
+    (bad arguments, such as the resolution, raise :class:`svo.ArgumentError` either way).
+    ``progress(stage, fraction)`` covers the list."""
+    import numpy as np
 
-    return _run(meshes, lambda m, p: voxelize(m, resolution, mode, progress=p), errors, progress)
+    from . import _svo
+    from .voxels import Voxels, as_mesh, grid_arguments
+
+    items = _items(meshes, errors)
+    if isinstance(resolution, bool) or not isinstance(resolution, (int, np.integer)):
+        raise ArgumentError(f"resolution must be an integer, not {resolution!r}")
+    mode, _, _ = grid_arguments(mode, None, None)
+    out: list = [None] * len(items)
+    ready = []
+    for i, mesh in enumerate(items):
+        try:
+            ready.append((i, as_mesh(mesh)))
+        except ArgumentError:
+            raise
+        except SvoError as e:
+            out[i] = e
+    results = _svo.voxelize_many([m for _, m in ready], int(resolution), mode, progress) if ready else []
+    for (i, _), r in zip(ready, results):
+        if isinstance(r, ArgumentError):
+            raise r  # the call's arguments, not this mesh: every mesh fails alike
+        out[i] = r if isinstance(r, SvoError) else Voxels(
+            r["coords"], r["colors"], r["normals"], r["coverage"], r["resolution"], r["origin"], r["size"],
+            mode, r["fragments"], r["timings"],
+        )  # fmt: skip
+    for i, r in enumerate(out):
+        if isinstance(r, SvoError):
+            named = type(r)(f"mesh {i}: {r}")
+            if errors == "raise":
+                raise named from r
+            out[i] = named
+    if progress is not None:
+        progress("done", 1.0)
+    return out
 
 
 def build_octree_many(

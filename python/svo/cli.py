@@ -571,7 +571,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.set_defaults(run=_view)
 
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
-    b.add_argument("what", choices=("voxelize", "octree", "render", "dynamic", "tiled"), help="what to benchmark")
+    b.add_argument(
+        "what", choices=("voxelize", "octree", "batch", "render", "dynamic", "tiled"), help="what to benchmark"
+    )
     b.add_argument(
         "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"
     )
@@ -581,7 +583,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="mesh or scene names: bunny dragon sponza; render: cornell sponza helmet (default: all)",
     )
-    b.add_argument("--resolutions", type=int, nargs="*", default=[128, 512, 1024], help="voxelize: grid resolutions")
+    b.add_argument(
+        "--resolutions",
+        type=int,
+        nargs="*",
+        default=None,
+        help="voxelize: grid resolutions (default 128 512 1024); batch: the first (default 64)",
+    )
     b.add_argument("--levels", type=int, nargs="*", default=[9, 10], help="octree: levels (default 9 10)")
     b.add_argument("--modes", nargs="*", default=["conservative", "thin"], choices=("conservative", "thin"))
     b.add_argument("--repeats", type=int, default=3, help="runs per measurement; the median is reported")
@@ -599,6 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--ray-levels", type=int, default=12, help="tiled: the levels also built on Ray (default 12)")
     b.add_argument("--ray-workers", type=int, nargs="*", default=[1, 2], help="tiled: Ray worker counts (default 1 2)")
     b.add_argument("--batch-files", type=int, default=24, help="tiled: files in the Ray batch table (default 24)")
+    b.add_argument("--batch-meshes", type=int, default=1000, help="batch: meshes in the dataset (default 1000)")
     b.set_defaults(run=_bench)
     return p
 

@@ -22,6 +22,9 @@ struct GridParams {
     chunk_end: u32,
     small_pixels: u32,    // triangles of at most this many pixels go through the compute pass
     hash_mask: u32,       // slots of the insertion's hash table of voxels, minus 1 (a power of 2)
+    batched: u32,         // 1: many meshes, each on its own grid in a slot of this one (below)
+    slot_bits: u32,       // log2 of the slots a side
+    slot_scale: u32,      // log2 of a slot's side in voxels (its grid's resolution, rounded up)
 }
 
 // counters[] indices
@@ -41,6 +44,19 @@ const FLAG_VOXEL_OVERFLOW: u32 = 4u;
 // nodes of the finest level (voxels) the voxel's index in the voxel store.
 const NODE_FLAG: u32 = 0x80000000u;
 const NODE_CHILD: u32 = 0x7fffffffu;
+
+// A batch of meshes (grid.batched) voxelizes each on its own grid, in local voxel coordinates,
+// and places its fragments in its slot of one octree: slot s lies at (s % S, s / S % S, s / S^2)
+// slots of 2^slot_scale voxels, S = 2^slot_bits slots a side.
+fn slot_offset(s: u32, bits: u32, scale: u32) -> vec3<u32> {
+    let m = (1u << bits) - 1u;
+    return vec3<u32>(s & m, (s >> bits) & m, s >> (2u * bits)) << vec3<u32>(scale);
+}
+
+fn slot_of(c: vec3<u32>, bits: u32, scale: u32) -> u32 {
+    let q = c >> vec3<u32>(scale);
+    return q.x | (q.y << bits) | (q.z << (2u * bits));
+}
 
 // Tile metadata: the coordinates and level of the node whose children the tile holds.
 fn pack_tile_meta(c: vec3<u32>, lvl: u32) -> vec2<u32> {

@@ -1,7 +1,8 @@
 // The per-triangle record written by the setup pass and read by the raster pass.
 // Positions are in voxel units (grid origin at 0, one voxel = 1).
 struct Tri {
-    p0: vec4<f32>,    // xyz: vertex 0; w: bitcast info (axis | degenerate << 2 | interior_ok << 3)
+    p0: vec4<f32>,    // xyz: vertex 0; w: bitcast info (axis | degenerate << 2 | interior_ok << 3
+                      // | a batch's slot << 8)
     e0: vec4<f32>,    // xyz: p1 - p0; w: bitcast RGBA8 colour of vertex 0
     e1: vec4<f32>,    // xyz: p2 - p0; w: bitcast RGBA8 colour of vertex 1
     n: vec4<f32>,     // xyz: unit normal (0 when degenerate); w: bitcast RGBA8 colour of vertex 2
@@ -16,6 +17,7 @@ const NO_SURFACE: u32 = 0xffffffffu;
 
 const INFO_DEGENERATE: u32 = 4u;
 const INFO_INTERIOR_OK: u32 = 8u;
+const INFO_SLOT_SHIFT: u32 = 8u;
 
 // Dominant-axis frame: (u, v) is the projection plane, w the depth axis.
 fn to_uvw(p: vec3<f32>, axis: u32) -> vec3<f32> {

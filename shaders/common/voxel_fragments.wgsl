@@ -20,6 +20,7 @@ const SAMPLE3 = vec2<f32>(0.625, 0.875);
 
 struct Local {
     axis: u32,
+    slot: vec3<u32>,   // where a batch's mesh lies in the build's grid (0 outside batches)
     degenerate: bool,
     interior_ok: bool,
     p0: vec3<f32>,     // uvw
@@ -35,6 +36,7 @@ fn local(tri: Tri) -> Local {
     var l: Local;
     let info = bitcast<u32>(tri.p0.w);
     l.axis = info & 3u;
+    l.slot = slot_offset(info >> INFO_SLOT_SHIFT, grid.slot_bits, grid.slot_scale);
     l.degenerate = (info & INFO_DEGENERATE) != 0u;
     l.interior_ok = (info & INFO_INTERIOR_OK) != 0u;
     l.p0 = to_uvw(tri.p0.xyz, l.axis);
@@ -212,7 +214,7 @@ fn emit(l: Local, pu: u32, pv: u32, k0: u32, bits: u32, mask: u32, color: u32, n
     while rest != 0u {
         let b = firstTrailingBit(rest);
         rest &= rest - 1u;
-        let c = vec3<u32>(from_uvw(vec3<f32>(f32(pu), f32(pv), f32(k0 + b)), l.axis));
+        let c = vec3<u32>(from_uvw(vec3<f32>(f32(pu), f32(pv), f32(k0 + b)), l.axis)) + l.slot;
         let pc = pack_coords(c, mask);
         frags[slot] = vec4<u32>(pc.x, pc.y, color, normal);
         slot++;

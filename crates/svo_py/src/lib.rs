@@ -346,6 +346,57 @@ fn voxelize<'py>(
     })();
     let (mesh, opts) = prepared.map_err(|e| py_err(py, e))?;
     let vox = run_detached(py, progress, |report| voxelizer()?.voxelize(&mesh, &opts, report))?;
+    voxels_dict(py, vox)
+}
+
+/// `voxelize` of each mesh on its own grid, batched (`Voxelizer::voxelize_many`): per mesh its
+/// voxels' dict, or its error (an `svo.SvoError`) in its place.
+#[pyfunction]
+#[pyo3(signature = (meshes, resolution, mode, progress=None))]
+fn voxelize_many<'py>(
+    py: Python<'py>,
+    meshes: Vec<Bound<'py, PyAny>>,
+    resolution: i64,
+    mode: &str,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Vec<Bound<'py, PyAny>>> {
+    let prepared = (|| -> Result<(u32, Mode), SvoError> {
+        let mode: Mode = mode.parse()?;
+        let resolution = u32::try_from(resolution).map_err(|_| {
+            SvoError::InvalidArgument(format!("resolution must be a positive integer, not {resolution}"))
+        })?;
+        Ok((resolution, mode))
+    })();
+    let (resolution, mode) = prepared.map_err(|e| py_err(py, e))?;
+    // A mesh that does not convert gets its error in its place; the rest are voxelized together.
+    let mut results: Vec<Option<Result<svo_core::Voxels, SvoError>>> = Vec::new();
+    let mut valid = Vec::new();
+    for (i, m) in meshes.iter().enumerate() {
+        match extract_arg::<PyMesh>(m, &format!("meshes[{i}]")).and_then(|m| m.core()) {
+            Ok(mesh) => {
+                valid.push(mesh);
+                results.push(None);
+            }
+            Err(e) => results.push(Some(Err(e))),
+        }
+    }
+    let done = run_detached(py, progress, |report| {
+        Ok(voxelizer()?.voxelize_many(&valid, resolution, mode, report))
+    })?;
+    let mut done = done.into_iter();
+    results
+        .into_iter()
+        .map(
+            |r| match r.unwrap_or_else(|| done.next().expect("one result per valid mesh")) {
+                Ok(v) => Ok(voxels_dict(py, v)?.into_any()),
+                Err(e) => Ok(py_err(py, e).into_value(py).into_bound(py).into_any()),
+            },
+        )
+        .collect()
+}
+
+/// A `Voxels`' arrays and grid as the dict `svo.Voxels` is made from.
+fn voxels_dict(py: Python<'_>, vox: svo_core::Voxels) -> PyResult<Bound<'_, PyDict>> {
     let k = vox.len();
     let d = PyDict::new(py);
     // Rows become flat vectors without copying (same alignment), then numpy arrays that own them.
@@ -687,6 +738,7 @@ fn _svo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(settings, m)?)?;
     m.add_function(wrap_pyfunction!(set_settings, m)?)?;
     m.add_function(wrap_pyfunction!(voxelize, m)?)?;
+    m.add_function(wrap_pyfunction!(voxelize_many, m)?)?;
     m.add_function(wrap_pyfunction!(load_gltf, m)?)?;
     m.add_function(wrap_pyfunction!(load_obj, m)?)?;
     m.add_function(wrap_pyfunction!(write_png, m)?)?;

@@ -1,4 +1,4 @@
-"""``svo bench voxelize|octree|render|dynamic|tiled``: svo against its peers in one run (see
+"""``svo bench voxelize|octree|batch|render|dynamic|tiled``: svo against its peers in one run (see
 BENCHMARKS.md). :mod:`.build` has the voxelization and octree tables, :mod:`.render` the
 renderer's, :mod:`.dynamic` the dynamic scenes' updates against full rebuilds."""
 
@@ -20,6 +20,10 @@ def main(args) -> int:
         from .tiled import run as run_tiled
 
         table = run_tiled(args)
+    elif args.what == "batch":
+        from .batch import run as run_batch
+
+        table = run_batch(args)
     elif args.what == "dynamic":
         from .dynamic import run as run_dynamic
 

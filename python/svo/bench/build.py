@@ -48,7 +48,7 @@ def run(args) -> list[dict]:
     rows = []
     for name in names:
         mesh = svo.load_mesh(data / MESHES[name])
-        for res in args.resolutions:
+        for res in args.resolutions or [128, 512, 1024]:
             peers: dict[str, tuple[float, int]] = {}
             for mode in args.modes:
                 stage_runs = []

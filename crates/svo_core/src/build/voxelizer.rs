@@ -17,6 +17,9 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use wgpu::BufferUsages as U;
 
+/// Triangles one batch of [`Voxelizer::voxelize_many`] takes, about (its last mesh may pass it).
+const BATCH_TRIANGLES: usize = 1 << 20;
+
 /// Voxelizes meshes on one GPU context; pipelines are compiled once and reused.
 pub struct Voxelizer {
     ctx: Arc<Context>,
@@ -132,6 +135,147 @@ impl Voxelizer {
         Ok(out)
     }
 
+    /// Voxelizes each of `meshes` on its own grid (its bounding cube at `resolution`, as
+    /// [`Voxelizer::voxelize`] without origin or size gives), in order, in as few builds as fit:
+    /// each build places its meshes' grids side by side, in slots of one octree, so a batch of
+    /// small meshes costs about one build. Each mesh's voxels, colours, normals, coverage and
+    /// fragment count are what it gives alone; its timings are its build's. A mesh that fails
+    /// gets its error in its place (a build that fails is retried mesh by mesh, so each error
+    /// is its own mesh's).
+    pub fn voxelize_many(
+        &self,
+        meshes: &[Mesh],
+        resolution: u32,
+        mode: Mode,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Vec<Result<Voxels>> {
+        let mut out: Vec<Option<Result<Voxels>>> = (0..meshes.len()).map(|_| None).collect();
+        let mut ready = Vec::new();
+        for (i, m) in meshes.iter().enumerate() {
+            match m
+                .validate()
+                .and_then(|_| Grid::resolve(m, resolution, None, None, self.max_resolution()))
+            {
+                Ok(g) => ready.push((i, g)),
+                Err(e) => out[i] = Some(Err(e)),
+            }
+        }
+        // Slots of 2^k voxels a side, at most 2^15 voxels a side in all (16-bit coordinates).
+        let side = resolution.next_power_of_two();
+        let most = ((1u64 << 15) / side as u64).pow(3).min(1 << 24) as usize;
+        let mut done = 0usize;
+        let mut start = 0;
+        while start < ready.len() {
+            let mut end = start;
+            let mut triangles = 0usize;
+            while end < ready.len() && end - start < most && (end == start || triangles < BATCH_TRIANGLES) {
+                triangles += meshes[ready[end].0].triangles.len();
+                end += 1;
+            }
+            let group = &ready[start..end];
+            let items: Vec<(&Mesh, Grid)> = group.iter().map(|&(i, g)| (&meshes[i], g)).collect();
+            // The build's own progress takes the first half of its share, its meshes the rest.
+            let (n, share) = (meshes.len() as f64, group.len() as f64);
+            let mut inner = |stage: &str, f: f64| progress(stage, (done as f64 + 0.5 * f * share) / n);
+            match self.voxelize_batch(&items, mode, &mut inner) {
+                Ok(voxels) => {
+                    for (&(i, _), v) in group.iter().zip(voxels) {
+                        out[i] = Some(Ok(v));
+                    }
+                }
+                Err(_) => {
+                    for &(i, g) in group {
+                        let opts = VoxelizeOptions {
+                            resolution,
+                            mode,
+                            origin: Some(g.origin),
+                            size: Some(g.size),
+                        };
+                        out[i] = Some(self.voxelize(&meshes[i], &opts, &mut |_, _| {}));
+                    }
+                }
+            }
+            for k in 0..group.len() {
+                progress("voxelize", (done as f64 + 0.5 * share + 0.5 * (k + 1) as f64) / n);
+            }
+            done += group.len();
+            start = end;
+        }
+        out.into_iter().map(|v| v.expect("every mesh has its result")).collect()
+    }
+
+    /// One build of a batch: each mesh with its grid (all of one resolution) in slot k of the
+    /// build's grid, then the voxels split by slot.
+    fn voxelize_batch(
+        &self,
+        meshes: &[(&Mesh, Grid)],
+        mode: Mode,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<Vec<Voxels>> {
+        let ctx = &*self.ctx;
+        let first = meshes[0].1;
+        let side = first.resolution.next_power_of_two();
+        let slot_bits = (0..).find(|b| 1u64 << (3 * b) >= meshes.len() as u64).unwrap_or(0);
+        let mut params = GridParams::new(&first, mode);
+        params.levels = side.trailing_zeros() + slot_bits;
+        params.batched = 1;
+        params.slot_bits = slot_bits;
+        params.slot_scale = side.trailing_zeros();
+        let mut b = self.start(first, params, Instant::now())?;
+        b.gpu.slot_frags = ctx.storage_with(
+            "svo.voxelize.slot_fragments",
+            bytemuck::cast_slice(&vec![0u32; meshes.len()]),
+            U::COPY_SRC,
+        )?;
+        // The meshes appended, each split as it is alone; each vertex's slot; each slot's grid.
+        let mut all = Mesh::default();
+        let (mut vertex_mesh, mut grids) = (Vec::new(), Vec::new());
+        for (k, (mesh, grid)) in meshes.iter().enumerate() {
+            let mesh = split_large(mesh, grid, self.fragment_limit() as u64 / 2);
+            vertex_mesh.extend(std::iter::repeat_n(k as u32, mesh.positions.len()));
+            let [x, y, z] = grid.origin;
+            grids.push([x, y, z, grid.resolution as f32 / grid.size]);
+            all.append(&mesh);
+        }
+        self.add_input(&mut b, &all, Some((&vertex_mesh, &grids)), progress)?;
+        self.compact(&mut b)?;
+        let voxels = sort(self.read_voxels(&b)?);
+        let bytes = meshes.len() as u64 * 4;
+        let staging = ctx.buffer("svo.voxelize.slot_fragments.readback", bytes, U::MAP_READ | U::COPY_DST)?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(&b.gpu.slot_frags, 0, &staging, 0, bytes);
+        ctx.queue.submit([enc.finish()]);
+        let fragments: Vec<u32> =
+            ctx.map_read_with(&staging, |v| bytemuck::pod_collect_to_vec(&v[..bytes as usize]))?;
+        let timings = b.timings();
+        self.recycle(b);
+        // Split by slot: sorted by (x, y, z) in the whole grid, each slot's voxels stay sorted by
+        // their own coordinates.
+        let mut out: Vec<Voxels> = meshes
+            .iter()
+            .zip(&fragments)
+            .map(|((_, grid), &f)| Voxels {
+                grid: *grid,
+                fragments: f as u64,
+                timings: timings.clone(),
+                ..Voxels::default()
+            })
+            .collect();
+        let (mask, shift) = ((1u32 << slot_bits) - 1, side.trailing_zeros());
+        for i in 0..voxels.len() {
+            let c = voxels.coords[i];
+            let q = c.map(|v| v >> shift);
+            let slot = (q[0] | (q[1] << slot_bits) | (q[2] << (2 * slot_bits))) as usize;
+            let v = &mut out[slot];
+            v.coords.push(c.map(|v| v & (side - 1)));
+            v.colors.push(voxels.colors[i]);
+            v.normals.push(voxels.normals[i]);
+            v.coverage.push(voxels.coverage[i]);
+            debug_assert!(q.iter().all(|&s| s <= mask));
+        }
+        Ok(out)
+    }
+
     /// Rasterizes, builds the octree and merges the fragments into their voxels, leaving all of
     /// it on the GPU with the voxel values compacted in place.
     pub(crate) fn build(
@@ -169,12 +313,25 @@ impl Voxelizer {
         if mesh.triangles.is_empty() {
             return Ok(());
         }
+        let mesh = split_large(mesh, &b.grid, self.fragment_limit() as u64 / 2);
+        self.add_input(b, &mesh, None, progress)
+    }
+
+    /// [`Voxelizer::add_mesh`] of a mesh whose triangles fit a fragment list each; a batch's
+    /// (many meshes appended) with each vertex's mesh and each mesh's grid.
+    fn add_input(
+        &self,
+        b: &mut Built,
+        mesh: &Mesh,
+        batch: Option<(&[u32], &[[f32; 4]])>,
+        progress: &mut dyn FnMut(&str, f64),
+    ) -> Result<()> {
         let ctx = &*self.ctx;
         let wall = b.wall;
         let max_frags = self.fragment_limit();
-        let mesh = split_large(mesh, &b.grid, max_frags as u64 / 2);
         b.gpu.params.has_colors = mesh.colors.is_some() as u32;
-        let input = RasterInput::new(ctx, &mesh, b.grid.resolution, self.raster.atlas_for(&mesh)?)?;
+        let atlas = self.raster.atlas_for(mesh)?;
+        let input = RasterInput::new(ctx, mesh, b.grid.resolution, atlas, batch)?;
         b.gpu.params.has_surface = input.textured() as u32;
         ctx.trace(wall, "uploaded");
         let ntri = input.triangles;

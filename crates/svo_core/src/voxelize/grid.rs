@@ -111,7 +111,12 @@ pub(crate) struct GridParams {
     pub small_pixels: u32,
     /// Slots of the insertion's hash table of voxels, minus one (a power of two minus one).
     pub hash_mask: u32,
-    pub pad1: u32,
+    /// 1 where the build voxelizes a batch of meshes, each in its slot (`shaders/common/grid.wgsl`).
+    pub batched: u32,
+    /// log2 of the slots a side, and of a slot's side in voxels.
+    pub slot_bits: u32,
+    pub slot_scale: u32,
+    pub pad1: [u32; 2],
 }
 
 impl GridParams {
@@ -135,7 +140,7 @@ impl GridParams {
 pub(crate) fn mirror() -> crate::shaders::Mirror {
     crate::shaders::mirror!(GridParams => "GridParams" in crate::shaders::VOXELIZE_SETUP;
         origin, inv_h, resolution, levels, mode, tri_count, frag_capacity, node_capacity,
-        voxel_capacity, eps, has_colors, voxel_count, list_capacity, has_surface, clip_lo, clip_hi, chunk_start, chunk_end, small_pixels, hash_mask)
+        voxel_capacity, eps, has_colors, voxel_count, list_capacity, has_surface, clip_lo, clip_hi, chunk_start, chunk_end, small_pixels, hash_mask, batched, slot_bits, slot_scale)
 }
 
 // Counter indices and flags, as in shaders/common/grid.wgsl.
@@ -177,6 +182,8 @@ pub(crate) struct GridBuffers {
     pub params_buffer: wgpu::Buffer,
     pub counters: wgpu::Buffer,
     pub args: wgpu::Buffer,
+    /// A batch's fragments per mesh, counted by the merge (a small unused buffer otherwise).
+    pub slot_frags: wgpu::Buffer,
     staging: wgpu::Buffer,
     pub last: [u32; 8],
 }
@@ -194,6 +201,7 @@ impl GridBuffers {
             )?,
             counters: ctx.storage_with("svo.voxelize.counters", bytemuck::cast_slice(&start), U::COPY_SRC)?,
             args: ctx.buffer("svo.voxelize.indirect", 64, U::STORAGE | U::INDIRECT)?,
+            slot_frags: ctx.buffer("svo.voxelize.slot_fragments", 16, U::STORAGE)?,
             staging: ctx.buffer("svo.voxelize.counters.readback", 32, U::MAP_READ | U::COPY_DST)?,
             last: start,
         };

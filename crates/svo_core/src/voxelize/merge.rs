@@ -96,7 +96,9 @@ impl Merge {
                 .enumerate()
                 .map(|(i, b)| (5 + i as u32, b.as_entire_binding())),
         );
-        let bg = bind(&self.ctx, &self.merge, "svo.voxels_merge", &entries);
+        let mut merge_entries = entries.clone();
+        merge_entries.push((17, grid.slot_frags.as_entire_binding()));
+        let bg = bind(&self.ctx, &self.merge, "svo.voxels_merge", &merge_entries);
         let mut enc = self.ctx.device.create_command_encoder(&Default::default());
         let timing = prof.compute("merge");
         compute_pass(

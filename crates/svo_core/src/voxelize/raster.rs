@@ -99,6 +99,9 @@ pub(crate) struct RasterInput {
     surface: wgpu::Buffer,
     /// The mesh's textures, where it has any.
     atlas: Option<Arc<TextureAtlas>>,
+    /// A batch's: each vertex's mesh, and each mesh's grid (origin, voxels per unit).
+    vertex_mesh: wgpu::Buffer,
+    mesh_grids: wgpu::Buffer,
     tris: wgpu::Buffer,
     /// The chunk's triangles the compute pass leaves to the rasterizer, and the indirect draw
     /// of them it writes.
@@ -112,8 +115,16 @@ pub(crate) struct RasterInput {
 
 impl RasterInput {
     /// Uploads `mesh` for a `resolution`^3 viewport; its textures are `atlas` (from
-    /// [`Raster::atlas_for`]).
-    pub fn new(ctx: &Context, mesh: &Mesh, resolution: u32, atlas: Option<Arc<TextureAtlas>>) -> Result<RasterInput> {
+    /// [`Raster::atlas_for`]). A batch's mesh (many meshes appended) gives each vertex's mesh and
+    /// each mesh's grid (origin, voxels per unit) as `batch`.
+    pub fn new(
+        ctx: &Context,
+        mesh: &Mesh,
+        resolution: u32,
+        atlas: Option<Arc<TextureAtlas>>,
+        batch: Option<(&[u32], &[[f32; 4]])>,
+    ) -> Result<RasterInput> {
+        let (vertex_mesh, mesh_grids) = batch.unwrap_or((&[0], &[[0.0; 4]]));
         let colors: Vec<u32> = match &mesh.colors {
             Some(c) => c.iter().map(|c| u32::from_le_bytes(*c)).collect(),
             None => vec![0],
@@ -161,6 +172,8 @@ impl RasterInput {
             colors: ctx.storage_with("svo.mesh.colors", bytemuck::cast_slice(&colors), U::empty())?,
             surface: ctx.storage_with("svo.mesh.surface", bytemuck::cast_slice(&surface), U::empty())?,
             atlas,
+            vertex_mesh: ctx.storage_with("svo.mesh.vertex_mesh", bytemuck::cast_slice(vertex_mesh), U::empty())?,
+            mesh_grids: ctx.storage_with("svo.mesh.grids", bytemuck::cast_slice(mesh_grids), U::empty())?,
             tris: ctx.buffer("svo.voxelize.triangles", batch * TRI_BYTES, U::STORAGE)?,
             large: ctx.buffer("svo.voxelize.large_triangles", batch.max(1) * 4, U::STORAGE)?,
             draw: ctx.buffer("svo.voxelize.draw", 16, U::STORAGE | U::INDIRECT | U::COPY_DST)?,
@@ -258,6 +271,8 @@ impl Raster {
             (4, input.tris.as_entire_binding()),
             (5, input.bounds.as_entire_binding()),
             (6, input.surface.as_entire_binding()),
+            (7, input.vertex_mesh.as_entire_binding()),
+            (8, input.mesh_grids.as_entire_binding()),
         ];
         let bg = bind(ctx, &self.setup, "svo.voxelize_setup", &entries);
         let timing = prof.compute("setup");
