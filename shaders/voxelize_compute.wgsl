@@ -16,8 +16,9 @@
 
 // lavapipe cuts a long-running invocation's loops short: one flat triangle walked here lost
 // fragments from about 9000 on (measured, tests/test_hybrid.py). So a triangle whose fragment
-// bound passes this goes to the rasterizer whatever the threshold.
+// bound or pixel box passes these goes to the rasterizer whatever the threshold.
 const LOOP_BOUND: u32 = 2048u;
+const LOOP_PIXELS: f32 = 4096.0;
 
 @compute @workgroup_size(256)
 fn voxelize_small(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -28,7 +29,10 @@ fn voxelize_small(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
     let l = local(tri);
     let b = pixel_box(l);
     let size = max(b.zw - b.xy + vec2<f32>(1.0), vec2<f32>(0.0));
-    if size.x * size.y > f32(grid.small_pixels) || bounds[t] > LOOP_BOUND {
+    let pixels = size.x * size.y;
+    // Beyond the dilation's reach the rasterizer would miss pixels this pass walks: every
+    // triangle is drawn then, as before the compute pass, so both paths stay the same.
+    if pixels > min(f32(grid.small_pixels), LOOP_PIXELS) || bounds[t] > LOOP_BOUND || !within_dilation(grid.eps) {
         large[atomicAdd(&draw[0], 6u) / 6u] = t;
         return;
     }

@@ -16,8 +16,6 @@
 @group(0) @binding(7) var<storage, read> vertex_mesh: array<u32>;
 @group(0) @binding(8) var<storage, read> mesh_grids: array<vec4<f32>>;
 
-// Raster dilation beyond half a pixel: larger than the rasterizer's sub-pixel snapping (1/256).
-const DILATE: f32 = 0.515625;
 // How far (pixels) a dilated corner may reach beyond the triangle's box (about a 15 degree angle).
 const SPIKE: f32 = 4.0;
 
@@ -137,7 +135,7 @@ fn setup(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     // within 0.5 + eps of an edge lie in the dilated polygon and its box): R up to 8192 or so;
     // beyond, a tile rasterizes what the whole grid would, clipped in the fragment shader.
     let tiled = any(grid.clip_lo != vec3<u32>(0u)) || any(grid.clip_hi != vec3<u32>(grid.resolution));
-    if tiled && 0.5 + grid.eps + 1.0 / 256.0 <= DILATE {
+    if tiled && within_dilation(grid.eps) {
         let clo = max(lo, to_uvw(vec3<f32>(grid.clip_lo), axis).xy);
         let chi = max(clo, min(hi, to_uvw(vec3<f32>(grid.clip_hi), axis).xy));
         let cut = (chi.x - clo.x) * (chi.y - clo.y);

@@ -86,7 +86,7 @@ def voxelize_many(
             raise
         except SvoError as e:
             out[i] = e
-    results = _svo.voxelize_many([m for _, m in ready], int(resolution), mode, progress) if ready else []
+    results = _svo.voxelize_many([m for _, m in ready], int(resolution), mode, progress)
     for (i, _), r in zip(ready, results):
         if isinstance(r, ArgumentError):
             raise r  # the call's arguments, not this mesh: every mesh fails alike

@@ -15,6 +15,15 @@ struct Tri {
 
 const NO_SURFACE: u32 = 0xffffffffu;
 
+// Raster dilation beyond half a pixel: larger than the rasterizer's sub-pixel snapping (1/256).
+const DILATE: f32 = 0.515625;
+
+// Whether the per-pixel tests' tolerance (pixels within 0.5 + eps of the triangle) stays inside
+// the dilation, so the rasterizer reaches every pixel they accept: grids up to about 11700.
+fn within_dilation(eps: f32) -> bool {
+    return 0.5 + eps + 1.0 / 256.0 <= DILATE;
+}
+
 const INFO_DEGENERATE: u32 = 4u;
 const INFO_INTERIOR_OK: u32 = 8u;
 const INFO_SLOT_SHIFT: u32 = 8u;

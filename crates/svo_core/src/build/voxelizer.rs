@@ -162,7 +162,7 @@ impl Voxelizer {
         }
         // Slots of 2^k voxels a side, at most 2^15 voxels a side in all (16-bit coordinates).
         let side = resolution.next_power_of_two();
-        let most = ((1u64 << 15) / side as u64).pow(3).min(1 << 24) as usize;
+        let most = ((1u64 << 15) / side as u64).pow(3).clamp(1, 1 << 24) as usize;
         let mut done = 0usize;
         let mut start = 0;
         while start < ready.len() {
@@ -175,7 +175,7 @@ impl Voxelizer {
             let group = &ready[start..end];
             let items: Vec<(&Mesh, Grid)> = group.iter().map(|&(i, g)| (&meshes[i], g)).collect();
             // The build's own progress takes the first half of its share, its meshes the rest.
-            let (n, share) = (meshes.len() as f64, group.len() as f64);
+            let (n, share) = (ready.len() as f64, group.len() as f64);
             let mut inner = |stage: &str, f: f64| progress(stage, (done as f64 + 0.5 * f * share) / n);
             match self.voxelize_batch(&items, mode, &mut inner) {
                 Ok(voxels) => {
@@ -217,7 +217,7 @@ impl Voxelizer {
         let side = first.resolution.next_power_of_two();
         let slot_bits = (0..).find(|b| 1u64 << (3 * b) >= meshes.len() as u64).unwrap_or(0);
         let mut params = GridParams::new(&first, mode);
-        params.levels = side.trailing_zeros() + slot_bits;
+        params.levels = (side.trailing_zeros() + slot_bits).max(first.levels());
         params.batched = 1;
         params.slot_bits = slot_bits;
         params.slot_scale = side.trailing_zeros();
@@ -231,7 +231,12 @@ impl Voxelizer {
         let mut all = Mesh::default();
         let (mut vertex_mesh, mut grids) = (Vec::new(), Vec::new());
         for (k, (mesh, grid)) in meshes.iter().enumerate() {
-            let mesh = split_large(mesh, grid, self.fragment_limit() as u64 / 2);
+            let mut mesh = split_large(mesh, grid, self.fragment_limit() as u64 / 2);
+            if mesh.uvs[0].is_none() && mesh.texture_of.is_some() {
+                // Untextured alone (no coordinates to read them at): so in the batch too, where
+                // another mesh's coordinates would give it zeros.
+                mesh.to_mut().texture_of = None;
+            }
             vertex_mesh.extend(std::iter::repeat_n(k as u32, mesh.positions.len()));
             let [x, y, z] = grid.origin;
             grids.push([x, y, z, grid.resolution as f32 / grid.size]);

@@ -82,7 +82,7 @@ impl Grid {
     }
 }
 
-/// Mirrors `GridParams` in `shaders/common/grid.wgsl` (96 bytes).
+/// Mirrors `GridParams` in `shaders/common/grid.wgsl` (128 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
 pub(crate) struct GridParams {
