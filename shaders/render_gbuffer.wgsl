@@ -23,6 +23,8 @@ struct View {
 @group(0) @binding(7) var<storage, read> uvs: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read> tangents: array<vec4<f32>>;
 @group(0) @binding(9) var<storage, read> maps: array<MapSlot>;
+// Per triangle: its face normal and smooth flag (`render_faces.wgsl`).
+@group(0) @binding(10) var<storage, read> faces: array<vec4<f32>>;
 
 struct Varyings {
     @builtin(position) clip: vec4<f32>,
@@ -48,10 +50,8 @@ fn vertex_normal(i: u32) -> vec3<f32> {
 fn vs(@builtin(vertex_index) vi: u32) -> Varyings {
     let tri = vi / 3u;
     let v = indices[vi];
-    let a = vertex(indices[3u * tri]);
-    let b = vertex(indices[3u * tri + 1u]);
-    let c = vertex(indices[3u * tri + 2u]);
     let p = vertex(v);
+    let face = faces[tri];
     let mat = tri_material[tri];
     var out: Varyings;
     out.clip = view.view_proj * vec4<f32>(p, 1.0);
@@ -61,15 +61,11 @@ fn vs(@builtin(vertex_index) vi: u32) -> Varyings {
         out.uv = uvs[v];
         out.tangent = tangents[v];
     }
-    let cr = cross(b - a, c - a);
-    out.normal = select(cr * inverseSqrt(dot(cr, cr)), vec3<f32>(0.0, 0.0, 1.0), dot(cr, cr) < 1e-30);
+    out.normal = face.xyz;
     out.material = mat;
     // Smooth only where all three corners have a normal: a zero one makes the triangle flat.
-    let na = vertex_normal(indices[3u * tri]);
-    let nb = vertex_normal(indices[3u * tri + 1u]);
-    let nc = vertex_normal(indices[3u * tri + 2u]);
     out.smooth_normal = vertex_normal(v);
-    out.shaded_smooth = select(0u, 1u, min(min(dot(na, na), dot(nb, nb)), dot(nc, nc)) > 0.25);
+    out.shaded_smooth = select(0u, 1u, face.w > 0.5);
     return out;
 }
 

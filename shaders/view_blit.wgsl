@@ -1,15 +1,36 @@
-// The viewer's present pass: the renderer's linear frame (one texel a pixel, or a block of pixels
-// while the view moves and frames are rendered smaller) tone-mapped with
-// Narkowicz's ACES fit (as `svo.save_image`; other outputs as `svo render` writes them), drawn
-// over the window by one full-screen triangle;
+// The viewer's present pass: the renderer's packed frame, read where the camera pass left it on
+// the GPU (no read-back), one output decoded as `Frame::output` does, box-filtered where the
+// frame holds k x k samples a pixel, enlarged where it was rendered smaller than the window
+// (while the view moves), tone-mapped with Narkowicz's ACES fit (as `svo.save_image`; other
+// outputs as `svo render` writes them), drawn over the window by one full-screen triangle;
 // encoded to sRGB here unless the surface's format encodes it (SURFACE_SRGB).
 
-@group(0) @binding(0) var frame: texture_2d<f32>;
-// x: how the output is shown: 0 tone-mapped radiance, 1 clipped to [0, 1] (ao, albedo), 2 a
-// normal (x 0.5 + 0.5), as `svo render` writes them; y, z: the window's size in pixels.
-@group(0) @binding(1) var<storage, read> shown: vec4<u32>;
+// The frame: eight words a pixel (`render_shade.wgsl`'s packing: direct + AO, indirect diffuse,
+// indirect specular as f16 pairs, albedo RGBA8, the octahedral normal), or for RAW three f32
+// words of linear RGB (the octree's voxels, cast on their own).
+@group(0) @binding(0) var<storage, read> frame: array<u32>;
+
+struct Shown {
+    // Which output: an index of `OUTPUTS` (color, direct, indirect diffuse, indirect specular,
+    // ao, albedo, normal), or RAW.
+    output: u32,
+    // How it is shown: 0 tone-mapped radiance, 1 clipped to [0, 1] (ao, albedo, voxels), 2 a
+    // normal (x 0.5 + 0.5), as `svo render` writes them.
+    shown_as: u32,
+    // The frame's size in shown pixels, each k x k samples of the frame.
+    width: u32,
+    height: u32,
+    k: u32,
+    // The window's size in pixels.
+    window_w: u32,
+    window_h: u32,
+    _pad: u32,
+}
+@group(0) @binding(1) var<storage, read> shown: Shown;
 
 override SURFACE_SRGB: bool = false;
+const RAW: u32 = 7u;
+const NORMAL: u32 = 6u;
 
 @vertex
 fn vs(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
@@ -25,14 +46,65 @@ fn srgb_encode(c: vec3<f32>) -> vec3<f32> {
     return select(1.055 * pow(c, vec3<f32>(1.0 / 2.4)) - 0.055, 12.92 * c, c <= vec3<f32>(0.0031308));
 }
 
+// RGB from two words of f16 pairs: the first word's two halves, then the second's low half.
+fn half_rgb(a: u32, b: u32) -> vec3<f32> {
+    let x = unpack2x16float(a);
+    return vec3<f32>(x, unpack2x16float(b).x);
+}
+
+// The octahedral normal of `render_shade.wgsl` (15 bits an axis, 0: no surface).
+fn decode_normal(w: u32) -> vec3<f32> {
+    let qx = w & 0x7fffu;
+    let qy = (w >> 15u) & 0x7fffu;
+    if qx == 0u { return vec3<f32>(0.0); }
+    let p = vec2<f32>(f32(qx - 1u), f32(qy - 1u)) / 32766.0 * 2.0 - vec2<f32>(1.0);
+    var n = vec3<f32>(p, 1.0 - abs(p.x) - abs(p.y));
+    if n.z < 0.0 {
+        let s = select(vec2<f32>(-1.0), vec2<f32>(1.0), n.xy >= vec2<f32>(0.0));
+        n = vec3<f32>((vec2<f32>(1.0) - abs(n.yx)) * s, n.z);
+    }
+    return normalize(n);
+}
+
+// One sample of the frame's output.
+fn sample(i: u32) -> vec3<f32> {
+    if shown.output == RAW {
+        return bitcast<vec3<f32>>(vec3<u32>(frame[3u * i], frame[3u * i + 1u], frame[3u * i + 2u]));
+    }
+    let w = 8u * i;
+    switch shown.output {
+        case 0u: {
+            return half_rgb(frame[w], frame[w + 1u]) + half_rgb(frame[w + 2u], frame[w + 3u])
+                + half_rgb(frame[w + 4u], frame[w + 5u]);
+        }
+        case 1u: { return half_rgb(frame[w], frame[w + 1u]); }
+        case 2u: { return half_rgb(frame[w + 2u], frame[w + 3u]); }
+        case 3u: { return half_rgb(frame[w + 4u], frame[w + 5u]); }
+        case 4u: { return vec3<f32>(unpack2x16float(frame[w + 1u]).y); }
+        case 5u: { return unpack4x8unorm(frame[w + 6u]).rgb; }
+        default: { return decode_normal(frame[w + 7u]); }
+    }
+}
+
 @fragment
 fn fs(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
-    let size = vec2<i32>(textureDimensions(frame));
-    let texel = vec2<i32>(p.xy * vec2<f32>(size) / vec2<f32>(shown.yz));
-    let x = textureLoad(frame, min(texel, size - vec2<i32>(1)), 0).rgb;
+    let size = vec2<u32>(shown.width, shown.height);
+    let window = vec2<f32>(f32(shown.window_w), f32(shown.window_h));
+    let pixel = min(vec2<u32>(p.xy * vec2<f32>(size) / window), size - vec2<u32>(1u));
+    let k = shown.k;
+    var sum = vec3<f32>(0.0);
+    for (var dy = 0u; dy < k; dy++) {
+        for (var dx = 0u; dx < k; dx++) {
+            sum += sample((pixel.y * k + dy) * size.x * k + pixel.x * k + dx);
+        }
+    }
+    var x = sum / f32(k * k);
+    if shown.output == NORMAL && k > 1u {
+        x = select(vec3<f32>(0.0), normalize(x), length(x) > 1e-6);
+    }
     var c = aces(max(x, vec3<f32>(0.0)));
-    if shown.x == 1u { c = clamp(x, vec3<f32>(0.0), vec3<f32>(1.0)); }
-    if shown.x == 2u { c = clamp(x * 0.5 + vec3<f32>(0.5), vec3<f32>(0.0), vec3<f32>(1.0)); }
+    if shown.shown_as == 1u { c = clamp(x, vec3<f32>(0.0), vec3<f32>(1.0)); }
+    if shown.shown_as == 2u { c = clamp(x * 0.5 + vec3<f32>(0.5), vec3<f32>(0.0), vec3<f32>(1.0)); }
     if SURFACE_SRGB { return vec4<f32>(c, 1.0); }
     return vec4<f32>(srgb_encode(c), 1.0);
 }

@@ -465,3 +465,43 @@ def test_supersampling_averages_the_finer_frame(cornell):
     for bad in (0, 5, 1.5, True):
         with pytest.raises(svo.ArgumentError, match="supersample"):
             cornell.render(8, 8, supersample=bad)
+
+
+def test_set_options_equals_a_new_renderer():
+    """A renderer given new cone, filter and bounce settings renders what a new renderer with them
+    renders (the octree kept); new levels build the octree again, as a new renderer of that depth.
+    To one f16 step: the second bounce sums with float atomics in whatever order the threads
+    run, so two new renderers differ as much (0.00024 at 13.1 in one pixel of 5760)."""
+    scene = svo.Scene.cornell_box(mesh=None)
+    r = svo.Renderer(scene, levels=5)
+    before = r.render_all(48, 40)
+    cones = svo.ConeOptions(diffuse_cones=6, specular=False, indirect_step=2)
+    r.set_options(cones=cones, radiance_filter="axes", bounces=2)
+    assert (r.cones, r.radiance_filter, r.bounces) == (cones, "axes", 2)
+    fresh = svo.Renderer(scene, levels=5, cones=cones, radiance_filter="axes", bounces=2).render_all(48, 40)
+    got = r.render_all(48, 40)
+    for name in OUTPUTS:
+        np.testing.assert_allclose(got[name], fresh[name], rtol=2**-10, atol=1e-6, err_msg=name)
+    assert np.abs(got["indirect_diffuse"] - before["indirect_diffuse"]).max() > 1e-3
+    assert not got["indirect_specular"].any()  # the specular cone is off
+    r.set_options(levels=4)
+    assert r.levels == 4 and r.octree["levels"] == 4
+    fresh4 = svo.Renderer(scene, levels=4, cones=cones, radiance_filter="axes", bounces=2).render_all(48, 40)
+    got = r.render_all(48, 40)
+    for name in OUTPUTS:
+        np.testing.assert_allclose(got[name], fresh4[name], rtol=2**-10, atol=1e-6, err_msg=name)
+
+
+def test_a_refused_set_options_changes_nothing():
+    scene = svo.Scene.cornell_box(mesh=None)
+    r = svo.Renderer(scene, levels=4)
+    before = r.render(32, 32)
+    for bad in [{"levels": 30}, {"bounces": 3}, {"radiance_filter": "median"}, {"shadow_size": 7}]:
+        with pytest.raises(svo.ArgumentError):
+            r.set_options(**bad)
+    with pytest.raises(svo.ArgumentError, match="set_options takes"):
+        r.set_options(level=5)
+    with pytest.raises(svo.ArgumentError, match="ConeOptions"):
+        r.set_options(cones={"diffuse_cones": 3})
+    assert (r.levels, r.bounces, r.radiance_filter, r.shadow_size) == (4, 1, "lobe", 1024)
+    np.testing.assert_array_equal(r.render(32, 32), before)

@@ -209,10 +209,10 @@ def turned(eye, target, angle):
     return tuple(np.add(target, (v[0] * c + v[2] * s, v[1], -v[0] * s + v[2] * c)))
 
 
-def rendered(tmp_path, eye, target, output="color"):
+def rendered(tmp_path, eye, target, output="color", levels=5):
     out = tmp_path / f"render-{output}.png"
     done = svo(
-        "render", "--size", "160x120", "--levels", "5", "--output", output, "-o", str(out),
+        "render", "--size", "160x120", "--levels", str(levels), "--output", output, "-o", str(out),
         "--eye", *(repr(float(v)) for v in eye), "--target", *(repr(float(v)) for v in target),
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
@@ -276,8 +276,9 @@ def test_flying_and_exr_screenshots(display, tmp_path):
 
 
 def test_frames_are_rendered_smaller_while_the_view_moves(display, tmp_path):
-    """During a drag the frames are rendered at half the window's size (the title names the
-    frame's size); at rest the full frame follows."""
+    """During a drag the frames are rendered at half the window's size, their indirect light at
+    twice the indirect step (the title names both: 1 for 80x60 frames, so 2); at rest the full
+    frame follows."""
     w = Window(display, tmp_path)
     w.snap()
 
@@ -292,7 +293,7 @@ def test_frames_are_rendered_smaller_while_the_view_moves(display, tmp_path):
         time.sleep(0.05)
         seen.append(title())
     w.xdo("mouseup", "1")
-    assert any("(80x60," in t for t in seen), seen
+    assert any("(80x60, indirect step 2," in t for t in seen), seen
     for _ in range(200):
         if "(160x120," in title():
             break
@@ -426,3 +427,51 @@ def test_the_voxels_output_shows_the_octrees_levels(display, tmp_path):
     assert_close(w.snap(), shown(4))
     w.xdo("key", "Escape")
     assert w.proc.wait(120) == 0
+
+
+def test_a_drag_with_l_held_moves_the_light(display, tmp_path):
+    """With L held, a 30-pixel drag to the right moves the Cornell box's point light along the
+    view's right (+x) by 30 pixels' width at its depth, the view staying; the window then shows
+    what a renderer with the light there renders, and the viewer says where it put it."""
+    import svo as svo_module
+
+    w = Window(display, tmp_path)
+    start = w.snap()
+    w.xdo("keydown", "l")
+    w.drag(80, 60, 110, 60)
+    w.xdo("keyup", "l")
+    moved = w.snap()
+    w.xdo("key", "Escape")
+    _, err = w.proc.communicate(timeout=120)
+    assert w.proc.returncode == 0, err
+    said = [line for line in err.splitlines() if line.startswith("svo view: light 0 (point) at")]
+    assert len(said) == 1, err
+    x, y, z = map(float, said[0].split(" at ")[1].split())
+    scene = svo_module.Scene.cornell_box()
+    light, cam = scene.lights[0], scene.camera
+    depth = cam.eye[2] - light.position[2]
+    want_x = light.position[0] + 30 * 2 * depth * np.tan(np.radians(cam.fov) / 2) / 120
+    np.testing.assert_allclose((x, y, z), (want_x, light.position[1], light.position[2]), atol=2e-4)
+    lit = svo_module.Renderer(
+        scene.with_lights([svo_module.Light("point", light.intensity, position=(x, y, z))]), levels=5
+    )
+    out = tmp_path / "moved.png"
+    svo_module.save_image(lit.render(160, 120, cam), out)
+    assert np.abs(moved - start).mean() > 1.0
+    assert_close(moved, image(out))
+
+
+def test_minus_and_equals_rebuild_the_octree(display, tmp_path):
+    """- builds the octree one level coarser and = one finer: the window then shows `svo render`
+    at that depth; the voxels output follows the new depth too."""
+    eye, target = (0.0, 1.0, 3.9), (0.0, 1.0, 0.0)
+    w = Window(display, tmp_path)
+    w.xdo("key", "minus")
+    assert_close(w.snap(), rendered(tmp_path, eye, target, levels=4))
+    w.xdo("key", "equal")
+    w.xdo("key", "equal")
+    assert_close(w.snap(), rendered(tmp_path, eye, target, levels=6))
+    w.xdo("key", "Escape")
+    _, err = w.proc.communicate(timeout=120)
+    assert w.proc.returncode == 0, err
+    assert "svo view: 4 levels" in err and "svo view: 6 levels" in err, err

@@ -26,6 +26,7 @@ EPILOG = """examples:
   svo bench voxelize                         speed against Open3D and trimesh
   svo bench octree                           the seed paper's octree build table
   svo bench render --levels 8                renderer passes; error and speed against Mitsuba 3
+  svo bench view                             the viewer's frames/s, still and moving (Xvfb)
   svo bench dynamic                          moving parts and lights: each update against a rebuild
   svo bench tiled --levels 11 12 13          out-of-core builds under a memory limit, and on Ray
 
@@ -218,6 +219,7 @@ def _view(args) -> int:
         frames=args.frames,
         screenshot=args.screenshot,
         spin=args.spin,
+        moving=args.moving,
         overlay=args.overlay,
         refine=args.refine,
     )
@@ -526,10 +528,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="show a scene in a window, rendered with voxel cone traced global illumination",
         description="Open a window on a scene (or the built-in Cornell box) and render it by voxel cone tracing "
         "as the view moves: left drag orbits, middle or shift + left drag pans, right drag looks around, the "
-        "wheel zooms, W/S A/D Q/E fly, F resets the view, keys 1-7 pick the output (color, direct, indirect "
-        "diffuse, indirect specular, ao, albedo, normal), P writes a screenshot, Space plays and pauses the "
-        "scene's animations and the arrow keys step them, Esc closes. Needs a display (DISPLAY or "
-        "WAYLAND_DISPLAY); without one, use svo render.",
+        "wheel zooms, W/S A/D Q/E fly, F resets the view, C steps through the scene's cameras, keys 1-8 pick "
+        "the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal, and the octree's "
+        "voxels at the level [ and ] choose), a left drag with L held moves the selected light, - and = build "
+        "the octree one level coarser or finer, H shows and hides the panel (frame and pass times, memory, "
+        "and controls for the output, lights, animations, cones, filter and levels), P writes a screenshot, "
+        "Space plays and pauses the scene's animations and the arrow keys step them, Esc closes. While the "
+        "view moves, frames are rendered at half size with a wider indirect step. Needs a display (DISPLAY "
+        "or WAYLAND_DISPLAY); without one, use svo render.",
     )
     w.add_argument("mesh", metavar="SCENE", nargs="?", help="glTF / GLB / OBJ scene or mesh; omitted: the Cornell box")
     w.add_argument("--size", type=_size, default=(1280, 720), help="window WIDTHxHEIGHT (default 1280x720)")
@@ -549,6 +555,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.add_argument(
         "--spin", type=float, default=0.0, help="turn the view this many degrees before each frame (a scripted orbit)"
+    )
+    w.add_argument(
+        "--moving",
+        action="store_true",
+        help="count --spin's turns as a drag's: frames rendered as while the view moves (half size, twice the "
+        "indirect step), to time them",
     )
     w.add_argument("--sky", type=_rgb, metavar="R,G,B", help="a uniform sky of this radiance")
     w.add_argument("--environment", metavar="HDR", help="an equirectangular .hdr / .exr sky")
@@ -572,7 +584,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="benchmarks against peer libraries", description="Benchmarks (see BENCHMARKS.md).")
     b.add_argument(
-        "what", choices=("voxelize", "octree", "batch", "render", "dynamic", "tiled"), help="what to benchmark"
+        "what",
+        choices=("voxelize", "octree", "batch", "render", "view", "dynamic", "tiled"),
+        help="what to benchmark",
     )
     b.add_argument(
         "--data", default=None, help="folder with the shared meshes (default: ../shared/data beside the repo)"

@@ -4,7 +4,7 @@ scene's octree and its lights' radiance on the GPU and renders frames as linear 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +73,19 @@ def _camera(camera: Camera | None) -> Camera | None:
     if camera is not None and not isinstance(camera, Camera):
         raise ArgumentError(f"camera must be an svo.Camera, not {type(camera).__name__}")
     return camera
+
+
+@dataclass
+class _Settings:
+    """A renderer's settings apart from it, as the core reads them (by attribute)."""
+
+    levels: int
+    shadow_size: int
+    radiance_filter: str
+    bounces: int
+    cones: ConeOptions
+    origin: tuple | None
+    size: float | None
 
 
 class Renderer:
@@ -167,6 +180,43 @@ class Renderer:
         if output not in OUTPUTS:
             raise ArgumentError(f"output must be one of {', '.join(OUTPUTS)}, not {output!r}")
         return self._render(width, height, camera, supersample, [output])[output]
+
+    def set_options(self, progress=None, **changes) -> None:
+        """Changes the renderer's settings in place, by the constructor's names (``levels``,
+        ``shadow_size``, ``radiance_filter``, ``bounces``, ``cones``, ``origin``, ``size``). Cone
+        and filter settings re-run the light pass over the kept octree; a new grid (``levels``,
+        ``origin``, ``size``) builds the octree again, as a new renderer of the scene as posed now
+        would, and is refused for a renderer over a loaded file. A refused change leaves every
+        setting as it was."""
+        names = ("levels", "shadow_size", "radiance_filter", "bounces", "cones", "origin", "size")
+        unknown = sorted(set(changes) - set(names))
+        if unknown:
+            raise ArgumentError(f"set_options takes {', '.join(names)}, not {', '.join(unknown)}")
+        if "cones" in changes and not isinstance(changes["cones"], ConeOptions):
+            raise ArgumentError(f"cones must be an svo.ConeOptions, not {type(changes['cones']).__name__}")
+        if changes.get("origin") is not None:
+            changes["origin"] = _vec3(changes["origin"], "origin")
+        if changes.get("size") is not None:
+            changes["size"] = _number(changes["size"], "size")
+        settings = _Settings(**{n: getattr(self, n) for n in names})
+        for name, value in changes.items():
+            setattr(settings, name, value)
+        self._inner.set_options(settings, progress)  # checks every value
+        for name, value in changes.items():
+            setattr(self, name, value)
+
+    def _take_options(self) -> None:
+        """Takes the settings the core holds now (the viewer's panel and keys change them)."""
+        o = self._inner.options
+        self.levels, self.shadow_size = o["levels"], o["shadow_size"]
+        self.radiance_filter, self.bounces = o["radiance_filter"], o["bounces"]
+        cones = {f.name: o[f.name] for f in fields(ConeOptions)}
+
+        def same(mine, core):  # the core holds floats as f32
+            return np.float32(mine) == np.float32(core) if isinstance(core, float) else mine == core
+
+        if not all(same(getattr(self.cones, n), v) for n, v in cones.items()):
+            self.cones = ConeOptions(**cones)
 
     def set_lights(self, lights: list[Light]) -> None:
         """Replaces the lights and re-runs the light and filtering passes (the octree stays)."""

@@ -22,6 +22,7 @@ def view(
     frames: int | None = None,
     screenshot: str | os.PathLike | None = None,
     spin: float = 0.0,
+    moving: bool = False,
     overlay: bool | None = None,
     refine: bool | None = None,
 ) -> None:
@@ -34,10 +35,16 @@ def view(
     (color, direct, indirect_diffuse, indirect_specular, ao, albedo, normal, and ``voxels``: the
     octree's nodes ray-cast, at the level [ and ] choose, coarser and finer), P writes a
     screenshot, Space plays and pauses the scene's animations and the arrow keys step them by
-    1/24 s, H shows and hides the overlay, Esc
-    closes. The title shows the frame time; the overlay panel (egui) the GPU time of each pass, the
-    octree's and the maps' memory and the adapter, with controls for the output, the animations'
-    time and the lights (place, direction, intensity). ``overlay``: show the panel at the start
+    1/24 s, H shows and hides the overlay, a left drag with L held moves the selected light (a
+    point or spot light in the view's plane through it, a directional one turns; it follows the
+    cursor where a light pass is quick, else it moves when the drag ends), - and = build the
+    octree one level coarser or finer, Esc closes. While the view moves, frames are rendered at
+    half the window's size with twice the indirect step. The title shows the frame time; the
+    overlay panel (egui) the GPU time of each pass, the octree's and the maps' memory and the
+    adapter, with controls for the output, the animations' time, the lights (place, direction,
+    intensity) and the renderer's settings (diffuse cones, cone step, indirect step, specular
+    cone, radiance filter, bounces, octree levels: as :meth:`Renderer.set_options`, which a
+    given renderer keeps after the window closes). ``overlay``: show the panel at the start
     (default: in interactive runs, not in scripted ones, so that their screenshot is the frame).
     ``refine``: once the view rests (300 ms), replace the frame by one of 2x2 samples a pixel, as
     ``render(..., supersample=2)`` (default: in interactive runs; a scripted run's frames are
@@ -46,8 +53,9 @@ def view(
     shows, or an ``.exr`` of the output's linear values. ``frames``: present that many frames and
     close, writing the last to ``screenshot``; ``spin``: turn the view that many degrees about its
     target before each frame (a scripted orbit, so that every frame is rendered; the frames'
-    mean time goes to stderr). Without a display (``DISPLAY``, ``WAYLAND_DISPLAY``)
-    it raises :class:`svo.DeviceError`."""
+    mean time goes to stderr); ``moving``: the spin's turns count as a drag's, so its frames are
+    rendered as while the view moves (half size, twice the indirect step). Without a display
+    (``DISPLAY``, ``WAYLAND_DISPLAY``) it raises :class:`svo.DeviceError`."""
     if output not in VIEW_OUTPUTS:
         raise ArgumentError(f"output must be one of {', '.join(VIEW_OUTPUTS)}, not {output!r}")
     if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int) or frames < 1):
@@ -59,7 +67,12 @@ def view(
     path = None if screenshot is None else os.fspath(screenshot)
     if not isinstance(spin, (int, float)) or isinstance(spin, bool) or spin != spin or abs(spin) > 360:
         raise ArgumentError(f"spin must be degrees a frame in [-360, 360], not {spin!r}")
+    if not isinstance(moving, bool):
+        raise ArgumentError(f"moving must be True or False, not {moving!r}")
     for name, flag in (("overlay", overlay), ("refine", refine)):
         if flag is not None and not isinstance(flag, bool):
             raise ArgumentError(f"{name} must be True, False or None, not {flag!r}")
-    renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin), overlay, refine)
+    try:
+        renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin), moving, overlay, refine)
+    finally:
+        renderer._take_options()  # the panel and keys may have changed them

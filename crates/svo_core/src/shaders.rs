@@ -209,6 +209,11 @@ pub const RENDER_SHADOW: Stage = Stage {
     common: &[MATERIALS, TEXTURES],
     body: include_str!("../../../shaders/render_shadow.wgsl"),
 };
+pub const RENDER_FACES: Stage = Stage {
+    name: "render_faces",
+    common: &[GRID],
+    body: include_str!("../../../shaders/render_faces.wgsl"),
+};
 pub const RENDER_GBUFFER: Stage = Stage {
     name: "render_gbuffer",
     common: &[MATERIALS, TEXTURES],
@@ -501,6 +506,7 @@ pub const ALL: &[&Stage] = &[
     &LIGHT_INJECT,
     &LIGHT_BOUNCE,
     &RENDER_SHADOW,
+    &RENDER_FACES,
     &RENDER_GBUFFER,
     &RENDER_SHADE,
     &VIEW_BLIT,

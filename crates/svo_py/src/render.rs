@@ -518,7 +518,11 @@ pub(crate) fn build_scene_tiled<'py>(
 
 /// The renderer's defaults (`RenderOptions::default()`) by keyword, for the Python signatures.
 pub fn render_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    let o = RenderOptions::default();
+    options_dict(py, &RenderOptions::default())
+}
+
+/// A renderer's settings by the Python keywords' names (the cones' by `ConeOptions`' fields).
+fn options_dict<'py>(py: Python<'py>, o: &RenderOptions) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("levels", o.levels)?;
     d.set_item("shadow_size", o.shadow_size)?;
@@ -588,7 +592,7 @@ impl PyRenderer {
 
     /// Shows the renderer in a window until it closes (or, with `frames`, for that many frames,
     /// then writes `screenshot`), the GIL released.
-    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None, spin=0.0, overlay=None, refine=None))]
+    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None, spin=0.0, moving=false, overlay=None, refine=None))]
     #[allow(clippy::too_many_arguments)]
     fn view(
         &self,
@@ -600,6 +604,7 @@ impl PyRenderer {
         screenshot: Option<std::path::PathBuf>,
         output: Option<String>,
         spin: f32,
+        moving: bool,
         overlay: Option<bool>,
         refine: Option<bool>,
     ) -> PyResult<()> {
@@ -615,6 +620,7 @@ impl PyRenderer {
             screenshot,
             output,
             spin,
+            moving,
             overlay,
             refine,
         };
@@ -733,6 +739,23 @@ impl PyRenderer {
     fn parts(&self, py: Python<'_>) -> PyResult<Vec<(String, bool)>> {
         self.with(|r| Ok(r.scene().parts.iter().map(|p| (p.name.clone(), p.dynamic)).collect()))
             .map_err(|e| py_err(py, e))
+    }
+
+    /// Takes new settings (the attributes `new` reads): the light and camera passes made again,
+    /// the octree built again for a new grid; refused ones leave the renderer as it was.
+    #[pyo3(signature = (options, progress=None))]
+    fn set_options(&self, py: Python<'_>, options: Bound<'_, PyAny>, progress: Option<Py<PyAny>>) -> PyResult<()> {
+        let opts = extract_arg::<PyRenderOptions>(&options, "renderer options")
+            .and_then(|o| o.core())
+            .map_err(|e| py_err(py, e))?;
+        run_detached(py, progress, |report| self.with(|r| r.set_options(opts, report)))
+    }
+
+    /// The renderer's settings now (the viewer may have changed them), as `RENDER_DEFAULTS`.
+    #[getter]
+    fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let o = self.with(|r| Ok(r.options().clone())).map_err(|e| py_err(py, e))?;
+        options_dict(py, &o)
     }
 
     /// Replaces the lights and re-runs the light pass.

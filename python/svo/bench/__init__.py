@@ -1,6 +1,7 @@
-"""``svo bench voxelize|octree|batch|render|dynamic|tiled``: svo against its peers in one run (see
+"""``svo bench voxelize|octree|batch|render|view|dynamic|tiled``: svo against its peers in one run (see
 BENCHMARKS.md). :mod:`.build` has the voxelization and octree tables, :mod:`.render` the
-renderer's, :mod:`.dynamic` the dynamic scenes' updates against full rebuilds."""
+renderer's, :mod:`.view` the viewer's frames per second, :mod:`.dynamic` the dynamic scenes'
+updates against full rebuilds."""
 
 from __future__ import annotations
 
@@ -24,6 +25,10 @@ def main(args) -> int:
         from .batch import run as run_batch
 
         table = run_batch(args)
+    elif args.what == "view":
+        from .view import run as run_view
+
+        table = run_view(args)
     elif args.what == "dynamic":
         from .dynamic import run as run_dynamic
 

@@ -26,6 +26,12 @@ def find_data(explicit: str | None) -> Path:
     raise SystemExit("bench: cannot find the shared meshes; pass --data PATH (the folder with bunny/, dragon/)")
 
 
+def render_levels(args) -> int:
+    """The renderer benchmarks' octree levels: the first given, or 8 where ``--levels`` was left at
+    the octree table's default (9 10)."""
+    return 8 if args.levels == [9, 10] else args.levels[0]
+
+
 def median_ms(fn, repeats: int, slow_s: float = float("inf")) -> tuple[float, object]:
     """Median of ``repeats`` timed runs after a warm-up run; a warm-up slower than ``slow_s``
     seconds is itself the (single) measurement, so slow CPU peers do not take hours."""

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..render import RADIANCE_FILTERS, ConeOptions
-from .common import find_data, header, md_table
+from .common import find_data, header, md_table, render_levels
 
 SIZES = ((512, 512), (1920, 1080))
 
@@ -147,7 +147,7 @@ def run(args) -> str:
         scenes["sponza"] = lambda: sponza(data)
     if "helmet" in wanted:
         scenes["helmet"] = lambda: helmet(data)
-    levels = 8 if args.levels == [9, 10] else args.levels[0]  # 9 10 is the octree table's default
+    levels = render_levels(args)
     quality_sizes = [] if args.no_peers else [(q, q) for q in args.quality_size]
     rows, quality = [], []
     mitsuba = MitsubaWorker() if quality_sizes else None

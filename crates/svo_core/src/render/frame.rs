@@ -174,6 +174,9 @@ struct Targets {
     params: wgpu::Buffer,
 }
 
+/// GPU milliseconds by pass.
+type Timings = Vec<(String, f64)>;
+
 pub(crate) struct CameraPass {
     gbuffer: [wgpu::RenderPipeline; 3],
     diffuse: wgpu::ComputePipeline,
@@ -264,16 +267,21 @@ impl CameraPass {
         Ok(())
     }
 
-    /// Renders a `width` x `height` frame of the scene `on_gpu` from `cam`; GPU milliseconds by
-    /// pass.
+    /// The last frame's packed words on the GPU (`Frame::words`' layout, rows from the top).
+    pub fn frame_buffer(&self) -> Option<&wgpu::Buffer> {
+        self.targets.as_ref().map(|t| &t.frame)
+    }
+
+    /// Renders a `width` x `height` frame of the scene `on_gpu` from `cam`, read back where
+    /// `read_back` says (else left in [`CameraPass::frame_buffer`]); GPU milliseconds by pass.
     pub fn render(
         &mut self,
         ctx: &Context,
         on_gpu: &SceneOnGpu<'_>,
-        width: u32,
-        height: u32,
+        (width, height): (u32, u32),
         cam: &Camera,
-    ) -> Result<(Frame, Vec<(String, f64)>)> {
+        read_back: bool,
+    ) -> Result<(Option<Frame>, Timings)> {
         let SceneOnGpu {
             octree,
             scene,
@@ -352,6 +360,7 @@ impl CameraPass {
                 geo.uvs.as_entire_binding(),
                 geo.tangents.as_entire_binding(),
                 geo.maps.as_entire_binding(),
+                geo.faces.as_entire_binding(),
             ];
             let entries: Vec<_> = res.into_iter().enumerate().map(|(i, r)| (i as u32, r)).collect();
             // The three pipelines share their layouts' shapes: one group each serves them all.
@@ -479,13 +488,22 @@ impl CameraPass {
                 Size::Indirect(&t.list_args, 12 * list as u64),
             );
         }
-        enc.copy_buffer_to_buffer(&t.frame, 0, &t.staging, 0, pixels * 32);
+        if read_back {
+            enc.copy_buffer_to_buffer(&t.frame, 0, &t.staging, 0, pixels * 32);
+        }
         prof.resolve(&mut enc);
         ctx.queue.submit([enc.finish()]);
-        let words = ctx.map_read_with(&t.staging, |b| bytemuck::pod_collect_to_vec(&b[..pixels as usize * 32]))?;
+        let frame = match read_back {
+            true => Some(Frame {
+                width,
+                height,
+                words: ctx.map_read_with(&t.staging, |b| bytemuck::pod_collect_to_vec(&b[..pixels as usize * 32]))?,
+            }),
+            false => None,
+        };
         ctx.check()?;
         prof.collect(ctx)?;
-        Ok((Frame { width, height, words }, prof.totals()))
+        Ok((frame, prof.totals()))
     }
 }
 

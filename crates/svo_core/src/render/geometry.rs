@@ -4,8 +4,10 @@
 use super::scene::{AlphaMode, Material, Scene};
 use crate::error::{Result, SvoError};
 use crate::gpu::textures::TextureAtlas;
-use crate::gpu::Context;
+use crate::gpu::{bind, compute_pass, Context, Size};
 use crate::mesh::{SLOTS, SRGB_SLOTS};
+use crate::shaders;
+use std::sync::Arc;
 use wgpu::BufferUsages as U;
 
 /// Mirrors `Material` in `shaders/common/materials.wgsl`.
@@ -87,6 +89,10 @@ pub(crate) struct Geometry {
     pub tangents: wgpu::Buffer,
     /// Per material, its maps in `textures::SLOTS` order.
     pub maps: wgpu::Buffer,
+    /// Per triangle in draw order: the face normal and smooth flag (`render_faces.wgsl`), and
+    /// the pipeline that wrote them (kept across a dynamic scene's updates).
+    pub faces: wgpu::Buffer,
+    faces_pipeline: Arc<wgpu::ComputePipeline>,
     pub atlas: std::sync::Arc<TextureAtlas>,
     /// Which maps any material has (bit k: `textures::SLOTS[k]`), `textures.wgsl`'s MAPS_USED.
     pub maps_used: u32,
@@ -169,11 +175,49 @@ impl Geometry {
                 "the scene has more than 1.4 billion triangles".into(),
             ));
         }
+        let positions = ctx.storage_with("svo.render.positions", bytemuck::cast_slice(&m.positions), U::empty())?;
+        let indices = ctx.storage_with("svo.render.indices", bytemuck::cast_slice(&indices), U::empty())?;
+        let normals = ctx.storage_with("svo.render.normals", bytemuck::cast_slice(normals), U::empty())?;
+        let faces_pipeline = match previous {
+            Some(p) => p.faces_pipeline.clone(),
+            None => Arc::new(shaders::RENDER_FACES.compute_pipeline(ctx, "faces_of")),
+        };
+        let triangles = m.triangles.len() as u64;
+        let faces = ctx.buffer("svo.render.faces", triangles.max(1) * 16, U::STORAGE)?;
+        if triangles > 0 {
+            let entries = [
+                (0, positions.as_entire_binding()),
+                (1, indices.as_entire_binding()),
+                (2, normals.as_entire_binding()),
+                (
+                    3,
+                    wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer: &faces,
+                        offset: 0,
+                        size: wgpu::BufferSize::new(triangles * 16),
+                    }),
+                ),
+            ];
+            let group = bind(ctx, &faces_pipeline, "svo.render_faces", &entries);
+            let mut enc = ctx.device.create_command_encoder(&Default::default());
+            let size = Size::Invocations(triangles as u32);
+            compute_pass(
+                &mut enc,
+                "svo.render_faces",
+                None,
+                &faces_pipeline,
+                &[(0, &group)],
+                size,
+            );
+            ctx.queue.submit([enc.finish()]);
+        }
         Ok(Geometry {
-            positions: ctx.storage_with("svo.render.positions", bytemuck::cast_slice(&m.positions), U::empty())?,
-            indices: ctx.storage_with("svo.render.indices", bytemuck::cast_slice(&indices), U::empty())?,
+            positions,
+            indices,
             colors: ctx.storage_with("svo.render.colors", bytemuck::cast_slice(colors), U::empty())?,
-            normals: ctx.storage_with("svo.render.normals", bytemuck::cast_slice(normals), U::empty())?,
+            normals,
+            faces,
+            faces_pipeline,
             tri_material: ctx.storage_with(
                 "svo.render.tri_material",
                 bytemuck::cast_slice(&tri_material),

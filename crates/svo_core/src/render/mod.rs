@@ -277,6 +277,8 @@ pub struct Renderer {
     camera: frame::CameraPass,
     /// The static parts voxelized, where the scene has had dynamic parts.
     statics: Option<StaticOctree>,
+    /// The octree was loaded (`Renderer::with_octree`), not built from the scene.
+    loaded: bool,
     /// The dynamic parts changed since the octree was built.
     stale: bool,
     /// GPU milliseconds of the last light pass and the last frame, by pass; wall milliseconds
@@ -324,7 +326,7 @@ impl Renderer {
                 (None, builder.build(&scene.albedo_mesh(), &opts, progress)?)
             }
         };
-        Renderer::lit(builder, scene, opts, octree, statics)
+        Renderer::lit(builder, scene, opts, octree, statics, false)
     }
 
     /// The renderer of `scene` over `octree` (and the static parts' voxelization), its light
@@ -335,6 +337,7 @@ impl Renderer {
         opts: RenderOptions,
         octree: Octree,
         statics: Option<StaticOctree>,
+        loaded: bool,
     ) -> Result<Renderer> {
         scene.lights.extend(scene.environment.sun);
         let vox = builder.voxelizer().clone();
@@ -352,6 +355,7 @@ impl Renderer {
             light,
             camera,
             statics,
+            loaded,
             stale: false,
             light_timings: Vec::new(),
             frame_timings: Vec::new(),
@@ -383,7 +387,7 @@ impl Renderer {
         opts.origin = Some(octree.grid.origin);
         opts.size = Some(octree.grid.size);
         opts.validate()?;
-        Renderer::lit(builder, scene, opts, octree, None)
+        Renderer::lit(builder, scene, opts, octree, None, true)
     }
 
     /// Places the dynamic part `key` by `transform` (4x4, column vectors); the next frame shows it.
@@ -532,6 +536,43 @@ impl Renderer {
         &self.opts
     }
 
+    /// The deepest octree this renderer's device builds (the most `levels`).
+    pub fn max_levels(&self) -> u32 {
+        self.builder.max_levels()
+    }
+
+    /// Takes new settings. The cones' and the filter's (every setting but the grid's) make the
+    /// light and camera passes again and re-run the light pass over the kept octree; a new grid
+    /// (`levels`, `origin`, `size`) builds the octree again, as a new renderer of the scene at its
+    /// current pose would (not where the octree was loaded from a file: that is refused). A
+    /// refused or failed change leaves the renderer as it was.
+    pub fn set_options(&mut self, opts: RenderOptions, progress: &mut dyn FnMut(&str, f64)) -> Result<()> {
+        opts.validate()?;
+        let grid = (opts.levels, opts.origin, opts.size) != (self.opts.levels, self.opts.origin, self.opts.size);
+        if grid {
+            if self.loaded {
+                return Err(SvoError::InvalidArgument(
+                    "a renderer over a loaded octree keeps its grid and levels: load the file again, or build the \
+                     renderer from the scene"
+                        .into(),
+                ));
+            }
+            let mut scene = self.scene.clone();
+            if scene.environment.sun.is_some() {
+                scene.lights.pop(); // `lit` adds the sun again
+            }
+            *self = Renderer::new(&self.builder, scene, opts, progress)?;
+            return Ok(());
+        }
+        self.update(progress)?;
+        let ctx = self.vox.context().clone();
+        let light = light::LightPass::new(&self.vox, &self.octree, &self.scene, &opts)?;
+        let camera = frame::CameraPass::new(&ctx, &self.octree, &opts)?;
+        let light_timings = light.run(&self.vox, &self.octree, &self.scene, &self.geometry)?;
+        (self.light, self.camera, self.opts, self.light_timings) = (light, camera, opts, light_timings);
+        Ok(())
+    }
+
     /// Replaces the lights (the environment's sun stays, last) and re-runs the light and filtering
     /// passes; the octree is kept.
     pub fn set_lights(&mut self, lights: Vec<Light>) -> Result<()> {
@@ -557,7 +598,47 @@ impl Renderer {
     /// Renders a `width` x `height` frame from `camera` (default: the scene's, else a framing one),
     /// after an [`Renderer::update`] where dynamic parts changed.
     pub fn render(&mut self, width: u32, height: u32, camera: Option<&Camera>) -> Result<Frame> {
+        let frame = self.render_frame(width, height, camera, true, None)?;
+        Ok(frame.expect("read back"))
+    }
+
+    /// Renders as [`Renderer::render`] does but leaves the frame on the GPU: the packed words of
+    /// [`Frame::words`] (eight a pixel, rows from the top) in the returned storage buffer, valid
+    /// until the next frame. `indirect_step` (1 to 8) replaces the options' for this frame (the
+    /// viewer's frames while the view moves trace their indirect light sparser). The viewer
+    /// presents the frame from there without a read-back.
+    pub fn render_on_gpu(
+        &mut self,
+        width: u32,
+        height: u32,
+        camera: Option<&Camera>,
+        indirect_step: Option<u32>,
+    ) -> Result<&wgpu::Buffer> {
+        self.render_frame(width, height, camera, false, indirect_step)?;
+        Ok(self.camera.frame_buffer().expect("rendered"))
+    }
+
+    fn render_frame(
+        &mut self,
+        width: u32,
+        height: u32,
+        camera: Option<&Camera>,
+        read_back: bool,
+        indirect_step: Option<u32>,
+    ) -> Result<Option<Frame>> {
         self.update(&mut |_, _| {})?;
+        let stepped;
+        let opts = match indirect_step {
+            None => &self.opts,
+            Some(step) => {
+                stepped = RenderOptions {
+                    indirect_step: Some(step),
+                    ..self.opts.clone()
+                };
+                stepped.validate()?;
+                &stepped
+            }
+        };
         let cam = match camera.or(self.scene.camera.as_ref()) {
             Some(c) => *c,
             None => self.octree.framing_camera()?,
@@ -567,9 +648,10 @@ impl Renderer {
             scene: &self.scene,
             geo: &self.geometry,
             light: &self.light,
-            opts: &self.opts,
+            opts,
         };
-        let (frame, timings) = self.camera.render(self.vox.context(), &on_gpu, width, height, &cam)?;
+        let ctx = self.vox.context();
+        let (frame, timings) = self.camera.render(ctx, &on_gpu, (width, height), &cam, read_back)?;
         self.frame_timings = timings;
         Ok(frame)
     }

@@ -1,26 +1,29 @@
 //! The interactive viewer: a renderer's frames in a window (winit, X11), presented through a
-//! wgpu surface of the renderer's own device by `shaders/view_blit.wgsl`. The mouse orbits
+//! wgpu surface of the renderer's own device by `shaders/view_blit.wgsl`, which reads each
+//! frame where the camera pass left it on the GPU (no read-back). The mouse orbits
 //! (left drag), pans (middle or shift + left drag), looks around (right drag) and zooms (wheel);
 //! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, C
 //! steps through the scene's cameras, keys
 //! 1-8 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal,
 //! and the octree's voxels ray-cast, at the level the `[` and `]` keys choose),
-//! H shows and hides the overlay panel,
+//! H shows and hides the overlay panel, - and = build the octree with one level fewer or more,
+//! a left drag with L held moves the selected light (a point or spot light under the cursor, in
+//! the view's plane through it; a directional light turns),
 //! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
 //! plays and pauses the scene's animations and the arrow keys step them. While the view moves
 //! under the mouse or keys, frames are rendered at half the window's size (a quarter of the
-//! pixels) and shown enlarged; once it rests, the full frame follows, and 300 ms later one of
+//! pixels), their indirect light at twice the indirect step, and shown enlarged; once it rests, the full frame follows, and 300 ms later one of
 //! 2x2 samples a pixel (rendered at twice the size, box-filtered). The window's title
 //! shows the frame time, and the overlay panel (`overlay`, H shows and hides it) the passes'
-//! GPU times, the memory, the adapter and controls for the output, the animations and the
-//! lights. A scripted run presents `frames` frames (turning the view by `spin`
+//! GPU times, the memory, the adapter and controls for the output, the animations, the
+//! lights and the renderer's settings (cones, filter, bounces, octree levels). A scripted run presents `frames` frames (turning the view by `spin`
 //! degrees before each, where asked), writes what the last one showed and closes; the frames
 //! rendered and their mean time go to stderr.
 
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
-use crate::render::{write_exr, Light, Renderer, OUTPUTS};
+use crate::render::{write_exr, Light, LightKind, RadianceFilter, RenderOptions, Renderer, OUTPUTS};
 use crate::shaders;
 use glam::Vec3;
 use overlay::{Controls, Overlay, Stats};
@@ -53,6 +56,9 @@ pub struct ViewOptions {
     /// Turn the view this many degrees about its target before each frame (0: still): a
     /// scripted run then renders every frame it presents.
     pub spin: f32,
+    /// The spin's turns count as a drag's: its frames are rendered as while the view moves (half
+    /// size, a wider indirect step), which times the moving frames in a scripted run.
+    pub moving: bool,
     /// Show the overlay panel at the start (None: in interactive runs, not in scripted ones,
     /// whose screenshots are then the renderer's frame alone).
     pub overlay: Option<bool>,
@@ -102,6 +108,7 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
     })?;
     let lights = user_lights(renderer);
     let renderer_levels = renderer.options().levels;
+    let options = renderer.options().clone();
     let mut app = App {
         ctx: renderer.context(),
         renderer,
@@ -116,7 +123,9 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         dirty: true,
         rendered: 0,
         render_seconds: 0.0,
-        linear: Vec::new(),
+        present_seconds: 0.0,
+        started: None,
+        linear: None,
         shoot: false,
         time: 0.0,
         playing: None,
@@ -134,21 +143,32 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
             time_changed: false,
             level: renderer_levels,
             level_changed: false,
+            options,
+            options_changed: false,
+            options_error: None,
         },
         refine: opts.refine.unwrap_or(opts.frames.is_none()),
         refined: false,
         rendered_at: std::time::Instant::now(),
         camera_index: 0,
+        light_key: false,
+        light_dragged: false,
+        light_ms: f64::INFINITY,
     };
     event_loop
         .run_app(&mut app)
         .map_err(|e| SvoError::Device(format!("the window's event loop failed: {e}")))?;
     if app.rendered > 0 && app.error.is_none() {
+        let all = app.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
         eprintln!(
-            "svo view: {} frames rendered, {:.1} ms each on average ({:.2} frames/s)",
+            "svo view: {} frames rendered, {:.1} ms each on average ({:.2} frames/s); {} presented, {:.1} ms \
+             each to present; {:.2} frames/s in all",
             app.rendered,
             app.render_seconds * 1e3 / app.rendered as f64,
-            app.rendered as f64 / app.render_seconds.max(1e-9)
+            app.rendered as f64 / app.render_seconds.max(1e-9),
+            app.presented,
+            app.present_seconds * 1e3 / app.presented.max(1) as f64,
+            app.presented as f64 / all.max(1e-9)
         );
     }
     match app.error {
@@ -165,8 +185,10 @@ struct Shown {
     blit: wgpu::RenderPipeline,
     /// How the blit shows the output, and the window's size (`view_blit.wgsl`'s `shown`).
     shown_as: wgpu::Buffer,
-    /// The last frame, linear RGBA32F, and its bind group.
-    frame: Option<(wgpu::Texture, wgpu::BindGroup)>,
+    /// The blit's bind group: the last frame's words and `shown_as`.
+    frame: Option<wgpu::BindGroup>,
+    /// The voxels output's linear RGB, uploaded (the renderer's outputs stay in its buffer).
+    raw: Option<wgpu::Buffer>,
     overlay: Overlay,
 }
 
@@ -195,8 +217,12 @@ struct App<'r> {
     /// Frames rendered and the seconds they took.
     rendered: u32,
     render_seconds: f64,
-    /// The shown output's linear values, for an EXR screenshot.
-    linear: Vec<[f32; 3]>,
+    /// Seconds spent presenting, and when the first frame was rendered.
+    present_seconds: f64,
+    started: Option<std::time::Instant>,
+    /// The voxels output's linear values, for an EXR screenshot (the renderer's outputs are
+    /// rendered again and read back for one).
+    linear: Option<Vec<[f32; 3]>>,
     /// P was pressed: the next present writes the screenshot.
     shoot: bool,
     /// The animations' time, and since when they play (None: paused).
@@ -217,19 +243,31 @@ struct App<'r> {
     rendered_at: std::time::Instant,
     /// Which of the scene's cameras C last chose (the first is the scene's own).
     camera_index: usize,
+    /// L is held (a left drag moves the selected light), the light was dragged since the
+    /// button went down, and the last light pass's wall milliseconds.
+    light_key: bool,
+    light_dragged: bool,
+    light_ms: f64,
 }
+
+/// The blit's output index of linear RGB (`view_blit.wgsl`'s RAW), after [`OUTPUTS`]'.
+const RAW_OUTPUT: u32 = OUTPUTS.len() as u32;
 
 /// What the viewer shows: the renderer's outputs, then the octree's nodes at a chosen level.
 pub const VIEW_OUTPUTS: [&str; 8] = [
     OUTPUTS[0], OUTPUTS[1], OUTPUTS[2], OUTPUTS[3], OUTPUTS[4], OUTPUTS[5], OUTPUTS[6], "voxels",
 ];
 
+/// While the view moves, the indirect step is this many times the frame's own (at most 8).
+const MOVING_STEP: u32 = 2;
 /// How long after the last move the view counts as moving (frames rendered small).
 const MOVING: std::time::Duration = std::time::Duration::from_millis(250);
 /// How long the full frame stays before the refined one (REFINED x REFINED samples a pixel)
 /// replaces it, in interactive runs.
 const REFINE_AFTER: std::time::Duration = std::time::Duration::from_millis(300);
 const REFINED: u32 = 2;
+/// A dragged light follows the cursor where a light pass takes less than this (wall ms).
+const LIVE_LIGHT_MS: f64 = 100.0;
 
 /// The mean of each k x k block of a (k w) x (k h) image; normals renormalised.
 fn box_filtered(rgb: &[[f32; 3]], w: u32, h: u32, k: u32, normals: bool) -> Vec<[f32; 3]> {
@@ -253,12 +291,28 @@ fn box_filtered(rgb: &[[f32; 3]], w: u32, h: u32, k: u32, normals: bool) -> Vec<
     out
 }
 
+/// The world-space move under a drag of `dx`, `dy` pixels (right, down) of the window shown, in
+/// the plane `depth` in front of `camera`'s eye.
+fn drag_shift(camera: &Camera, shown: Option<&Shown>, dx: f64, dy: f64, depth: f32) -> Vec3 {
+    let (eye, target) = (Vec3::from(camera.eye), Vec3::from(camera.target));
+    let up = Vec3::from(camera.up).normalize_or(Vec3::Y);
+    let forward = (target - eye).normalize_or(Vec3::NEG_Z);
+    let right = forward.cross(up).normalize_or(Vec3::X);
+    let true_up = right.cross(forward);
+    let h = shown.map_or(1, |s| s.config.height) as f32;
+    let scale = 2.0 * depth * (camera.fov_y.to_radians() * 0.5).tan() / h;
+    (right * dx as f32 - true_up * dy as f32) * scale
+}
+
 /// What a mouse drag does.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Drag {
     Orbit,
     Pan,
     Look,
+    /// The selected light, with L held: a point or spot light moves in the view's plane through
+    /// it (under the cursor), a directional light turns (a quarter degree a pixel).
+    Light,
 }
 
 /// Seconds the arrow keys step the animations.
@@ -322,7 +376,7 @@ impl App<'_> {
         self.ctx.check()?;
         let shown_as = self
             .ctx
-            .storage_with("svo.view.shown_as", &[0; 16], wgpu::BufferUsages::empty())?;
+            .storage_with("svo.view.shown_as", &[0; 32], wgpu::BufferUsages::empty())?;
         let mut overlay = Overlay::new(
             &window,
             &self.ctx.device,
@@ -337,6 +391,7 @@ impl App<'_> {
             blit,
             shown_as,
             frame: None,
+            raw: None,
             overlay,
         });
         Ok(())
@@ -364,67 +419,58 @@ impl App<'_> {
             false => (win_w, win_h),
         };
         let start = std::time::Instant::now();
+        self.started.get_or_insert(start);
         let k = if refine { REFINED } else { 1 };
-        let mut rgb = match self.output.as_str() {
+        // The frame stays on the GPU: the blit decodes (and box-filters) the renderer's packed
+        // words where the camera pass wrote them; the voxels' cast comes as linear RGB.
+        // While the view moves, the indirect light is traced at a wider step too.
+        let step = (coarse && self.output != "voxels")
+            .then(|| (self.renderer.options().indirect_step_for(w, h) * MOVING_STEP).min(8));
+        let (output, frame) = match self.output.as_str() {
             "voxels" => {
                 self.renderer.update(&mut |_, _| {})?;
                 let cast = self
                     .renderer
                     .octree()
                     .render_level(w * k, h * k, &self.camera, self.controls.level)?;
-                cast.iter().map(|c| [c[0], c[1], c[2]]).collect()
+                let rgb: Vec<[f32; 3]> = cast.iter().map(|c| [c[0], c[1], c[2]]).collect();
+                let bytes: &[u8] = bytemuck::cast_slice(&rgb);
+                if shown.raw.as_ref().is_none_or(|b| b.size() < bytes.len() as u64) {
+                    let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+                    shown.raw = Some(self.ctx.buffer("svo.view.voxels", bytes.len() as u64, usage)?);
+                }
+                let raw = shown.raw.as_ref().expect("made above");
+                self.ctx.queue.write_buffer(raw, 0, bytes);
+                self.linear = Some(box_filtered(&rgb, w, h, k, false));
+                (RAW_OUTPUT, raw)
             }
-            name => self.renderer.render(w * k, h * k, Some(&self.camera))?.output(name)?,
+            name => {
+                self.linear = None;
+                let index = OUTPUTS.iter().position(|o| *o == name).expect("checked") as u32;
+                (
+                    index,
+                    self.renderer.render_on_gpu(w * k, h * k, Some(&self.camera), step)?,
+                )
+            }
         };
-        if k > 1 {
-            rgb = box_filtered(&rgb, w, h, k, self.output == "normal");
-        }
-        let texels: Vec<[f32; 4]> = rgb.iter().map(|c| [c[0], c[1], c[2], 1.0]).collect();
-        self.linear = rgb;
-        // The frame texture and its bind group are kept while the window's size is.
-        if shown
-            .frame
-            .as_ref()
-            .is_none_or(|(t, _)| (t.width(), t.height()) != (w, h))
-        {
-            let usage = wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST;
-            let texture = self
-                .ctx
-                .texture_2d("svo.view.frame", w, h, wgpu::TextureFormat::Rgba32Float, usage);
-            let view = texture.create_view(&Default::default());
-            let group = self.ctx.bind_group(
-                &shown.blit.get_bind_group_layout(0),
-                "svo.view_blit",
-                &[
-                    (0, wgpu::BindingResource::TextureView(&view)),
-                    (1, shown.shown_as.as_entire_binding()),
-                ],
-            );
-            shown.frame = Some((texture, group));
-        }
-        let texture = &shown.frame.as_ref().expect("made above").0;
-        self.ctx.queue.write_texture(
-            texture.as_image_copy(),
-            bytemuck::cast_slice(&texels),
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(w * 16),
-                rows_per_image: Some(h),
-            },
-            texture.size(),
-        );
         let shown_as: u32 = match self.output.as_str() {
             "ao" | "albedo" | "voxels" => 1,
             "normal" => 2,
             _ => 0,
         };
+        let params = [output, shown_as, w, h, k, win_w, win_h, 0];
         self.ctx
             .queue
-            .write_buffer(&shown.shown_as, 0, bytemuck::cast_slice(&[shown_as, win_w, win_h, 0]));
-        let samples = if refine {
-            format!(", {k}x{k} samples")
-        } else {
-            String::new()
+            .write_buffer(&shown.shown_as, 0, bytemuck::cast_slice(&params));
+        shown.frame = Some(self.ctx.bind_group(
+            &shown.blit.get_bind_group_layout(0),
+            "svo.view_blit",
+            &[(0, frame.as_entire_binding()), (1, shown.shown_as.as_entire_binding())],
+        ));
+        let samples = match (refine, step) {
+            (true, _) => format!(", {k}x{k} samples"),
+            (false, Some(step)) => format!(", indirect step {step}"),
+            (false, None) => String::new(),
         };
         shown.window.set_title(&format!(
             "svo - {} - {:.0} ms a frame ({}x{}{samples}, {})",
@@ -449,6 +495,13 @@ impl App<'_> {
 
     /// Presents the frame (and, on a scripted run's last frame, writes the screenshot).
     fn present(&mut self) -> Result<()> {
+        let start = std::time::Instant::now();
+        let r = self.present_frame();
+        self.present_seconds += start.elapsed().as_secs_f64();
+        r
+    }
+
+    fn present_frame(&mut self) -> Result<()> {
         let last = self.opts.frames.is_some_and(|n| self.presented + 1 >= n);
         let passes = self.renderer.timings();
         let stats = Stats {
@@ -457,6 +510,7 @@ impl App<'_> {
             coarse: self.coarse,
             passes: &passes,
             octree_levels: self.renderer.options().levels,
+            max_levels: self.renderer.max_levels(),
             octree_bytes: self.renderer.octree().memory_bytes(),
             texture_bytes: self.renderer.texture_bytes(),
             adapter: &self.ctx.info.name,
@@ -467,7 +521,7 @@ impl App<'_> {
         self.controls.time = self.time;
         self.controls.playing = self.playing.is_some();
         let shown = self.window.as_mut().expect("opened");
-        let Some((_, group)) = &shown.frame else {
+        let Some(group) = &shown.frame else {
             return Ok(());
         };
         let texture = match shown.surface.get_current_texture() {
@@ -530,7 +584,20 @@ impl App<'_> {
         if let Some(path) = &path {
             match shot {
                 Some((buffer, row)) => self.write_screenshot(path, &buffer, row, shown.config.format, w, h)?,
-                None => write_exr(path, &self.linear, w, h)?,
+                None => {
+                    // The output's linear values: the voxels' as uploaded, the renderer's
+                    // rendered again (the same frame) and read back.
+                    let (fw, fh) = self.frame_size;
+                    let rgb = match &self.linear {
+                        Some(rgb) => rgb.clone(),
+                        None => {
+                            let k = if self.refined { REFINED } else { 1 };
+                            let frame = self.renderer.render(fw * k, fh * k, Some(&self.camera))?;
+                            box_filtered(&frame.output(&self.output)?, fw, fh, k, self.output == "normal")
+                        }
+                    };
+                    write_exr(path, &rgb, fw, fh)?
+                }
             }
             if self.opts.frames.is_none() {
                 eprintln!("svo view: wrote {}", path.display());
@@ -615,15 +682,31 @@ impl App<'_> {
         self.dirty = true;
     }
 
+    /// Moves the selected light by a drag's pixel deltas (see [`Drag::Light`]).
+    fn drag_light(&mut self, dx: f64, dy: f64) {
+        let Some(light) = self.controls.lights.get_mut(self.controls.selected) else {
+            return;
+        };
+        if light.kind == LightKind::Directional {
+            let (azimuth, elevation) = overlay::from_direction(light.direction);
+            let elevation = (elevation + dy as f32 * 0.25).clamp(-89.0, 89.0);
+            light.direction = overlay::to_direction(azimuth - dx as f32 * 0.25, elevation);
+        } else {
+            let (eye, target) = (Vec3::from(self.camera.eye), Vec3::from(self.camera.target));
+            let forward = (target - eye).normalize_or(Vec3::NEG_Z);
+            let depth = (Vec3::from(light.position) - eye).dot(forward).max(1e-3);
+            let shift = drag_shift(&self.camera, self.window.as_ref(), dx, dy, depth);
+            light.position = (Vec3::from(light.position) + shift).into();
+        }
+        self.light_dragged = true;
+        // Where the light pass is quick, the light moves with the cursor; else when the drag ends.
+        self.controls.lights_changed |= self.light_ms < LIVE_LIGHT_MS;
+    }
+
     fn pan(&mut self, dx: f64, dy: f64) {
         let (eye, target) = (Vec3::from(self.camera.eye), Vec3::from(self.camera.target));
-        let up = Vec3::from(self.camera.up).normalize_or(Vec3::Y);
-        let forward = (target - eye).normalize_or(Vec3::NEG_Z);
-        let right = forward.cross(up).normalize_or(Vec3::X);
-        let true_up = right.cross(forward);
-        let h = self.window.as_ref().map_or(1, |s| s.config.height) as f32;
-        let scale = 2.0 * (target - eye).length() * (self.camera.fov_y.to_radians() * 0.5).tan() / h;
-        let shift = (-right * dx as f32 + true_up * dy as f32) * scale;
+        // The scene follows the cursor: the view moves the other way.
+        let shift = -drag_shift(&self.camera, self.window.as_ref(), dx, dy, (target - eye).length());
         self.camera.eye = (eye + shift).into();
         self.camera.target = (target + shift).into();
         self.dirty = true;
@@ -724,6 +807,14 @@ impl App<'_> {
                 } else if let Some((f, r, u)) = fly(&c) {
                     self.fly(f, r, u);
                     self.moved();
+                } else if c == "-" || c == "=" || c == "+" {
+                    // The octree's levels: one fewer or one more (the octree built again).
+                    let mut opts = self.renderer.options().clone();
+                    opts.levels = match c.as_str() {
+                        "-" => opts.levels.saturating_sub(1),
+                        _ => opts.levels + 1,
+                    };
+                    self.set_options(opts)?;
                 } else if c == "[" || c == "]" {
                     // The voxels' level: coarser or finer.
                     let levels = self.renderer.options().levels;
@@ -762,9 +853,49 @@ impl App<'_> {
             self.pose(self.controls.time)?;
         }
         if std::mem::take(&mut self.controls.lights_changed) {
+            let start = std::time::Instant::now();
             self.renderer.set_lights(self.controls.lights.clone())?;
+            self.light_ms = start.elapsed().as_secs_f64() * 1e3;
             self.dirty = true;
         }
+        if std::mem::take(&mut self.controls.options_changed) {
+            self.set_options(self.controls.options.clone())?;
+        }
+        Ok(())
+    }
+
+    /// Gives the renderer new settings. One it refuses (levels past the device's, a grid too
+    /// large) is shown in the panel and on stderr, and the renderer keeps its own; a device
+    /// failure ends the viewer.
+    fn set_options(&mut self, opts: RenderOptions) -> Result<()> {
+        let rebuild = opts.levels != self.renderer.options().levels;
+        let start = std::time::Instant::now();
+        match self.renderer.set_options(opts, &mut |_, _| {}) {
+            Ok(()) => {
+                self.controls.options_error = None;
+                let o = self.renderer.options();
+                eprintln!(
+                    "svo view: {} levels, {} diffuse cones, {} filter, specular cone {}{} ({:.0} ms)",
+                    o.levels,
+                    o.diffuse_cones,
+                    RadianceFilter::NAMES
+                        .iter()
+                        .find(|(_, f)| *f == o.filter)
+                        .map_or("?", |(n, _)| n),
+                    if o.specular { "on" } else { "off" },
+                    if rebuild { ", octree built again" } else { "" },
+                    start.elapsed().as_secs_f64() * 1e3
+                );
+            }
+            Err(e @ (SvoError::InvalidArgument(_) | SvoError::OutOfMemory(_))) => {
+                eprintln!("svo view: {e}");
+                self.controls.options_error = Some(e.to_string());
+            }
+            Err(e) => return Err(e),
+        }
+        self.controls.options = self.renderer.options().clone();
+        self.controls.level = self.controls.level.min(self.controls.options.levels);
+        self.dirty = true;
         Ok(())
     }
 
@@ -815,7 +946,27 @@ impl ApplicationHandler for App<'_> {
             WindowEvent::MouseInput { state, .. } if taken && state == ElementState::Pressed => Ok(()),
             WindowEvent::MouseInput { state, button, .. } => {
                 let start = (f64::NAN, f64::NAN);
+                if self.drag.is_some_and(|(_, d)| d == Drag::Light) && std::mem::take(&mut self.light_dragged) {
+                    self.controls.lights_changed = true;
+                    if let Some(l) = self.controls.lights.get(self.controls.selected) {
+                        let [x, y, z] = match l.kind {
+                            LightKind::Directional => l.direction,
+                            _ => l.position,
+                        };
+                        let at = if l.kind == LightKind::Directional {
+                            "along"
+                        } else {
+                            "at"
+                        };
+                        eprintln!(
+                            "svo view: light {} ({}) {at} {x:.4} {y:.4} {z:.4}",
+                            self.controls.selected,
+                            l.kind.name()
+                        );
+                    }
+                }
                 self.drag = match (state, button) {
+                    (ElementState::Pressed, MouseButton::Left) if self.light_key => Some((start, Drag::Light)),
                     (ElementState::Pressed, MouseButton::Left) if self.modifiers.shift_key() => {
                         Some((start, Drag::Pan))
                     }
@@ -834,8 +985,11 @@ impl ApplicationHandler for App<'_> {
                             Drag::Orbit => self.orbit(dx, dy),
                             Drag::Pan => self.pan(dx, dy),
                             Drag::Look => self.look(dx, dy),
+                            Drag::Light => self.drag_light(dx, dy),
                         }
-                        self.moved();
+                        if what != Drag::Light {
+                            self.moved();
+                        }
                     }
                     self.drag = Some(((position.x, position.y), what));
                 }
@@ -851,6 +1005,12 @@ impl ApplicationHandler for App<'_> {
                 self.moved();
                 Ok(())
             }
+            WindowEvent::KeyboardInput { ref event, .. } if matches!(&event.logical_key, Key::Character(c) if c.eq_ignore_ascii_case("l")) =>
+            {
+                // L held: a left drag moves the selected light.
+                self.light_key = event.state == ElementState::Pressed && !taken;
+                Ok(())
+            }
             WindowEvent::KeyboardInput { event, .. } if event.state == ElementState::Pressed && !taken => {
                 self.key(el, event.logical_key)
             }
@@ -858,6 +1018,9 @@ impl ApplicationHandler for App<'_> {
                 if self.opts.spin != 0.0 {
                     // orbit() turns 0.01 radians a pixel.
                     self.orbit(self.opts.spin.to_radians() as f64 / 0.01, 0.0);
+                    if self.opts.moving {
+                        self.moved();
+                    }
                 }
                 let posed = match self.playing {
                     Some(since) => self.pose(since.elapsed().as_secs_f64()),

@@ -5,7 +5,7 @@
 //! when a drag ends: a light pass costs about a second on lavapipe). H shows and hides it.
 
 use super::VIEW_OUTPUTS;
-use crate::render::{Light, LightKind};
+use crate::render::{Light, LightKind, RadianceFilter, RenderOptions};
 use winit::window::Window;
 
 /// The egui state the panel keeps between frames.
@@ -23,6 +23,8 @@ pub(super) struct Stats<'a> {
     pub coarse: bool,
     pub passes: &'a [(String, f64)],
     pub octree_levels: u32,
+    /// The deepest octree the device builds.
+    pub max_levels: u32,
     pub octree_bytes: u64,
     pub texture_bytes: u64,
     pub adapter: &'a str,
@@ -48,6 +50,12 @@ pub(super) struct Controls {
     /// The level the voxels output shows, and whether the panel changed it.
     pub level: u32,
     pub level_changed: bool,
+    /// The renderer's settings as the panel edits them (cones, filter, octree levels), and
+    /// whether an edit ended: the renderer should take them.
+    pub options: RenderOptions,
+    pub options_changed: bool,
+    /// The last refused or failed change of settings, shown under them.
+    pub options_error: Option<String>,
 }
 
 impl Overlay {
@@ -143,7 +151,7 @@ impl Overlay {
 
 /// The azimuth (degrees from +z towards +x) and elevation (degrees above the horizon) a light
 /// travelling along `direction` comes from.
-fn from_direction(direction: [f32; 3]) -> (f32, f32) {
+pub(super) fn from_direction(direction: [f32; 3]) -> (f32, f32) {
     let d = glam::Vec3::from(direction).normalize_or(glam::Vec3::NEG_Y);
     (
         (-d.x).atan2(-d.z).to_degrees(),
@@ -152,7 +160,7 @@ fn from_direction(direction: [f32; 3]) -> (f32, f32) {
 }
 
 /// The direction a light travels that comes from `azimuth` and `elevation` (degrees).
-fn to_direction(azimuth: f32, elevation: f32) -> [f32; 3] {
+pub(super) fn to_direction(azimuth: f32, elevation: f32) -> [f32; 3] {
     let (az, el) = (azimuth.to_radians(), elevation.to_radians());
     [-az.sin() * el.cos(), -el.sin(), -az.cos() * el.cos()]
 }
@@ -216,6 +224,9 @@ fn panel(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
             }
         });
     }
+    egui::CollapsingHeader::new("cones and octree")
+        .default_open(false)
+        .show(ui, |ui| options(ui, stats, c));
     if c.lights.is_empty() {
         return;
     }
@@ -268,6 +279,48 @@ fn panel(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
         done |= settled(&a) || settled(&e);
     }
     c.lights_changed |= done;
+}
+
+/// The renderer's settings that change how it traces: each applied when its edit ends (the
+/// light pass runs again; the octree is built again for new levels).
+fn options(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
+    let o = &mut c.options;
+    let mut done = false;
+    let r = ui.add(egui::Slider::new(&mut o.diffuse_cones, 1..=32).text("diffuse cones"));
+    done |= settled(&r);
+    let r = ui.add(egui::Slider::new(&mut o.step, 0.2..=2.0).text("step (cone diameters)"));
+    done |= settled(&r);
+    let mut auto = o.indirect_step.is_none();
+    let mut step = o.indirect_step.unwrap_or(4);
+    ui.horizontal(|ui| {
+        done |= ui.checkbox(&mut auto, "indirect step from the size").changed();
+        if !auto {
+            done |= settled(&ui.add(egui::Slider::new(&mut step, 1..=8).text("px")));
+        }
+    });
+    o.indirect_step = (!auto).then_some(step);
+    done |= ui.checkbox(&mut o.specular, "specular cone").changed();
+    let name = |f: RadianceFilter| {
+        RadianceFilter::NAMES
+            .iter()
+            .find(|(_, g)| *g == f)
+            .map_or("?", |(n, _)| n)
+    };
+    egui::ComboBox::from_label("radiance filter")
+        .selected_text(name(o.filter))
+        .show_ui(ui, |ui| {
+            for (n, f) in RadianceFilter::NAMES {
+                done |= ui.selectable_value(&mut o.filter, f, n).changed();
+            }
+        });
+    let r = ui.add(egui::Slider::new(&mut o.bounces, 1..=2).text("bounces"));
+    done |= settled(&r);
+    let r = ui.add(egui::Slider::new(&mut o.levels, 2..=stats.max_levels).text("octree levels (- =)"));
+    done |= settled(&r);
+    if let Some(e) = &c.options_error {
+        ui.colored_label(egui::Color32::LIGHT_RED, e);
+    }
+    c.options_changed |= done;
 }
 
 #[cfg(test)]
