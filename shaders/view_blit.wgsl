@@ -6,14 +6,17 @@
 // encoded to sRGB here unless the surface's format encodes it (SURFACE_SRGB).
 
 // The frame: eight words a pixel (`render_shade.wgsl`'s packing: direct + AO, indirect diffuse,
-// indirect specular as f16 pairs, albedo RGBA8, the octahedral normal), or for RAW three f32
-// words of linear RGB (the octree's voxels, cast on their own).
-@group(0) @binding(0) var<storage, read> frame: array<u32>;
+// indirect specular as f16 pairs, albedo RGBA8, the octahedral normal: two vec4s, read whole, as
+// lavapipe gathers each load), or for RAW one vec4 of linear RGBA f32 (the octree's voxels, cast
+// on their own).
+@group(0) @binding(0) var<storage, read> frame: array<vec4<u32>>;
+
+// Which output: an index of `OUTPUTS` (color, direct, indirect diffuse, indirect specular, ao,
+// albedo, normal), or RAW. A constant, one pipeline an output: lavapipe runs every case of a
+// switch on a runtime value (the decode took 20 of a 640x360 blit's 27 ms).
+override OUTPUT: u32 = 0u;
 
 struct Shown {
-    // Which output: an index of `OUTPUTS` (color, direct, indirect diffuse, indirect specular,
-    // ao, albedo, normal), or RAW.
-    output: u32,
     // How it is shown: 0 tone-mapped radiance, 1 clipped to [0, 1] (ao, albedo, voxels), 2 a
     // normal (x 0.5 + 0.5), as `svo render` writes them.
     shown_as: u32,
@@ -24,7 +27,7 @@ struct Shown {
     // The window's size in pixels.
     window_w: u32,
     window_h: u32,
-    _pad: u32,
+    _pad: vec2<u32>,
 }
 @group(0) @binding(1) var<storage, read> shown: Shown;
 
@@ -68,21 +71,21 @@ fn decode_normal(w: u32) -> vec3<f32> {
 
 // One sample of the frame's output.
 fn sample(i: u32) -> vec3<f32> {
-    if shown.output == RAW {
-        return bitcast<vec3<f32>>(vec3<u32>(frame[3u * i], frame[3u * i + 1u], frame[3u * i + 2u]));
+    if OUTPUT == RAW {
+        return bitcast<vec3<f32>>(frame[i].xyz);
     }
-    let w = 8u * i;
-    switch shown.output {
+    switch OUTPUT {
         case 0u: {
-            return half_rgb(frame[w], frame[w + 1u]) + half_rgb(frame[w + 2u], frame[w + 3u])
-                + half_rgb(frame[w + 4u], frame[w + 5u]);
+            let a = frame[2u * i];
+            let b = frame[2u * i + 1u];
+            return half_rgb(a.x, a.y) + half_rgb(a.z, a.w) + half_rgb(b.x, b.y);
         }
-        case 1u: { return half_rgb(frame[w], frame[w + 1u]); }
-        case 2u: { return half_rgb(frame[w + 2u], frame[w + 3u]); }
-        case 3u: { return half_rgb(frame[w + 4u], frame[w + 5u]); }
-        case 4u: { return vec3<f32>(unpack2x16float(frame[w + 1u]).y); }
-        case 5u: { return unpack4x8unorm(frame[w + 6u]).rgb; }
-        default: { return decode_normal(frame[w + 7u]); }
+        case 1u: { return half_rgb(frame[2u * i].x, frame[2u * i].y); }
+        case 2u: { return half_rgb(frame[2u * i].z, frame[2u * i].w); }
+        case 3u: { return half_rgb(frame[2u * i + 1u].x, frame[2u * i + 1u].y); }
+        case 4u: { return vec3<f32>(unpack2x16float(frame[2u * i].y).y); }
+        case 5u: { return unpack4x8unorm(frame[2u * i + 1u].z).rgb; }
+        default: { return decode_normal(frame[2u * i + 1u].w); }
     }
 }
 
@@ -99,7 +102,7 @@ fn fs(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
         }
     }
     var x = sum / f32(k * k);
-    if shown.output == NORMAL && k > 1u {
+    if OUTPUT == NORMAL && k > 1u {
         x = select(vec3<f32>(0.0), normalize(x), length(x) > 1e-6);
     }
     var c = aces(max(x, vec3<f32>(0.0)));

@@ -182,12 +182,14 @@ struct Shown {
     window: Arc<Window>,
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
-    blit: wgpu::RenderPipeline,
+    /// The blit's pipelines by output (`view_blit.wgsl`'s OUTPUT), made as first shown.
+    blits: Vec<Option<wgpu::RenderPipeline>>,
     /// How the blit shows the output, and the window's size (`view_blit.wgsl`'s `shown`).
     shown_as: wgpu::Buffer,
-    /// The blit's bind group: the last frame's words and `shown_as`.
-    frame: Option<wgpu::BindGroup>,
-    /// The voxels output's linear RGB, uploaded (the renderer's outputs stay in its buffer).
+    /// The last frame's output (its blit pipeline's index) and the blit's bind group: the
+    /// frame's words and `shown_as`.
+    frame: Option<(usize, wgpu::BindGroup)>,
+    /// The voxels output's linear RGBA, uploaded (the renderer's outputs stay in its buffer).
     raw: Option<wgpu::Buffer>,
     overlay: Overlay,
 }
@@ -353,7 +355,12 @@ impl App<'_> {
             format,
             width: size.width.max(1),
             height: size.height.max(1),
-            present_mode: wgpu::PresentMode::Fifo,
+            // Mailbox where offered: no tearing, and a frame is never held for the display's
+            // refresh (on lavapipe under Xvfb, FIFO's wait was 20-90 ms of a frame).
+            present_mode: match caps.present_modes.contains(&wgpu::PresentMode::Mailbox) {
+                true => wgpu::PresentMode::Mailbox,
+                false => wgpu::PresentMode::Fifo,
+            },
             desired_maximum_frame_latency: 2,
             alpha_mode: caps
                 .alpha_modes
@@ -364,16 +371,6 @@ impl App<'_> {
             color_space: Default::default(),
         };
         surface.configure(&self.ctx.device, &config);
-        let target = wgpu::ColorTargetState::from(format);
-        let srgb = format.is_srgb() as u32 as f64;
-        let blit = shaders::VIEW_BLIT.specialized_render_pipeline(
-            &self.ctx,
-            Some(("fs", &[Some(target)])),
-            None,
-            &[("SURFACE_SRGB", srgb)],
-            None,
-        );
-        self.ctx.check()?;
         let shown_as = self
             .ctx
             .storage_with("svo.view.shown_as", &[0; 32], wgpu::BufferUsages::empty())?;
@@ -388,7 +385,7 @@ impl App<'_> {
             window,
             surface,
             config,
-            blit,
+            blits: vec![None; RAW_OUTPUT as usize + 1],
             shown_as,
             frame: None,
             raw: None,
@@ -434,7 +431,7 @@ impl App<'_> {
                     .octree()
                     .render_level(w * k, h * k, &self.camera, self.controls.level)?;
                 let rgb: Vec<[f32; 3]> = cast.iter().map(|c| [c[0], c[1], c[2]]).collect();
-                let bytes: &[u8] = bytemuck::cast_slice(&rgb);
+                let bytes: &[u8] = bytemuck::cast_slice(&cast);
                 if shown.raw.as_ref().is_none_or(|b| b.size() < bytes.len() as u64) {
                     let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
                     shown.raw = Some(self.ctx.buffer("svo.view.voxels", bytes.len() as u64, usage)?);
@@ -458,15 +455,30 @@ impl App<'_> {
             "normal" => 2,
             _ => 0,
         };
-        let params = [output, shown_as, w, h, k, win_w, win_h, 0];
+        let params = [shown_as, w, h, k, win_w, win_h, 0, 0];
         self.ctx
             .queue
             .write_buffer(&shown.shown_as, 0, bytemuck::cast_slice(&params));
-        shown.frame = Some(self.ctx.bind_group(
-            &shown.blit.get_bind_group_layout(0),
+        let blit = shown.blits[output as usize].get_or_insert_with(|| {
+            let target = wgpu::ColorTargetState::from(shown.config.format);
+            let constants = [
+                ("SURFACE_SRGB", shown.config.format.is_srgb() as u32 as f64),
+                ("OUTPUT", output as f64),
+            ];
+            shaders::VIEW_BLIT.specialized_render_pipeline(
+                &self.ctx,
+                Some(("fs", &[Some(target)])),
+                None,
+                &constants,
+                None,
+            )
+        });
+        let group = self.ctx.bind_group(
+            &blit.get_bind_group_layout(0),
             "svo.view_blit",
             &[(0, frame.as_entire_binding()), (1, shown.shown_as.as_entire_binding())],
-        ));
+        );
+        shown.frame = Some((output as usize, group));
         let samples = match (refine, step) {
             (true, _) => format!(", {k}x{k} samples"),
             (false, Some(step)) => format!(", indirect step {step}"),
@@ -521,7 +533,7 @@ impl App<'_> {
         self.controls.time = self.time;
         self.controls.playing = self.playing.is_some();
         let shown = self.window.as_mut().expect("opened");
-        let Some(group) = &shown.frame else {
+        let Some((output, group)) = &shown.frame else {
             return Ok(());
         };
         let texture = match shown.surface.get_current_texture() {
@@ -552,7 +564,7 @@ impl App<'_> {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&shown.blit);
+            pass.set_pipeline(shown.blits[*output].as_ref().expect("made with the frame"));
             pass.set_bind_group(0, group, &[]);
             pass.draw(0..3, 0..1);
         }
