@@ -226,7 +226,7 @@ def test_material_room_against_mitsuba():
     wall, a metallic-roughness-mapped right wall and a MASKed leaf tilted under the light, 96x96,
     our frame supersampled 2x2 as Mitsuba's pixels average their samples. Measured HDR-FLIP:
     direct 0.081 (the issue's goal 0.05 is not met), full image 0.162 (goal 0.1, not met); one
-    sample a pixel: 0.119 and 0.174. The plain checker room meets both goals (0.034, 0.094:
+    sample a pixel: 0.119 and 0.174. The plain checker room meets both goals (0.033, 0.094:
     test_textures.py); the rest is mostly the normal-mapped side wall seen at grazing angles,
     where the renderer mip-maps the normal map (flattening its ridges) and Mitsuba supersamples
     the shading, and the leaf's shadow-map edge. With the normal map's green flipped the direct
@@ -283,9 +283,9 @@ def test_gltf_box_under_a_sky_against_mitsuba():
 def test_damaged_helmet_under_a_sky_against_mitsuba():
     """The shared DamagedHelmet (base colour, metallic-roughness, normal, occlusion and emissive
     maps, 2048 texels) under a uniform sky, 96x96, two bounces against Mitsuba's max_depth 3,
-    full image: measured HDR-FLIP 0.054 (tolerance 0.075). The reference ignores the occlusion
-    map (a path tracer finds the occlusion itself); the renderer's maps are mip-mapped, Mitsuba
-    supersamples the full-resolution texels."""
+    full image: measured HDR-FLIP 0.049 (0.054 before anisotropic filtering; tolerance 0.075).
+    The reference ignores the occlusion map (a path tracer finds the occlusion itself); the
+    renderer's maps are mip-mapped, Mitsuba supersamples the full-resolution texels."""
     scene = svo.load_scene(shared("gltf/DamagedHelmet/DamagedHelmet.glb"))
     scene.environment = svo.Environment(color=(1, 1, 1), intensity=1.0)
     scene.camera = svo.Camera((0.0, 0.0, 3.0), (0.0, 0.0, 0.0), fov=45)

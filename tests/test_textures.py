@@ -572,7 +572,8 @@ def test_textured_room_against_mitsuba():
     """The textured room against Mitsuba 3's path tracer (the same scene, its bitmap texture the
     map's texels), our frame supersampled 2x2 as Mitsuba's pixels average 64-128 samples over
     their area: the issue's goals, direct light HDR-FLIP below 0.05 and the full image below 0.1.
-    Measured: 0.034 and 0.094 (one sample a pixel: 0.060 and 0.104; 4x4: 0.020 and 0.090)."""
+    Measured: 0.033 and 0.094 (0.034 before anisotropic filtering; one sample a pixel: 0.060
+    and 0.104; 4x4: 0.020 and 0.090)."""
     from svo import mitsuba_ref
 
     scene = textured_room()
@@ -587,3 +588,35 @@ def test_textured_room_against_mitsuba():
     )
     print("textured room FLIP: direct", direct["flip"], "full", full["flip"])
     assert direct["flip"] < 0.05 and full["flip"] < 0.1, (direct["flip"], full["flip"])
+
+
+def test_a_floor_seen_at_a_grazing_angle_keeps_its_stripes():
+    """Anisotropic filtering: stripes across a long floor (varying along u, constant along v, the
+    view's depth) keep their contrast where the pixel's footprint is several texels deep but about
+    one wide, which one trilinear tap at the long side's level blurs to grey; both keep the mean."""
+    img = np.zeros((64, 64, 4), np.uint8)
+    img[..., 3] = 255
+    img[:, (np.arange(64) // 4) % 2 == 1, :3] = 255  # stripes 4 texels wide along u
+    tex = svo.Texture(img)
+    v = np.array([[-1, 0, 0], [1, 0, 0], [1, 0, -20], [-1, 0, -20]], float)
+    uvs = np.array([[0, 0], [1, 0], [1, 8], [0, 8]], float)
+    floor = svo.Mesh(v, FACES, uvs=uvs)
+    scene = svo.Scene().add_mesh(floor, material=svo.Material(base_color=(1, 1, 1), base_color_texture=tex))
+    scene.add_light(svo.Light("directional", 3.0, direction=(0.0, -1.0, 0.0)))
+    camera = svo.Camera((0.0, 0.25, 0.3), (0.0, 0.0, -6.0), fov=40)
+    # The same shaders with one tap a lookup: the isotropic filter.
+    line = "    let n = select(1u, u32(clamp(ceil(ratio - 1e-3), 1.0, f32(MAX_ANISO))), major > 1.0);"
+    isotropic = f"{line}\n----\n    let n = 1u;"
+
+    def albedo(patch=None):
+        with svo.override_settings(shader_patch=patch):
+            return svo.Renderer(scene, levels=4).render(96, 96, camera, output="albedo")[..., 1]
+
+    aniso, iso = albedo(), albedo(isotropic)
+    # Rows between the horizon (row 44) and the near floor, where the footprint is 2-8 texels
+    # deep; the middle columns are on the floor in each (about 4 pixels a stripe there).
+    far = np.s_[50:64, 40:56]
+    assert np.abs(aniso[far].mean(axis=1) - 0.5).max() < 0.12  # on the floor, the stripes' mean
+    contrast = [float(a[far].std(axis=1).mean()) for a in (aniso, iso)]
+    assert contrast[0] > 0.35 and contrast[0] > 1.5 * contrast[1], contrast
+    np.testing.assert_allclose(aniso[far].mean(), iso[far].mean(), rtol=0.1)

@@ -64,14 +64,39 @@ fn sample_level(level: vec4<u32>, uv: vec2<f32>, bilinear: bool, flags: u32) -> 
     return mix(a, b, f.y);
 }
 
-// Texture entry `e` at `uv`, whose screen derivatives are `dx` and `dy` (the mip level follows
-// them as the hardware's: log2 of the longer footprint side in texels).
+// Taps along a footprint's long side at most (anisotropic filtering, 8x as the common default).
+const MAX_ANISO: u32 = 8u;
+
+// Texture entry `e` at `uv`, whose screen derivatives are `dx` and `dy`, anisotropically: a
+// footprint whose long side is n times its short one (n up to MAX_ANISO) takes n trilinear taps
+// spread along the long side, each at the level of the long side / n in texels (the hardware's
+// rule); a round or magnified footprint takes one tap, the isotropic lookup. Seen at
+// grazing angles, a texture (a checker floor, a normal map's ridges) then keeps the detail across
+// the footprint that one tap at the long side's level blurs away.
 fn sample_entry(e: u32, uv: vec2<f32>, dx: vec2<f32>, dy: vec2<f32>) -> vec4<f32> {
     let entry = atlas_entries[e];
+    let size = vec2<f32>(level_size(atlas_levels[entry.x]));
+    let ax = length(dx * size);
+    let ay = length(dy * size);
+    let major = max(ax, ay);
+    // The tolerance keeps a round footprint (sides equal to rounding) at one tap, and a
+    // magnified one (under a texel) takes one bilinear tap, as the sampler says.
+    let ratio = major / max(min(ax, ay), 1e-12);
+    let n = select(1u, u32(clamp(ceil(ratio - 1e-3), 1.0, f32(MAX_ANISO))), major > 1.0);
+    let axis = select(dy, dx, ax >= ay);
+    var sum = vec4<f32>(0.0);
+    for (var i = 0u; i < n; i++) {
+        let at = uv + axis * ((f32(i) + 0.5) / f32(n) - 0.5);
+        sum += sample_lod(entry, at, major / f32(n));
+    }
+    return sum / f32(n);
+}
+
+// Texture entry `entry` at `uv` over a footprint of `rho` texels of its first level: trilinear
+// between the levels about it, as the sampler's filters and mipmaps say.
+fn sample_lod(entry: vec4<u32>, uv: vec2<f32>, rho: f32) -> vec4<f32> {
     let flags = entry.z;
     let base = atlas_levels[entry.x];
-    let size = vec2<f32>(level_size(base));
-    let rho = max(length(dx * size), length(dy * size));
     let lod = log2(max(rho, 1e-12));
     if lod <= 0.0 || !(lod < 64.0) {
         return sample_level(base, uv, (flags & 16u) != 0u, flags);
