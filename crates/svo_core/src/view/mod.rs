@@ -864,6 +864,13 @@ impl App<'_> {
         if std::mem::take(&mut self.controls.time_changed) {
             self.pose(self.controls.time)?;
         }
+        self.apply_pending()
+    }
+
+    /// Takes the lights and settings changed by the panel or by the mouse and keys (a light's
+    /// drag ended, - or =): before each frame renders too, so that a screenshot asked for after
+    /// a change shows it.
+    fn apply_pending(&mut self) -> Result<()> {
         if std::mem::take(&mut self.controls.lights_changed) {
             let start = std::time::Instant::now();
             self.renderer.set_lights(self.controls.lights.clone())?;
@@ -1034,10 +1041,10 @@ impl ApplicationHandler for App<'_> {
                         self.moved();
                     }
                 }
-                let posed = match self.playing {
+                let posed = self.apply_pending().and_then(|_| match self.playing {
                     Some(since) => self.pose(since.elapsed().as_secs_f64()),
                     None => Ok(()),
-                };
+                });
                 // At rest again after moving: the full frame.
                 self.dirty |= self.coarse && !self.moving();
                 // At rest for a moment with the full frame shown: the refined one.
