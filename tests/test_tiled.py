@@ -279,6 +279,14 @@ def test_renderer_over_a_tiled_file(tmp_path):
     assert loaded.levels == 6 and loaded.size == own._inner.octree_info["size"]
     a, b = own.render(64, 64), loaded.render(64, 64)
     assert np.abs(a - b).max() < 2e-3 and np.abs(a - b).mean() < 1e-4
+    # Its grid is the file's: new levels are refused, and the renderer is as it was; the cones
+    # may change.
+    with pytest.raises(svo.ArgumentError, match="loaded octree keeps its grid"):
+        loaded.set_options(levels=5)
+    assert loaded.levels == 6
+    np.testing.assert_array_equal(loaded.render(64, 64), b)
+    loaded.set_options(cones=svo.ConeOptions(diffuse_cones=6))
+    assert loaded.octree["levels"] == 6 and np.abs(loaded.render(64, 64) - b).max() > 1e-3
     with pytest.raises(svo.ArgumentError, match="one of them"):
         scene.build_octree(6, tmp_path / "x.svo")
     moving = svo.Scene.cornell_box()
