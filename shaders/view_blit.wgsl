@@ -17,9 +17,6 @@
 override OUTPUT: u32 = 0u;
 
 struct Shown {
-    // How it is shown: 0 tone-mapped radiance, 1 clipped to [0, 1] (ao, albedo, voxels), 2 a
-    // normal (x 0.5 + 0.5), as `svo render` writes them.
-    shown_as: u32,
     // The frame's size in shown pixels, each k x k samples of the frame.
     width: u32,
     height: u32,
@@ -27,13 +24,17 @@ struct Shown {
     // The window's size in pixels.
     window_w: u32,
     window_h: u32,
-    _pad: vec2<u32>,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
 }
 @group(0) @binding(1) var<storage, read> shown: Shown;
 
 override SURFACE_SRGB: bool = false;
-const RAW: u32 = 7u;
+const AO: u32 = 4u;
+const ALBEDO: u32 = 5u;
 const NORMAL: u32 = 6u;
+const RAW: u32 = 7u;
 
 @vertex
 fn vs(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
@@ -105,9 +106,11 @@ fn fs(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
     if OUTPUT == NORMAL && k > 1u {
         x = select(vec3<f32>(0.0), normalize(x), length(x) > 1e-6);
     }
+    // As `svo render` writes each output: radiance tone-mapped, ao, albedo and the voxels' colours
+    // clipped to [0, 1], a normal as x 0.5 + 0.5.
     var c = aces(max(x, vec3<f32>(0.0)));
-    if shown.shown_as == 1u { c = clamp(x, vec3<f32>(0.0), vec3<f32>(1.0)); }
-    if shown.shown_as == 2u { c = clamp(x * 0.5 + vec3<f32>(0.5), vec3<f32>(0.0), vec3<f32>(1.0)); }
+    if OUTPUT == AO || OUTPUT == ALBEDO || OUTPUT == RAW { c = clamp(x, vec3<f32>(0.0), vec3<f32>(1.0)); }
+    if OUTPUT == NORMAL { c = clamp(x * 0.5 + vec3<f32>(0.5), vec3<f32>(0.0), vec3<f32>(1.0)); }
     if SURFACE_SRGB { return vec4<f32>(c, 1.0); }
     return vec4<f32>(srgb_encode(c), 1.0);
 }

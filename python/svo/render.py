@@ -75,6 +75,18 @@ def _camera(camera: Camera | None) -> Camera | None:
     return camera
 
 
+def _setting(name: str, value):
+    """A renderer's setting as it keeps it: the cones checked, the grid's corner and edge read
+    as numbers (the core checks every value)."""
+    if name == "cones" and not isinstance(value, ConeOptions):
+        raise ArgumentError(f"cones must be an svo.ConeOptions, not {type(value).__name__}")
+    if name == "origin" and value is not None:
+        return _vec3(value, "origin")
+    if name == "size" and value is not None:
+        return _number(value, "size")
+    return value
+
+
 @dataclass
 class _Settings:
     """A renderer's settings apart from it, as the core reads them (by attribute)."""
@@ -129,16 +141,14 @@ class Renderer:
             raise ArgumentError(
                 f"scene.environment must be an svo.Environment or None, not {type(scene.environment).__name__}"
             )
-        if cones is not None and not isinstance(cones, ConeOptions):
-            raise ArgumentError(f"cones must be an svo.ConeOptions, not {type(cones).__name__}")
         self.scene = scene
         self.levels = levels
         self.shadow_size = shadow_size
         self.radiance_filter = radiance_filter
         self.bounces = bounces
-        self.cones = cones or ConeOptions()
-        self.origin = None if origin is None else _vec3(origin, "origin")
-        self.size = None if size is None else _number(size, "size")
+        self.cones = _setting("cones", ConeOptions() if cones is None else cones)
+        self.origin = _setting("origin", origin)
+        self.size = _setting("size", size)
         # The core reads the scene and these settings by attribute and checks every value.
         path = None if octree is None else Path(octree)
         self._inner = _svo.Renderer(scene, self, progress, path)
@@ -188,19 +198,12 @@ class Renderer:
         ``origin``, ``size``) builds the octree again, as a new renderer of the scene as posed now
         would, and is refused for a renderer over a loaded file. A refused change leaves every
         setting as it was."""
-        names = ("levels", "shadow_size", "radiance_filter", "bounces", "cones", "origin", "size")
+        names = [f.name for f in fields(_Settings)]
         unknown = sorted(set(changes) - set(names))
         if unknown:
             raise ArgumentError(f"set_options takes {', '.join(names)}, not {', '.join(unknown)}")
-        if "cones" in changes and not isinstance(changes["cones"], ConeOptions):
-            raise ArgumentError(f"cones must be an svo.ConeOptions, not {type(changes['cones']).__name__}")
-        if changes.get("origin") is not None:
-            changes["origin"] = _vec3(changes["origin"], "origin")
-        if changes.get("size") is not None:
-            changes["size"] = _number(changes["size"], "size")
-        settings = _Settings(**{n: getattr(self, n) for n in names})
-        for name, value in changes.items():
-            setattr(settings, name, value)
+        changes = {name: _setting(name, value) for name, value in changes.items()}
+        settings = replace(_Settings(**{n: getattr(self, n) for n in names}), **changes)
         self._inner.set_options(settings, progress)  # checks every value
         for name, value in changes.items():
             setattr(self, name, value)

@@ -538,11 +538,7 @@ fn options_dict<'py>(py: Python<'py>, o: &RenderOptions) -> PyResult<Bound<'py, 
     d.set_item("bounces", o.bounces)?;
     d.set_item("origin", o.origin)?;
     d.set_item("size", o.size)?;
-    let filter = RadianceFilter::NAMES
-        .iter()
-        .find(|(_, f)| *f == o.filter)
-        .map(|(n, _)| *n);
-    d.set_item("radiance_filter", filter)?;
+    d.set_item("radiance_filter", o.filter.name())?;
     Ok(d)
 }
 

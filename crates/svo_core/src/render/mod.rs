@@ -145,6 +145,15 @@ impl RadianceFilter {
         ("isotropic", RadianceFilter::Isotropic),
     ];
 
+    /// The filter's name (see [`RadianceFilter::NAMES`]).
+    pub fn name(self) -> &'static str {
+        Self::NAMES
+            .iter()
+            .find(|(_, f)| *f == self)
+            .map(|(n, _)| *n)
+            .expect("every filter is named")
+    }
+
     /// The filter named `name` (see [`RadianceFilter::NAMES`]).
     pub fn from_name(name: &str) -> Result<RadianceFilter> {
         Self::NAMES

@@ -1,29 +1,28 @@
-//! The interactive viewer: a renderer's frames in a window (winit, X11), presented through a
-//! wgpu surface of the renderer's own device by `shaders/view_blit.wgsl`, which reads each
-//! frame where the camera pass left it on the GPU (no read-back). The mouse orbits
-//! (left drag), pans (middle or shift + left drag), looks around (right drag) and zooms (wheel);
-//! W/S, A/D and Q/E fly forward and back, left and right, down and up; F resets the view, C
-//! steps through the scene's cameras, keys
-//! 1-8 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo, normal,
-//! and the octree's voxels ray-cast, at the level the `[` and `]` keys choose),
-//! H shows and hides the overlay panel, - and = build the octree with one level fewer or more,
-//! a left drag with L held moves the selected light (a point or spot light under the cursor, in
-//! the view's plane through it; a directional light turns),
-//! P writes a screenshot (PNG: what the window shows; EXR: the output's linear values), Space
-//! plays and pauses the scene's animations and the arrow keys step them. While the view moves
-//! under the mouse or keys, frames are rendered at half the window's size (a quarter of the
-//! pixels), their indirect light at twice the indirect step, and shown enlarged; once it rests, the full frame follows, and 300 ms later one of
-//! 2x2 samples a pixel (rendered at twice the size, box-filtered). The window's title
-//! shows the frame time, and the overlay panel (`overlay`, H shows and hides it) the passes'
-//! GPU times, the memory, the adapter and controls for the output, the animations, the
-//! lights and the renderer's settings (cones, filter, bounces, octree levels). A scripted run presents `frames` frames (turning the view by `spin`
-//! degrees before each, where asked), writes what the last one showed and closes; the frames
-//! rendered and their mean time go to stderr.
+//! The interactive viewer: a renderer's frames in a window (winit, X11), presented through a wgpu
+//! surface of the renderer's own device by `shaders/view_blit.wgsl`, which reads each frame where
+//! the camera pass left it on the GPU (no read-back). The mouse orbits (left drag), pans (middle or
+//! shift + left drag), looks around (right drag) and zooms (wheel); W/S, A/D and Q/E fly forward
+//! and back, left and right, down and up; F resets the view, C steps through the scene's cameras,
+//! keys 1-8 pick the output (color, direct, indirect diffuse, indirect specular, ao, albedo,
+//! normal, and the octree's voxels ray-cast, at the level the `[` and `]` keys choose), H shows and
+//! hides the overlay panel, - and = build the octree with one level fewer or more, a left drag with
+//! L held moves the selected light (a point or spot light under the cursor, in the view's plane
+//! through it; a directional light turns), P writes a screenshot (PNG: what the window shows; EXR:
+//! the output's linear values), Space plays and pauses the scene's animations and the arrow keys
+//! step them. While the view moves under the mouse or keys, frames are rendered at half the
+//! window's size (a quarter of the pixels), their indirect light at twice the indirect step, and
+//! shown enlarged; once it rests, the full frame follows, and 300 ms later one of 2x2 samples a
+//! pixel (rendered at twice the size, box-filtered). The window's title shows the frame time, and
+//! the overlay panel (`overlay`, H shows and hides it) the passes' GPU times, the memory, the
+//! adapter and controls for the output, the animations, the lights and the renderer's settings
+//! (cones, filter, bounces, octree levels). A scripted run presents `frames` frames (turning the
+//! view by `spin` degrees before each, where asked), writes what the last one showed and closes;
+//! the frames rendered and their mean time go to stderr.
 
 use crate::camera::Camera;
 use crate::error::{Result, SvoError};
 use crate::gpu::Context;
-use crate::render::{write_exr, Light, LightKind, RadianceFilter, RenderOptions, Renderer, OUTPUTS};
+use crate::render::{write_exr, Light, LightKind, RenderOptions, Renderer, OUTPUTS};
 use crate::shaders;
 use glam::Vec3;
 use overlay::{Controls, Overlay, Stats};
@@ -125,7 +124,7 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         render_seconds: 0.0,
         present_seconds: 0.0,
         started: None,
-        linear: None,
+        voxels: None,
         shoot: false,
         time: 0.0,
         playing: None,
@@ -184,10 +183,10 @@ struct Shown {
     config: wgpu::SurfaceConfiguration,
     /// The blit's pipelines by output (`view_blit.wgsl`'s OUTPUT), made as first shown.
     blits: Vec<Option<wgpu::RenderPipeline>>,
-    /// How the blit shows the output, and the window's size (`view_blit.wgsl`'s `shown`).
-    shown_as: wgpu::Buffer,
+    /// The frame's and the window's sizes for the blit (`view_blit.wgsl`'s `shown`).
+    shown: wgpu::Buffer,
     /// The last frame's output (its blit pipeline's index) and the blit's bind group: the
-    /// frame's words and `shown_as`.
+    /// frame's words and `shown`.
     frame: Option<(usize, wgpu::BindGroup)>,
     /// The voxels output's linear RGBA, uploaded (the renderer's outputs stay in its buffer).
     raw: Option<wgpu::Buffer>,
@@ -222,9 +221,9 @@ struct App<'r> {
     /// Seconds spent presenting, and when the first frame was rendered.
     present_seconds: f64,
     started: Option<std::time::Instant>,
-    /// The voxels output's linear values, for an EXR screenshot (the renderer's outputs are
-    /// rendered again and read back for one).
-    linear: Option<Vec<[f32; 3]>>,
+    /// The voxels output's cast (all its samples), for an EXR screenshot (the renderer's outputs
+    /// are rendered again and read back for one).
+    voxels: Option<Vec<[f32; 4]>>,
     /// P was pressed: the next present writes the screenshot.
     shoot: bool,
     /// The animations' time, and since when they play (None: paused).
@@ -371,9 +370,9 @@ impl App<'_> {
             color_space: Default::default(),
         };
         surface.configure(&self.ctx.device, &config);
-        let shown_as = self
+        let shown = self
             .ctx
-            .storage_with("svo.view.shown_as", &[0; 32], wgpu::BufferUsages::empty())?;
+            .storage_with("svo.view.shown", &[0; 32], wgpu::BufferUsages::empty())?;
         let mut overlay = Overlay::new(
             &window,
             &self.ctx.device,
@@ -386,7 +385,7 @@ impl App<'_> {
             surface,
             config,
             blits: vec![None; RAW_OUTPUT as usize + 1],
-            shown_as,
+            shown,
             frame: None,
             raw: None,
             overlay,
@@ -405,7 +404,7 @@ impl App<'_> {
         self.dirty = true;
     }
 
-    /// Renders the view into the frame texture: at the window's size, or half of it while the
+    /// Renders the view's frame, left on the GPU for the blit: at the window's size, or half of it while the
     /// view moves; `refine`: 2x2 samples a pixel (rendered at twice the size and box-filtered).
     fn render(&mut self, refine: bool) -> Result<()> {
         let coarse = !refine && self.moving();
@@ -419,7 +418,7 @@ impl App<'_> {
         self.started.get_or_insert(start);
         let k = if refine { REFINED } else { 1 };
         // The frame stays on the GPU: the blit decodes (and box-filters) the renderer's packed
-        // words where the camera pass wrote them; the voxels' cast comes as linear RGB.
+        // words where the camera pass wrote them; the voxels' cast comes as linear RGBA.
         // While the view moves, the indirect light is traced at a wider step too.
         let step = (coarse && self.output != "voxels")
             .then(|| (self.renderer.options().indirect_step_for(w, h) * MOVING_STEP).min(8));
@@ -430,7 +429,6 @@ impl App<'_> {
                     .renderer
                     .octree()
                     .render_level(w * k, h * k, &self.camera, self.controls.level)?;
-                let rgb: Vec<[f32; 3]> = cast.iter().map(|c| [c[0], c[1], c[2]]).collect();
                 let bytes: &[u8] = bytemuck::cast_slice(&cast);
                 if shown.raw.as_ref().is_none_or(|b| b.size() < bytes.len() as u64) {
                     let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
@@ -438,11 +436,11 @@ impl App<'_> {
                 }
                 let raw = shown.raw.as_ref().expect("made above");
                 self.ctx.queue.write_buffer(raw, 0, bytes);
-                self.linear = Some(box_filtered(&rgb, w, h, k, false));
+                self.voxels = Some(cast);
                 (RAW_OUTPUT, raw)
             }
             name => {
-                self.linear = None;
+                self.voxels = None;
                 let index = OUTPUTS.iter().position(|o| *o == name).expect("checked") as u32;
                 (
                     index,
@@ -450,15 +448,10 @@ impl App<'_> {
                 )
             }
         };
-        let shown_as: u32 = match self.output.as_str() {
-            "ao" | "albedo" | "voxels" => 1,
-            "normal" => 2,
-            _ => 0,
-        };
-        let params = [shown_as, w, h, k, win_w, win_h, 0, 0];
+        let params = [w, h, k, win_w, win_h, 0, 0, 0];
         self.ctx
             .queue
-            .write_buffer(&shown.shown_as, 0, bytemuck::cast_slice(&params));
+            .write_buffer(&shown.shown, 0, bytemuck::cast_slice(&params));
         let blit = shown.blits[output as usize].get_or_insert_with(|| {
             let target = wgpu::ColorTargetState::from(shown.config.format);
             let constants = [
@@ -476,7 +469,7 @@ impl App<'_> {
         let group = self.ctx.bind_group(
             &blit.get_bind_group_layout(0),
             "svo.view_blit",
-            &[(0, frame.as_entire_binding()), (1, shown.shown_as.as_entire_binding())],
+            &[(0, frame.as_entire_binding()), (1, shown.shown.as_entire_binding())],
         );
         shown.frame = Some((output as usize, group));
         let samples = match (refine, step) {
@@ -600,15 +593,20 @@ impl App<'_> {
                     // The output's linear values: the voxels' as uploaded, the renderer's
                     // rendered again (the same frame) and read back.
                     let (fw, fh) = self.frame_size;
-                    let rgb = match &self.linear {
-                        Some(rgb) => rgb.clone(),
-                        None => {
-                            let k = if self.refined { REFINED } else { 1 };
-                            let frame = self.renderer.render(fw * k, fh * k, Some(&self.camera))?;
-                            box_filtered(&frame.output(&self.output)?, fw, fh, k, self.output == "normal")
-                        }
+                    let k = if self.refined { REFINED } else { 1 };
+                    let samples = match &self.voxels {
+                        Some(cast) => cast.iter().map(|c| [c[0], c[1], c[2]]).collect(),
+                        None => self
+                            .renderer
+                            .render(fw * k, fh * k, Some(&self.camera))?
+                            .output(&self.output)?,
                     };
-                    write_exr(path, &rgb, fw, fh)?
+                    write_exr(
+                        path,
+                        &box_filtered(&samples, fw, fh, k, self.output == "normal"),
+                        fw,
+                        fh,
+                    )?
                 }
             }
             if self.opts.frames.is_none() {
@@ -897,10 +895,7 @@ impl App<'_> {
                     "svo view: {} levels, {} diffuse cones, {} filter, specular cone {}{} ({:.0} ms)",
                     o.levels,
                     o.diffuse_cones,
-                    RadianceFilter::NAMES
-                        .iter()
-                        .find(|(_, f)| *f == o.filter)
-                        .map_or("?", |(n, _)| n),
+                    o.filter.name(),
                     if o.specular { "on" } else { "off" },
                     if rebuild { ", octree built again" } else { "" },
                     start.elapsed().as_secs_f64() * 1e3
@@ -968,14 +963,9 @@ impl ApplicationHandler for App<'_> {
                 if self.drag.is_some_and(|(_, d)| d == Drag::Light) && std::mem::take(&mut self.light_dragged) {
                     self.controls.lights_changed = true;
                     if let Some(l) = self.controls.lights.get(self.controls.selected) {
-                        let [x, y, z] = match l.kind {
-                            LightKind::Directional => l.direction,
-                            _ => l.position,
-                        };
-                        let at = if l.kind == LightKind::Directional {
-                            "along"
-                        } else {
-                            "at"
+                        let (at, [x, y, z]) = match l.kind {
+                            LightKind::Directional => ("along", l.direction),
+                            _ => ("at", l.position),
                         };
                         eprintln!(
                             "svo view: light {} ({}) {at} {x:.4} {y:.4} {z:.4}",

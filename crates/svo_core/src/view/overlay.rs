@@ -300,14 +300,8 @@ fn options(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
     });
     o.indirect_step = (!auto).then_some(step);
     done |= ui.checkbox(&mut o.specular, "specular cone").changed();
-    let name = |f: RadianceFilter| {
-        RadianceFilter::NAMES
-            .iter()
-            .find(|(_, g)| *g == f)
-            .map_or("?", |(n, _)| n)
-    };
     egui::ComboBox::from_label("radiance filter")
-        .selected_text(name(o.filter))
+        .selected_text(o.filter.name())
         .show_ui(ui, |ui| {
             for (n, f) in RadianceFilter::NAMES {
                 done |= ui.selectable_value(&mut o.filter, f, n).changed();
