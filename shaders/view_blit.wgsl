@@ -1,32 +1,36 @@
 // The viewer's present pass: the renderer's packed frame, read where the camera pass left it on
-// the GPU (no read-back), one output decoded as `Frame::output` does, box-filtered where the
-// frame holds k x k samples a pixel, enlarged where it was rendered smaller than the window
-// (while the view moves), tone-mapped with Narkowicz's ACES fit (as `svo.save_image`; other
-// outputs as `svo render` writes them), drawn over the window by one full-screen triangle;
-// encoded to sRGB here unless the surface's format encodes it (SURFACE_SRGB).
+// the GPU (no read-back), one output decoded as `Frame::output` does, or the mean of the frames
+// accumulated while the view rests (`accumulate`, below), enlarged where it was rendered smaller
+// than the window (while the view moves), tone-mapped with Narkowicz's ACES fit (as
+// `svo.save_image`; other outputs as `svo render` writes them), drawn over the window by one
+// full-screen triangle; encoded to sRGB here unless the surface's format encodes it
+// (SURFACE_SRGB).
 
 // The frame: eight words a pixel (`render_shade.wgsl`'s packing: direct + AO, indirect diffuse,
 // indirect specular as f16 pairs, albedo RGBA8, the octahedral normal: two vec4s, read whole, as
-// lavapipe gathers each load), or for RAW one vec4 of linear RGBA f32 (the octree's voxels, cast
-// on their own).
+// lavapipe gathers each load), or where LINEAR one vec4 of linear RGB f32 a pixel, times
+// `shown.scale` (the octree's voxels, cast on their own; the accumulated frames' sum).
 @group(0) @binding(0) var<storage, read> frame: array<vec4<u32>>;
 
 // Which output: an index of `OUTPUTS` (color, direct, indirect diffuse, indirect specular, ao,
-// albedo, normal), or RAW. A constant, one pipeline an output: lavapipe runs every case of a
+// albedo, normal), or VOXELS (always LINEAR). A constant, one pipeline an output: lavapipe runs every case of a
 // switch on a runtime value (the decode took 20 of a 640x360 blit's 27 ms).
 override OUTPUT: u32 = 0u;
+override LINEAR: bool = false;
 
 struct Shown {
-    // The frame's size in shown pixels, each k x k samples of the frame.
+    // The frame's size in pixels.
     width: u32,
     height: u32,
-    k: u32,
+    // How many frames `accumulate` has summed before this one (0: it starts the sum).
+    summed: u32,
     // The window's size in pixels.
     window_w: u32,
     window_h: u32,
+    // What a LINEAR frame's values are multiplied by (1 / the frames summed).
+    scale: f32,
     _pad0: u32,
     _pad1: u32,
-    _pad2: u32,
 }
 @group(0) @binding(1) var<storage, read> shown: Shown;
 
@@ -34,7 +38,7 @@ override SURFACE_SRGB: bool = false;
 const AO: u32 = 4u;
 const ALBEDO: u32 = 5u;
 const NORMAL: u32 = 6u;
-const RAW: u32 = 7u;
+const VOXELS: u32 = 7u;
 
 @vertex
 fn vs(@builtin(vertex_index) vi: u32) -> @builtin(position) vec4<f32> {
@@ -72,8 +76,8 @@ fn decode_normal(w: u32) -> vec3<f32> {
 
 // One sample of the frame's output.
 fn sample(i: u32) -> vec3<f32> {
-    if OUTPUT == RAW {
-        return bitcast<vec3<f32>>(frame[i].xyz);
+    if LINEAR {
+        return bitcast<vec3<f32>>(frame[i].xyz) * shown.scale;
     }
     switch OUTPUT {
         case 0u: {
@@ -90,26 +94,32 @@ fn sample(i: u32) -> vec3<f32> {
     }
 }
 
+// Adds the frame's output to the sum of those rendered since the view came to rest, each at its
+// own sub-pixel jitter: k x k of them on a grid make the frame of k x k samples a pixel (the mean
+// of the normals is renormalised when shown).
+@group(0) @binding(2) var<storage, read_write> sum: array<vec4<f32>>;
+
+@compute @workgroup_size(256)
+fn accumulate(@builtin(global_invocation_id) id: vec3<u32>, @builtin(num_workgroups) groups: vec3<u32>) {
+    let i = id.x + id.y * groups.x * 256u;
+    if i >= shown.width * shown.height { return; }
+    let s = vec4<f32>(sample(i), 0.0);
+    sum[i] = select(sum[i] + s, s, shown.summed == 0u);
+}
+
 @fragment
 fn fs(@builtin(position) p: vec4<f32>) -> @location(0) vec4<f32> {
     let size = vec2<u32>(shown.width, shown.height);
     let window = vec2<f32>(f32(shown.window_w), f32(shown.window_h));
     let pixel = min(vec2<u32>(p.xy * vec2<f32>(size) / window), size - vec2<u32>(1u));
-    let k = shown.k;
-    var sum = vec3<f32>(0.0);
-    for (var dy = 0u; dy < k; dy++) {
-        for (var dx = 0u; dx < k; dx++) {
-            sum += sample((pixel.y * k + dy) * size.x * k + pixel.x * k + dx);
-        }
-    }
-    var x = sum / f32(k * k);
-    if OUTPUT == NORMAL && k > 1u {
+    var x = sample(pixel.y * size.x + pixel.x);
+    if OUTPUT == NORMAL && LINEAR {
         x = select(vec3<f32>(0.0), normalize(x), length(x) > 1e-6);
     }
     // As `svo render` writes each output: radiance tone-mapped, ao, albedo and the voxels' colours
     // clipped to [0, 1], a normal as x 0.5 + 0.5.
     var c = aces(max(x, vec3<f32>(0.0)));
-    if OUTPUT == AO || OUTPUT == ALBEDO || OUTPUT == RAW { c = clamp(x, vec3<f32>(0.0), vec3<f32>(1.0)); }
+    if OUTPUT == AO || OUTPUT == ALBEDO || OUTPUT == VOXELS { c = clamp(x, vec3<f32>(0.0), vec3<f32>(1.0)); }
     if OUTPUT == NORMAL { c = clamp(x * 0.5 + vec3<f32>(0.5), vec3<f32>(0.0), vec3<f32>(1.0)); }
     if SURFACE_SRGB { return vec4<f32>(c, 1.0); }
     return vec4<f32>(srgb_encode(c), 1.0);

@@ -144,13 +144,13 @@ class Window:
     """`svo view` running on `display` (its P key writing `shot`), driven by xdotool: the window
     focused, keys and the pointer through XTEST as a person's would be."""
 
-    def __init__(self, display, tmp_path, *args, shot="shot.png", overlay=False, refine=False):
+    def __init__(self, display, tmp_path, *args, shot="shot.png", overlay=False, samples=1):
         assert shutil.which("xdotool"), "xdotool drives the viewer's tests: apt-get install xdotool"
         self.env = {**os.environ, "DISPLAY": display}
         self.shot = tmp_path / shot
         cmd = [sys.executable, "-m", "svo", "view", "--size", "160x120", "--levels", "5"]
         cmd.append("--overlay" if overlay else "--no-overlay")
-        cmd.append("--refine" if refine else "--no-refine")
+        cmd += ["--samples", str(samples)]
         self.proc = subprocess.Popen(
             [*cmd, "--screenshot", str(self.shot), *args],
             env=self.env,
@@ -334,37 +334,106 @@ def test_the_overlay_panel_shows_and_h_hides_it(display, tmp_path):
     assert (np.abs(shots[1] - frame).max(axis=2) > 2.0)[:30, :60].mean() > 0.3
 
 
-def test_a_view_at_rest_is_refined_to_2x2_samples(display, tmp_path):
-    """Once the view rests, the window shows the frame of 2x2 samples a pixel: `svo render
-    --supersample 2`'s picture (the title says so); a move shows single samples again."""
-    w = Window(display, tmp_path, refine=True)
+def ldr_flip(a, b):
+    """The mean LDR-FLIP error between two 8-bit pictures (`b` the reference)."""
+    import flip_evaluator
+
+    return float(flip_evaluator.evaluate(b / 255.0, a / 255.0, "LDR", applyMagma=False)[1])
+
+
+def supersampled(tmp_path, k, output="color"):
+    out = tmp_path / f"ss{k}-{output}.png"
+    done = svo(
+        "render", "--size", "160x120", "--levels", "5", "--supersample", str(k), "--output", output, "-o", str(out)
+    )
+    assert done.returncode == 0, done.stderr
+    return image(out)
+
+
+# How far k x k jittered frames at the window's size are from `svo render --supersample k`, which
+# renders k x k times the pixels: the same rays, but the indirect light's sparse samples lie on
+# the frames' own grids (one pixel in 2 x 2 at 160x120, in 4 x 4 at 320x240), so its
+# interpolation differs (measured for the Cornell box: 0.009 for 2 x 2, 0.011 for 4 x 4, against
+# 0.025 between a single sample and 2 x 2).
+ACCUMULATED_FLIP = 0.016
+
+
+def test_a_view_at_rest_accumulates_toward_the_supersampled_image(display, tmp_path):
+    """Once the view rests, jittered frames add up (the title counts them) to `svo render
+    --supersample 2`'s picture, within ACCUMULATED_FLIP, and nearer it than a single frame is; a
+    new output starts the sum again and reaches its own supersampled picture."""
+    w = Window(display, tmp_path, samples=4)
 
     def title():
         return w.xdo("getwindowname", w.window).stdout
 
-    for _ in range(300):
-        if "2x2 samples" in title():
-            break
-        time.sleep(0.1)
-    assert "2x2 samples" in title(), title()
-    out = tmp_path / "ss.png"
-    done = svo("render", "--size", "160x120", "--levels", "5", "--supersample", "2", "-o", str(out))
-    assert done.returncode == 0, done.stderr
-    refined = w.snap()
-    assert_close(refined, image(out))
+    def wait_for(*words):
+        for _ in range(300):
+            if all(word in title() for word in words):
+                return
+            time.sleep(0.1)
+        pytest.fail(f"the title never showed {words}: {title()!r}")
+
+    wait_for("4 of 4 samples")
+    accumulated, want = w.snap(), supersampled(tmp_path, 2)
     single = rendered(tmp_path, (0.0, 1.0, 3.9), (0.0, 1.0, 0.0))
-    assert (np.abs(refined - single).max(axis=2) > 2.0).mean() > 0.01  # not the single-sampled frame
+    near, far = ldr_flip(accumulated, want), ldr_flip(single, want)
+    assert near < ACCUMULATED_FLIP and near < 0.6 * far, (near, far)
     w.xdo("key", "6")
-    seen = []
-    for _ in range(200):
-        seen.append(title())
-        if "albedo" in seen[-1] and "2x2 samples" in seen[-1]:
-            break
-        time.sleep(0.05)
-    assert any("albedo" in t and "samples" not in t for t in seen), seen
-    assert "albedo" in seen[-1] and "2x2 samples" in seen[-1], seen
+    wait_for("albedo", "4 of 4 samples")
+    albedo = w.snap()
+    assert ldr_flip(albedo, supersampled(tmp_path, 2, "albedo")) < ACCUMULATED_FLIP
     w.xdo("key", "Escape")
     assert w.proc.wait(120) == 0
+
+
+def scripted(display, tmp_path, frames, samples, *args, shot="shot.png"):
+    path = tmp_path / shot
+    env = {**os.environ, "DISPLAY": display}
+    done = svo(
+        "view", "--size", "160x120", "--levels", "5", "--frames", str(frames), "--samples", str(samples),
+        "--screenshot", str(path), *args, env=env,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return read(path)
+
+
+def test_accumulated_frames_converge_on_the_supersampled_image(display, tmp_path):
+    """A scripted run at rest sums a frame a presented frame: 1, then 4 frames of 2 x 2 jitters
+    come nearer `--supersample 2`'s picture, and 16 of 4 x 4 to `--supersample 4`'s."""
+    want = supersampled(tmp_path, 2)
+    one, four = (ldr_flip(scripted(display, tmp_path, n, 4), want) for n in (1, 4))
+    assert four < ACCUMULATED_FLIP and four < 0.6 * one, (one, four)
+    sixteen = ldr_flip(scripted(display, tmp_path, 16, 16), supersampled(tmp_path, 4))
+    assert sixteen < ACCUMULATED_FLIP, sixteen
+
+
+def test_an_exr_of_accumulated_frames_holds_their_mean(display, tmp_path):
+    """The EXR screenshot of accumulated normals is their mean renormalised (unit where a surface
+    was seen), near the supersampled render's normals; the color's EXR is its linear mean."""
+    import svo as svo_module
+
+    r = svo_module.Renderer(svo_module.Scene.cornell_box(), levels=5)
+    for output in ("normal", "color"):
+        got = scripted(display, tmp_path, 4, 4, "--output", output, shot=f"{output}.exr")
+        want = r.render(160, 120, output=output, supersample=2)
+        assert got.shape == want.shape == (120, 160, 3)
+        if output == "normal":
+            length = np.linalg.norm(got, axis=2)
+            seen = np.linalg.norm(want, axis=2) > 0.5
+            np.testing.assert_allclose(length[seen], 1.0, atol=1e-4)
+        off = np.abs(got - want).max(axis=2) > 0.05 * max(1.0, float(want.max()))
+        assert off.mean() < 0.03, off.mean()
+
+
+def test_samples_must_be_a_square(display):
+    env = {**os.environ, "DISPLAY": display}
+    done = svo("view", "--frames", "1", "--samples", "3", env=env, timeout=120)
+    assert done.returncode == 2 and "square number" in done.stderr, done.stderr
+    import svo as svo_module
+
+    with pytest.raises(svo_module.ArgumentError, match="samples"):
+        svo_module.view(frames=1, samples=0)
 
 
 def test_c_steps_through_the_scenes_cameras(display, tmp_path):

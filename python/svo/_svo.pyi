@@ -222,7 +222,7 @@ class Renderer:
         spin: float = 0.0,
         moving: bool = False,
         overlay: bool | None = None,
-        refine: bool | None = None,
+        samples: int | None = None,
     ) -> None: ...
 
 def load_scene(path: str | PathLike[str]) -> dict: ...

@@ -26,7 +26,7 @@ EPILOG = """examples:
   svo bench voxelize                         speed against Open3D and trimesh
   svo bench octree                           the seed paper's octree build table
   svo bench render --levels 8                renderer passes; error and speed against Mitsuba 3
-  svo bench view                             the viewer's frames/s, still and moving (Xvfb)
+  svo bench view                             the viewer's frames/s, still, moving, accumulating (Xvfb)
   svo bench dynamic                          moving parts and lights: each update against a rebuild
   svo bench tiled --levels 11 12 13          out-of-core builds under a memory limit, and on Ray
 
@@ -221,7 +221,7 @@ def _view(args) -> int:
         spin=args.spin,
         moving=args.moving,
         overlay=args.overlay,
-        refine=args.refine,
+        samples=args.samples,
     )
     if args.screenshot is not None and args.frames is not None:
         print(args.screenshot)
@@ -574,11 +574,12 @@ def build_parser() -> argparse.ArgumentParser:
         "at the start (default: in interactive runs, not with --frames)",
     )
     w.add_argument(
-        "--refine",
-        action=argparse.BooleanOptionalAction,
+        "--samples",
+        type=int,
         default=None,
-        help="once the view rests, show a frame of 2x2 samples a pixel (as render --supersample 2; "
-        "default: in interactive runs, not with --frames)",
+        metavar="N",
+        help="once the view rests, accumulate jittered frames toward N samples a pixel, a square k x k up to 64 "
+        "(the image of render --supersample k; default: 16, and 1 with --frames)",
     )
     w.set_defaults(run=_view)
 

@@ -24,7 +24,7 @@ def view(
     spin: float = 0.0,
     moving: bool = False,
     overlay: bool | None = None,
-    refine: bool | None = None,
+    samples: int | None = None,
 ) -> None:
     """Shows ``scene`` (an :class:`svo.Scene`, a built :class:`svo.Renderer`, or None: the
     Cornell box) in a ``width`` x ``height`` window, rendered by voxel cone tracing, until the
@@ -46,9 +46,10 @@ def view(
     cone, radiance filter, bounces, octree levels: as :meth:`Renderer.set_options`, which a
     given renderer keeps after the window closes). ``overlay``: show the panel at the start
     (default: in interactive runs, not in scripted ones, so that their screenshot is the frame).
-    ``refine``: once the view rests (300 ms), replace the frame by one of 2x2 samples a pixel, as
-    ``render(..., supersample=2)`` (default: in interactive runs; a scripted run's frames are
-    single-sampled, as ``svo render``'s by default).
+    ``samples``: once the view rests, frames accumulate toward this many samples a pixel, a
+    square k x k (1 to 64): k x k frames, each jittered to its own cell of a k x k grid over the
+    pixel, average to ``render(..., supersample=k)``'s image (default: 16 in interactive runs; 1
+    in scripted ones, whose frames are then ``svo render``'s).
     ``screenshot``: where P writes (default ``svo-view.png``): a ``.png`` of what the window
     shows, or an ``.exr`` of the output's linear values. ``frames``: present that many frames and
     close, writing the last to ``screenshot``; ``spin``: turn the view that many degrees about its
@@ -69,10 +70,11 @@ def view(
         raise ArgumentError(f"spin must be degrees a frame in [-360, 360], not {spin!r}")
     if not isinstance(moving, bool):
         raise ArgumentError(f"moving must be True or False, not {moving!r}")
-    for name, flag in (("overlay", overlay), ("refine", refine)):
-        if flag is not None and not isinstance(flag, bool):
-            raise ArgumentError(f"{name} must be True, False or None, not {flag!r}")
+    if overlay is not None and not isinstance(overlay, bool):
+        raise ArgumentError(f"overlay must be True, False or None, not {overlay!r}")
+    if samples is not None and (isinstance(samples, bool) or not isinstance(samples, int) or samples < 1):
+        raise ArgumentError(f"samples must be a square number from 1 to 64 (k x k jittered frames), not {samples!r}")
     try:
-        renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin), moving, overlay, refine)
+        renderer._inner.view(int(width), int(height), cam, frames, path, output, float(spin), moving, overlay, samples)
     finally:
         renderer._take_options()  # the panel and keys may have changed them

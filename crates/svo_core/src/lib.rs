@@ -63,5 +63,7 @@ pub use error::{Result, SvoError};
 pub use gpu::{Context, DeviceInfo};
 pub use mesh::{load_gltf, load_obj, Mesh, GLTF_EXTENSIONS};
 pub use octree::Octree;
-pub use render::{load_scene, Frame, Light, LightKind, Material, RadianceFilter, RenderOptions, Renderer, Scene};
+pub use render::{
+    load_scene, Frame, FrameTweaks, Light, LightKind, Material, RadianceFilter, RenderOptions, Renderer, Scene,
+};
 pub use voxelize::{conservative_eps, Grid, Mode, VoxelizeOptions, Voxels};

@@ -588,7 +588,7 @@ impl PyRenderer {
 
     /// Shows the renderer in a window until it closes (or, with `frames`, for that many frames,
     /// then writes `screenshot`), the GIL released.
-    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None, spin=0.0, moving=false, overlay=None, refine=None))]
+    #[pyo3(signature = (width, height, camera, frames=None, screenshot=None, output=None, spin=0.0, moving=false, overlay=None, samples=None))]
     #[allow(clippy::too_many_arguments)]
     fn view(
         &self,
@@ -602,7 +602,7 @@ impl PyRenderer {
         spin: f32,
         moving: bool,
         overlay: Option<bool>,
-        refine: Option<bool>,
+        samples: Option<u32>,
     ) -> PyResult<()> {
         let output = output.unwrap_or_else(|| "color".into());
         let camera = extract_arg::<PyCamera>(&camera, "camera")
@@ -618,7 +618,7 @@ impl PyRenderer {
             spin,
             moving,
             overlay,
-            refine,
+            samples,
         };
         run_detached(py, None, |_| self.with(|r| svo_core::view::view(r, &opts)))
     }

@@ -1,7 +1,8 @@
 """``svo bench view``: the viewer's frames per second (`svo view` in a real window, on ``DISPLAY``
 or on an Xvfb display started here) for the Cornell box and Sponza, still (every frame at the
-window's size: a scripted spin) and while moving (the spin's turns counted as a drag's: half-size
-frames at twice the indirect step). Each case runs twice, for 10 and for 40 frames; the time per
+window's size: a scripted spin), while moving (the spin's turns counted as a drag's: half-size
+frames at twice the indirect step) and at rest (no spin: jittered full frames summed toward 64
+samples a pixel, each with the accumulating pass). Each case runs twice, for 10 and for 40 frames; the time per
 frame is the difference over the 30 frames between them, so the start-up (the octree build, the
 light pass, the window) is left out."""
 
@@ -50,11 +51,14 @@ def display():
     raise SystemExit("bench view: no free X display number for Xvfb")
 
 
-def run_view(scene: str | None, size, levels: int, frames: int, moving: bool, env) -> dict:
-    """One scripted `svo view` run; what its summary line says."""
+VIEWS = ("still", "moving", "accumulating")
+
+
+def run_view(scene: str | None, size, levels: int, frames: int, view: str, env) -> dict:
+    """One scripted `svo view` run of one of VIEWS; what its summary line says."""
     cmd = [sys.executable, "-m", "svo", "view", *([scene] if scene else []), "--size", f"{size[0]}x{size[1]}"]
-    cmd += ["--levels", str(levels), "--frames", str(frames), "--spin", "3", "--no-overlay"]
-    cmd += ["--moving"] if moving else []
+    cmd += ["--levels", str(levels), "--frames", str(frames), "--no-overlay"]
+    cmd += {"still": ["--spin", "3"], "moving": ["--spin", "3", "--moving"], "accumulating": ["--samples", "64"]}[view]
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
     found = SUMMARY.search(done.stderr)
     if done.returncode != 0 or not found:
@@ -74,16 +78,20 @@ def run(args) -> str:
         env = {**os.environ, "DISPLAY": name}
         for label, scene in scenes.items():
             for size in SIZES:
-                for moving in (False, True):
-                    short = run_view(scene, size, levels, 10, moving, env)
-                    long = run_view(scene, size, levels, 40, moving, env)
+                for view in VIEWS:
+                    short = run_view(scene, size, levels, 10, view, env)
+                    long = run_view(scene, size, levels, 40, view, env)
                     ms = (long["seconds"] - short["seconds"]) / 30 * 1e3
-                    frame = f"{size[0] // 2}x{size[1] // 2}, step x2" if moving else f"{size[0]}x{size[1]}"
+                    frame = {
+                        "still": f"{size[0]}x{size[1]}",
+                        "moving": f"{size[0] // 2}x{size[1] // 2}, step x2",
+                        "accumulating": f"{size[0]}x{size[1]}, jittered, summed",
+                    }[view]
                     rows.append(
                         [
                             label,
                             f"{size[0]}x{size[1]}",
-                            "moving" if moving else "still",
+                            view,
                             frame,
                             f"{ms:.0f}",
                             f"{1e3 / ms:.2f}",
@@ -98,5 +106,5 @@ def run(args) -> str:
         "present ms (mean of 40) |"
     )
     table = md_table(head, rows)
-    about = f"Adapter: {device['name']} ({device['backend']}); levels {levels}; scripted spins of 3 degrees a frame."
+    about = f"Adapter: {device['name']} ({device['backend']}); levels {levels}; still, moving: spins of 3 degrees."
     return f"{about}\n\n{table}"

@@ -272,14 +272,16 @@ impl CameraPass {
         self.targets.as_ref().map(|t| &t.frame)
     }
 
-    /// Renders a `width` x `height` frame of the scene `on_gpu` from `cam`, read back where
-    /// `read_back` says (else left in [`CameraPass::frame_buffer`]); GPU milliseconds by pass.
+    /// Renders a `width` x `height` frame of the scene `on_gpu` from `cam` (its image shifted
+    /// `jitter` pixels right and down), read back where `read_back` says (else left in
+    /// [`CameraPass::frame_buffer`]); GPU milliseconds by pass.
     pub fn render(
         &mut self,
         ctx: &Context,
         on_gpu: &SceneOnGpu<'_>,
         (width, height): (u32, u32),
         cam: &Camera,
+        jitter: [f32; 2],
         read_back: bool,
     ) -> Result<(Option<Frame>, Timings)> {
         let SceneOnGpu {
@@ -306,12 +308,15 @@ impl CameraPass {
         let (centre, radius) = scene.bounding_sphere();
         let eye = Vec3::from(cam.eye);
         let reach = (eye - centre).length() + radius;
-        let proj = perspective(
-            cam.fov_y.to_radians(),
-            width as f32 / height as f32,
-            (reach * 1e-4).max(1e-6),
-            reach * 1.01,
-        );
+        // A jitter moves clip space by whole fractions of a pixel (pixel rows run down, y up).
+        let shift = glam::Vec3::new(2.0 * jitter[0] / width as f32, -2.0 * jitter[1] / height as f32, 0.0);
+        let proj = glam::Mat4::from_translation(shift)
+            * perspective(
+                cam.fov_y.to_radians(),
+                width as f32 / height as f32,
+                (reach * 1e-4).max(1e-6),
+                reach * 1.01,
+            );
         let view_proj = proj * look_at(eye, Vec3::from(cam.target), Vec3::from(cam.up));
         let view = GpuView {
             view_proj: view_proj.to_cols_array(),

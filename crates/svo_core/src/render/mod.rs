@@ -73,6 +73,16 @@ pub(crate) fn constants() -> Vec<crate::shaders::SharedConstant> {
     v
 }
 
+/// What one frame of [`Renderer::render_on_gpu`] does otherwise than the options say.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameTweaks {
+    /// Replaces the options' indirect step (1 to 8).
+    pub indirect_step: Option<u32>,
+    /// Shifts the image by this much of a pixel (right, down; each in [-0.5, 0.5]): frames at
+    /// a k x k grid of shifts average to the frame of k x k samples a pixel.
+    pub jitter: [f32; 2],
+}
+
 /// The renderer's settings. Distances are in world units unless named otherwise.
 #[derive(Clone, Debug)]
 pub struct RenderOptions {
@@ -607,23 +617,23 @@ impl Renderer {
     /// Renders a `width` x `height` frame from `camera` (default: the scene's, else a framing one),
     /// after an [`Renderer::update`] where dynamic parts changed.
     pub fn render(&mut self, width: u32, height: u32, camera: Option<&Camera>) -> Result<Frame> {
-        let frame = self.render_frame(width, height, camera, true, None)?;
+        let frame = self.render_frame(width, height, camera, true, FrameTweaks::default())?;
         Ok(frame.expect("read back"))
     }
 
     /// Renders as [`Renderer::render`] does but leaves the frame on the GPU: the packed words of
     /// [`Frame::words`] (eight a pixel, rows from the top) in the returned storage buffer, valid
-    /// until the next frame. `indirect_step` (1 to 8) replaces the options' for this frame (the
-    /// viewer's frames while the view moves trace their indirect light sparser). The viewer
-    /// presents the frame from there without a read-back.
+    /// until the next frame, with `tweaks` to this frame alone (the viewer's frames trace their
+    /// indirect light sparser while the view moves, and are jittered to accumulate at rest). The
+    /// viewer presents the frame from there without a read-back.
     pub fn render_on_gpu(
         &mut self,
         width: u32,
         height: u32,
         camera: Option<&Camera>,
-        indirect_step: Option<u32>,
+        tweaks: FrameTweaks,
     ) -> Result<&wgpu::Buffer> {
-        self.render_frame(width, height, camera, false, indirect_step)?;
+        self.render_frame(width, height, camera, false, tweaks)?;
         Ok(self.camera.frame_buffer().expect("rendered"))
     }
 
@@ -633,11 +643,17 @@ impl Renderer {
         height: u32,
         camera: Option<&Camera>,
         read_back: bool,
-        indirect_step: Option<u32>,
+        tweaks: FrameTweaks,
     ) -> Result<Option<Frame>> {
+        if !tweaks.jitter.iter().all(|j| (-0.5..=0.5).contains(j)) {
+            return Err(SvoError::InvalidArgument(format!(
+                "a frame's jitter is at most half a pixel each way, not {:?}",
+                tweaks.jitter
+            )));
+        }
         self.update(&mut |_, _| {})?;
         let stepped;
-        let opts = match indirect_step {
+        let opts = match tweaks.indirect_step {
             None => &self.opts,
             Some(step) => {
                 stepped = RenderOptions {
@@ -660,7 +676,8 @@ impl Renderer {
             opts,
         };
         let ctx = self.vox.context();
-        let (frame, timings) = self.camera.render(ctx, &on_gpu, (width, height), &cam, read_back)?;
+        let size = (width, height);
+        let (frame, timings) = self.camera.render(ctx, &on_gpu, size, &cam, tweaks.jitter, read_back)?;
         self.frame_timings = timings;
         Ok(frame)
     }

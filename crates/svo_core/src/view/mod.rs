@@ -11,11 +11,13 @@
 //! the output's linear values), Space plays and pauses the scene's animations and the arrow keys
 //! step them. While the view moves under the mouse or keys, frames are rendered at half the
 //! window's size (a quarter of the pixels), their indirect light at twice the indirect step, and
-//! shown enlarged; once it rests, the full frame follows, and 300 ms later one of 2x2 samples a
-//! pixel (rendered at twice the size, box-filtered). The window's title shows the frame time, and
-//! the overlay panel (`overlay`, H shows and hides it) the passes' GPU times, the memory, the
-//! adapter and controls for the output, the animations, the lights and the renderer's settings
-//! (cones, filter, bounces, octree levels). A scripted run presents `frames` frames (turning the
+//! shown enlarged; once it rests, full frames follow, each jittered to its own cell of a k x k
+//! grid within the pixel and added to a sum the window shows the mean of, until k x k samples a
+//! pixel make the supersampled image (`svo render --supersample k`'s). The window's title shows
+//! the frame time and the samples summed, and the overlay panel (`overlay`, H shows and hides
+//! it) the passes' GPU times, the memory, the adapter and controls for the output, the
+//! animations, the lights and the renderer's settings (cones, filter, bounces, octree levels).
+//! A scripted run presents `frames` frames (turning the
 //! view by `spin` degrees before each, where asked), writes what the last one showed and closes;
 //! the frames rendered and their mean time go to stderr.
 
@@ -61,9 +63,34 @@ pub struct ViewOptions {
     /// Show the overlay panel at the start (None: in interactive runs, not in scripted ones,
     /// whose screenshots are then the renderer's frame alone).
     pub overlay: Option<bool>,
-    /// Once the view rests, replace the frame by one of 2x2 samples a pixel (None: in
-    /// interactive runs, not in scripted ones, whose frames are then `svo render`'s).
-    pub refine: Option<bool>,
+    /// Once the view rests, frames accumulate toward this many samples a pixel: k x k frames
+    /// (k from 1 to 8), each jittered to its own place of a k x k grid within the pixel, make
+    /// the image of `svo render --supersample k` (None: 16 in interactive runs, 1 in scripted
+    /// ones, whose frames are then `svo render`'s).
+    pub samples: Option<u32>,
+}
+
+/// The most frames at rest accumulate (8 x 8 jitters a pixel).
+pub const MAX_SAMPLES: u32 = 64;
+
+/// The jitter of the `i`th of `samples` (k x k) frames accumulated: the centre of one cell of a
+/// k x k grid over the pixel, in pixels from its centre. The cells come in a stride coprime to
+/// their count, near its golden section, so that the first few spread across the pixel.
+fn jitter(i: u32, samples: u32) -> [f32; 2] {
+    let k = samples.isqrt().max(1);
+    let n = k * k;
+    let gcd = |mut a: u32, mut b: u32| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let stride = ((n as f32 * 0.618).round() as u32..=n)
+        .find(|&s| gcd(s, n) == 1)
+        .unwrap_or(1);
+    let cell = (i % n) * stride % n;
+    let at = |c: u32| (c as f32 + 0.5) / k as f32 - 0.5;
+    [at(cell % k), at(cell / k)]
 }
 
 fn is_exr(path: &std::path::Path) -> bool {
@@ -91,6 +118,14 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
             "output must be one of {}, not {:?}",
             VIEW_OUTPUTS.join(", "),
             opts.output
+        )));
+    }
+    if let Some(n) = opts
+        .samples
+        .filter(|&n| n == 0 || n > MAX_SAMPLES || n.isqrt().pow(2) != n)
+    {
+        return Err(SvoError::InvalidArgument(format!(
+            "samples a pixel must be a square number from 1 to {MAX_SAMPLES} (k x k jittered frames), not {n}"
         )));
     }
     if opts.width == 0 || opts.height == 0 {
@@ -146,9 +181,8 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
             options_changed: false,
             options_error: None,
         },
-        refine: opts.refine.unwrap_or(opts.frames.is_none()),
-        refined: false,
-        rendered_at: std::time::Instant::now(),
+        samples: opts.samples.unwrap_or(if opts.frames.is_none() { 16 } else { 1 }),
+        summed: 0,
         camera_index: 0,
         light_key: false,
         light_dragged: false,
@@ -181,15 +215,19 @@ struct Shown {
     window: Arc<Window>,
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
-    /// The blit's pipelines by output (`view_blit.wgsl`'s OUTPUT), made as first shown.
+    /// The blit's pipelines by output and by whether it reads linear values
+    /// (`view_blit.wgsl`'s OUTPUT and LINEAR: index 2 OUTPUT + LINEAR), made as first shown, and
+    /// `accumulate`'s by output.
     blits: Vec<Option<wgpu::RenderPipeline>>,
+    accumulates: Vec<Option<wgpu::ComputePipeline>>,
     /// The frame's and the window's sizes for the blit (`view_blit.wgsl`'s `shown`).
     shown: wgpu::Buffer,
-    /// The last frame's output (its blit pipeline's index) and the blit's bind group: the
-    /// frame's words and `shown`.
+    /// The last frame's blit pipeline (its index) and the blit's bind group: the frame's words,
+    /// or the linear values (the accumulated sum, the voxels), and `shown`.
     frame: Option<(usize, wgpu::BindGroup)>,
-    /// The voxels output's linear RGBA, uploaded (the renderer's outputs stay in its buffer).
+    /// Linear RGB f32 a pixel: the voxels output's cast, uploaded; the accumulated frames' sum.
     raw: Option<wgpu::Buffer>,
+    sum: Option<wgpu::Buffer>,
     overlay: Overlay,
 }
 
@@ -221,8 +259,8 @@ struct App<'r> {
     /// Seconds spent presenting, and when the first frame was rendered.
     present_seconds: f64,
     started: Option<std::time::Instant>,
-    /// The voxels output's cast (all its samples), for an EXR screenshot (the renderer's outputs
-    /// are rendered again and read back for one).
+    /// The voxels output's cast, for an EXR screenshot (the renderer's outputs are read back from
+    /// the accumulated sum, or rendered again, for one).
     voxels: Option<Vec<[f32; 4]>>,
     /// P was pressed: the next present writes the screenshot.
     shoot: bool,
@@ -238,10 +276,10 @@ struct App<'r> {
     frame_size: (u32, u32),
     /// What the overlay's controls edit.
     controls: Controls,
-    /// Whether frames at rest are refined, whether the one shown is, and when it was rendered.
-    refine: bool,
-    refined: bool,
-    rendered_at: std::time::Instant,
+    /// Samples a pixel frames at rest accumulate toward, and how many the frame shown has
+    /// summed (0: it is a single frame, not accumulated).
+    samples: u32,
+    summed: u32,
     /// Which of the scene's cameras C last chose (the first is the scene's own).
     camera_index: usize,
     /// L is held (a left drag moves the selected light), the light was dragged since the
@@ -251,8 +289,8 @@ struct App<'r> {
     light_ms: f64,
 }
 
-/// The blit's output index of linear RGB (`view_blit.wgsl`'s RAW), after [`OUTPUTS`]'.
-const RAW_OUTPUT: u32 = OUTPUTS.len() as u32;
+/// The blit's output index of the octree's voxels (`view_blit.wgsl`'s VOXELS), after [`OUTPUTS`]'.
+const VOXELS_OUTPUT: u32 = OUTPUTS.len() as u32;
 
 /// What the viewer shows: the renderer's outputs, then the octree's nodes at a chosen level.
 pub const VIEW_OUTPUTS: [&str; 8] = [
@@ -263,33 +301,22 @@ pub const VIEW_OUTPUTS: [&str; 8] = [
 const MOVING_STEP: u32 = 2;
 /// How long after the last move the view counts as moving (frames rendered small).
 const MOVING: std::time::Duration = std::time::Duration::from_millis(250);
-/// How long the full frame stays before the refined one (REFINED x REFINED samples a pixel)
-/// replaces it, in interactive runs.
-const REFINE_AFTER: std::time::Duration = std::time::Duration::from_millis(300);
-const REFINED: u32 = 2;
 /// A dragged light follows the cursor where a light pass takes less than this (wall ms).
 const LIVE_LIGHT_MS: f64 = 100.0;
 
-/// The mean of each k x k block of a (k w) x (k h) image; normals renormalised.
-fn box_filtered(rgb: &[[f32; 3]], w: u32, h: u32, k: u32, normals: bool) -> Vec<[f32; 3]> {
-    let (w, h, k) = (w as usize, h as usize, k as usize);
-    let mut out = vec![[0.0f32; 3]; w * h];
-    for (i, px) in out.iter_mut().enumerate() {
-        let (x, y) = (i % w, i / w);
-        let mut sum = glam::Vec3::ZERO;
-        for dy in 0..k {
-            for dx in 0..k {
-                sum += Vec3::from(rgb[(y * k + dy) * w * k + x * k + dx]);
+/// The accumulated frames' mean from their sum (`view_blit.wgsl`'s `accumulate`: four f32 a
+/// pixel); normals renormalised.
+fn mean_of_sum(sum: &[[f32; 4]], summed: u32, normals: bool) -> Vec<[f32; 3]> {
+    let scale = 1.0 / summed.max(1) as f32;
+    sum.iter()
+        .map(|s| {
+            let mean = Vec3::new(s[0], s[1], s[2]) * scale;
+            match normals {
+                true => mean.normalize_or_zero().into(),
+                false => mean.into(),
             }
-        }
-        let mean = sum / (k * k) as f32;
-        *px = match normals {
-            true if mean.length() > 1e-6 => mean.normalize().into(),
-            true => [0.0; 3],
-            false => mean.into(),
-        };
-    }
-    out
+        })
+        .collect()
 }
 
 /// The world-space move under a drag of `dx`, `dy` pixels (right, down) of the window shown, in
@@ -303,6 +330,20 @@ fn drag_shift(camera: &Camera, shown: Option<&Shown>, dx: f64, dy: f64, depth: f
     let h = shown.map_or(1, |s| s.config.height) as f32;
     let scale = 2.0 * depth * (camera.fov_y.to_radians() * 0.5).tan() / h;
     (right * dx as f32 - true_up * dy as f32) * scale
+}
+
+/// A buffer made by [`ensure_buffer`], bound whole.
+fn whole(buffer: &Option<wgpu::Buffer>) -> wgpu::BindingResource<'_> {
+    buffer.as_ref().expect("made first").as_entire_binding()
+}
+
+/// Makes `buffer` a storage buffer (copied from, and to) of at least `bytes`.
+fn ensure_buffer(ctx: &Context, buffer: &mut Option<wgpu::Buffer>, label: &str, bytes: u64) -> Result<()> {
+    if buffer.as_ref().is_none_or(|b| b.size() < bytes) {
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC;
+        *buffer = Some(ctx.buffer(label, bytes, usage)?);
+    }
+    Ok(())
 }
 
 /// What a mouse drag does.
@@ -384,10 +425,12 @@ impl App<'_> {
             window,
             surface,
             config,
-            blits: vec![None; RAW_OUTPUT as usize + 1],
+            blits: vec![None; 2 * (VOXELS_OUTPUT as usize + 1)],
+            accumulates: vec![None; VOXELS_OUTPUT as usize],
             shown,
             frame: None,
             raw: None,
+            sum: None,
             overlay,
         });
         Ok(())
@@ -404,10 +447,16 @@ impl App<'_> {
         self.dirty = true;
     }
 
-    /// Renders the view's frame, left on the GPU for the blit: at the window's size, or half of it while the
-    /// view moves; `refine`: 2x2 samples a pixel (rendered at twice the size and box-filtered).
-    fn render(&mut self, refine: bool) -> Result<()> {
-        let coarse = !refine && self.moving();
+    /// Renders the view's frame, left on the GPU for the blit: at the window's size, or half of
+    /// it while the view moves. At rest (where more than one sample a pixel is asked for) the
+    /// frames are jittered and summed, and the blit shows their mean.
+    fn render(&mut self) -> Result<()> {
+        let coarse = self.moving();
+        let accumulate = !coarse && self.samples > 1 && self.output != "voxels";
+        let summed = match self.dirty || !accumulate {
+            true => 0,
+            false => self.summed,
+        };
         let shown = self.window.as_mut().expect("opened");
         let (win_w, win_h) = (shown.config.width, shown.config.height);
         let (w, h) = match coarse {
@@ -416,47 +465,75 @@ impl App<'_> {
         };
         let start = std::time::Instant::now();
         self.started.get_or_insert(start);
-        let k = if refine { REFINED } else { 1 };
-        // The frame stays on the GPU: the blit decodes (and box-filters) the renderer's packed
-        // words where the camera pass wrote them; the voxels' cast comes as linear RGBA.
-        // While the view moves, the indirect light is traced at a wider step too.
-        let step = (coarse && self.output != "voxels")
-            .then(|| (self.renderer.options().indirect_step_for(w, h) * MOVING_STEP).min(8));
+        let params = [w, h, summed, win_w, win_h, (1.0 / (summed + 1) as f32).to_bits(), 0, 0];
+        self.ctx
+            .queue
+            .write_buffer(&shown.shown, 0, bytemuck::cast_slice(&params));
+        // The frame stays on the GPU: the blit decodes the renderer's packed words where the
+        // camera pass wrote them, or shows the sum `accumulate` adds them to; the voxels' cast
+        // comes as linear RGBA. While the view moves, the indirect light is traced at a wider
+        // step too.
+        let tweaks = crate::render::FrameTweaks {
+            indirect_step: (coarse && self.output != "voxels")
+                .then(|| (self.renderer.options().indirect_step_for(w, h) * MOVING_STEP).min(8)),
+            jitter: match accumulate {
+                true => jitter(summed, self.samples),
+                false => [0.0; 2],
+            },
+        };
         let (output, frame) = match self.output.as_str() {
             "voxels" => {
                 self.renderer.update(&mut |_, _| {})?;
                 let cast = self
                     .renderer
                     .octree()
-                    .render_level(w * k, h * k, &self.camera, self.controls.level)?;
+                    .render_level(w, h, &self.camera, self.controls.level)?;
                 let bytes: &[u8] = bytemuck::cast_slice(&cast);
-                if shown.raw.as_ref().is_none_or(|b| b.size() < bytes.len() as u64) {
-                    let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-                    shown.raw = Some(self.ctx.buffer("svo.view.voxels", bytes.len() as u64, usage)?);
-                }
-                let raw = shown.raw.as_ref().expect("made above");
-                self.ctx.queue.write_buffer(raw, 0, bytes);
+                ensure_buffer(&self.ctx, &mut shown.raw, "svo.view.voxels", bytes.len() as u64)?;
+                self.ctx
+                    .queue
+                    .write_buffer(shown.raw.as_ref().expect("made above"), 0, bytes);
                 self.voxels = Some(cast);
-                (RAW_OUTPUT, raw)
+                (VOXELS_OUTPUT, whole(&shown.raw))
             }
             name => {
                 self.voxels = None;
                 let index = OUTPUTS.iter().position(|o| *o == name).expect("checked") as u32;
-                (
-                    index,
-                    self.renderer.render_on_gpu(w * k, h * k, Some(&self.camera), step)?,
-                )
+                let words = self.renderer.render_on_gpu(w, h, Some(&self.camera), tweaks)?;
+                if accumulate {
+                    ensure_buffer(&self.ctx, &mut shown.sum, "svo.view.sum", w as u64 * h as u64 * 16)?;
+                    let pipe = shown.accumulates[index as usize].get_or_insert_with(|| {
+                        let constants = [("OUTPUT", index as f64)];
+                        shaders::VIEW_BLIT.specialized_pipeline(&self.ctx, "accumulate", &constants)
+                    });
+                    let group = crate::gpu::bind(
+                        &self.ctx,
+                        pipe,
+                        "svo.view_accumulate",
+                        &[
+                            (0, words.as_entire_binding()),
+                            (1, shown.shown.as_entire_binding()),
+                            (2, whole(&shown.sum)),
+                        ],
+                    );
+                    let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+                    let size = crate::gpu::Size::Invocations(w * h);
+                    crate::gpu::compute_pass(&mut enc, "svo.view_accumulate", None, pipe, &[(0, &group)], size);
+                    self.ctx.queue.submit([enc.finish()]);
+                    (index, whole(&shown.sum))
+                } else {
+                    (index, words.as_entire_binding())
+                }
             }
         };
-        let params = [w, h, k, win_w, win_h, 0, 0, 0];
-        self.ctx
-            .queue
-            .write_buffer(&shown.shown, 0, bytemuck::cast_slice(&params));
-        let blit = shown.blits[output as usize].get_or_insert_with(|| {
+        let is_linear = accumulate || output == VOXELS_OUTPUT;
+        let pipeline = 2 * output as usize + is_linear as usize;
+        let blit = shown.blits[pipeline].get_or_insert_with(|| {
             let target = wgpu::ColorTargetState::from(shown.config.format);
             let constants = [
                 ("SURFACE_SRGB", shown.config.format.is_srgb() as u32 as f64),
                 ("OUTPUT", output as f64),
+                ("LINEAR", is_linear as u32 as f64),
             ];
             shaders::VIEW_BLIT.specialized_render_pipeline(
                 &self.ctx,
@@ -469,11 +546,11 @@ impl App<'_> {
         let group = self.ctx.bind_group(
             &blit.get_bind_group_layout(0),
             "svo.view_blit",
-            &[(0, frame.as_entire_binding()), (1, shown.shown.as_entire_binding())],
+            &[(0, frame), (1, shown.shown.as_entire_binding())],
         );
-        shown.frame = Some((output as usize, group));
-        let samples = match (refine, step) {
-            (true, _) => format!(", {k}x{k} samples"),
+        shown.frame = Some((pipeline, group));
+        let samples = match (accumulate, tweaks.indirect_step) {
+            (true, _) => format!(", {} of {} samples", summed + 1, self.samples),
             (false, Some(step)) => format!(", indirect step {step}"),
             (false, None) => String::new(),
         };
@@ -487,11 +564,8 @@ impl App<'_> {
         ));
         self.dirty = false;
         self.coarse = coarse;
-        self.refined = refine;
-        self.rendered_at = std::time::Instant::now();
-        if !refine {
-            self.frame_ms = start.elapsed().as_secs_f64() * 1e3;
-        }
+        self.summed = if accumulate { summed + 1 } else { 0 };
+        self.frame_ms = start.elapsed().as_secs_f64() * 1e3;
         self.frame_size = (w, h);
         self.rendered += 1;
         self.render_seconds += start.elapsed().as_secs_f64();
@@ -590,23 +664,18 @@ impl App<'_> {
             match shot {
                 Some((buffer, row)) => self.write_screenshot(path, &buffer, row, shown.config.format, w, h)?,
                 None => {
-                    // The output's linear values: the voxels' as uploaded, the renderer's
-                    // rendered again (the same frame) and read back.
+                    // The output's linear values: the voxels' as uploaded, the accumulated
+                    // frames' mean read back, or a single frame rendered again and read back.
                     let (fw, fh) = self.frame_size;
-                    let k = if self.refined { REFINED } else { 1 };
-                    let samples = match &self.voxels {
-                        Some(cast) => cast.iter().map(|c| [c[0], c[1], c[2]]).collect(),
-                        None => self
-                            .renderer
-                            .render(fw * k, fh * k, Some(&self.camera))?
-                            .output(&self.output)?,
+                    let values = match (&self.voxels, &shown.sum) {
+                        (Some(cast), _) => cast.iter().map(|c| [c[0], c[1], c[2]]).collect(),
+                        (None, Some(sum)) if self.summed > 0 => {
+                            let sum = self.read_sum(sum, fw as u64 * fh as u64 * 16)?;
+                            mean_of_sum(&sum, self.summed, self.output == "normal")
+                        }
+                        _ => self.renderer.render(fw, fh, Some(&self.camera))?.output(&self.output)?,
                     };
-                    write_exr(
-                        path,
-                        &box_filtered(&samples, fw, fh, k, self.output == "normal"),
-                        fw,
-                        fh,
-                    )?
+                    write_exr(path, &values, fw, fh)?
                 }
             }
             if self.opts.frames.is_none() {
@@ -617,6 +686,19 @@ impl App<'_> {
         self.ctx.check()?;
         self.presented += 1;
         Ok(())
+    }
+
+    /// The first `bytes` of the accumulated sum, copied to the host.
+    fn read_sum(&self, sum: &wgpu::Buffer, bytes: u64) -> Result<Vec<[f32; 4]>> {
+        let staging = self.ctx.buffer(
+            "svo.view.sum.read",
+            bytes,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        )?;
+        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(sum, 0, &staging, 0, bytes);
+        self.ctx.queue.submit([enc.finish()]);
+        self.ctx.map_read_with(&staging, |b| bytemuck::cast_slice(b).to_vec())
     }
 
     /// Records a copy of the presented texture into a buffer: it and its padded row bytes.
@@ -1037,16 +1119,11 @@ impl ApplicationHandler for App<'_> {
                 });
                 // At rest again after moving: the full frame.
                 self.dirty |= self.coarse && !self.moving();
-                // At rest for a moment with the full frame shown: the refined one.
-                let refine = !self.dirty
-                    && self.refine
-                    && !self.refined
-                    && !self.coarse
-                    && self.rendered_at.elapsed() >= REFINE_AFTER;
-                let r = posed.and_then(|_| match (self.dirty, refine) {
-                    (true, _) => self.render(false),
-                    (false, true) => self.render(true),
-                    _ => Ok(()),
+                // At rest with fewer frames summed than samples asked for: the next one.
+                let accumulate = self.summed > 0 && self.summed < self.samples;
+                let r = posed.and_then(|_| match self.dirty || accumulate {
+                    true => self.render(),
+                    false => Ok(()),
                 });
                 r.and_then(|_| self.present())
                     .and_then(|_| self.apply_controls())
@@ -1067,5 +1144,40 @@ impl ApplicationHandler for App<'_> {
         if let Some(shown) = &self.window {
             shown.window.request_redraw();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn k_by_k_jitters_visit_each_cell_of_the_pixels_grid_once() {
+        for k in 1..=8u32 {
+            let n = k * k;
+            let mut cells: Vec<(i64, i64)> = (0..n)
+                .map(|i| {
+                    let [x, y] = jitter(i, n);
+                    assert!(x.abs() < 0.5 && y.abs() < 0.5, "{k}: {x} {y}");
+                    // Cell centres sit at (c + 0.5) / k - 0.5.
+                    let cell = |v: f32| ((v + 0.5) * k as f32 - 0.5).round() as i64;
+                    assert!(((cell(x) as f32 + 0.5) / k as f32 - 0.5 - x).abs() < 1e-6);
+                    (cell(x), cell(y))
+                })
+                .collect();
+            cells.sort_unstable();
+            cells.dedup();
+            assert_eq!(cells.len() as u32, n, "k = {k}");
+            // The mean jitter is the pixel's centre: the sum is an unbiased box filter.
+            let mean = (0..n)
+                .map(|i| Vec3::new(jitter(i, n)[0], jitter(i, n)[1], 0.0))
+                .sum::<Vec3>()
+                / n as f32;
+            assert!(mean.length() < 1e-6, "{k}: {mean}");
+        }
+        assert_eq!(jitter(0, 1), [0.0, 0.0]);
+        // The first two of 2 x 2 lie on a diagonal, not side by side.
+        let (a, b) = (jitter(0, 4), jitter(1, 4));
+        assert!(a[0] != b[0] && a[1] != b[1], "{a:?} {b:?}");
     }
 }
