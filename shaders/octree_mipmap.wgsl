@@ -1,7 +1,8 @@
 // MIP-maps the voxel values up the octree, one level per dispatch from the bottom: each tile of
 // the level gets the box filter of its 2x2x2 nodes (empty nodes count as zero, so opacity is the
 // occupied fraction), which is the value of the tile's parent node: node_values.wgsl (colour,
-// RGBA16 unorm, premultiplied by opacity) or radiance_values.wgsl (radiance, RGBA16 float).
+// RGBA16 unorm, premultiplied by opacity), radiance_values.wgsl (radiance, RGBA16 float) or
+// normal_values.wgsl (a tiled build's interior normals).
 
 @group(0) @binding(0) var<storage, read> pool: BrickLayout;
 @group(0) @binding(1) var<storage, read> level: vec4<u32>;    // x: the parent level l of this dispatch

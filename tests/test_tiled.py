@@ -186,6 +186,7 @@ def test_damaged_tiled_files_raise_format_error(bunny, tmp_path):
     for i, at in enumerate(rng.integers(0, len(data), 24)):
         cases[f"flip {at}"] = data[:at] + bytes([data[at] ^ (1 << (i % 8))]) + data[at + 1 :]
     cases["version"] = data[:8] + (7).to_bytes(4, "little") + data[12:]
+    cases["version 2"] = data[:8] + (2).to_bytes(4, "little") + data[12:]
     # A tile whose length overflows, with the checksum made to match: still a FormatError.
     import zlib
 
@@ -200,6 +201,7 @@ def test_damaged_tiled_files_raise_format_error(bunny, tmp_path):
         with pytest.raises(svo.FormatError) as e:
             svo.load_octree(p)
         assert str(p) in str(e.value), name
+        assert name != "version 2" or "build the file again" in str(e.value)
     assert not list(tmp_path.glob("*.partial"))
 
 
@@ -293,3 +295,99 @@ def test_renderer_over_a_tiled_file(tmp_path):
     moving.add_mesh(svo.Mesh(np.eye(3, dtype=np.float32), [[0, 1, 2]]), dynamic=True, name="tri")
     with pytest.raises(svo.ArgumentError, match="dynamic parts"):
         svo.Renderer(moving, octree=info.path)
+
+
+def decode_normals(words):
+    """The unit normals of octahedral node words (common/octree.wgsl's decode; 0: none)."""
+    w = np.asarray(words, np.uint32) & MASK
+    q = np.stack([w & 0x7FFF, (w >> 15) & 0x7FFF], axis=1).astype(np.float64)
+    p = (q - 1.0) / 32766.0 * 2.0 - 1.0
+    n = np.column_stack([p, 1.0 - np.abs(p).sum(axis=1)])
+    back = n[:, 2] < 0
+    n[back, :2] = (1.0 - np.abs(n[back][:, [1, 0]])) * np.where(n[back, :2] >= 0, 1.0, -1.0)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.where((w & 0x7FFF)[:, None] == 0, 0.0, n / np.maximum(length, 1e-300))
+
+
+def test_decode_normals_inverts_the_encoding():
+    # Words written by the GPU for known directions: the six axes' octahedral points.
+    def word(px, py):
+        qx, qy = (round((np.clip(v, -1, 1) * 0.5 + 0.5) * 32766) + 1 for v in (px, py))
+        return qx | (qy << 15)
+
+    got = decode_normals([word(1, 0), word(0, 1), word(0, 0), word(-1, 0), 0])
+    np.testing.assert_allclose(got, [[1, 0, 0], [0, 1, 0], [0, 0, 1], [-1, 0, 0], [0, 0, 0]], atol=1e-9)
+    # The lower hemisphere folds over the diagonals: (0.5, 0.5) there is (0, 0, -1)'s corner.
+    np.testing.assert_allclose(decode_normals([word(1, 1)]), [[0, 0, -1]], atol=1e-4)
+
+
+def test_coarse_loads_carry_the_normalised_sum_of_their_childrens_normals(bunny, tmp_path):
+    """A load to fewer levels gives its finest nodes the file's interior normals: the normalised
+    sum of their children's unit normals, level by level from the leaves (computed on the GPU
+    in each tile's build, and above the tiles at the load), against that sum in double
+    precision from the whole load's leaves."""
+    path = svo.build_octree(bunny, 7, out=tmp_path / "b.svo", tile_levels=3).path  # tiles from level 4
+    coords, words = canonical(svo.load_octree(path))[-1]
+    normals = decode_normals(words)
+    assert (np.linalg.norm(normals, axis=1) > 0.5).mean() > 0.9
+    for depth in range(6, 1, -1):
+        parents, inverse = np.unique(coords >> 1, axis=0, return_inverse=True)
+        sums = np.zeros((len(parents), 3))
+        np.add.at(sums, inverse.reshape(-1), normals)
+        length = np.linalg.norm(sums, axis=1, keepdims=True)
+        coords, normals = parents, np.where(length > 1e-9, sums / np.maximum(length, 1e-300), 0.0)
+        got_coords, got_words = canonical(svo.load_octree(path, max_levels=depth))[-1]
+        order = np.lexsort(got_coords.T[::-1])
+        np.testing.assert_array_equal(got_coords[order], coords)  # np.unique sorts by x, then y, z
+        got = decode_normals(got_words[order])
+        clear = length[:, 0] > 1e-2  # not a sum that (nearly) cancels
+        cos = (got[clear] * normals[clear]).sum(axis=1)
+        assert clear.mean() > 0.9 and cos.min() > np.cos(2e-3), (depth, cos.min())
+
+
+def box_frames(tmp_path, levels, tile_levels, depths, env=None):
+    """Frames of the Cornell box over its tiled file loaded to `depths` levels, rendered in a
+    subprocess (where `env` patches the shaders that write the file)."""
+    code = (
+        "import sys, numpy as np, svo\n"
+        "scene = svo.Scene.cornell_box()\n"
+        f"f = scene.build_octree({levels}, sys.argv[1] + '/box.svo', tile_levels={tile_levels})\n"
+        f"frames = [svo.Renderer(scene, octree=f.path, max_levels=d).render(96, 72) for d in {list(depths)}]\n"
+        "np.save(sys.argv[1] + '/frames.npy', np.stack(frames))\n"
+    )
+    out = tmp_path / f"k{tile_levels}{'-patched' if env else ''}"
+    out.mkdir()
+    done = subprocess.run(
+        [sys.executable, "-c", code, str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, **(env or {})},
+    )
+    assert done.returncode == 0, done.stderr
+    return np.load(out / "frames.npy")
+
+
+def test_a_renderer_at_fewer_levels_of_a_tiled_file(tmp_path):
+    """The renderer over a tiled file loaded to 4 or 5 of its 7 levels: near the renderer that
+    voxelizes the scene at that depth itself (HDR-FLIP; the coarse nodes are the fine voxels'
+    ancestors, a few more than a coarse voxelization marks, and their colours and normals are
+    the fine ones' means), the same from either tiling (nodes cut inside the tiles, or MIP-mapped
+    above them at the load), and nearer than with the file's interior normals left out."""
+    from svo.mitsuba_ref import compare
+
+    scene = svo.Scene.cornell_box()
+    own = {d: svo.Renderer(scene, levels=d).render(96, 72) for d in (4, 5)}
+    inside = box_frames(tmp_path, 7, 4, (4, 5))  # tiles from level 3
+    above = box_frames(tmp_path, 7, 2, (4,))  # tiles from level 5: level 4 is MIP-mapped at the load
+    flips = [compare(inside[i], own[d])["flip"] for i, d in enumerate((4, 5))]
+    assert flips[0] < 0.12 and flips[1] < 0.06, flips
+    assert np.abs(above[0] - inside[0]).max() < 2e-3
+    patch = tmp_path / "no-normals.patch"
+    patch.write_text("    normal_word[t] = encode_normal(sum);\n----\n    normal_word[t] = 0u;")
+    blind = box_frames(tmp_path, 7, 4, (5,), env={"SVO_SHADER_PATCH": str(patch)})
+    assert compare(blind[0], own[5])["flip"] > 1.5 * flips[1]
+    with pytest.raises(svo.ArgumentError, match="max_levels"):
+        svo.Renderer(scene, max_levels=4)
+    with pytest.raises(svo.ArgumentError, match="max_levels"):
+        svo.Renderer(scene, octree=tmp_path / "k4" / "box.svo", max_levels=0)

@@ -185,6 +185,7 @@ class Renderer:
         options: object,
         progress: Callable[[str, float], None] | None = None,
         octree: str | PathLike[str] | None = None,
+        max_levels: int | None = None,
     ) -> Renderer: ...
     def render(
         self, width: int, height: int, camera: object | None = None, outputs: list[str] | None = None

@@ -120,7 +120,14 @@ class Renderer:
     :meth:`remove_part`; the next :meth:`render` (or :meth:`update`) voxelizes them into the kept
     static voxels and re-runs the light pass, giving the octree a new renderer would build. Only
     what lies inside the grid is voxelized: give ``origin`` and ``size`` for the room parts move
-    in."""
+    in.
+
+    ``octree``: a tiled file of the scene's voxels (:meth:`Scene.build_octree`) to render over
+    instead of voxelizing (its grid and levels replace ``levels``, ``origin`` and ``size``);
+    ``max_levels``: load its levels 0..max_levels only, a coarser octree of the same scene whose
+    finest nodes have their MIP colour and the file's normal for that node (the normalised sum of
+    its children's), as the renderer of ``levels=max_levels`` would have voxelized them, near
+    enough."""
 
     def __init__(
         self,
@@ -134,6 +141,7 @@ class Renderer:
         origin=_DEFAULTS["origin"],
         size: float | None = _DEFAULTS["size"],
         octree: str | os.PathLike | None = None,
+        max_levels: int | None = None,
     ):
         if not isinstance(scene, Scene):
             raise ArgumentError(f"Renderer needs an svo.Scene, not {type(scene).__name__}")
@@ -151,7 +159,13 @@ class Renderer:
         self.size = _setting("size", size)
         # The core reads the scene and these settings by attribute and checks every value.
         path = None if octree is None else Path(octree)
-        self._inner = _svo.Renderer(scene, self, progress, path)
+        if max_levels is not None and (
+            path is None or isinstance(max_levels, bool) or not isinstance(max_levels, int) or max_levels < 1
+        ):
+            raise ArgumentError(
+                f"max_levels is a positive integer, with octree= (a tiled file to load in part), not {max_levels!r}"
+            )
+        self._inner = _svo.Renderer(scene, self, progress, path, max_levels)
         if path is not None:
             # The file's grid and levels are the renderer's.
             info = self._inner.octree_info

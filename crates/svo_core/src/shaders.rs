@@ -20,6 +20,7 @@ const NODES_READ: &str = include_str!("../../../shaders/common/nodes_read.wgsl")
 const NODES_RW: &str = include_str!("../../../shaders/common/nodes_rw.wgsl");
 const NODES_ATOMIC: &str = include_str!("../../../shaders/common/nodes_atomic.wgsl");
 const RADIANCE_VALUES: &str = include_str!("../../../shaders/common/radiance_values.wgsl");
+const NORMAL_VALUES: &str = include_str!("../../../shaders/common/normal_values.wgsl");
 const LIGHTS: &str = include_str!("../../../shaders/common/lights.wgsl");
 const CONES: &str = include_str!("../../../shaders/common/cones.wgsl");
 const LEAF_TILES: &str = include_str!("../../../shaders/common/leaf_tiles.wgsl");
@@ -120,6 +121,12 @@ pub const OCTREE_LEVELS: Stage = Stage {
 pub const OCTREE_MIPMAP: Stage = Stage {
     name: "octree_mipmap",
     common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, NODE_VALUES],
+    body: include_str!("../../../shaders/octree_mipmap.wgsl"),
+};
+/// The interior nodes' normals of a tiled build's tiles (the MIP-map's body over normals).
+pub const OCTREE_NORMALS: Stage = Stage {
+    name: "octree_normals",
+    common: &[GRID, OCTREE, NODES_PAGE, NODES_READ, NODES_GET, NORMAL_VALUES],
     body: include_str!("../../../shaders/octree_mipmap.wgsl"),
 };
 pub const BRICKS_WRITE: Stage = Stage {
@@ -496,6 +503,7 @@ pub const ALL: &[&Stage] = &[
     &VOXELS_COMPACT,
     &OCTREE_LEVELS,
     &OCTREE_MIPMAP,
+    &OCTREE_NORMALS,
     &BRICKS_WRITE,
     &BRICKS_UPDATE,
     &OCTREE_SAMPLE,

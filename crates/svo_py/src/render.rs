@@ -556,13 +556,14 @@ impl PyRenderer {
 #[pymethods]
 impl PyRenderer {
     #[new]
-    #[pyo3(signature = (scene, options, progress=None, octree=None))]
+    #[pyo3(signature = (scene, options, progress=None, octree=None, max_levels=None))]
     fn new(
         py: Python<'_>,
         scene: Bound<'_, PyAny>,
         options: Bound<'_, PyAny>,
         progress: Option<Py<PyAny>>,
         octree: Option<std::path::PathBuf>,
+        max_levels: Option<u32>,
     ) -> PyResult<PyRenderer> {
         let prepared = (|| {
             let scene = extract_arg::<PyScene>(&scene, "scene")?.core()?;
@@ -573,9 +574,10 @@ impl PyRenderer {
         let inner = run_detached(py, progress, |report| {
             let builder = crate::builder()?;
             match &octree {
-                // A tiled file of the scene's voxels (`Scene.build_octree`), loaded whole.
+                // A tiled file of the scene's voxels (`Scene.build_octree`), loaded whole or
+                // to `max_levels`.
                 Some(path) => {
-                    let o = builder.load_tiled(path, None, None, true)?;
+                    let o = builder.load_tiled(path, max_levels, None, true)?;
                     Renderer::with_octree(&builder, scene, o, opts)
                 }
                 None => Renderer::new(&builder, scene, opts, report),

@@ -1,8 +1,9 @@
 """``svo bench view``: the viewer's frames per second (`svo view` in a real window, on ``DISPLAY``
 or on an Xvfb display started here) for the Cornell box and Sponza, still (every frame at the
 window's size: a scripted spin), while moving (the spin's turns counted as a drag's: half-size
-frames at twice the indirect step) and at rest (no spin: jittered full frames summed toward 64
-samples a pixel, each with the accumulating pass). Each case runs twice, for 10 and for 40 frames; the time per
+frames at twice the indirect step) and accumulating (the still spin's frames jittered and passed
+through the sum a view at rest accumulates, `--samples 4`: each frame restarts it, so this is
+the still frame's cost with the accumulating pass). Each case runs twice, for 10 and for 40 frames; the time per
 frame is the difference over the 30 frames between them, so the start-up (the octree build, the
 light pass, the window) is left out."""
 
@@ -58,7 +59,11 @@ def run_view(scene: str | None, size, levels: int, frames: int, view: str, env) 
     """One scripted `svo view` run of one of VIEWS; what its summary line says."""
     cmd = [sys.executable, "-m", "svo", "view", *([scene] if scene else []), "--size", f"{size[0]}x{size[1]}"]
     cmd += ["--levels", str(levels), "--frames", str(frames), "--no-overlay"]
-    cmd += {"still": ["--spin", "3"], "moving": ["--spin", "3", "--moving"], "accumulating": ["--samples", "64"]}[view]
+    cmd += {
+        "still": ["--spin", "3"],
+        "moving": ["--spin", "3", "--moving"],
+        "accumulating": ["--spin", "3", "--samples", "4"],
+    }[view]
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
     found = SUMMARY.search(done.stderr)
     if done.returncode != 0 or not found:
@@ -85,7 +90,7 @@ def run(args) -> str:
                     frame = {
                         "still": f"{size[0]}x{size[1]}",
                         "moving": f"{size[0] // 2}x{size[1] // 2}, step x2",
-                        "accumulating": f"{size[0]}x{size[1]}, jittered, summed",
+                        "accumulating": f"{size[0]}x{size[1]}, jittered + sum",
                     }[view]
                     rows.append(
                         [
@@ -106,5 +111,5 @@ def run(args) -> str:
         "present ms (mean of 40) |"
     )
     table = md_table(head, rows)
-    about = f"Adapter: {device['name']} ({device['backend']}); levels {levels}; still, moving: spins of 3 degrees."
+    about = f"Adapter: {device['name']} ({device['backend']}); levels {levels}; spins of 3 degrees a frame."
     return f"{about}\n\n{table}"

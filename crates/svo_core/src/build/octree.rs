@@ -76,7 +76,8 @@ impl Builder {
         max_levels: Option<u32>,
         region: Option<([f32; 3], [f32; 3])>,
     ) -> Result<Octree> {
-        if crate::octree::file_version(path)? == crate::octree::TILED_VERSION {
+        // Tiled files are versions 2 and up (read_info refuses the old ones with what to do).
+        if crate::octree::file_version(path)? >= 2 {
             return self.load_tiled(path, max_levels, region, false);
         }
         if max_levels.is_some() || region.is_some() {

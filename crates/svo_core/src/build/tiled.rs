@@ -8,6 +8,7 @@ use crate::error::{Result, SvoError};
 use crate::gpu::{Context, Profiler};
 use crate::mesh::Mesh;
 use crate::octree::tiles::{assemble, Assembled, PoolData};
+use crate::octree::values::{encode_mipmap, LevelLists, ValuePass, Values};
 use crate::octree::{morton, nodes_group, read_info, Leaves, Octree, OctreeGroups, TileBlob, TiledInfo, TiledWriter};
 use crate::shaders::NODES_READ_GROUP;
 use crate::voxelize::{Grid, Mode};
@@ -63,8 +64,8 @@ pub fn tile_plan(mesh: &Mesh, grid: &Grid, levels: u32, tile_levels: u32) -> Til
 }
 
 /// GPU and host bytes a tile's build holds per voxel it keeps: the voxelizer's node pool, voxel
-/// store and sums, the octree's copy of the pool, its values, leaf colours and the read-back
-/// (measured on lavapipe, where both are host memory; see BENCHMARKS.md).
+/// store and sums, the octree's copy of the pool, its values and normals, leaf colours and the
+/// read-back (measured on lavapipe, where both are host memory; see BENCHMARKS.md).
 pub const TILE_BYTES_PER_VOXEL: f64 = 200.0;
 /// The smallest tiles a memory limit may ask for (16^3 voxels): below, triangles repeat in too
 /// many tiles.
@@ -181,10 +182,16 @@ impl Builder {
         }
         let (octree, values) = self.finish_with(b, t.levels, true, false, 0, &mut |_, _| {})?;
         let tiles = octree.tile_count() as u64;
-        let colors = &octree.leaves.as_ref().expect("kept leaves").colors;
-        // One read-back: the node pages, the leaves' colours, the values.
+        let leaves = octree.leaves.as_ref().expect("kept leaves");
+        let normals = self.interior_normals(&leaves.lists, &octree.groups.nodes, tiles as u32, t.levels)?;
+        // One read-back: the node pages, the leaves' colours, the values and normals.
         let mut parts: Vec<(&wgpu::Buffer, u64)> = octree.nodes.iter().map(|p| (p, p.size() / 4)).collect();
-        parts.extend([(colors, tiles * 8), (&values[0], tiles), (&values[1], tiles)]);
+        parts.extend([
+            (&leaves.colors, tiles * 8),
+            (&values[0], tiles),
+            (&values[1], tiles),
+            (&normals, tiles),
+        ]);
         let mut read = read_words(vox.context(), &parts)?;
         let rest = read.split_off(octree.nodes.len());
         let words = read.concat();
@@ -192,9 +199,39 @@ impl Builder {
             words: &words,
             leaf_colors: &rest[0],
             values: [&rest[1], &rest[2]],
+            normals: &rest[3],
             levels: t.levels,
         };
         Ok(pool.subtree(t.levels - t.tile_levels, coords, fragments))
+    }
+
+    /// The interior nodes' normals of a finished tree of `tiles` tiles and `levels` levels (its
+    /// level lists, and its node pool's read group: leaves' words holding their normals), by
+    /// child tile as the MIP values, computed on the GPU bottom-up (`octree_normals`).
+    fn interior_normals(
+        &self,
+        lists: &LevelLists,
+        nodes: &wgpu::BindGroup,
+        tiles: u32,
+        levels: u32,
+    ) -> Result<wgpu::Buffer> {
+        let ctx = self.voxelizer.context();
+        let normals = ctx.buffer("svo.octree.normals", tiles.max(1) as u64 * 4, U::STORAGE | U::COPY_SRC)?;
+        let values: &Values = &[(8, normals.as_entire_binding())];
+        let pass = ValuePass {
+            pipe: self.pipes.normals(ctx),
+            lists,
+            values,
+            nodes,
+            timing: "normals",
+        };
+        let mut prof = Profiler::new(ctx)?;
+        let mut enc = ctx.device.create_command_encoder(&Default::default());
+        let vox = &self.voxelizer;
+        encode_mipmap(ctx, &mut enc, &mut prof, &pass, levels, &|l| vox.level_buffer(l));
+        ctx.queue.submit([enc.finish()]);
+        ctx.check()?;
+        Ok(normals)
     }
 
     /// The largest tiles (`tile_levels`) whose estimated build ([`tile_bytes`]) fits `limit`
@@ -319,8 +356,9 @@ impl Builder {
     /// Loads a tiled file: levels `0 ..= max_levels` (all by default) of the tiles that the
     /// world-space box `region` meets and one tile around them (all by default: a region's
     /// bricks average the nodes across its border), the bricks written on the GPU.
-    /// With `keep_leaves` (a whole-depth load) the octree keeps what the renderer's light pass
-    /// needs (leaf colours by node word, level lists).
+    /// With `keep_leaves` the octree keeps what the renderer's light pass needs (leaf colours by
+    /// node word, level lists): at fewer levels, its finest nodes' colours are their MIP values'
+    /// (the occupied part's) and their normals the file's interior normals.
     pub fn load_tiled(
         &self,
         path: &Path,
@@ -348,24 +386,21 @@ impl Builder {
         let a = match depth >= top {
             true => assemble(&info, depth, tiles)?,
             false => {
-                // Above the tiles: the tiles' roots MIP-mapped up on the GPU, then the tree cut
-                // at `depth`, whose nodes keep the values found there.
+                // Above the tiles: the tiles' roots MIP-mapped up on the GPU (values and normals),
+                // then the tree cut at `depth`, whose nodes keep what was found there.
                 let upper = assemble(&info, top, tiles)?;
-                let (_, _, v) = self.tree_on_gpu(&upper, top, false)?;
+                let (pages, dummy, v) = self.tree_on_gpu(&upper, top, false)?;
                 let n = upper.meta.len() as u64;
-                let read = read_words(self.voxelizer.context(), &[(&v.values[0], n), (&v.values[1], n)])?;
+                let ctx = self.voxelizer.context();
+                let group = nodes_group(ctx, &NODES_READ_GROUP, &pages, &dummy);
+                let normals = self.interior_normals(&v.lists, &group, n as u32, top)?;
+                let parts = [(&v.values[0], n), (&v.values[1], n), (&normals, n)];
+                let read = read_words(ctx, &parts)?;
                 upper
-                    .truncated(depth as usize, [&read[0], &read[1]])
+                    .truncated(depth as usize, [&read[0], &read[1]], &read[2])
                     .ok_or_else(|| SvoError::Format(format!("{}: corrupt tile index", path.display())))?
             }
         };
-        if keep_leaves && a.leaf_values.is_some() {
-            return Err(SvoError::InvalidArgument(format!(
-                "a renderer needs the leaves' colours and normals: load all {} levels of {}",
-                info.levels,
-                path.display()
-            )));
-        }
         let (pages, dummy, v) = self.tree_on_gpu(&a, depth, true)?;
         let ctx = self.voxelizer.context();
         let leaves = match keep_leaves {

@@ -24,6 +24,8 @@ pub(crate) struct OctreePipelines {
     /// The MIP-map and brick pass of a tree whose leaves carry MIP values (`LEAF_VALUES`), made
     /// when first needed.
     leaf_valued: std::sync::OnceLock<[wgpu::ComputePipeline; 2]>,
+    /// A tiled build's interior normals (`octree_normals`), made when first needed.
+    normals: std::sync::OnceLock<wgpu::ComputePipeline>,
     /// An update in place's: the lists of the tiles it redoes (`count_dirty`, `scatter_dirty`),
     /// their bricks (`update_bricks`) and node words (`stage_words`, `apply_words`), made when
     /// first needed.
@@ -56,8 +58,15 @@ impl OctreePipelines {
                 })
             }),
             leaf_valued: std::sync::OnceLock::new(),
+            normals: std::sync::OnceLock::new(),
             updates: std::sync::OnceLock::new(),
         }
+    }
+
+    /// The MIP-map of a tree's normals (`normal_values.wgsl`), for the tiled files.
+    pub fn normals(&self, ctx: &Context) -> &wgpu::ComputePipeline {
+        self.normals
+            .get_or_init(|| shaders::OCTREE_NORMALS.compute_pipeline(ctx, "mipmap"))
     }
 
     /// An update in place's pipelines: count and scatter of the tiles it redoes, their bricks,

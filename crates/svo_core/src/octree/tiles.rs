@@ -8,7 +8,7 @@
 //! So the file keeps the tree and its values, never bricks; whoever loads it writes the bricks on
 //! the GPU from the nodes it loaded (the build's brick pass), and they equal an in-core build's.
 //!
-//! The file, version 2 of the `.svo` format (little-endian):
+//! The file, version 3 of the `.svo` format (little-endian):
 //! ```text
 //! magic 8 bytes "SVOOCT\r\n", version u32 = 2, levels u32 L, tile_levels u32 k,
 //! origin f32 x3, size f32                                    (the header, 36 bytes)
@@ -18,10 +18,12 @@
 //! trailer offset u64, crc32 u32 of the header and the trailer
 //! ```
 //! A tile blob: nodes per level u32 x (k + 1) (level 0: the tile's root); for each level j < k,
-//! the nodes' child masks (u8, padded to 4 bytes) and values (RGBA16: red-green u32, blue-alpha
-//! u32); for the leaves their colour (RGBA8) and normal word; crc32 u32 of the blob. Nodes of a
-//! level are in breadth-first order (each parent's children by octant), which is Morton order:
-//! a level of the whole tree is its tiles' levels one after another.
+//! the nodes' child masks (u8, padded to 4 bytes), values (RGBA16: red-green u32, blue-alpha
+//! u32) and normal words (the normalised sum of the children's, octahedral as a leaf's: what a
+//! load to fewer levels renders with); for the leaves their colour (RGBA8) and normal word;
+//! crc32 u32 of the blob. Nodes of a level are in breadth-first order (each parent's children by
+//! octant), which is Morton order: a level of the whole tree is its tiles' levels one after
+//! another. (Version 2 had no interior normals.)
 
 use super::format::{io_err, Reader, MAGIC};
 use crate::error::{Result, SvoError};
@@ -29,7 +31,7 @@ use crate::voxelize::Grid;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-pub const TILED_VERSION: u32 = 2;
+pub const TILED_VERSION: u32 = 3;
 const HEADER_BYTES: u64 = 36;
 const FLAG: u32 = 0x8000_0000;
 
@@ -57,11 +59,12 @@ pub struct TileBlob {
 }
 
 /// A built tree read back: node words (8 a tile; leaves hold their normal), the leaves' colours
-/// by node word, and the interior nodes' values by child tile.
+/// by node word, and the interior nodes' values and normal words by child tile.
 pub(crate) struct PoolData<'a> {
     pub words: &'a [u32],
     pub leaf_colors: &'a [u32],
     pub values: [&'a [u32]; 2],
+    pub normals: &'a [u32],
     pub levels: u32,
 }
 
@@ -90,6 +93,7 @@ impl PoolData<'_> {
             let mut next = Vec::new();
             let mut masks = Vec::with_capacity(level.len());
             let mut values = Vec::with_capacity(level.len() * 8);
+            let mut normals = Vec::with_capacity(level.len() * 4);
             for &m in &level {
                 let tile = (self.words[m] & !FLAG) as usize;
                 let mut mask = 0u8;
@@ -102,10 +106,12 @@ impl PoolData<'_> {
                 masks.push(mask);
                 values.extend_from_slice(&self.values[0][tile].to_le_bytes());
                 values.extend_from_slice(&self.values[1][tile].to_le_bytes());
+                normals.extend_from_slice(&self.normals[tile].to_le_bytes());
             }
             masks.resize(masks.len().next_multiple_of(4), 0);
             body.extend_from_slice(&masks);
             body.extend_from_slice(&values);
+            body.extend_from_slice(&normals);
             level = next;
         }
         counts.push(level.len() as u32);
@@ -296,7 +302,7 @@ fn bad(path: &Path, what: &str) -> SvoError {
     SvoError::Format(format!("{}: {what}", path.display()))
 }
 
-/// Reads the header and trailer of a tiled file (version 2); anything inconsistent is a
+/// Reads the header and trailer of a tiled file (version 3); anything inconsistent is a
 /// `Format` error naming the file.
 pub fn read_info(path: &Path) -> Result<TiledInfo> {
     let mut f = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
@@ -313,6 +319,12 @@ pub fn read_info(path: &Path) -> Result<TiledInfo> {
         return Err(bad(path, "not an svo octree file (bad magic)"));
     }
     let version = h.u32().unwrap_or(0);
+    if version == 2 {
+        return Err(bad(
+            path,
+            &format!("tiled format version 2, which this svo no longer reads (version {TILED_VERSION} keeps the interior nodes' normals): build the file again"),
+        ));
+    }
     if version != TILED_VERSION {
         return Err(bad(
             path,
@@ -389,10 +401,12 @@ pub fn read_info(path: &Path) -> Result<TiledInfo> {
 }
 
 /// One tile's levels `0 ..= upto` read from its blob: child masks of the levels above `upto`,
-/// and at `upto` the values (RGBA16 words pairs) or, at the leaves, colours and normal words.
+/// and at `upto` the values (RGBA16 words pairs) and normal words or, at the leaves, colours and
+/// normal words.
 pub(crate) struct TileLevels {
     pub masks: Vec<Vec<u8>>,
     pub values: Vec<[u32; 2]>,
+    pub normals: Vec<u32>,
     pub leaves: Option<(Vec<u32>, Vec<u32>)>,
 }
 
@@ -420,6 +434,7 @@ pub(crate) fn read_tile(info: &TiledInfo, file: &mut std::fs::File, i: usize, up
     let mut out = TileLevels {
         masks: Vec::new(),
         values: Vec::new(),
+        normals: Vec::new(),
         leaves: None,
     };
     for j in 0..=upto.min(k) {
@@ -447,8 +462,10 @@ pub(crate) fn read_tile(info: &TiledInfo, file: &mut std::fs::File, i: usize, up
             .map(|_| Some([f.u32()?, f.u32()?]))
             .collect::<Option<_>>()
             .ok_or_else(corrupt)?;
+        let normals: Vec<u32> = (0..n).map(|_| f.u32()).collect::<Option<_>>().ok_or_else(corrupt)?;
         if j == upto {
             out.values = values;
+            out.normals = normals;
             break;
         }
         out.masks.push(masks);
@@ -518,6 +535,7 @@ pub(crate) fn assemble(info: &TiledInfo, depth: u32, region: Option<([u32; 3], [
     let mut leaf_colors = Vec::new();
     let mut normals = Vec::new();
     let mut values = Vec::new();
+    let mut value_normals = Vec::new();
     {
         let upto = depth - top;
         // Tiles' levels, one after another (Morton order), below the tiles' roots.
@@ -548,22 +566,35 @@ pub(crate) fn assemble(info: &TiledInfo, depth: u32, region: Option<([u32; 3], [
                     leaf_colors.extend(c);
                     normals.extend(n);
                 }
-                None => values.extend(t.values),
+                None => {
+                    values.extend(t.values);
+                    value_normals.extend(t.normals);
+                }
             }
         }
     }
     let full = depth == info.levels;
     let leaves = match full {
         true => Leaves::Voxels(leaf_colors, normals),
-        false => Leaves::Values(values),
+        false => Leaves::Values(values, value_normals),
     };
     pool_of(coords, masks, leaves).ok_or_else(|| bad(&info.path, "corrupt tile"))
 }
 
-/// The finest level's values: voxels' colours and normal words, or MIP values (RGBA16).
+/// The finest level's values: voxels' colours and normal words, or MIP values (RGBA16) and the
+/// interior normal words found there.
 pub(crate) enum Leaves {
     Voxels(Vec<u32>, Vec<u32>),
-    Values(Vec<[u32; 2]>),
+    Values(Vec<[u32; 2]>, Vec<u32>),
+}
+
+/// The RGBA8 colour of a MIP value (RGBA16, colour premultiplied by opacity): the colour of the
+/// occupied part, as a leaf of that size has (opaque).
+fn color_of_value(v: [u32; 2]) -> u32 {
+    let unit = |w: u32, hi: bool| ((if hi { w >> 16 } else { w & 0xffff }) as f32) / 65535.0;
+    let alpha = unit(v[1], true);
+    let byte = |c: f32| (c / alpha.max(1e-6) * 255.0).round().clamp(0.0, 255.0) as u32;
+    byte(unit(v[0], false)) | byte(unit(v[0], true)) << 8 | byte(unit(v[1], false)) << 16 | 255 << 24
 }
 
 /// The node pool of a tree given by level (see [`Assembled`]); None where the leaves' count is
@@ -572,8 +603,8 @@ pub(crate) fn pool_of(coords: Vec<Vec<[u32; 3]>>, masks: Vec<Vec<u8>>, leaves: L
     let depth = masks.len();
     let count = match &leaves {
         Leaves::Voxels(c, n) if c.len() == n.len() => c.len(),
-        Leaves::Voxels(..) => return None,
-        Leaves::Values(v) => v.len(),
+        Leaves::Values(v, n) if v.len() == n.len() => v.len(),
+        _ => return None,
     };
     if coords.len() != depth + 1 || coords[depth].len() != count {
         return None;
@@ -589,8 +620,8 @@ pub(crate) fn pool_of(coords: Vec<Vec<[u32; 3]>>, masks: Vec<Vec<u8>>, leaves: L
         final_words[0] = build_words[0];
     }
     let (leaf_base, normals) = match &leaves {
-        Leaves::Voxels(_, n) => (0, Some(n)),
-        Leaves::Values(_) => (tiles as u32, None),
+        Leaves::Voxels(_, n) => (0, n),
+        Leaves::Values(_, n) => (tiles as u32, n),
     };
     let mut owner = 1usize; // tile of the next interior node
     let mut leaf = 0usize;
@@ -610,7 +641,7 @@ pub(crate) fn pool_of(coords: Vec<Vec<[u32; 3]>>, masks: Vec<Vec<u8>>, leaves: L
                 let w = t * 8 + o;
                 if last {
                     build_words[w] = FLAG | (leaf_base + leaf as u32);
-                    final_words[w] = FLAG | normals.map_or(0, |n| *n.get(leaf).unwrap_or(&0));
+                    final_words[w] = FLAG | normals.get(leaf).copied().unwrap_or(0);
                     leaf_words.push(w as u32);
                     leaf += 1;
                 } else {
@@ -631,7 +662,7 @@ pub(crate) fn pool_of(coords: Vec<Vec<[u32; 3]>>, masks: Vec<Vec<u8>>, leaves: L
     };
     let (leaf_colors, leaf_values) = match leaves {
         Leaves::Voxels(c, _) => (c, None),
-        Leaves::Values(v) => (vec![0], Some(v)),
+        Leaves::Values(v, _) => (v.iter().map(|&v| color_of_value(v)).collect(), Some(v)),
     };
     Some(Assembled {
         coords,
@@ -652,22 +683,35 @@ impl Assembled {
         1 + self.masks[..l].iter().map(|m| m.len()).sum::<usize>()
     }
 
-    /// Levels `0 ..= depth` of this tree, the level-`depth` nodes valued by `values` (the value
-    /// passes' results over this tree, by child tile: red-green, blue-alpha).
-    pub fn truncated(&self, depth: usize, values: [&[u32]; 2]) -> Option<Assembled> {
+    /// Levels `0 ..= depth` of this tree, the level-`depth` nodes valued by `values` and given
+    /// `normals` (the value and normal passes' results over this tree, by child tile: red-green,
+    /// blue-alpha; normal words).
+    pub fn truncated(&self, depth: usize, values: [&[u32]; 2], normals: &[u32]) -> Option<Assembled> {
         let first = self.first_tile_of(depth);
-        let leaf_values = (0..self.coords[depth].len())
+        let n = self.coords[depth].len();
+        let leaf_values = (0..n)
             .map(|j| Some([*values[0].get(first + j)?, *values[1].get(first + j)?]))
             .collect::<Option<Vec<_>>>()?;
+        let leaf_normals = normals.get(first..first + n)?.to_vec();
         let coords = self.coords[..=depth].to_vec();
         let masks = self.masks[..depth].to_vec();
-        pool_of(coords, masks, Leaves::Values(leaf_values))
+        pool_of(coords, masks, Leaves::Values(leaf_values, leaf_normals))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mip_values_colour_is_its_occupied_parts() {
+        // Half occupied, premultiplied (0.4, 0.2, 0.1) x 0.5: the colour (0.4, 0.2, 0.1), opaque.
+        let q = |c: f32| (c * 65535.0).round() as u32;
+        let v = [q(0.2) | q(0.1) << 16, q(0.05) | q(0.5) << 16];
+        let c = color_of_value(v);
+        assert_eq!(c.to_le_bytes(), [102, 51, 26, 255]);
+        assert_eq!(color_of_value([0, 0]), 255 << 24);
+    }
 
     #[test]
     fn morton_interleaves_x_lowest() {
@@ -716,10 +760,12 @@ mod tests {
         let levels = 4;
         let leaves = [[0, 0, 0], [15, 15, 15], [3, 4, 5], [8, 0, 0], [9, 1, 0], [7, 8, 9]];
         let (words, colors, values) = pool(levels, &leaves);
+        let normals: Vec<u32> = (0..words.len() as u32 / 8).map(|t| 5000 + t).collect();
         let data = PoolData {
             words: &words,
             leaf_colors: &colors,
             values: [&values[0], &values[1]],
+            normals: &normals,
             levels,
         };
         let grid = Grid {
@@ -758,6 +804,19 @@ mod tests {
         // Coarser loads keep the values of their finest level.
         let coarse = assemble(&info, levels - 1, None).unwrap();
         assert_eq!(coarse.leaf_values.as_ref().unwrap().len() as u64, info.level_nodes[3]);
+        // ... and the normal words stored with them, which a renderer lights them by.
+        let leaf_normals: Vec<u32> = coarse
+            .leaf_words
+            .iter()
+            .map(|&w| coarse.final_words[w as usize])
+            .collect();
+        assert!(leaf_normals
+            .iter()
+            .all(|&w| w & FLAG != 0 && (5000..5000 + normals.len() as u32).contains(&(w & !FLAG))));
+        let mut distinct = leaf_normals.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        assert_eq!(distinct.len(), leaf_normals.len());
         assert!(assemble(&info, 1, None).is_err());
         // Every truncation or flipped byte is a Format error, never a panic.
         let bytes = std::fs::read(&path).unwrap();

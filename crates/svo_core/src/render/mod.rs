@@ -384,8 +384,9 @@ impl Renderer {
         Ok(r)
     }
 
-    /// A renderer of `scene` over an octree built beforehand (a tiled file loaded whole with its
-    /// leaves, see [`Builder::load_tiled`]): its grid and levels replace `opts`'. The octree
+    /// A renderer of `scene` over an octree built beforehand (a tiled file loaded with its
+    /// leaves, whole or to fewer levels, see [`Builder::load_tiled`]): its grid and levels
+    /// replace `opts`'. The octree
     /// must be the scene's (`Scene::albedo_mesh` voxelized, conservative); a scene with dynamic
     /// parts needs its static voxelization and is refused.
     pub fn with_octree(builder: &Builder, scene: Scene, octree: Octree, mut opts: RenderOptions) -> Result<Renderer> {
