@@ -143,6 +143,7 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
     let lights = user_lights(renderer);
     let renderer_levels = renderer.options().levels;
     let options = renderer.options().clone();
+    let samples = opts.samples.unwrap_or(if opts.frames.is_none() { 16 } else { 1 });
     let mut app = App {
         ctx: renderer.context(),
         renderer,
@@ -168,6 +169,7 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
         frame_ms: 0.0,
         frame_size: (0, 0),
         controls: Controls {
+            samples,
             output: opts.output.clone(),
             time: 0.0,
             playing: false,
@@ -181,7 +183,7 @@ pub fn view(renderer: &mut Renderer, opts: &ViewOptions) -> Result<()> {
             options_changed: false,
             options_error: None,
         },
-        samples: opts.samples.unwrap_or(if opts.frames.is_none() { 16 } else { 1 }),
+        samples,
         summed: 0,
         camera_index: 0,
         light_key: false,
@@ -595,6 +597,7 @@ impl App<'_> {
             adapter: &self.ctx.info.name,
             duration: self.renderer.scene().animations.duration(),
             cameras: (self.camera_index, self.renderer.scene().cameras.len()),
+            summed: self.summed,
         };
         self.controls.output.clone_from(&self.output);
         self.controls.time = self.time;
@@ -929,6 +932,11 @@ impl App<'_> {
     /// Takes what the overlay's controls changed: the output, the animations, the lights.
     fn apply_controls(&mut self) -> Result<()> {
         if std::mem::take(&mut self.controls.level_changed) && self.output == "voxels" {
+            self.dirty = true;
+        }
+        if self.controls.samples != self.samples {
+            // Another grid of jitters: the sum starts again.
+            self.samples = self.controls.samples;
             self.dirty = true;
         }
         if self.controls.output != self.output {

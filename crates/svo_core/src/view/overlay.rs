@@ -1,8 +1,9 @@
 //! The viewer's overlay panel, drawn with egui (through `egui-winit` for input and `egui-wgpu`
 //! onto the presented surface texture): the frame time, the last frame's and light pass's GPU
-//! times by pass, the octree's and the maps' memory, the adapter; and controls for the output,
-//! the animations' time, and the selected light (its place, direction and intensity, applied
-//! when a drag ends: a light pass costs about a second on lavapipe). H shows and hides it.
+//! times by pass, the octree's and the maps' memory, the adapter; and controls for the samples
+//! frames at rest accumulate, the output, the animations' time, the renderer's settings and the
+//! selected light (its place, direction and intensity, applied when a drag ends: a light pass
+//! costs about a second on lavapipe). H shows and hides it.
 
 use super::VIEW_OUTPUTS;
 use crate::render::{Light, LightKind, RadianceFilter, RenderOptions};
@@ -32,10 +33,14 @@ pub(super) struct Stats<'a> {
     pub duration: f64,
     /// The scene's camera C last chose, and how many it has.
     pub cameras: (usize, usize),
+    /// Frames summed in the one shown (0: a single frame).
+    pub summed: u32,
 }
 
 /// What the panel edits: the viewer's own state, changed in place.
 pub(super) struct Controls {
+    /// Samples a pixel frames at rest accumulate toward (k x k).
+    pub samples: u32,
     pub output: String,
     pub time: f64,
     pub playing: bool,
@@ -177,6 +182,16 @@ fn panel(ui: &mut egui::Ui, stats: &Stats<'_>, c: &mut Controls) {
         "{:.0} ms a frame ({fps:.1} frames/s), {}x{}{moving}",
         stats.frame_ms, stats.size.0, stats.size.1
     ));
+    let mut k = c.samples.isqrt();
+    ui.horizontal(|ui| {
+        let r = ui.add(egui::Slider::new(&mut k, 1..=8).text("k: k x k samples at rest"));
+        if settled(&r) {
+            c.samples = k * k;
+        }
+        if stats.summed > 0 {
+            ui.label(format!("{} of {} summed", stats.summed, c.samples));
+        }
+    });
     ui.label(format!("adapter: {}", stats.adapter));
     ui.label(format!(
         "octree: {} levels, {:.1} MiB; maps {:.1} MiB",
