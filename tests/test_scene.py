@@ -142,7 +142,10 @@ def test_obj_scene_keeps_emission():
     scene = svo.load_scene(DATA / "cornell-box" / "CornellBox-Original.obj")
     assert len(scene.parts) >= 6
     assert max(max(p.material.emissive) for p in scene.parts) > 1.0
-    red = [p for p in scene.parts if p.mesh.colors is not None and p.mesh.colors[0, 0] > 2 * p.mesh.colors[0, 1]]
+    # Colours are uint8: compare as integers (2 x 200 would wrap around in uint8).
+    red = [
+        p for p in scene.parts if p.mesh.colors is not None and int(p.mesh.colors[0, 0]) > 2 * int(p.mesh.colors[0, 1])
+    ]
     assert red, "the left wall's Kd should make a red part"
 
 

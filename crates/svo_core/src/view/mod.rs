@@ -15,8 +15,9 @@
 //! grid within the pixel and added to a sum the window shows the mean of, until k x k samples a
 //! pixel make the supersampled image (`svo render --supersample k`'s). The window's title shows
 //! the frame time and the samples summed, and the overlay panel (`overlay`, H shows and hides
-//! it) the passes' GPU times, the memory, the adapter and controls for the output, the
-//! animations, the lights and the renderer's settings (cones, filter, bounces, octree levels).
+//! it) the passes' GPU times, the memory, the adapter and controls for the samples at rest, the
+//! output, the animations, the lights and the renderer's settings (cones, filter, bounces,
+//! octree levels).
 //! A scripted run presents `frames` frames (turning the
 //! view by `spin` degrees before each, where asked), writes what the last one showed and closes;
 //! the frames rendered and their mean time go to stderr.
