@@ -10,7 +10,7 @@
 //!
 //! The file, version 3 of the `.svo` format (little-endian):
 //! ```text
-//! magic 8 bytes "SVOOCT\r\n", version u32 = 2, levels u32 L, tile_levels u32 k,
+//! magic 8 bytes "SVOOCT\r\n", version u32 = 3, levels u32 L, tile_levels u32 k,
 //! origin f32 x3, size f32                                    (the header, 36 bytes)
 //! tile blobs, in Morton order of their tile coordinates
 //! trailer: tiles u32 T, fragments u64, nodes per level u64 x (L + 1),
