@@ -1,9 +1,10 @@
 // Camera pass, first half: the G-buffer. Vertex pulling from the scene's buffers; the shading
 // normal (the vertices' normals interpolated, or the triangle's face normal where a vertex has
 // none; bent by the normal map in the tangent frame, the vertices' tangents or, where they have
-// none, the frame the UVs' screen derivatives give; turned with the face towards the camera),
-// world position, albedo (base colour x vertex colour x base-colour map, linear), the maps'
-// metallic, roughness and occlusion, emission, and the material index. Alpha MASK cuts holes;
+// none, the frame the UVs' screen derivatives give, and mirrored to the eye's side where the map
+// turns it away; turned with the face towards the camera), world position, albedo (base colour
+// x vertex colour x base-colour map, linear), the maps' metallic, roughness and occlusion,
+// emission, and the material index. Alpha MASK cuts holes;
 // BLEND keeps a pixel with probability alpha (screen-door transparency, a stable per-pixel
 // threshold), the documented approximation of blending in a deferred renderer.
 
@@ -142,7 +143,12 @@ fn fs(in: Varyings) -> Targets {
             let b = cross(n, tn) * frame.w;
             let m = sample_entry(nm.entry, u.uv, u.dx, u.dy).xyz * 2.0 - vec3<f32>(1.0);
             let bent = tn * (m.x * mat.normal_scale) + b * (m.y * mat.normal_scale) + n * m.z;
-            n = select(n, normalize(bent), dot(bent, bent) > 1e-12);
+            let mapped = select(n, normalize(bent), dot(bent, bent) > 1e-12);
+            // A mapped normal turned away from the eye would light a facet the eye cannot see: it
+            // is mirrored about the unmapped normal, to the eye's side (Schuessler et al. 2017's
+            // flip, as Mitsuba 3's normalmap does by default).
+            let eye = view.eye - in.world;
+            n = select(mapped, 2.0 * dot(mapped, n) * n - mapped, dot(n, eye) * dot(mapped, eye) <= 0.0);
         }
     }
     n = n * select(1.0, -1.0, behind);

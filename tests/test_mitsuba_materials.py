@@ -90,11 +90,11 @@ def test_normal_map_green_convention_matches_mitsuba():
 def test_normal_mapped_wall_against_mitsuba():
     """Ridges of a bilinear 32-texel normal map over 64 pixels (magnified: no mip-mapping to tell
     the two apart), a point light above and to the right, direct light. A Lambertian wall measures
-    HDR-FLIP 0.008, with the normal scale 1.5 0.014, a rough metal one 0.021 (tolerance 0.035).
-    The reference with the green flipped measures 0.49 and fails. (A dielectric with glTF's
-    specular measures 0.063: the bent normals put much of the wall at grazing angles to the
-    light, where Mitsuba's principled BSDF's Disney diffuse lobe, which the module docstring
-    lists, is up to 30% brighter than the renderer's Lambertian one.)"""
+    HDR-FLIP 0.008, with the normal scale 1.5 0.014, a rough metal one 0.020, a dielectric with
+    glTF's specular 0.008 (tolerance 0.035). The reference with the green flipped measures 0.49
+    and fails. (Against Mitsuba's principled BSDF, the reference's before its glTF plugin, the
+    dielectric measured 0.063: the bent normals put much of the wall at grazing angles to the
+    light, where Disney's diffuse lobe is up to 30% brighter than glTF's Lambertian one.)"""
     tex = svo.Texture(bumpy_normal_map())
     lambert = svo.Material((0.8, 0.75, 0.7), roughness=1.0, specular=0.0, normal_texture=tex)
     metal = svo.Material((0.8, 0.75, 0.7), metallic=1.0, roughness=0.6, normal_texture=tex)
@@ -104,6 +104,7 @@ def test_normal_mapped_wall_against_mitsuba():
         ("lambert", lambert),
         ("scale 1.5", dataclasses.replace(lambert, normal_scale=1.5)),
         ("metal", metal),
+        ("dielectric", dataclasses.replace(lambert, specular=0.5)),
     ):
         scene = wall_scene(material)
         got = svo.Renderer(scene, levels=5).render(size, size, output="direct")
@@ -128,8 +129,8 @@ def metallic_roughness_map():
 def test_metallic_roughness_panel_against_mitsuba():
     """A checker of metallic/rough and dielectric/smooth quarters (the factors 1 and 1 times the
     map), a gold-ish base colour, a point light glinting in the smooth quarters, direct light:
-    measured HDR-FLIP 0.0095 (tolerance 0.03; Mitsuba's principled BSDF has Disney's diffuse lobe,
-    not glTF's Lambertian). With the metallic map ignored (metallic and roughness the factors,
+    measured HDR-FLIP 0.0041 (tolerance 0.03; 0.0095 against Mitsuba's principled BSDF, whose
+    diffuse lobe is Disney's, not glTF's Lambertian). With the metallic map ignored (metallic and roughness the factors,
     1 and 1, everywhere) the reference measures 0.41, with roughness alone ignored 0.21: both fail."""
     mr = metallic_roughness_map()
     material = svo.Material((0.9, 0.65, 0.3), metallic=1.0, roughness=1.0, metallic_roughness_texture=mr)
@@ -225,12 +226,16 @@ def test_material_room_against_mitsuba():
     """The issue's textured room: a 64-check checker floor and back wall, a normal-mapped left
     wall, a metallic-roughness-mapped right wall and a MASKed leaf tilted under the light, 96x96,
     our frame supersampled 2x2 as Mitsuba's pixels average their samples. Measured HDR-FLIP:
-    direct 0.081 (the issue's goal 0.05 is not met), full image 0.162 (goal 0.1, not met); one
-    sample a pixel: 0.119 and 0.174. The plain checker room meets both goals (0.033, 0.094:
-    test_textures.py); the rest is mostly the normal-mapped side wall seen at grazing angles,
-    where the renderer mip-maps the normal map (flattening its ridges) and Mitsuba supersamples
-    the shading, and the leaf's shadow-map edge. With the normal map's green flipped the direct
-    reference measures 0.123, with the leaf's mask ignored 0.363: both fail."""
+    direct 0.053 (the issue's goal 0.05 is not met), full image 0.168 (goal 0.1, not met). The
+    direct light's rest is the edges of the metal wall's nearest-filtered checks (the renderer
+    filters the map, Mitsuba the shading) and of the leaf's shadow map. The full image's is the
+    indirect light under the leaf (1.3x the reference's): the cones see the thin leaf from below
+    as the voxels' one-sided lobe has it, transparent, where the path tracer finds it opaque and
+    dark; two 128-sample references differ by 0.082 themselves. Before the G-buffer mirrored
+    mapped normals turned from the eye, and before the reference's glTF plugin, the direct light
+    measured 0.081. The plain checker room meets both goals (0.033, 0.094: test_textures.py).
+    With the normal map's green flipped the direct reference measures 0.106, with the leaf's mask
+    ignored 0.351: both fail."""
     scene = material_room()
     size = 96
     r = svo.Renderer(scene, levels=7)
@@ -247,8 +252,8 @@ def test_material_room_against_mitsuba():
     )
     unmasked = flip(direct_img, with_material(scene, len(scene.parts) - 1, alpha_mode="opaque"), size, 64, 2)
     print("material room FLIP: direct", direct, "full", full, "green flipped", green, "mask ignored", unmasked)
-    assert direct < 0.1 and full < 0.19, (direct, full)
-    assert green > 0.1 and unmasked > 0.1, (green, unmasked)
+    assert direct < 0.07 and full < 0.19, (direct, full)
+    assert green > 0.07 and unmasked > 0.07, (green, unmasked)
 
 
 def floor(half=2.0):
@@ -283,7 +288,9 @@ def test_gltf_box_under_a_sky_against_mitsuba():
 def test_damaged_helmet_under_a_sky_against_mitsuba():
     """The shared DamagedHelmet (base colour, metallic-roughness, normal, occlusion and emissive
     maps, 2048 texels) under a uniform sky, 96x96, two bounces against Mitsuba's max_depth 3,
-    full image: measured HDR-FLIP 0.049 (0.054 before anisotropic filtering; tolerance 0.075).
+    full image: measured HDR-FLIP 0.061 (tolerance 0.075), the helmet 2% darker on average than
+    the reference; 0.049 against Mitsuba's principled BSDF, the reference's before its glTF
+    plugin, whose diffuse lobe is brighter at grazing angles.
     The reference ignores the occlusion map (a path tracer finds the occlusion itself); the
     renderer's maps are mip-mapped, Mitsuba supersamples the full-resolution texels."""
     scene = svo.load_scene(shared("gltf/DamagedHelmet/DamagedHelmet.glb"))

@@ -131,7 +131,7 @@ def test_emissive_parts_shine_from_both_sides(side):
     np.testing.assert_allclose(img.reshape(-1, 3), np.broadcast_to(emissive, (64, 3)), rtol=1e-4)
 
 
-def test_material_picks_diffuse_or_principled():
+def test_material_picks_diffuse_or_gltf():
     scene = Scene()
     scene.add_mesh(xy_quad(0, 1, 0, 1), material=Material.diffuse((0.5, 0.5, 0.5)))
     scene.add_mesh(xy_quad(0, 1, 0, 1), material=Material((0.5, 0.5, 0.5), roughness=0.3))  # specular 0.5
@@ -140,10 +140,73 @@ def test_material_picks_diffuse_or_principled():
     d = to_mitsuba(scene, 4, 4, Camera((0.0, 0.0, 3.0), (0.0, 0.0, 0.0)))
     kinds = [str(d[f"part{i}"].bsdf()) for i in range(3)]
     assert all(k.startswith("TwoSided") for k in kinds)
-    assert "SmoothDiffuse" in kinds[0] and "Principled" not in kinds[0]
-    assert "Principled" in kinds[1] and "Principled" in kinds[2]
+    assert "SmoothDiffuse" in kinds[0] and "SvoGltfBSDF" not in kinds[0]
+    assert "SvoGltfBSDF" in kinds[1] and "SvoGltfBSDF" in kinds[2]
     assert d["integrator"] == {"type": "path", "max_depth": 2}
     assert d["light0"]["type"] == "point"
+
+
+def gltf_brdf(base, metallic, roughness, f0, wi, wo):
+    """glTF's metallic-roughness BRDF in double precision, in the shading frame (z up), as the
+    renderer evaluates it: Lambert x (1 - metallic) plus GGX, height-correlated Smith, Schlick."""
+    h = (wi + wo) / np.linalg.norm(wi + wo)
+    a2 = (roughness * roughness) ** 2
+    d = a2 / (math.pi * (h[2] ** 2 * (a2 - 1.0) + 1.0) ** 2)
+    ci, co = wi[2], wo[2]
+    vis = 0.5 / (co * math.sqrt(ci * ci * (1.0 - a2) + a2) + ci * math.sqrt(co * co * (1.0 - a2) + a2))
+    f0 = (1.0 - metallic) * f0 + metallic * base
+    fresnel = f0 + (1.0 - f0) * (1.0 - float(wi @ h)) ** 5
+    return base * (1.0 - metallic) / math.pi + d * vis * fresnel
+
+
+def hemisphere(rng, n):
+    z = rng.random(n)
+    phi = 2.0 * math.pi * rng.random(n)
+    r = np.sqrt(1.0 - z * z)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+@pytest.mark.parametrize("metallic, roughness, base", [(0.0, 0.5, 0.8), (1.0, 0.3, 0.9), (0.5, 0.9, 0.6)])
+def test_gltf_bsdf_is_the_renderers_brdf_and_samples_it(metallic, roughness, base):
+    """The reference's glTF plugin (scalar variant: one direction a call) against the BRDF in
+    double precision at random directions (eval, times the cosine), and its sampling against its
+    evaluation: the mean sample weight is the directional albedo that cosine-weighted directions
+    estimate from eval (4000 each, 4 standard errors), and pdf() gives each sample's own pdf."""
+    from svo import mitsuba_ref
+
+    mi = mitsuba_ref._import_mitsuba()
+    mi.set_variant("scalar_rgb")
+    mitsuba_ref._register_gltf_bsdf("scalar_rgb")
+    bsdf = mi.load_dict(
+        {
+            "type": mitsuba_ref.GLTF_BSDF,
+            "base_color": {"type": "rgb", "value": [base] * 3},
+            "metallic": metallic,
+            "roughness": roughness,
+            "dielectric_f0": 0.04,
+        }
+    )
+    ctx = mi.BSDFContext()
+    rng = np.random.default_rng(7)
+    for cos_i in (0.9, 0.3):
+        wi = np.array([math.sqrt(1.0 - cos_i * cos_i), 0.0, cos_i])
+        si = mi.SurfaceInteraction3f()
+        si.wi = mi.Vector3f(*wi)
+        si.sh_frame = mi.Frame3f(mi.Vector3f(0.0, 0.0, 1.0))
+        for wo in hemisphere(rng, 40):
+            got = bsdf.eval(ctx, si, mi.Vector3f(*wo))[0]
+            assert got == pytest.approx(gltf_brdf(base, metallic, roughness, 0.04, wi, wo) * wo[2], rel=1e-4, abs=1e-7)
+        n = 4000
+        estimate, weights = np.zeros(n), np.zeros(n)
+        for k, u in enumerate(rng.random((n, 3)).tolist()):
+            wo = mi.warp.square_to_cosine_hemisphere(mi.Point2f(u[0], u[1]))
+            estimate[k] = bsdf.eval(ctx, si, wo)[0] / mi.warp.square_to_cosine_hemisphere_pdf(wo)
+            bs, w = bsdf.sample(ctx, si, u[2], mi.Point2f(u[1], u[0]))
+            weights[k] = w[0]
+            if w[0] > 0.0:
+                assert bsdf.pdf(ctx, si, bs.wo) == pytest.approx(bs.pdf, rel=1e-4)
+        err = 4.0 * math.hypot(estimate.std(), weights.std()) / math.sqrt(n)
+        assert abs(weights.mean() - estimate.mean()) < err, (cos_i, weights.mean(), estimate.mean(), err)
 
 
 def test_same_seed_same_image():

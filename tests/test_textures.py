@@ -177,6 +177,27 @@ def test_normal_map_bends_the_normal_in_the_tangent_frame(tangents):
     np.testing.assert_allclose(scaled[8, 8], bent, atol=0.02)
 
 
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_a_mapped_normal_turned_from_the_eye_is_mirrored(side):
+    """The map tilts the normal 40 degrees towards +x. Seen at grazing from the -x side that
+    normal faces away from the eye (it would light a facet the eye cannot see): the G-buffer
+    mirrors it about the unmapped normal, to (-sin 40, 0, cos 40) (Schuessler et al.'s flip, as
+    Mitsuba's normalmap does). Seen from the +x side it faces the eye and is kept."""
+    angle = np.radians(40.0)
+    nm = svo.Texture(tilted_normal_map(angle), mag_filter="nearest")
+    scene = svo.Scene().add_mesh(
+        square(normals=np.tile([0.0, 0.0, 1.0], (4, 1))), material=svo.Material(normal_texture=nm)
+    )
+    scene.add_light(svo.Light("directional", 3.0, direction=(0.0, 0.0, -1.0)))
+    eye = np.array([6.0 * side, 0.0, 1.0])
+    got = svo.Renderer(scene, levels=4).render(16, 16, svo.Camera(eye, (0.0, 0.0, 0.0), fov=20.0), output="normal")
+    m = (np.round((np.array([np.sin(angle), 0, np.cos(angle)]) * 0.5 + 0.5) * 255) / 255) * 2 - 1
+    m /= np.linalg.norm(m)
+    want = m if side > 0 else np.array([-m[0], 0.0, m[2]])
+    assert (np.array([m[0], 0, m[2]]) @ eye < 0) == (side < 0)  # the unmirrored normal's side
+    np.testing.assert_allclose(got[7:9, 7:9].reshape(-1, 3), np.broadcast_to(want, (4, 3)), atol=0.02)
+
+
 @pytest.mark.parametrize("degrees", [90.0, -30.0, 180.0])
 def test_a_texture_transform_turns_the_tangent_frame(degrees):
     """A map tilted towards its +u, read through KHR_texture_transform's rotation (and a mirroring

@@ -15,30 +15,33 @@ Materials: base colour, metallic-roughness (blue and green as single-channel tex
 and emissive maps (emission sRGB-decoded times its factor, on an area emitter), alpha MASK and
 BLEND (Mitsuba's ``mask`` BSDF, traced with ``volpath``, whose shadow rays pass its holes) and
 unlit (an emitter of its base colour that reflects nothing), each map with its sampler's filter
-and wrap mode and its KHR_texture_transform (Mitsuba's ``to_uv``). Normal maps wrap the two-sided
+and wrap mode and its KHR_texture_transform (Mitsuba's ``to_uv``). Lambertian materials (metallic
+and specular 0) are Mitsuba's ``diffuse``, the others glTF's metallic-roughness BRDF as the
+renderer evaluates it (a Python plugin, :data:`GLTF_BSDF`: Lambert plus GGX with height-correlated
+Smith visibility and Schlick's Fresnel; Mitsuba's ``principled`` has Disney's diffuse and
+separable masking, which differ at grazing angles). Normal maps wrap the two-sided
 BSDF in ``normalmap`` with Mitsuba's bump-terminator shadowing off (the renderer has none) and
-their xy times ``normal_scale``. Mitsuba builds the map's frame from the mesh's UV
+its flip of mapped normals turned from the eye on (the renderer mirrors them too), their xy
+times ``normal_scale``. Mitsuba builds the map's frame from the mesh's UV
 parametrisation, x along dp/du and y = n x dp/du, which is glTF's +y (green up the image) where
 the image is upright on the surface: no green flip; faces whose UVs are mirrored get their own
 mesh with the green negated.
 
-What Mitsuba cannot model exactly: a spot light's glTF falloff is projected as a texture (exact up to
-bilinear filtering; light beyond 89 degrees off the axis is dropped), lights with a ``range`` are
-refused, non-Lambertian materials use Mitsuba's ``principled`` BSDF (Disney diffuse, not glTF's
-Lambertian lobe: it differs most at grazing light, as on normal-mapped surfaces), vertex colour alpha
-is ignored (refused with MASK or BLEND) and meshes are shaded with their face normals. Mitsuba does
-not mip-map: it supersamples the full-resolution texels where the renderer filters mip levels (a
-minified normal map flattens in the renderer, not in Mitsuba). Occlusion maps are ignored: a path
-tracer finds occlusion itself. The normal map's frame is the UVs' (per face dp/du, turned to the
-shading normal, as the renderer derives it where a mesh has no tangents): a mesh whose glTF
-TANGENTs run otherwise (beyond a reversed sign, which is honoured) is out of scope. The maps of
-a part must read one UV set (one mesh has one); a normal map's transform sets the mesh's UVs.
-MASK is tested after the renderer's bilinear filter, so the reference thresholds the alpha
-bilinearly upsampled (up to 8x, MASK_UPSAMPLE_MAX texels a side), read with the nearest filter:
-edges may still differ by a fraction of a texel, and more where the renderer mip-maps the alpha.
-BLEND is an opacity of alpha here (fractional shadows too), screen-door transparency in the
-renderer's camera (and opaque in its shadow maps). Emitters (emissive or unlit) with MASK or
-BLEND are refused: Mitsuba's area emitters would glow through the holes.
+What Mitsuba cannot model exactly: a spot light's glTF falloff is projected as a texture (exact up
+to bilinear filtering; light beyond 89 degrees off the axis is dropped), lights with a ``range`` are
+refused, vertex colour alpha is ignored (refused with MASK or BLEND) and meshes are shaded with
+their face normals. Mitsuba does not mip-map: it supersamples the full-resolution texels where the
+renderer filters mip levels (a minified normal map flattens in the renderer, not in Mitsuba).
+Occlusion maps are ignored: a path tracer finds occlusion itself. The normal map's frame is the UVs'
+(per face dp/du, turned to the shading normal, as the renderer derives it where a mesh has no
+tangents): a mesh whose glTF TANGENTs run otherwise (beyond a reversed sign, which is honoured) is
+out of scope. The maps of a part must read one UV set (one mesh has one); a normal map's transform
+sets the mesh's UVs. MASK is tested after the renderer's bilinear filter, so the reference
+thresholds the alpha bilinearly upsampled (up to 8x, MASK_UPSAMPLE_MAX texels a side), read with the
+nearest filter: edges may still differ by a fraction of a texel, and more where the renderer
+mip-maps the alpha. BLEND is an opacity of alpha here (fractional shadows too), screen-door
+transparency in the renderer's camera (and opaque in its shadow maps). Emitters (emissive or unlit)
+with MASK or BLEND are refused: Mitsuba's area emitters would glow through the holes.
 """
 
 from __future__ import annotations
@@ -115,6 +118,113 @@ def _mitsuba():
     if mi.variant() != variant:
         mi.set_variant(variant)
     return mi
+
+
+GLTF_BSDF = "svo_gltf"  # the glTF BRDF as a Mitsuba plugin (registered per variant)
+
+
+@functools.cache
+def _register_gltf_bsdf(variant: str) -> None:
+    """Registers :data:`GLTF_BSDF` for ``variant``: glTF 2.0's metallic-roughness BRDF (its
+    specification's appendix B) on the front side, as the renderer evaluates it term for term: a
+    Lambertian lobe of base colour x (1 - metallic), and GGX with height-correlated Smith visibility
+    and Schlick's Fresnel from f0 = mix(dielectric f0, base colour, metallic), alpha = roughness^2.
+    Like the renderer it leaves out the specification's (1 - F) on the dielectric's diffuse lobe
+    (a few percent at glTF's default f0 0.04). Mitsuba's principled BSDF differs more at grazing
+    angles (Disney's diffuse and retro-reflection, separable Smith masking). Sampling: GGX's
+    visible normals with probability 0.25 + 0.75 metallic, else the cosine-weighted hemisphere
+    (both pdfs mixed, so MIS with area emitters is exact). A Python plugin: in the scalar variant
+    it is called once a direction, about 40x slower than Mitsuba's own BSDFs."""
+    import drjit as dr
+
+    mi = _import_mitsuba()
+
+    def _constant(v):
+        """A texture as it is, a colour or number as a one-texel raw bitmap."""
+        if isinstance(v, mi.Texture):
+            return v
+        texel = np.asarray(v, np.float32).reshape(1, 1, -1)
+        return mi.load_dict({"type": "bitmap", "data": mi.TensorXf(texel), "raw": True, "filter_type": "nearest"})
+
+    class GltfBSDF(mi.BSDF):
+        def __init__(self, props):
+            mi.BSDF.__init__(self, props)
+            self.base, self.metallic, self.roughness = (
+                _constant(props[k]) for k in ("base_color", "metallic", "roughness")
+            )
+            self.f0 = props["dielectric_f0"]
+            reflection = mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
+            glossy = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide
+            self.m_components = [reflection, glossy]
+            self.m_flags = reflection | glossy
+
+        def _params(self, si, active):
+            metallic = dr.clip(self.metallic.eval_1(si, active), 0.0, 1.0)
+            r = dr.clip(self.roughness.eval_1(si, active), 0.0, 1.0)
+            return self.base.eval(si, active), metallic, r * r
+
+        def _eval(self, si, wo, active):
+            base, metallic, alpha = self._params(si, active)
+            cos_i, cos_o = mi.Frame3f.cos_theta(si.wi), mi.Frame3f.cos_theta(wo)
+            active = active & (cos_i > 0.0) & (cos_o > 0.0)
+            h = dr.normalize(si.wi + wo)
+            a2 = dr.maximum(alpha * alpha, 1e-6)
+            q = h.z * h.z * (a2 - 1.0) + 1.0
+            d = a2 / (dr.pi * q * q)
+            vis = 0.5 / dr.maximum(
+                cos_o * dr.sqrt(cos_i * cos_i * (1.0 - a2) + a2) + cos_i * dr.sqrt(cos_o * cos_o * (1.0 - a2) + a2),
+                1e-12,
+            )
+            f0 = dr.lerp(mi.Color3f(self.f0), base, metallic)
+            f = f0 + (1.0 - f0) * dr.power(1.0 - dr.clip(dr.dot(si.wi, h), 0.0, 1.0), 5.0)
+            value = (base * (1.0 - metallic) / dr.pi + d * vis * f) * cos_o
+            return dr.select(active, value, 0.0), metallic, alpha, active
+
+        def _pdf(self, si, wo, metallic, alpha, active):
+            h = dr.normalize(si.wi + wo)
+            distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, dr.maximum(alpha, 1e-4), True)
+            glossy = distr.pdf(si.wi, h) / dr.maximum(4.0 * dr.dot(wo, h), 1e-12)
+            p = 0.25 + 0.75 * metallic
+            pdf = p * glossy + (1.0 - p) * mi.warp.square_to_cosine_hemisphere_pdf(wo)
+            return dr.select(active, pdf, 0.0)
+
+        def eval(self, ctx, si, wo, active=True):
+            return self._eval(si, wo, active)[0]
+
+        def pdf(self, ctx, si, wo, active=True):
+            _, metallic, alpha, active = self._eval(si, wo, active)
+            return self._pdf(si, wo, metallic, alpha, active)
+
+        def eval_pdf(self, ctx, si, wo, active=True):
+            value, metallic, alpha, active = self._eval(si, wo, active)
+            return value, self._pdf(si, wo, metallic, alpha, active)
+
+        def sample(self, ctx, si, sample1, sample2, active=True):
+            _, metallic, alpha = self._params(si, active)
+            glossy = sample1 < 0.25 + 0.75 * metallic
+            distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, dr.maximum(alpha, 1e-4), True)
+            m, _ = distr.sample(si.wi, sample2)
+            wo = dr.select(glossy, mi.reflect(si.wi, m), mi.warp.square_to_cosine_hemisphere(sample2))
+            value, metallic, alpha, ok = self._eval(si, wo, active & (mi.Frame3f.cos_theta(si.wi) > 0.0))
+            pdf = self._pdf(si, wo, metallic, alpha, ok)
+            bs = dr.zeros(mi.BSDFSample3f)
+            bs.wo = wo
+            bs.pdf = pdf
+            bs.eta = 1.0
+            bs.sampled_component = dr.select(glossy, mi.UInt32(1), mi.UInt32(0))
+            bs.sampled_type = dr.select(
+                glossy, mi.UInt32(+mi.BSDFFlags.GlossyReflection), mi.UInt32(+mi.BSDFFlags.DiffuseReflection)
+            )
+            return bs, dr.select(ok & (pdf > 0.0), value / dr.maximum(pdf, 1e-12), 0.0)
+
+        def eval_diffuse_reflectance(self, si, active=True):
+            base, metallic, _ = self._params(si, active)
+            return base * (1.0 - metallic)
+
+        def to_string(self):
+            return "SvoGltfBSDF[]"
+
+    mi.register_bsdf(GLTF_BSDF, lambda props: GltfBSDF(props))
 
 
 def _rgb(v) -> dict:
@@ -272,7 +382,7 @@ def _normal_texels(material: Material, flip: tuple[bool, bool]) -> np.ndarray:
 
 
 def _bsdf(mi, material: Material, maps: _Maps, colored: bool, flip: tuple[bool, bool] = (False, False)):
-    """Two-sided diffuse (metallic = specular = 0) or principled BSDF; ``colored``: the base colour
+    """Two-sided diffuse (metallic = specular = 0) or glTF BSDF (:data:`GLTF_BSDF`); ``colored``: the base colour
     is the mesh's ``vertex_color`` attribute (with the material's base colour multiplied in), else
     the base-colour map where the material has one. The metallic-roughness map gives metallic
     (blue) and roughness (green), times their factors, as single-channel textures. A normal map
@@ -283,19 +393,19 @@ def _bsdf(mi, material: Material, maps: _Maps, colored: bool, flip: tuple[bool, 
     elif material.metallic == 0.0 and material.specular == 0.0:
         inner = {"type": "diffuse", "reflectance": _base(mi, material, maps, colored)}
     else:
-        # Mitsuba's specular is glTF's: dielectric F0 = 0.08 * specular; alpha = roughness^2 in both.
-        metallic, roughness = material.metallic, material.roughness
+        # The renderer's specular: dielectric F0 = 0.08 * specular (0.04 at glTF's default 0.5).
+        metallic, roughness = float(material.metallic), float(material.roughness)
         if "metallic_roughness" in maps.textures:
             mr = maps.textures["metallic_roughness"].image.astype(np.float64) / 255.0
             metallic = maps.texture(mi, "metallic_roughness", mr[..., 2:3] * material.metallic)
             roughness = maps.texture(mi, "metallic_roughness", mr[..., 1:2] * material.roughness)
+        _register_gltf_bsdf(mi.variant())
         inner = {
-            "type": "principled",
+            "type": GLTF_BSDF,
             "base_color": _base(mi, material, maps, colored),
             "metallic": metallic,
             "roughness": roughness,
-            # Mitsuba's principled reflects nothing at specular 0, not even a metal's base colour.
-            "specular": max(material.specular, 1e-6),
+            "dielectric_f0": 0.08 * float(material.specular),
         }
     bsdf = {"type": "twosided", "bsdf": inner}
     if "normal" in maps.textures:
@@ -305,6 +415,9 @@ def _bsdf(mi, material: Material, maps: _Maps, colored: bool, flip: tuple[bool, 
             # The renderer has no bump-terminator term: Mitsuba's (Chiang et al. 2019), on by
             # default, darkens what a bent normal sees towards the surface's grazing angles.
             "use_shadowing_function": False,
+            # A mapped normal turned from the eye is mirrored about the unmapped one, as the
+            # renderer's G-buffer does (Mitsuba's default, said here as the renderer relies on it).
+            "flip_invalid_normals": True,
             "bsdf": bsdf,
         }
     if material.alpha_mode != "opaque":
