@@ -224,22 +224,23 @@ def material_room():
 
 def test_material_room_against_mitsuba():
     """The issue's textured room: a 64-check checker floor and back wall, a normal-mapped left
-    wall, a metallic-roughness-mapped right wall and a MASKed leaf tilted under the light, 96x96,
-    our frame supersampled 2x2 as Mitsuba's pixels average their samples. Measured HDR-FLIP:
-    direct 0.053 (the issue's goal 0.05 is not met), full image 0.168 (goal 0.1, not met). The
-    direct light's rest is the edges of the metal wall's nearest-filtered checks (the renderer
-    filters the map, Mitsuba the shading) and of the leaf's shadow map. The full image's is the
-    indirect light under the leaf (1.3x the reference's): the cones see the thin leaf from below
+    wall, a metallic-roughness-mapped right wall and a MASKed leaf tilted under the light, 96x96.
+    Mitsuba's pixels box-filter 64-128 samples; our direct light is supersampled 3x3, the full
+    image 2x2. Measured HDR-FLIP: direct 0.035, the issue's goal 0.05 met (2x2: 0.053, 4x4:
+    0.031); the full image 0.152 (goal 0.1, not met; 3x3 or 4x4 change it by 0.002). The direct
+    light's rest is the edges of the metal wall's nearest-filtered checks (the renderer filters
+    the map, Mitsuba the shading) and of the leaf's shadow map. The full image's is mostly the
+    indirect light under the leaf, 1.3x the reference's: the cones see the thin leaf from below
     as the voxels' one-sided lobe has it, transparent, where the path tracer finds it opaque and
-    dark; two 128-sample references differ by 0.082 themselves. Before the G-buffer mirrored
-    mapped normals turned from the eye, and before the reference's glTF plugin, the direct light
-    measured 0.081. The plain checker room meets both goals (0.033, 0.094: test_textures.py).
-    With the normal map's green flipped the direct reference measures 0.106, with the leaf's mask
-    ignored 0.351: both fail."""
+    dark (with the reference's pixels there, 0.100). Two 128-sample references differ by 0.082.
+    Before the G-buffer mirrored mapped normals turned from the eye and the reference evaluated
+    glTF's BRDF, the direct light measured 0.081 at 2x2. The plain checker room meets both goals
+    (0.033, 0.094: test_textures.py). With the normal map's green flipped the direct reference
+    measures 0.091, with the leaf's mask ignored 0.343: both fail."""
     scene = material_room()
     size = 96
     r = svo.Renderer(scene, levels=7)
-    direct_img = r.render(size, size, output="direct", supersample=2)
+    direct_img = r.render(size, size, output="direct", supersample=3)
     direct = flip(direct_img, scene, size, spp=64, max_depth=2)
     full = flip(r.render(size, size, supersample=2), scene, size, spp=128, max_depth=3)
     left = next(i for i, p in enumerate(scene.parts) if p.material.normal_texture is not None)
@@ -252,8 +253,8 @@ def test_material_room_against_mitsuba():
     )
     unmasked = flip(direct_img, with_material(scene, len(scene.parts) - 1, alpha_mode="opaque"), size, 64, 2)
     print("material room FLIP: direct", direct, "full", full, "green flipped", green, "mask ignored", unmasked)
-    assert direct < 0.07 and full < 0.19, (direct, full)
-    assert green > 0.07 and unmasked > 0.07, (green, unmasked)
+    assert direct < 0.05 and full < 0.19, (direct, full)
+    assert green > 0.05 and unmasked > 0.05, (green, unmasked)
 
 
 def floor(half=2.0):

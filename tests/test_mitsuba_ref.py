@@ -148,7 +148,8 @@ def test_material_picks_diffuse_or_gltf():
 
 def gltf_brdf(base, metallic, roughness, f0, wi, wo):
     """glTF's metallic-roughness BRDF in double precision, in the shading frame (z up), as the
-    renderer evaluates it: Lambert x (1 - metallic) plus GGX, height-correlated Smith, Schlick."""
+    renderer evaluates it: Lambert x (1 - metallic) plus GGX, height-correlated Smith, Schlick;
+    no lobe where metallic and the dielectric f0 are both 0."""
     h = (wi + wo) / np.linalg.norm(wi + wo)
     a2 = (roughness * roughness) ** 2
     d = a2 / (math.pi * (h[2] ** 2 * (a2 - 1.0) + 1.0) ** 2)
@@ -156,7 +157,8 @@ def gltf_brdf(base, metallic, roughness, f0, wi, wo):
     vis = 0.5 / (co * math.sqrt(ci * ci * (1.0 - a2) + a2) + ci * math.sqrt(co * co * (1.0 - a2) + a2))
     f0 = (1.0 - metallic) * f0 + metallic * base
     fresnel = f0 + (1.0 - f0) * (1.0 - float(wi @ h)) ** 5
-    return base * (1.0 - metallic) / math.pi + d * vis * fresnel
+    lobe = d * vis * fresnel if metallic > 0.0 or f0 > 0.0 else 0.0
+    return base * (1.0 - metallic) / math.pi + lobe
 
 
 def hemisphere(rng, n):
@@ -166,8 +168,11 @@ def hemisphere(rng, n):
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
-@pytest.mark.parametrize("metallic, roughness, base", [(0.0, 0.5, 0.8), (1.0, 0.3, 0.9), (0.5, 0.9, 0.6)])
-def test_gltf_bsdf_is_the_renderers_brdf_and_samples_it(metallic, roughness, base):
+@pytest.mark.parametrize(
+    "metallic, roughness, base, f0",
+    [(0.0, 0.5, 0.8, 0.04), (1.0, 0.3, 0.9, 0.04), (0.5, 0.9, 0.6, 0.04), (0.0, 0.3, 0.7, 0.0)],
+)
+def test_gltf_bsdf_is_the_renderers_brdf_and_samples_it(metallic, roughness, base, f0):
     """The reference's glTF plugin (scalar variant: one direction a call) against the BRDF in
     double precision at random directions (eval, times the cosine), and its sampling against its
     evaluation: the mean sample weight is the directional albedo that cosine-weighted directions
@@ -183,7 +188,7 @@ def test_gltf_bsdf_is_the_renderers_brdf_and_samples_it(metallic, roughness, bas
             "base_color": {"type": "rgb", "value": [base] * 3},
             "metallic": metallic,
             "roughness": roughness,
-            "dielectric_f0": 0.04,
+            "dielectric_f0": f0,
         }
     )
     ctx = mi.BSDFContext()
@@ -195,7 +200,7 @@ def test_gltf_bsdf_is_the_renderers_brdf_and_samples_it(metallic, roughness, bas
         si.sh_frame = mi.Frame3f(mi.Vector3f(0.0, 0.0, 1.0))
         for wo in hemisphere(rng, 40):
             got = bsdf.eval(ctx, si, mi.Vector3f(*wo))[0]
-            assert got == pytest.approx(gltf_brdf(base, metallic, roughness, 0.04, wi, wo) * wo[2], rel=1e-4, abs=1e-7)
+            assert got == pytest.approx(gltf_brdf(base, metallic, roughness, f0, wi, wo) * wo[2], rel=1e-4, abs=1e-7)
         n = 4000
         estimate, weights = np.zeros(n), np.zeros(n)
         for k, u in enumerate(rng.random((n, 3)).tolist()):

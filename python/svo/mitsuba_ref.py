@@ -130,7 +130,8 @@ def _register_gltf_bsdf(variant: str) -> None:
     Lambertian lobe of base colour x (1 - metallic), and GGX with height-correlated Smith visibility
     and Schlick's Fresnel from f0 = mix(dielectric f0, base colour, metallic), alpha = roughness^2.
     Like the renderer it leaves out the specification's (1 - F) on the dielectric's diffuse lobe
-    (a few percent at glTF's default f0 0.04). Mitsuba's principled BSDF differs more at grazing
+    (a few percent at glTF's default f0 0.04), and has no lobe where metallic (after its map) and
+    specular are both 0: a purely Lambertian texel. Mitsuba's principled BSDF differs more at grazing
     angles (Disney's diffuse and retro-reflection, separable Smith masking). Sampling: GGX's
     visible normals with probability 0.25 + 0.75 metallic, else the cosine-weighted hemisphere
     (both pdfs mixed, so MIS with area emitters is exact). A Python plugin: in the scalar variant
@@ -177,7 +178,9 @@ def _register_gltf_bsdf(variant: str) -> None:
             )
             f0 = dr.lerp(mi.Color3f(self.f0), base, metallic)
             f = f0 + (1.0 - f0) * dr.power(1.0 - dr.clip(dr.dot(si.wi, h), 0.0, 1.0), 5.0)
-            value = (base * (1.0 - metallic) / dr.pi + d * vis * f) * cos_o
+            # No lobe at all where metallic and specular are both 0 (Lambertian, as the renderer).
+            lobe = dr.select((metallic > 0.0) | (self.f0 > 0.0), d * vis, 0.0)
+            value = (base * (1.0 - metallic) / dr.pi + lobe * f) * cos_o
             return dr.select(active, value, 0.0), metallic, alpha, active
 
         def _pdf(self, si, wo, metallic, alpha, active):
