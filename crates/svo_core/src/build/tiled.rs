@@ -5,7 +5,7 @@
 
 use super::octree::{Builder, Tree, TreeValues};
 use crate::error::{Result, SvoError};
-use crate::gpu::{Context, Profiler};
+use crate::gpu::Profiler;
 use crate::mesh::Mesh;
 use crate::octree::tiles::{assemble, Assembled, PoolData};
 use crate::octree::values::{encode_mipmap, LevelLists, ValuePass, Values};
@@ -130,31 +130,6 @@ impl Tiling {
     }
 }
 
-/// Copies buffers' first words back: `(buffer, words)` each.
-fn read_words(ctx: &Context, parts: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u32>>> {
-    let total: u64 = parts.iter().map(|p| p.1 * 4).sum();
-    let staging = ctx.buffer("svo.tiles.readback", total, U::MAP_READ | U::COPY_DST)?;
-    let mut enc = ctx.device.create_command_encoder(&Default::default());
-    let mut at = 0;
-    for (buf, words) in parts {
-        enc.copy_buffer_to_buffer(buf, 0, &staging, at, words * 4);
-        at += words * 4;
-    }
-    ctx.queue.submit([enc.finish()]);
-    ctx.map_read_with(&staging, |bytes| {
-        let mut at = 0usize;
-        parts
-            .iter()
-            .map(|(_, words)| {
-                let n = *words as usize * 4;
-                let v = bytemuck::pod_collect_to_vec(&bytes[at..at + n]);
-                at += n;
-                v
-            })
-            .collect()
-    })
-}
-
 impl Builder {
     /// The subtree of tile `coords` of the octree of `mesh` tiled as `t`, as the file stores
     /// it; None where the tile has no voxel. `mesh` needs only the triangles that reach the tile
@@ -183,16 +158,17 @@ impl Builder {
         let (octree, values) = self.finish_with(b, t.levels, true, false, 0, &mut |_, _| {})?;
         let tiles = octree.tile_count() as u64;
         let leaves = octree.leaves.as_ref().expect("kept leaves");
-        let normals = self.interior_normals(&leaves.lists, &octree.groups.nodes, tiles as u32, t.levels)?;
-        // One read-back: the node pages, the leaves' colours, the values and normals.
-        let mut parts: Vec<(&wgpu::Buffer, u64)> = octree.nodes.iter().map(|p| (p, p.size() / 4)).collect();
+        let (normals, enc) = self.interior_normals(&leaves.lists, &octree.groups.nodes, tiles as u32, t.levels)?;
+        // One submission: the normals, then the read-back of the node pages, the leaves' colours,
+        // the values and the normals.
+        let mut parts: Vec<(&wgpu::Buffer, u64)> = octree.nodes.iter().map(|p| (p, p.size())).collect();
         parts.extend([
-            (&leaves.colors, tiles * 8),
-            (&values[0], tiles),
-            (&values[1], tiles),
-            (&normals, tiles),
+            (&leaves.colors, tiles * 32),
+            (&values[0], tiles * 4),
+            (&values[1], tiles * 4),
+            (&normals, tiles * 4),
         ]);
-        let mut read = read_words(vox.context(), &parts)?;
+        let mut read = vox.context().read_after::<u32>(enc, "svo.tiles.readback", &parts)?;
         let rest = read.split_off(octree.nodes.len());
         let words = read.concat();
         let pool = PoolData {
@@ -207,14 +183,15 @@ impl Builder {
 
     /// The interior nodes' normals of a finished tree of `tiles` tiles and `levels` levels (its
     /// level lists, and its node pool's read group: leaves' words holding their normals), by
-    /// child tile as the MIP values, computed on the GPU bottom-up (`octree_normals`).
+    /// child tile as the MIP values, computed on the GPU bottom-up (`octree_normals`): recorded,
+    /// with the buffer they go to, into an encoder the caller submits with its read-back.
     fn interior_normals(
         &self,
         lists: &LevelLists,
         nodes: &wgpu::BindGroup,
         tiles: u32,
         levels: u32,
-    ) -> Result<wgpu::Buffer> {
+    ) -> Result<(wgpu::Buffer, wgpu::CommandEncoder)> {
         let ctx = self.voxelizer.context();
         let normals = ctx.buffer("svo.octree.normals", tiles.max(1) as u64 * 4, U::STORAGE | U::COPY_SRC)?;
         let values: &Values = &[(8, normals.as_entire_binding())];
@@ -229,9 +206,7 @@ impl Builder {
         let mut enc = ctx.device.create_command_encoder(&Default::default());
         let vox = &self.voxelizer;
         encode_mipmap(ctx, &mut enc, &mut prof, &pass, levels, &|l| vox.level_buffer(l));
-        ctx.queue.submit([enc.finish()]);
-        ctx.check()?;
-        Ok(normals)
+        Ok((normals, enc))
     }
 
     /// The largest tiles (`tile_levels`) whose estimated build ([`tile_bytes`]) fits `limit`
@@ -393,9 +368,9 @@ impl Builder {
                 let n = upper.meta.len() as u64;
                 let ctx = self.voxelizer.context();
                 let group = nodes_group(ctx, &NODES_READ_GROUP, &pages, &dummy);
-                let normals = self.interior_normals(&v.lists, &group, n as u32, top)?;
-                let parts = [(&v.values[0], n), (&v.values[1], n), (&normals, n)];
-                let read = read_words(ctx, &parts)?;
+                let (normals, enc) = self.interior_normals(&v.lists, &group, n as u32, top)?;
+                let parts = [(&v.values[0], n * 4), (&v.values[1], n * 4), (&normals, n * 4)];
+                let read = ctx.read_after::<u32>(enc, "svo.tiles.readback", &parts)?;
                 upper
                     .truncated(depth as usize, [&read[0], &read[1]], &read[2])
                     .ok_or_else(|| SvoError::Format(format!("{}: corrupt tile index", path.display())))?

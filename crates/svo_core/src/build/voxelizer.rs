@@ -245,13 +245,10 @@ impl Voxelizer {
         self.add_input(&mut b, &all, Some((&vertex_mesh, &grids)), progress)?;
         self.compact(&mut b)?;
         let voxels = sort(self.read_voxels(&b)?);
-        let bytes = meshes.len() as u64 * 4;
-        let staging = ctx.buffer("svo.voxelize.slot_fragments.readback", bytes, U::MAP_READ | U::COPY_DST)?;
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&b.gpu.slot_frags, 0, &staging, 0, bytes);
-        ctx.queue.submit([enc.finish()]);
-        let fragments: Vec<u32> =
-            ctx.map_read_with(&staging, |v| bytemuck::pod_collect_to_vec(&v[..bytes as usize]))?;
+        let part = [(&b.gpu.slot_frags, meshes.len() as u64 * 4)];
+        let fragments = ctx
+            .read_back::<u32>("svo.voxelize.slot_fragments.readback", &part)?
+            .concat();
         let timings = b.timings();
         self.recycle(b);
         // Split by slot: sorted by (x, y, z) in the whole grid, each slot's voxels stay sorted by
@@ -570,28 +567,16 @@ impl Voxelizer {
         let ctx = &*self.ctx;
         let k = b.voxel_count();
         // x, y, z, colour, nx, ny, nz, coverage: k words each, through one staging buffer.
-        let part = k as u64 * 4;
-        let staging = ctx.buffer("svo.voxels.readback", (part * 8).max(4), U::MAP_READ | U::COPY_DST)?;
-        let mut enc = ctx.device.create_command_encoder(&Default::default());
-        if part > 0 {
-            for (i, buf) in b.values.buffers().iter().enumerate() {
-                enc.copy_buffer_to_buffer(buf, 0, &staging, i as u64 * part, part);
-            }
-        }
-        ctx.queue.submit([enc.finish()]);
-        ctx.map_read_with(&staging, |bytes| {
-            let word = |a: usize| -> &[u8] { &bytes[a * part as usize..(a + 1) * part as usize] };
-            let u = |a: usize| bytemuck::pod_collect_to_vec::<u8, u32>(word(a));
-            let f = |a: usize| bytemuck::pod_collect_to_vec::<u8, f32>(word(a));
-            let (x, y, z) = (u(0), u(1), u(2));
-            let (nx, ny, nz) = (f(4), f(5), f(6));
-            Voxels {
-                coords: (0..k as usize).map(|i| [x[i], y[i], z[i]]).collect(),
-                colors: u(3).into_iter().map(u32::to_le_bytes).collect(),
-                normals: (0..k as usize).map(|i| [nx[i], ny[i], nz[i]]).collect(),
-                coverage: f(7),
-                ..Voxels::default()
-            }
+        let parts: Vec<(&wgpu::Buffer, u64)> = b.values.buffers().iter().map(|buf| (buf, k as u64 * 4)).collect();
+        let w = ctx.read_back::<u32>("svo.voxels.readback", &parts)?;
+        let f = |a: usize| -> Vec<f32> { bytemuck::cast_slice(&w[a]).to_vec() };
+        let (nx, ny, nz) = (f(4), f(5), f(6));
+        Ok(Voxels {
+            coords: (0..k as usize).map(|i| [w[0][i], w[1][i], w[2][i]]).collect(),
+            colors: w[3].iter().map(|c| c.to_le_bytes()).collect(),
+            normals: (0..k as usize).map(|i| [nx[i], ny[i], nz[i]]).collect(),
+            coverage: f(7),
+            ..Voxels::default()
         })
     }
 }

@@ -302,6 +302,46 @@ impl Context {
         self.map_read_with(staging, |bytes| bytes[..size as usize].to_vec())
     }
 
+    /// Copies the first bytes of buffers (`(buffer, bytes)` each, multiples of 4) into one
+    /// staging buffer after what `enc` recorded, submits it, and reads each part back as `T`s.
+    pub fn read_after<T: bytemuck::Pod>(
+        &self,
+        mut enc: wgpu::CommandEncoder,
+        label: &str,
+        parts: &[(&wgpu::Buffer, u64)],
+    ) -> Result<Vec<Vec<T>>> {
+        let total: u64 = parts.iter().map(|p| p.1).sum();
+        let staging = self.buffer(
+            label,
+            total,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        )?;
+        let mut at = 0;
+        for &(buf, bytes) in parts {
+            if bytes > 0 {
+                enc.copy_buffer_to_buffer(buf, 0, &staging, at, bytes);
+            }
+            at += bytes;
+        }
+        self.queue.submit([enc.finish()]);
+        self.map_read_with(&staging, |b| {
+            let mut at = 0usize;
+            parts
+                .iter()
+                .map(|&(_, bytes)| {
+                    let v = bytemuck::pod_collect_to_vec(&b[at..at + bytes as usize]);
+                    at += bytes as usize;
+                    v
+                })
+                .collect()
+        })
+    }
+
+    /// [`Context::read_after`] with nothing recorded before the copies.
+    pub fn read_back<T: bytemuck::Pod>(&self, label: &str, parts: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<T>>> {
+        self.read_after(self.device.create_command_encoder(&Default::default()), label, parts)
+    }
+
     /// Maps an already filled MAP_READ buffer (waiting for the GPU) and lets `f` read it in place.
     pub fn map_read_with<T>(&self, staging: &wgpu::Buffer, f: impl FnOnce(&[u8]) -> T) -> Result<T> {
         let (tx, rx) = std::sync::mpsc::channel();

@@ -208,25 +208,18 @@ impl Octree {
 
     /// The node pool's words (8 a tile).
     pub fn read_nodes(&self) -> Result<Vec<u32>> {
-        let size = self.layout.count as u64 * 32;
-        let staging = self.ctx.buffer(
-            "svo.octree.nodes.readback",
-            size,
-            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        )?;
-        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        let mut at = 0;
+        let mut left = self.layout.count as u64 * 32;
         // An updatable octree's pages have room beyond the tiles in use.
-        for page in &self.nodes {
-            let n = page.size().min(size - at);
-            if n > 0 {
-                enc.copy_buffer_to_buffer(page, 0, &staging, at, n);
-            }
-            at += n;
-        }
-        self.ctx.queue.submit([enc.finish()]);
-        self.ctx
-            .map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..size as usize]))
+        let parts: Vec<(&wgpu::Buffer, u64)> = self
+            .nodes
+            .iter()
+            .map(|page| {
+                let n = page.size().min(left);
+                left -= n;
+                (page, n)
+            })
+            .collect();
+        Ok(self.ctx.read_back::<u32>("svo.octree.nodes.readback", &parts)?.concat())
     }
 
     /// World-space box (min, max) of the occupied nodes of a coarse level (at most 6): the

@@ -90,7 +90,6 @@ impl Octree {
         let n = width as u64 * height as u64;
         let cam = ctx.storage_with("svo.raycast.camera", bytemuck::bytes_of(&gpu), U::empty())?;
         let image = ctx.buffer("svo.raycast.image", n * 16, U::STORAGE | U::COPY_SRC)?;
-        let staging = ctx.buffer("svo.raycast.readback", n * 16, U::MAP_READ | U::COPY_DST)?;
         let p = &self.pipes;
         let own = [(0, cam.as_entire_binding()), (1, image.as_entire_binding())];
         let bg = bind(ctx, &p.raycast, "svo.octree_raycast", &own);
@@ -103,9 +102,9 @@ impl Octree {
             &self.lookup_groups(&bg),
             Size::Invocations(n as u32),
         );
-        enc.copy_buffer_to_buffer(&image, 0, &staging, 0, n * 16);
-        ctx.queue.submit([enc.finish()]);
-        let out = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n as usize * 16]))?;
+        let out = ctx
+            .read_after(enc, "svo.raycast.readback", &[(&image, n * 16)])?
+            .concat();
         ctx.check()?;
         Ok(out)
     }

@@ -39,7 +39,6 @@ impl Octree {
         let padded: Vec<[f32; 4]> = points.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
         let pts = ctx.storage_with("svo.sample.points", bytemuck::cast_slice(&padded), U::empty())?;
         let out = ctx.buffer("svo.sample.values", n as u64 * 16, U::STORAGE | U::COPY_SRC)?;
-        let staging = ctx.buffer("svo.sample.readback", n as u64 * 16, U::MAP_READ | U::COPY_DST)?;
         let params = SampleParams {
             origin: self.grid.origin,
             inv_h: self.resolution() as f32 / self.grid.size,
@@ -64,9 +63,9 @@ impl Octree {
             &self.lookup_groups(&bg),
             Size::Invocations(n as u32),
         );
-        enc.copy_buffer_to_buffer(&out, 0, &staging, 0, n as u64 * 16);
-        ctx.queue.submit([enc.finish()]);
-        let v = ctx.map_read_with(&staging, |b| bytemuck::pod_collect_to_vec(&b[..n * 16]))?;
+        let v = ctx
+            .read_after(enc, "svo.sample.readback", &[(&out, n as u64 * 16)])?
+            .concat();
         ctx.check()?;
         Ok(v)
     }

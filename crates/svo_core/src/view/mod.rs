@@ -674,7 +674,11 @@ impl App<'_> {
                     let values = match (&self.voxels, &shown.sum) {
                         (Some(cast), _) => cast.iter().map(|c| [c[0], c[1], c[2]]).collect(),
                         (None, Some(sum)) if self.summed > 0 => {
-                            let sum = self.read_sum(sum, fw as u64 * fh as u64 * 16)?;
+                            let bytes = fw as u64 * fh as u64 * 16;
+                            let sum = self
+                                .ctx
+                                .read_back::<[f32; 4]>("svo.view.sum.read", &[(sum, bytes)])?
+                                .concat();
                             mean_of_sum(&sum, self.summed, self.output == "normal")
                         }
                         _ => self.renderer.render(fw, fh, Some(&self.camera))?.output(&self.output)?,
@@ -690,19 +694,6 @@ impl App<'_> {
         self.ctx.check()?;
         self.presented += 1;
         Ok(())
-    }
-
-    /// The first `bytes` of the accumulated sum, copied to the host.
-    fn read_sum(&self, sum: &wgpu::Buffer, bytes: u64) -> Result<Vec<[f32; 4]>> {
-        let staging = self.ctx.buffer(
-            "svo.view.sum.read",
-            bytes,
-            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        )?;
-        let mut enc = self.ctx.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(sum, 0, &staging, 0, bytes);
-        self.ctx.queue.submit([enc.finish()]);
-        self.ctx.map_read_with(&staging, |b| bytemuck::cast_slice(b).to_vec())
     }
 
     /// Records a copy of the presented texture into a buffer: it and its padded row bytes.
