@@ -227,7 +227,7 @@ def test_material_room_against_mitsuba():
     wall, a metallic-roughness-mapped right wall and a MASKed leaf tilted under the light, 96x96.
     Mitsuba's pixels box-filter 64-128 samples; our direct light is supersampled 3x3, the full
     image 2x2. Measured HDR-FLIP: direct 0.035, the issue's goal 0.05 met (2x2: 0.053, 4x4:
-    0.031); the full image 0.152 (goal 0.1, not met; 3x3 or 4x4 change it by 0.002). The direct
+    0.031); the full image 0.151 (goal 0.1, not met; 3x3 or 4x4 change it by 0.002). The direct
     light's rest is the edges of the metal wall's nearest-filtered checks (the renderer filters
     the map, Mitsuba the shading) and of the leaf's shadow map. The full image's is mostly the
     indirect light under the leaf, 1.3x the reference's: the cones see the thin leaf from below

@@ -133,9 +133,10 @@ def _register_gltf_bsdf(variant: str) -> None:
     (a few percent at glTF's default f0 0.04), and has no lobe where metallic (after its map) and
     specular are both 0: a purely Lambertian texel. Mitsuba's principled BSDF differs more at grazing
     angles (Disney's diffuse and retro-reflection, separable Smith masking). Sampling: GGX's
-    visible normals with probability 0.25 + 0.75 metallic, else the cosine-weighted hemisphere
-    (both pdfs mixed, so MIS with area emitters is exact). A Python plugin: in the scalar variant
-    it is called once a direction, about 40x slower than Mitsuba's own BSDFs."""
+    visible normals with probability 0.25 + 0.75 metallic where there is a lobe, else the
+    cosine-weighted hemisphere (both pdfs mixed, so MIS with area emitters is exact). A Python
+    plugin: in the scalar variant it is called once a direction, and a reference takes longer
+    (measured: the material room's 45x, the DamagedHelmet's 9x)."""
     import drjit as dr
 
     mi = _import_mitsuba()
@@ -178,16 +179,23 @@ def _register_gltf_bsdf(variant: str) -> None:
             )
             f0 = dr.lerp(mi.Color3f(self.f0), base, metallic)
             f = f0 + (1.0 - f0) * dr.power(1.0 - dr.clip(dr.dot(si.wi, h), 0.0, 1.0), 5.0)
-            # No lobe at all where metallic and specular are both 0 (Lambertian, as the renderer).
-            lobe = dr.select((metallic > 0.0) | (self.f0 > 0.0), d * vis, 0.0)
+            lobe = dr.select(self._has_lobe(metallic), d * vis, 0.0)
             value = (base * (1.0 - metallic) / dr.pi + lobe * f) * cos_o
             return dr.select(active, value, 0.0), metallic, alpha, active
+
+        def _has_lobe(self, metallic):
+            # No lobe at all where metallic and specular are both 0 (Lambertian, as the renderer).
+            return (metallic > 0.0) | (self.f0 > 0.0)
+
+        def _glossy_share(self, metallic):
+            """How often `sample` follows the lobe."""
+            return dr.select(self._has_lobe(metallic), 0.25 + 0.75 * metallic, 0.0)
 
         def _pdf(self, si, wo, metallic, alpha, active):
             h = dr.normalize(si.wi + wo)
             distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, dr.maximum(alpha, 1e-4), True)
             glossy = distr.pdf(si.wi, h) / dr.maximum(4.0 * dr.dot(wo, h), 1e-12)
-            p = 0.25 + 0.75 * metallic
+            p = self._glossy_share(metallic)
             pdf = p * glossy + (1.0 - p) * mi.warp.square_to_cosine_hemisphere_pdf(wo)
             return dr.select(active, pdf, 0.0)
 
@@ -204,11 +212,11 @@ def _register_gltf_bsdf(variant: str) -> None:
 
         def sample(self, ctx, si, sample1, sample2, active=True):
             _, metallic, alpha = self._params(si, active)
-            glossy = sample1 < 0.25 + 0.75 * metallic
+            glossy = sample1 < self._glossy_share(metallic)
             distr = mi.MicrofacetDistribution(mi.MicrofacetType.GGX, dr.maximum(alpha, 1e-4), True)
             m, _ = distr.sample(si.wi, sample2)
             wo = dr.select(glossy, mi.reflect(si.wi, m), mi.warp.square_to_cosine_hemisphere(sample2))
-            value, metallic, alpha, ok = self._eval(si, wo, active & (mi.Frame3f.cos_theta(si.wi) > 0.0))
+            value, metallic, alpha, ok = self._eval(si, wo, active)
             pdf = self._pdf(si, wo, metallic, alpha, ok)
             bs = dr.zeros(mi.BSDFSample3f)
             bs.wo = wo

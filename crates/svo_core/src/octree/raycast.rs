@@ -105,7 +105,6 @@ impl Octree {
         let out = ctx
             .read_after(enc, "svo.raycast.readback", &[(&image, n * 16)])?
             .concat();
-        ctx.check()?;
         Ok(out)
     }
 }

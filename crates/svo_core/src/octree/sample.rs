@@ -66,7 +66,6 @@ impl Octree {
         let v = ctx
             .read_after(enc, "svo.sample.readback", &[(&out, n as u64 * 16)])?
             .concat();
-        ctx.check()?;
         Ok(v)
     }
 }
